@@ -1,0 +1,66 @@
+//! `vbi-worker`: joins a vbi-server and runs its batches (the default command), or runs the
+//! physics and the sensitivity engine locally without a server.
+
+mod analyze;
+mod eigen;
+mod run;
+mod simulate;
+mod study;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+/// Command line of `vbi-worker`.
+#[derive(Debug, Parser)]
+#[command(
+    name = "vbi-worker",
+    version,
+    about = "Runs vbi simulations: pulls batches from a vbi-server, or runs studies, single \
+             simulations and analyses locally.",
+    args_conflicts_with_subcommands = true
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+    /// Without a subcommand, `vbi-worker` joins a server (same flags as `vbi-worker run`).
+    #[command(flatten)]
+    run: Option<run::Args>,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Pull batches from a vbi-server and run them (the default).
+    Run(run::Args),
+    /// Run one simulation described by a scenario file and print its summary as JSON.
+    Simulate(simulate::Args),
+    /// Print the eigenfrequencies and modes of a scenario's vehicle and bridge as JSON.
+    Eigen(eigen::Args),
+    /// Run a whole sensitivity study on this machine and print its results as JSON.
+    Study(study::Args),
+    /// Compute Sobol' indices from outputs in SALib's layout.
+    Analyze(analyze::Args),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Some(Command::Run(args)) => run::execute(args),
+        Some(Command::Simulate(args)) => simulate::execute(args),
+        Some(Command::Eigen(args)) => eigen::execute(args),
+        Some(Command::Study(args)) => study::execute(args),
+        Some(Command::Analyze(args)) => analyze::execute(args),
+        None => match cli.run {
+            Some(args) => run::execute(args),
+            None => Err(anyhow::anyhow!(
+                "no command given: see `vbi-worker --help`"
+            )),
+        },
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("error: {err:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
