@@ -1,1 +1,47 @@
-fn main() {}
+//! One crossing of the issue-2 benchmark case: Pirton Lane, `paper_table2`, 5 modes, class A
+//! road on the paper's 710-frequency grid, 25 m/s; coupled, staggered, and on a smooth road.
+//! Run with `cargo bench -p vbi-shared --bench simulate -- --warm-up-time 1 --measurement-time 3`.
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use serde_json::json;
+use std::hint::black_box;
+use vbi_shared::physics::road::seeded_variates;
+use vbi_shared::physics::{RoadInput, Simulator};
+use vbi_shared::scenario::Amplitudes;
+use vbi_shared::scenario::Scenario;
+
+fn simulator(road: serde_json::Value, scheme: &str) -> Simulator {
+    let scenario = Scenario::from_value(
+        &json!({"road": road, "speed": 25.0, "solver": {"scheme": scheme}}),
+        "",
+    )
+    .expect("benchmark scenario is valid");
+    Simulator::new(&scenario, 25.0).expect("benchmark scenario prepares")
+}
+
+fn crossing(c: &mut Criterion) {
+    let (rayleigh, phases) = seeded_variates(1, 710, Amplitudes::Rayleigh);
+    let input = RoadInput::Variates {
+        rayleigh: &rayleigh,
+        phases: &phases,
+    };
+    let coupled = simulator(json!({"class": "A"}), "coupled");
+    c.bench_function("coupled, class A road", |b| {
+        b.iter(|| coupled.simulate(black_box(25.0), input).unwrap())
+    });
+    let staggered = simulator(json!({"class": "A"}), "staggered");
+    c.bench_function("staggered, class A road", |b| {
+        b.iter(|| staggered.simulate(black_box(25.0), input).unwrap())
+    });
+    let smooth = simulator(serde_json::Value::Null, "coupled");
+    c.bench_function("coupled, smooth road", |b| {
+        b.iter(|| {
+            smooth
+                .simulate(black_box(25.0), RoadInput::Scenario)
+                .unwrap()
+        })
+    });
+}
+
+criterion_group!(benches, crossing);
+criterion_main!(benches);

@@ -1,7 +1,31 @@
-//! CONTRACT SKELETON (physics helper replaces the bodies, keeps these names and signatures).
+//! Vehicle–bridge interaction over a random road (physics.md): a simply supported modal bridge,
+//! vehicle models, roads, Newmark time integration with coupled or staggered coupling, a crossing
+//! driver and its recorders.
+//!
+//! [`Simulator`] is the entry point: it prepares a scenario once (modes, vehicle matrices and
+//! their factorisations, the time step for the design speed, the road grid and FFT plan, the
+//! quasi-static reference) and then runs crossings at any speed up to the design speed, each
+//! allocating only its road profile and a few vectors.
 
-use crate::scenario::Scenario;
+pub mod bridge;
+pub mod coupling;
+pub mod crossing;
+pub mod eigen;
+pub mod newmark;
+pub mod recorder;
+pub mod road;
+pub mod time_step;
+pub mod vehicle;
+
+use crate::scenario::{Formulation, Scenario, Scheme as SchemeKind};
 use crate::validation::ValidationErrors;
+use bridge::Bridge;
+use coupling::{Coupled, Loads, Staggered, System};
+use crossing::{step_count, Crossing};
+use recorder::{HistoryRecorder, Recorder, SummaryRecorder, TimeHistory};
+use road::{Road, SampledProfile};
+use serde::Serialize;
+use vehicle::{MovingForces, Vehicle, VehicleModel, GRAVITY};
 
 /// The temporal frequency grid of a harmonic road (paper eq. 15–16):
 /// `omega_k = omega_min + k (omega_max - omega_min) / count`, k = 0..count.
@@ -41,38 +65,369 @@ pub enum RoadInput<'a> {
     },
 }
 
-/// Scalar results of one crossing (physics.md §5).
+/// Scalar results of one crossing (physics.md §5; issue 2 §3).
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct RunSummary {
-    /// Dynamic increment factor of mid-span deflection (-).
+    /// Dynamic increment factor of mid-span deflection: max deflection / max quasi-static
+    /// deflection under the static axle loads with the same modes (-).
     pub dif_displacement: f64,
-    /// Dynamic increment factor of mid-span strain (-).
+    /// Dynamic increment factor of mid-span bottom-fibre strain (-).
     pub dif_strain: f64,
-    /// Max |mid-span acceleration| / g (-).
+    /// Max |mid-span acceleration| / g (-), g = 9.81 m/s².
     pub normalized_acceleration: f64,
+    /// Largest mid-span deflection (m, positive downward).
+    pub max_deflection: f64,
+    /// When it occurred (s after the start).
+    pub max_deflection_time: f64,
+    /// Largest quasi-static mid-span deflection, the DIF reference (m, positive downward).
+    pub static_deflection: f64,
+    /// Largest mid-span bottom-fibre strain (-, tension positive).
+    pub max_strain: f64,
+    /// Largest quasi-static mid-span strain (-).
+    pub static_strain: f64,
+    /// Largest |mid-span acceleration| (m/s²).
+    pub max_acceleration: f64,
+    /// Time step (s).
+    pub time_step: f64,
+    /// Number of time steps.
+    pub steps: usize,
+    /// True when some axle force fell below zero at any time: the wheel would lift off and the
+    /// perfect-contact results are not valid there.
+    pub lift_off: bool,
+    /// Least axle force over the run, approach included (N, downward positive).
+    pub min_tyre_force: f64,
+    /// Per axle, front first: peak downward force while on the deck (N).
+    pub peak_tyre_force: Vec<f64>,
+    /// Per axle: least downward force while on the deck (N).
+    pub min_axle_force: Vec<f64>,
+    /// Per axle: standard deviation of its force on the deck over its static load (-).
+    pub dynamic_load_coefficient: Vec<f64>,
+    /// Per axle: static load (N).
+    pub static_axle_load: Vec<f64>,
 }
 
-/// Error of a run that could not produce finite results.
+/// Error of a run that could not produce finite results, or was asked something the prepared
+/// scenario cannot do.
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
 pub struct SimulationError(pub String);
 
+/// The paper's Fig. 2 decomposition of the mid-span deflection (m, positive downward), by
+/// linearity: total = moving weight + deck-motion source (I) + road source (II).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Decomposition {
+    /// Time (s).
+    pub time: Vec<f64>,
+    /// The coupled response to weight and road.
+    pub total: Vec<f64>,
+    /// Constant moving axle loads, no vehicle dynamics.
+    pub moving_weight: Vec<f64>,
+    /// Source I: interaction driven by the deck's own deflection (weight on a smooth road, minus
+    /// the moving weight).
+    pub deck_source: Vec<f64>,
+    /// Source II: the coupled response to the road alone (no weight).
+    pub road_source: Vec<f64>,
+}
+
+/// Which scheme a simulator runs.
+#[derive(Debug, Clone, Copy)]
+enum SchemeChoice {
+    Coupled,
+    Staggered(Staggered),
+}
+
 /// A scenario prepared for many runs: bridge modes, vehicle matrices, time step, road grid.
 #[derive(Debug)]
-pub struct Simulator {}
+pub struct Simulator {
+    bridge: Bridge,
+    vehicle: VehicleModel,
+    system: System,
+    road: Road,
+    scheme: SchemeChoice,
+    approach: f64,
+    tail: f64,
+    design_speed: f64,
+    static_deflection: f64,
+    static_strain: f64,
+}
 
 impl Simulator {
     /// Prepares `scenario` for runs at speeds up to `design_speed` (m/s), which fixes the time step
     /// shared by every run (physics.md §4).
-    pub fn new(_scenario: &Scenario, _design_speed: f64) -> Result<Self, ValidationErrors> {
-        todo!("physics")
+    pub fn new(scenario: &Scenario, design_speed: f64) -> Result<Self, ValidationErrors> {
+        let mut errors = ValidationErrors::new();
+        if !(design_speed.is_finite() && design_speed > 0.0 && design_speed <= 150.0) {
+            errors.push(
+                "speed",
+                format!("must be a finite number in (0, 150] m/s, got {design_speed}"),
+            );
+            return Err(errors);
+        }
+        let bridge = Bridge::new(&scenario.bridge);
+        let vehicle = scenario.vehicle.model();
+        let road = Road::new(&scenario.road);
+        let f_max = eigen::highest_frequency_hz(&vehicle)
+            .max(*bridge.frequencies_hz().last().expect("at least one mode"));
+        let dt = scenario.solver.time_step.unwrap_or_else(|| {
+            time_step::automatic(f_max, bridge.span, design_speed, road.n_max(design_speed))
+        });
+        let system = System::new(&bridge, &vehicle, dt);
+        let scheme = match scenario.solver.scheme {
+            SchemeKind::Coupled => SchemeChoice::Coupled,
+            SchemeKind::Staggered => SchemeChoice::Staggered(Staggered {
+                iterations: scenario.solver.iterations,
+                tolerance: scenario.solver.tolerance
+                    * system.weights.iter().cloned().fold(0.0, f64::max),
+            }),
+        };
+        let (static_deflection, static_strain) =
+            bridge.static_maxima(&system.offsets, &system.weights);
+        Ok(Self {
+            bridge,
+            vehicle,
+            system,
+            road,
+            scheme,
+            approach: scenario.approach,
+            tail: scenario.solver.free_vibration,
+            design_speed,
+            static_deflection,
+            static_strain,
+        })
     }
+
     /// The harmonic grid of the scenario's road, when it is a random temporal road.
     pub fn road_grid(&self) -> Option<HarmonicGrid> {
-        todo!("physics")
+        match &self.road {
+            Road::Harmonic { road, .. } if road.formulation() == Formulation::Temporal => {
+                let (lo, step) = road.grid();
+                Some(HarmonicGrid {
+                    omega_min: lo,
+                    omega_max: lo + step * road.count() as f64,
+                    count: road.count(),
+                })
+            }
+            _ => None,
+        }
     }
+
+    /// The time step every run uses (s).
+    pub fn time_step(&self) -> f64 {
+        self.system.newmark.dt
+    }
+
+    /// The prepared bridge.
+    pub fn bridge(&self) -> &Bridge {
+        &self.bridge
+    }
+
+    /// The prepared vehicle.
+    pub fn vehicle(&self) -> &VehicleModel {
+        &self.vehicle
+    }
+
     /// One crossing at `speed` (m/s).
-    pub fn simulate(&self, _speed: f64, _road: RoadInput<'_>) -> Result<RunSummary, SimulationError> {
-        todo!("physics")
+    pub fn simulate(&self, speed: f64, road: RoadInput<'_>) -> Result<RunSummary, SimulationError> {
+        let mut rec = SummaryRecorder::new(self.system.axles());
+        let steps = self.run(
+            &self.system,
+            self.weights(),
+            speed,
+            road,
+            &self.road,
+            &mut rec,
+        )?;
+        self.summary(&rec, steps)
+    }
+
+    /// One crossing at `speed` (m/s) with its full time history.
+    pub fn simulate_with_history(
+        &self,
+        speed: f64,
+        road: RoadInput<'_>,
+    ) -> Result<(RunSummary, TimeHistory), SimulationError> {
+        let mut rec = (
+            SummaryRecorder::new(self.system.axles()),
+            HistoryRecorder::new(&self.bridge, &self.system.weights, self.system.tyres),
+        );
+        let steps = self.run(
+            &self.system,
+            self.weights(),
+            speed,
+            road,
+            &self.road,
+            &mut rec,
+        )?;
+        Ok((self.summary(&rec.0, steps)?, rec.1.history))
+    }
+
+    /// The paper's Fig. 2 decomposition of the mid-span deflection at `speed` (m/s): four
+    /// crossings, whose sum rule holds by linearity.
+    pub fn decompose(
+        &self,
+        speed: f64,
+        road: RoadInput<'_>,
+    ) -> Result<Decomposition, SimulationError> {
+        let deflection = |system: &System, weights: &[f64], input: RoadInput<'_>, road: &Road| {
+            let mut rec = HistoryRecorder::new(&self.bridge, &system.weights, system.tyres);
+            self.run(system, Loads { weights }, speed, input, road, &mut rec)
+                .map(|_| rec.history)
+        };
+        let (all, own) = (&self.system.weights, &self.road);
+        let total = deflection(&self.system, all, road, own)?;
+        let with_weight = deflection(&self.system, all, RoadInput::Scenario, &Road::Smooth)?;
+        let forces = MovingForces {
+            axles: self
+                .vehicle
+                .axles
+                .iter()
+                .map(|a| (a.static_load, a.offset))
+                .collect(),
+        }
+        .model();
+        let mw_system = System::new(&self.bridge, &forces, self.time_step());
+        let moving = deflection(&mw_system, all, RoadInput::Scenario, &Road::Smooth)?;
+        let zeros = vec![0.0; self.system.axles()];
+        let road_only = deflection(&self.system, &zeros, road, own)?;
+        Ok(Decomposition {
+            deck_source: with_weight
+                .deflection
+                .iter()
+                .zip(&moving.deflection)
+                .map(|(a, b)| a - b)
+                .collect(),
+            moving_weight: moving.deflection,
+            road_source: road_only.deflection,
+            total: total.deflection,
+            time: total.time,
+        })
+    }
+
+    fn weights(&self) -> Loads<'_> {
+        Loads {
+            weights: &self.system.weights,
+        }
+    }
+
+    fn run<R: Recorder>(
+        &self,
+        system: &System,
+        loads: Loads<'_>,
+        speed: f64,
+        input: RoadInput<'_>,
+        road: &Road,
+        rec: &mut R,
+    ) -> Result<usize, SimulationError> {
+        if !(speed.is_finite() && speed > 0.0 && speed <= self.design_speed * (1.0 + 1e-12)) {
+            return Err(SimulationError(format!(
+                "speed must be in (0, {}] m/s (the design speed this simulator was prepared for), \
+                 got {speed}",
+                self.design_speed
+            )));
+        }
+        let length = system.offsets.iter().cloned().fold(0.0, f64::max);
+        let steps = step_count(
+            self.bridge.span,
+            length,
+            self.approach,
+            speed,
+            self.tail,
+            self.time_step(),
+        );
+        let (lo, hi) = Crossing::road_range(system, speed, self.approach, steps);
+        let profile = self.profile(speed, input, road, lo, hi)?;
+        let crossing = Crossing {
+            system,
+            loads,
+            speed,
+            approach: self.approach,
+            steps,
+            road: profile.as_ref(),
+        };
+        match self.scheme {
+            SchemeChoice::Coupled => crossing.run(&Coupled, rec)?,
+            SchemeChoice::Staggered(s) => crossing.run(&s, rec)?,
+        }
+        Ok(steps)
+    }
+
+    /// The road of one run, sampled over `[lo, hi]` (m).
+    fn profile(
+        &self,
+        speed: f64,
+        input: RoadInput<'_>,
+        road: &Road,
+        lo: f64,
+        hi: f64,
+    ) -> Result<Option<SampledProfile>, SimulationError> {
+        let x_ref = -self.approach;
+        match (input, road) {
+            (RoadInput::Scenario, Road::Smooth) => Ok(None),
+            (
+                RoadInput::Scenario,
+                Road::Harmonic {
+                    road,
+                    rayleigh,
+                    phases,
+                },
+            ) => Ok(Some(road.profile(speed, rayleigh, phases, x_ref, lo, hi))),
+            (RoadInput::Scenario, Road::Measured { x, r, envelope }) => {
+                Ok(Some(Road::measured_profile(x, r, *envelope, lo, hi)))
+            }
+            (RoadInput::Variates { rayleigh, phases }, Road::Harmonic { road, .. }) => {
+                let n = road.count();
+                if rayleigh.len() != n || phases.len() != n {
+                    return Err(SimulationError(format!(
+                        "the road has {n} harmonics; got {} Rayleigh variates and {} phases",
+                        rayleigh.len(),
+                        phases.len()
+                    )));
+                }
+                Ok(Some(road.profile(speed, rayleigh, phases, x_ref, lo, hi)))
+            }
+            (RoadInput::Variates { .. }, _) => Err(SimulationError(
+                "road variates were given but the scenario's road is not a random harmonic road"
+                    .into(),
+            )),
+        }
+    }
+
+    fn summary(&self, rec: &SummaryRecorder, steps: usize) -> Result<RunSummary, SimulationError> {
+        let weights = &self.system.weights;
+        let s = RunSummary {
+            dif_displacement: rec.max_deflection / self.static_deflection,
+            dif_strain: rec.max_strain / self.static_strain,
+            normalized_acceleration: rec.max_acceleration / GRAVITY,
+            max_deflection: rec.max_deflection,
+            max_deflection_time: rec.max_deflection_time,
+            static_deflection: self.static_deflection,
+            max_strain: rec.max_strain,
+            static_strain: self.static_strain,
+            max_acceleration: rec.max_acceleration,
+            time_step: self.time_step(),
+            steps,
+            lift_off: rec.min_force_overall < 0.0,
+            min_tyre_force: rec.min_force_overall,
+            peak_tyre_force: rec.peak_force.clone(),
+            min_axle_force: rec.min_force.clone(),
+            dynamic_load_coefficient: rec.dynamic_load_coefficients(weights),
+            static_axle_load: weights.clone(),
+        };
+        let scalars = [
+            s.dif_displacement,
+            s.dif_strain,
+            s.normalized_acceleration,
+            s.max_deflection,
+            s.max_strain,
+            s.min_tyre_force,
+        ];
+        if scalars.iter().all(|v| v.is_finite()) {
+            Ok(s)
+        } else {
+            Err(SimulationError(format!(
+                "the run produced non-finite results (DIF_u {}, DIF_e {}, a/g {})",
+                s.dif_displacement, s.dif_strain, s.normalized_acceleration
+            )))
+        }
     }
 }

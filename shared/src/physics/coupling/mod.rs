@@ -1,0 +1,451 @@
+//! Coupling of vehicle and bridge in time (physics.md §4): the shared system description, the
+//! state, the per-step contact geometry, and the [`Scheme`] trait the two schemes implement.
+//!
+//! Vehicle DOFs are measured from static equilibrium on a rigid flat road and stored padded to
+//! [`MAX_DOFS`] in fixed-size nalgebra types, so a step allocates nothing and the compiler can
+//! unroll the small products. Tyre `t` carries vehicle DOF `y_t`; its dynamic force
+//! `F_t = k_t (y_t - w_t) + c_t (y_t' - w_t')` (positive when the tyre unloads) with
+//! `w_t = y_b(x_t) + r(x_t)` the deck plus road under it, so the downward force on the deck is
+//! `P_t = W_t - F_t` (perfect contact, paper eqs. 7, 10, 11).
+
+pub mod coupled;
+pub mod staggered;
+
+use super::bridge::Bridge;
+use super::newmark::Newmark;
+use super::vehicle::VehicleModel;
+use nalgebra::{DMatrix, SMatrix, SVector};
+
+pub use coupled::Coupled;
+pub use staggered::Staggered;
+
+/// Most vehicle DOFs of any model (the tractor–semitrailer's 8).
+pub const MAX_DOFS: usize = 8;
+/// Most tyres of any model (the tractor–semitrailer's 5).
+pub const MAX_TYRES: usize = 5;
+
+/// A vehicle state vector, padded.
+pub type VehicleVector = SVector<f64, MAX_DOFS>;
+type Square = SMatrix<f64, MAX_DOFS, MAX_DOFS>;
+type ByTyre = SMatrix<f64, MAX_DOFS, MAX_TYRES>;
+
+/// Everything about vehicle, bridge and time step that does not change during a run.
+#[derive(Debug, Clone)]
+pub struct System {
+    /// Newmark constants.
+    pub newmark: Newmark,
+    /// Bridge modes.
+    pub bridge: Bridge,
+    /// Per mode: `2 zeta_j omega_j` (1/s).
+    pub modal_damping: Vec<f64>,
+    /// Per mode: effective stiffness `omega_j^2 + a1 2 zeta_j omega_j + a0` (1/s²).
+    pub modal_effective: Vec<f64>,
+    /// Per mode: `(2 / (mu L)) / k_hat_j` (s²/kg): modal displacement per newton at an antinode.
+    pub modal_flexibility: Vec<f64>,
+    /// Axle offsets behind the front (m).
+    pub offsets: Vec<f64>,
+    /// Static axle loads (N).
+    pub weights: Vec<f64>,
+    /// Vehicle DOFs.
+    pub dofs: usize,
+    /// Number of tyres.
+    pub tyres: usize,
+    /// Axle index of each tyre.
+    pub tyre_axle: [usize; MAX_TYRES],
+    /// DOF carried by each tyre.
+    pub tyre_dof: [usize; MAX_TYRES],
+    /// Tyre stiffness (N/m).
+    pub kt: [f64; MAX_TYRES],
+    /// Tyre damping (N s/m).
+    pub ct: [f64; MAX_TYRES],
+    /// Coupled scheme, tyre-free effective matrix `A_s = K_s + a1 C_s + a0 M`: `A_s^-1 M`.
+    pub(crate) free_x: Square,
+    /// `A_s^-1 C_s`.
+    pub(crate) free_y: Square,
+    /// `A_s^-1 E` (E selects the tyre DOFs).
+    pub(crate) free_z: ByTyre,
+    /// `E^T A_s^-1 E`.
+    pub(crate) free_g: [[f64; MAX_TYRES]; MAX_TYRES],
+    /// Staggered scheme, effective matrix with tyres `A_f = K + a1 C + a0 M`: `A_f^-1 M`.
+    pub(crate) full_x: Square,
+    /// `A_f^-1 C`.
+    pub(crate) full_y: Square,
+    /// `A_f^-1 E`.
+    pub(crate) full_z: ByTyre,
+    /// Static response to road heights under the tyres: `K^-1 E K_t` (m per m).
+    pub(crate) static_road: ByTyre,
+    /// `M^-1` (1/kg).
+    pub(crate) mass_inv: Square,
+    /// Tyre-free stiffness `K_s` (N/m).
+    pub(crate) stiffness_free: Square,
+}
+
+/// Pads the inverse of an n x n matrix into an 8 x 8 one.
+fn padded_inverse(a: &DMatrix<f64>) -> Square {
+    let n = a.nrows();
+    let mut out = Square::zeros();
+    if n > 0 {
+        let inv = a
+            .clone()
+            .try_inverse()
+            .expect("effective vehicle matrices are positive definite");
+        out.view_mut((0, 0), (n, n)).copy_from(&inv);
+    }
+    out
+}
+
+fn padded(a: &DMatrix<f64>) -> Square {
+    let n = a.nrows();
+    let mut out = Square::zeros();
+    out.view_mut((0, 0), (n, n)).copy_from(a);
+    out
+}
+
+impl System {
+    /// Prepares `vehicle` on `bridge` for time step `dt` (s).
+    pub fn new(bridge: &Bridge, vehicle: &VehicleModel, dt: f64) -> Self {
+        let nm = Newmark::new(dt);
+        let modal_damping: Vec<f64> = bridge
+            .omega
+            .iter()
+            .zip(&bridge.zeta)
+            .map(|(w, z)| 2.0 * z * w)
+            .collect();
+        let modal_effective: Vec<f64> = bridge
+            .omega
+            .iter()
+            .zip(&modal_damping)
+            .map(|(w, c)| w * w + nm.a1 * c + nm.a0)
+            .collect();
+        let modal_flexibility = modal_effective
+            .iter()
+            .map(|k| bridge.force_factor / k)
+            .collect();
+        let n = vehicle.dofs();
+        assert!(n <= MAX_DOFS, "vehicle models have at most {MAX_DOFS} DOFs");
+        let mut tyres = 0;
+        let mut tyre_axle = [0; MAX_TYRES];
+        let mut tyre_dof = [0; MAX_TYRES];
+        let mut kt = [0.0; MAX_TYRES];
+        let mut ct = [0.0; MAX_TYRES];
+        for (i, a) in vehicle.axles.iter().enumerate() {
+            if let Some(t) = a.tyre {
+                assert!(
+                    tyres < MAX_TYRES,
+                    "vehicle models have at most {MAX_TYRES} tyres"
+                );
+                (tyre_axle[tyres], tyre_dof[tyres]) = (i, t.dof);
+                (kt[tyres], ct[tyres]) = (t.stiffness, t.damping);
+                tyres += 1;
+            }
+        }
+        let (m, c, k) = (&vehicle.mass, &vehicle.damping, &vehicle.stiffness);
+        let mut c_free = c.clone();
+        let mut k_free = k.clone();
+        for t in 0..tyres {
+            c_free[(tyre_dof[t], tyre_dof[t])] -= ct[t];
+            k_free[(tyre_dof[t], tyre_dof[t])] -= kt[t];
+        }
+        let a_free = padded_inverse(&(&k_free + nm.a1 * &c_free + nm.a0 * m));
+        let a_full = padded_inverse(&(k + nm.a1 * c + nm.a0 * m));
+        let k_inv = padded_inverse(k);
+        let select = |a: &Square, scale: &[f64; MAX_TYRES]| {
+            let mut z = ByTyre::zeros();
+            for t in 0..tyres {
+                for r in 0..MAX_DOFS {
+                    z[(r, t)] = a[(r, tyre_dof[t])] * scale[t];
+                }
+            }
+            z
+        };
+        let ones = [1.0; MAX_TYRES];
+        let free_z = select(&a_free, &ones);
+        let mut free_g = [[0.0; MAX_TYRES]; MAX_TYRES];
+        for (t, row) in free_g.iter_mut().enumerate().take(tyres) {
+            for (s, g) in row.iter_mut().enumerate().take(tyres) {
+                *g = free_z[(tyre_dof[t], s)];
+            }
+        }
+        Self {
+            newmark: nm,
+            bridge: bridge.clone(),
+            modal_damping,
+            modal_effective,
+            modal_flexibility,
+            offsets: vehicle.axles.iter().map(|a| a.offset).collect(),
+            weights: vehicle.axles.iter().map(|a| a.static_load).collect(),
+            dofs: n,
+            tyres,
+            tyre_axle,
+            tyre_dof,
+            kt,
+            ct,
+            free_x: a_free * padded(m),
+            free_y: a_free * padded(&c_free),
+            free_z,
+            free_g,
+            full_x: a_full * padded(m),
+            full_y: a_full * padded(c),
+            full_z: select(&a_full, &ones),
+            static_road: select(&k_inv, &kt),
+            mass_inv: padded_inverse(m),
+            stiffness_free: padded(&k_free),
+        }
+    }
+
+    /// Number of bridge modes.
+    pub fn modes(&self) -> usize {
+        self.bridge.modes()
+    }
+
+    /// Number of axles.
+    pub fn axles(&self) -> usize {
+        self.offsets.len()
+    }
+}
+
+/// The state of vehicle and bridge at one instant.
+#[derive(Debug, Clone)]
+pub struct State {
+    /// Vehicle displacements (m, rad), padded.
+    pub u: VehicleVector,
+    /// Vehicle velocities.
+    pub ud: VehicleVector,
+    /// Vehicle accelerations.
+    pub udd: VehicleVector,
+    /// Modal displacements (m at an antinode, upward).
+    pub q: Vec<f64>,
+    /// Modal velocities (m/s).
+    pub qd: Vec<f64>,
+    /// Modal accelerations (m/s²).
+    pub qdd: Vec<f64>,
+    /// Downward force of each axle on the road or deck (N).
+    pub force: Vec<f64>,
+    /// Dynamic tyre force `F_t` of each tyre (N).
+    pub tyre_force: [f64; MAX_TYRES],
+}
+
+/// Where the axles are at one instant, and what lies under them.
+#[derive(Debug, Clone)]
+pub struct Geometry {
+    /// Speed (m/s).
+    pub speed: f64,
+    /// Axle positions (m, from the left support).
+    pub x: Vec<f64>,
+    /// Whether each axle is on the deck.
+    pub on: Vec<bool>,
+    /// `phi_j(x_i)`, axle-major (`i * modes + j`); zero for axles off the deck.
+    pub phi: Vec<f64>,
+    /// `d phi_j / dx (x_i)` (1/m), same layout.
+    pub dphi: Vec<f64>,
+    /// Road height under each tyre (m).
+    pub road: [f64; MAX_TYRES],
+    /// Road rate under each tyre `v dr/dx` (m/s).
+    pub road_rate: [f64; MAX_TYRES],
+}
+
+/// Loads of one run: the static axle loads, or zero for the road-only part of the Fig. 2
+/// decomposition.
+#[derive(Debug, Clone, Copy)]
+pub struct Loads<'a> {
+    /// Downward static load per axle (N).
+    pub weights: &'a [f64],
+}
+
+/// Scratch space of a step, allocated once per run.
+#[derive(Debug, Clone)]
+pub struct Scratch {
+    pub(crate) qstar: Vec<f64>,
+    pub(crate) qw: Vec<f64>,
+    pub(crate) qnew: Vec<f64>,
+    pub(crate) qdnew: Vec<f64>,
+    pub(crate) qest: Vec<f64>,
+}
+
+impl Scratch {
+    /// Scratch for `modes` bridge modes.
+    pub fn new(modes: usize) -> Self {
+        Self {
+            qstar: vec![0.0; modes],
+            qw: vec![0.0; modes],
+            qnew: vec![0.0; modes],
+            qdnew: vec![0.0; modes],
+            qest: vec![0.0; modes],
+        }
+    }
+}
+
+/// A way of advancing vehicle and bridge by one Newmark step.
+pub trait Scheme {
+    /// Advances `state` from t to t + dt, with `geo` the geometry at t + dt.
+    fn step(
+        &self,
+        sys: &System,
+        loads: Loads<'_>,
+        geo: &Geometry,
+        state: &mut State,
+        scratch: &mut Scratch,
+    );
+}
+
+impl System {
+    /// Bridge predictor: `q*_j = (a0 q + a2 q' + q'' + c_j (a1 q + q')) / k_hat_j`, the modal
+    /// displacement at t + dt without new loads; and `q_W = q* - flex_j sum_i W_i phi_j(x_i)`.
+    pub(crate) fn bridge_predictor(
+        &self,
+        loads: Loads<'_>,
+        geo: &Geometry,
+        st: &State,
+        sc: &mut Scratch,
+    ) {
+        let nm = &self.newmark;
+        let nb = self.modes();
+        for j in 0..nb {
+            let (q, qd, qdd) = (st.q[j], st.qd[j], st.qdd[j]);
+            sc.qstar[j] = (nm.a0 * q + nm.a2 * qd + qdd + self.modal_damping[j] * (nm.a1 * q + qd))
+                / self.modal_effective[j];
+            sc.qw[j] = sc.qstar[j];
+        }
+        for (i, w) in loads.weights.iter().enumerate() {
+            if geo.on[i] && *w != 0.0 {
+                let phi = &geo.phi[i * nb..(i + 1) * nb];
+                for j in 0..nb {
+                    sc.qw[j] -= self.modal_flexibility[j] * phi[j] * w;
+                }
+            }
+        }
+    }
+
+    /// Newmark update of the bridge to `sc.qnew`, and of the axle forces from the tyre forces.
+    pub(crate) fn finish(
+        &self,
+        loads: Loads<'_>,
+        u_new: VehicleVector,
+        st: &mut State,
+        sc: &Scratch,
+    ) {
+        let nm = &self.newmark;
+        for j in 0..self.modes() {
+            let a = nm.acceleration(sc.qnew[j], st.q[j], st.qd[j], st.qdd[j]);
+            st.qd[j] = nm.velocity(st.qd[j], st.qdd[j], a);
+            st.qdd[j] = a;
+            st.q[j] = sc.qnew[j];
+        }
+        for r in 0..self.dofs {
+            let a = nm.acceleration(u_new[r], st.u[r], st.ud[r], st.udd[r]);
+            st.ud[r] = nm.velocity(st.ud[r], st.udd[r], a);
+            st.udd[r] = a;
+            st.u[r] = u_new[r];
+        }
+        st.force.copy_from_slice(loads.weights);
+        for t in 0..self.tyres {
+            st.force[self.tyre_axle[t]] -= st.tyre_force[t];
+        }
+    }
+
+    /// The state at t = 0: the vehicle at rest in static equilibrium on the road under its
+    /// tyres, the deck at rest (physics.md §4).
+    pub fn initial_state(&self, loads: Loads<'_>, geo: &Geometry) -> State {
+        let nb = self.modes();
+        let mut u = VehicleVector::zeros();
+        for t in 0..self.tyres {
+            u += self.static_road.column(t) * geo.road[t];
+        }
+        let mut tyre_force = [0.0; MAX_TYRES];
+        let mut ext = VehicleVector::zeros();
+        for t in 0..self.tyres {
+            // The deck is at rest and undeformed: only the road lies under the tyre.
+            let w = geo.road[t];
+            tyre_force[t] = self.kt[t] * (u[self.tyre_dof[t]] - w) - self.ct[t] * geo.road_rate[t];
+            ext[self.tyre_dof[t]] -= tyre_force[t];
+        }
+        let udd = self.mass_inv * (ext - self.stiffness_free * u);
+        let mut force = loads.weights.to_vec();
+        for t in 0..self.tyres {
+            force[self.tyre_axle[t]] -= tyre_force[t];
+        }
+        let mut qdd = vec![0.0; nb];
+        for (i, p) in force.iter().enumerate() {
+            if geo.on[i] {
+                for (j, a) in qdd.iter_mut().enumerate() {
+                    *a -= self.bridge.force_factor * geo.phi[i * nb + j] * p;
+                }
+            }
+        }
+        State {
+            u,
+            ud: VehicleVector::zeros(),
+            udd,
+            q: vec![0.0; nb],
+            qd: vec![0.0; nb],
+            qdd,
+            force,
+            tyre_force,
+        }
+    }
+}
+
+/// Solves the n x n system `a x = b` in place (`b` becomes `x`) by Gaussian elimination with
+/// partial pivoting; n <= [`MAX_TYRES`].
+pub(crate) fn solve_small(
+    a: &mut [[f64; MAX_TYRES]; MAX_TYRES],
+    b: &mut [f64; MAX_TYRES],
+    n: usize,
+) {
+    for c in 0..n {
+        let mut p = c;
+        for r in c + 1..n {
+            if a[r][c].abs() > a[p][c].abs() {
+                p = r;
+            }
+        }
+        if p != c {
+            a.swap(p, c);
+            b.swap(p, c);
+        }
+        let inv = 1.0 / a[c][c];
+        for r in c + 1..n {
+            let f = a[r][c] * inv;
+            if f != 0.0 {
+                for k in c + 1..n {
+                    a[r][k] -= f * a[c][k];
+                }
+                b[r] -= f * b[c];
+            }
+        }
+    }
+    for c in (0..n).rev() {
+        let mut s = b[c];
+        for k in c + 1..n {
+            s -= a[c][k] * b[k];
+        }
+        b[c] = s / a[c][c];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn small_solver_matches_nalgebra() {
+        let m = [
+            [0.0, 2.0, 1.0, 0.0, 0.0],
+            [1.0, 1.0, 0.0, 3.0, 0.0],
+            [4.0, 0.0, 1.0, 0.0, 1.0],
+            [0.0, 1.0, 0.0, 1.0, 2.0],
+            [1.0, 0.0, 2.0, 0.0, 1.0],
+        ];
+        let rhs = [1.0, -2.0, 0.5, 3.0, 0.25];
+        let (mut a, mut b) = (m, rhs);
+        solve_small(&mut a, &mut b, 5);
+        let na = nalgebra::Matrix5::from_fn(|r, c| m[r][c]);
+        let x = na
+            .lu()
+            .solve(&nalgebra::Vector5::from_column_slice(&rhs))
+            .unwrap();
+        for i in 0..5 {
+            assert!((b[i] - x[i]).abs() < 1e-12);
+        }
+    }
+}

@@ -1,0 +1,170 @@
+//! The crossing driver: moves the axles over the bridge at constant speed, looks up deck modes
+//! and road under them, advances a [`Scheme`] and feeds a [`Recorder`] (physics.md §4).
+//!
+//! The front axle starts `approach` before the left support; the run ends when the last axle has
+//! left the deck (plus any free-vibration time). Mode shapes under each axle come from a phasor
+//! `e^{i pi x / L}` rotated by `e^{i pi v dt / L}` per step (re-synchronised every 1024 steps),
+//! and its powers give every mode: no trigonometric call per mode or per step.
+
+use super::coupling::{Geometry, Loads, Scheme, Scratch, System, MAX_TYRES};
+use super::recorder::{Recorder, Sample};
+use super::road::SampledProfile;
+use super::SimulationError;
+use rustfft::num_complex::Complex64;
+use std::f64::consts::PI;
+
+/// One crossing's setting.
+#[derive(Debug, Clone, Copy)]
+pub struct Crossing<'a> {
+    /// The prepared system.
+    pub system: &'a System,
+    /// Static loads to apply (the vehicle's, or zeros).
+    pub loads: Loads<'a>,
+    /// Speed (m/s).
+    pub speed: f64,
+    /// Front axle's distance before the bridge at t = 0 (m).
+    pub approach: f64,
+    /// Number of steps.
+    pub steps: usize,
+    /// The road, or `None` for a smooth one.
+    pub road: Option<&'a SampledProfile>,
+}
+
+/// Number of steps (and the end time) of a crossing of a vehicle of `length` (m).
+pub fn step_count(span: f64, length: f64, approach: f64, speed: f64, tail: f64, dt: f64) -> usize {
+    let t_end = (approach + span + length) / speed + tail;
+    (t_end / dt - 1e-9).ceil().max(1.0) as usize
+}
+
+impl Crossing<'_> {
+    /// Road range the axles visit (m): from behind the last axle at t = 0 to past the front one
+    /// at the end.
+    pub fn road_range(system: &System, speed: f64, approach: f64, steps: usize) -> (f64, f64) {
+        let length = system.offsets.iter().cloned().fold(0.0, f64::max);
+        let dt = system.newmark.dt;
+        (
+            -approach - length - 1.0,
+            -approach + speed * dt * steps as f64 + 1.0,
+        )
+    }
+
+    /// Runs the crossing with `scheme`, feeding `recorder`.
+    pub fn run<S: Scheme, R: Recorder>(
+        &self,
+        scheme: &S,
+        recorder: &mut R,
+    ) -> Result<(), SimulationError> {
+        let sys = self.system;
+        let nb = sys.modes();
+        let na = sys.axles();
+        let l = sys.bridge.span;
+        let dt = sys.newmark.dt;
+        let v = self.speed;
+        let start: Vec<f64> = sys.offsets.iter().map(|o| -self.approach - o).collect();
+        let mut geo = Geometry {
+            speed: v,
+            x: start.clone(),
+            on: vec![false; na],
+            phi: vec![0.0; na * nb],
+            dphi: vec![0.0; na * nb],
+            road: [0.0; MAX_TYRES],
+            road_rate: [0.0; MAX_TYRES],
+        };
+        let (rs, rc) = (PI * v * dt / l).sin_cos();
+        let rot = Complex64::new(rc, rs);
+        let phasor = |x: f64| {
+            let (s, c) = (PI * x / l).sin_cos();
+            Complex64::new(c, s)
+        };
+        let mut z: Vec<Complex64> = start.iter().map(|&x| phasor(x)).collect();
+        let wave: Vec<f64> = (0..nb).map(|j| (j as f64 + 1.0) * PI / l).collect();
+        let update = |geo: &mut Geometry, z: &[Complex64]| {
+            for i in 0..na {
+                let x = geo.x[i];
+                let on = (0.0..=l).contains(&x);
+                geo.on[i] = on;
+                let row = i * nb..(i + 1) * nb;
+                if on {
+                    let mut p = z[i];
+                    for (j, (phi, dphi)) in geo.phi[row.clone()]
+                        .iter_mut()
+                        .zip(&mut geo.dphi[row.clone()])
+                        .enumerate()
+                    {
+                        *phi = p.im;
+                        *dphi = wave[j] * p.re;
+                        p *= z[i];
+                    }
+                } else {
+                    geo.phi[row.clone()].fill(0.0);
+                    geo.dphi[row].fill(0.0);
+                }
+            }
+            for t in 0..sys.tyres {
+                let (r, dr) = match self.road {
+                    Some(p) => p.eval(geo.x[sys.tyre_axle[t]]),
+                    None => (0.0, 0.0),
+                };
+                geo.road[t] = r;
+                geo.road_rate[t] = v * dr;
+            }
+        };
+        update(&mut geo, &z);
+        let mut state = sys.initial_state(self.loads, &geo);
+        let mut scratch = Scratch::new(nb);
+        let bridge = &sys.bridge;
+        let outputs = |q: &[f64], qdd: &[f64]| {
+            let mut u = 0.0;
+            let mut e = 0.0;
+            let mut a = 0.0;
+            for j in 0..nb {
+                u += bridge.phi_mid[j] * q[j];
+                e += bridge.strain_mid[j] * q[j];
+                a += bridge.phi_mid[j] * qdd[j];
+            }
+            (-u, e, a)
+        };
+        let (u, e, a) = outputs(&state.q, &state.qdd);
+        recorder.record(&Sample {
+            time: 0.0,
+            deflection: u,
+            strain: e,
+            acceleration: a,
+            x: &geo.x,
+            on: &geo.on,
+            force: &state.force,
+            road: &geo.road,
+        });
+        for n in 1..=self.steps {
+            let t = n as f64 * dt;
+            let resync = n % 1024 == 0;
+            for i in 0..na {
+                geo.x[i] = start[i] + v * t;
+                z[i] = if resync { phasor(geo.x[i]) } else { z[i] * rot };
+            }
+            update(&mut geo, &z);
+            scheme.step(sys, self.loads, &geo, &mut state, &mut scratch);
+            let (u, e, a) = outputs(&state.q, &state.qdd);
+            recorder.record(&Sample {
+                time: t,
+                deflection: u,
+                strain: e,
+                acceleration: a,
+                x: &geo.x,
+                on: &geo.on,
+                force: &state.force,
+                road: &geo.road,
+            });
+        }
+        let finite = state.q.iter().chain(state.u.iter()).all(|v| v.is_finite());
+        if finite {
+            Ok(())
+        } else {
+            Err(SimulationError(
+                "the integration diverged (non-finite state); use a smaller solver.time_step or \
+                 the coupled scheme"
+                    .into(),
+            ))
+        }
+    }
+}

@@ -1,0 +1,219 @@
+//! Observers of a crossing: the summary maxima (always) and the full time history (on request).
+
+use super::bridge::Bridge;
+use super::coupling::MAX_TYRES;
+use serde::Serialize;
+
+/// What a recorder sees after each step (and at t = 0).
+#[derive(Debug, Clone, Copy)]
+pub struct Sample<'a> {
+    /// Time since the start (s).
+    pub time: f64,
+    /// Mid-span deflection (m, positive downward).
+    pub deflection: f64,
+    /// Mid-span bottom-fibre strain (-, positive in tension).
+    pub strain: f64,
+    /// Mid-span acceleration (m/s², positive upward).
+    pub acceleration: f64,
+    /// Axle positions (m, from the left support).
+    pub x: &'a [f64],
+    /// Whether each axle is on the deck.
+    pub on: &'a [bool],
+    /// Downward force of each axle (N).
+    pub force: &'a [f64],
+    /// Road height under each tyre (m).
+    pub road: &'a [f64; MAX_TYRES],
+}
+
+/// Something that observes a crossing step by step.
+pub trait Recorder {
+    /// Called with the state at t = 0 and after every step.
+    fn record(&mut self, sample: &Sample<'_>);
+}
+
+impl<A: Recorder, B: Recorder> Recorder for (A, B) {
+    fn record(&mut self, sample: &Sample<'_>) {
+        self.0.record(sample);
+        self.1.record(sample);
+    }
+}
+
+/// Running maxima and tyre-force statistics of a crossing.
+#[derive(Debug, Clone)]
+pub struct SummaryRecorder {
+    /// Largest mid-span deflection (m, downward).
+    pub max_deflection: f64,
+    /// When it occurred (s).
+    pub max_deflection_time: f64,
+    /// Largest mid-span strain (-).
+    pub max_strain: f64,
+    /// Largest |mid-span acceleration| (m/s²).
+    pub max_acceleration: f64,
+    /// Per axle, while on the deck: peak force (N).
+    pub peak_force: Vec<f64>,
+    /// Per axle, while on the deck: least force (N).
+    pub min_force: Vec<f64>,
+    sum: Vec<f64>,
+    sum_sq: Vec<f64>,
+    count: Vec<usize>,
+    /// Least axle force over the whole run, approach included (N).
+    pub min_force_overall: f64,
+    /// Samples taken.
+    pub samples: usize,
+}
+
+impl SummaryRecorder {
+    /// A recorder for `axles` axles.
+    pub fn new(axles: usize) -> Self {
+        Self {
+            max_deflection: f64::NEG_INFINITY,
+            max_deflection_time: 0.0,
+            max_strain: f64::NEG_INFINITY,
+            max_acceleration: 0.0,
+            peak_force: vec![f64::NEG_INFINITY; axles],
+            min_force: vec![f64::INFINITY; axles],
+            sum: vec![0.0; axles],
+            sum_sq: vec![0.0; axles],
+            count: vec![0; axles],
+            min_force_overall: f64::INFINITY,
+            samples: 0,
+        }
+    }
+
+    /// Dynamic load coefficient per axle: standard deviation of its force while on the deck over
+    /// its static load (-); 0 for an axle that never reached the deck.
+    pub fn dynamic_load_coefficients(&self, weights: &[f64]) -> Vec<f64> {
+        (0..weights.len())
+            .map(|i| {
+                let n = self.count[i] as f64;
+                if n < 2.0 {
+                    return 0.0;
+                }
+                let mean = self.sum[i] / n;
+                let var = (self.sum_sq[i] / n - mean * mean).max(0.0);
+                var.sqrt() / weights[i]
+            })
+            .collect()
+    }
+}
+
+impl Recorder for SummaryRecorder {
+    #[inline]
+    fn record(&mut self, s: &Sample<'_>) {
+        self.samples += 1;
+        if s.deflection > self.max_deflection {
+            self.max_deflection = s.deflection;
+            self.max_deflection_time = s.time;
+        }
+        self.max_strain = self.max_strain.max(s.strain);
+        self.max_acceleration = self.max_acceleration.max(s.acceleration.abs());
+        for (i, &p) in s.force.iter().enumerate() {
+            self.min_force_overall = self.min_force_overall.min(p);
+            if s.on[i] {
+                self.peak_force[i] = self.peak_force[i].max(p);
+                self.min_force[i] = self.min_force[i].min(p);
+                self.sum[i] += p;
+                self.sum_sq[i] += p * p;
+                self.count[i] += 1;
+            }
+        }
+    }
+}
+
+/// Time histories of one crossing (physics.md §5).
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct TimeHistory {
+    /// Time (s).
+    pub time: Vec<f64>,
+    /// Mid-span deflection (m, positive downward).
+    pub deflection: Vec<f64>,
+    /// Quasi-static mid-span deflection under the static axle loads (m, positive downward).
+    pub static_deflection: Vec<f64>,
+    /// Mid-span bottom-fibre strain (-).
+    pub strain: Vec<f64>,
+    /// Mid-span acceleration (m/s², upward).
+    pub acceleration: Vec<f64>,
+    /// Downward force of each axle (N), axle-major.
+    pub axle_force: Vec<Vec<f64>>,
+    /// Road height under each tyre (m), tyre-major.
+    pub road: Vec<Vec<f64>>,
+}
+
+impl TimeHistory {
+    /// The history as CSV text: one row per sample, a header naming each column with its unit.
+    pub fn to_csv(&self) -> String {
+        use std::fmt::Write;
+        let mut out =
+            String::from("time_s,deflection_m,static_deflection_m,strain,acceleration_m_s2");
+        for i in 0..self.axle_force.len() {
+            let _ = write!(out, ",axle{}_force_n", i + 1);
+        }
+        for i in 0..self.road.len() {
+            let _ = write!(out, ",road{}_m", i + 1);
+        }
+        out.push('\n');
+        for n in 0..self.time.len() {
+            let _ = write!(
+                out,
+                "{},{},{},{},{}",
+                self.time[n],
+                self.deflection[n],
+                self.static_deflection[n],
+                self.strain[n],
+                self.acceleration[n]
+            );
+            for f in &self.axle_force {
+                let _ = write!(out, ",{}", f[n]);
+            }
+            for r in &self.road {
+                let _ = write!(out, ",{}", r[n]);
+            }
+            out.push('\n');
+        }
+        out
+    }
+}
+
+/// Records every sample into a [`TimeHistory`].
+#[derive(Debug, Clone)]
+pub struct HistoryRecorder {
+    /// What has been recorded.
+    pub history: TimeHistory,
+    bridge: Bridge,
+    weights: Vec<f64>,
+    tyres: usize,
+}
+
+impl HistoryRecorder {
+    /// A recorder for a vehicle with static loads `weights` (N) and `tyres` tyres on `bridge`.
+    pub fn new(bridge: &Bridge, weights: &[f64], tyres: usize) -> Self {
+        Self {
+            history: TimeHistory {
+                axle_force: vec![Vec::new(); weights.len()],
+                road: vec![Vec::new(); tyres],
+                ..TimeHistory::default()
+            },
+            bridge: bridge.clone(),
+            weights: weights.to_vec(),
+            tyres,
+        }
+    }
+}
+
+impl Recorder for HistoryRecorder {
+    fn record(&mut self, s: &Sample<'_>) {
+        let h = &mut self.history;
+        h.time.push(s.time);
+        h.deflection.push(s.deflection);
+        h.static_deflection
+            .push(-self.bridge.static_midspan(s.x, &self.weights).0);
+        h.strain.push(s.strain);
+        h.acceleration.push(s.acceleration);
+        for (f, p) in h.axle_force.iter_mut().zip(s.force) {
+            f.push(*p);
+        }
+        for (r, v) in h.road.iter_mut().zip(&s.road[..self.tyres]) {
+            r.push(*v);
+        }
+    }
+}

@@ -1,0 +1,237 @@
+//! A random road as a sum of harmonics (paper eqs. 15–16), turned into a sampled profile once
+//! per run with one complex FFT per quantity instead of `steps x axles x N_d` cosines.
+//!
+//! In road coordinates `xi = x - x_ref` (`x_ref` = the front axle's position at t = 0) the road
+//! is `r(xi) = sum_k C_k cos(kappa_k xi + Phi_k)` with `kappa_k = kappa_0 + k dkappa`: the
+//! temporal grid at speed v gives `kappa_k = omega_k / v`, so the front axle sees
+//! `r(t) = sum C_k cos(omega_k t + Phi_k)` and axle i, `s_i` behind it, sees `r(t - s_i / v)`.
+//! With the spacing `h = 2 pi / (N dkappa)`, `r(xi_lo + m h) = Re[e^{i kappa_0 xi_m} E_m]` where
+//! `E = IFFT(C_k e^{i (Phi_k + k dkappa xi_lo)})`, exactly at the nodes; the slope uses the
+//! coefficients times `i kappa_k`, and the tyre envelope multiplies each by `sinc(kappa_k a / 2)`.
+
+use super::envelope::harmonic_factor;
+use super::profile::SampledProfile;
+use super::psd::RoadPsd;
+use crate::scenario::Formulation;
+use rustfft::num_complex::Complex64;
+use rustfft::{Fft, FftPlanner};
+use std::f64::consts::PI;
+use std::sync::Arc;
+
+/// A harmonic road on a fixed grid, prepared for many runs.
+#[derive(Clone)]
+pub struct HarmonicRoad {
+    formulation: Formulation,
+    /// First grid point: `omega_l` (rad/s) or `n_min` (cycles/m).
+    lo: f64,
+    /// Grid step: `Delta omega` (rad/s) or `Delta n` (cycles/m).
+    step: f64,
+    count: usize,
+    waviness: f64,
+    /// `beta_k` at v = 1 m/s (m): `sqrt(S_FF(omega_k) Delta omega)` or `sqrt(G_d(n_k) Delta n)`.
+    base: Vec<f64>,
+    envelope: f64,
+    fft: Arc<dyn Fft<f64>>,
+}
+
+impl std::fmt::Debug for HarmonicRoad {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("HarmonicRoad")
+            .field("formulation", &self.formulation)
+            .field("lo", &self.lo)
+            .field("step", &self.step)
+            .field("count", &self.count)
+            .field("envelope", &self.envelope)
+            .field("fft_len", &self.fft.len())
+            .finish()
+    }
+}
+
+impl HarmonicRoad {
+    /// A road with `count` harmonics from `lo` to `hi` (rad/s for the temporal formulation,
+    /// cycles/m for the spatial one), PSD `psd`, envelope window `envelope` (m).
+    pub fn new(
+        formulation: Formulation,
+        lo: f64,
+        hi: f64,
+        count: usize,
+        psd: RoadPsd,
+        envelope: f64,
+    ) -> Self {
+        let step = (hi - lo) / count as f64;
+        let base = (0..count)
+            .map(|k| {
+                let g = lo + k as f64 * step;
+                match formulation {
+                    Formulation::Temporal => (psd.temporal(g, 1.0) * step).sqrt(),
+                    Formulation::Spatial => (psd.spatial(g) * step).sqrt(),
+                }
+            })
+            .collect();
+        // Samples per shortest wavelength >= 4 (>= 5.6 on the paper's grid): the Hermite
+        // lookup is then within 0.5 % of the shortest, smallest harmonic.
+        let need = (4.0 * (lo / step + count as f64)).ceil() as usize;
+        let n = need.max(2 * count).max(64).next_power_of_two();
+        let fft = FftPlanner::new().plan_fft_inverse(n);
+        Self {
+            formulation,
+            lo,
+            step,
+            count,
+            waviness: psd.waviness,
+            base,
+            envelope,
+            fft,
+        }
+    }
+
+    /// Number of harmonics.
+    pub fn count(&self) -> usize {
+        self.count
+    }
+
+    /// The formulation of the grid.
+    pub fn formulation(&self) -> Formulation {
+        self.formulation
+    }
+
+    /// First grid point and step (rad/s or cycles/m).
+    pub fn grid(&self) -> (f64, f64) {
+        (self.lo, self.step)
+    }
+
+    /// Highest spatial frequency seen by the tyres (cycles/m) at speed `v` (m/s).
+    pub fn n_max(&self, v: f64) -> f64 {
+        let hi = self.lo + self.count as f64 * self.step;
+        match self.formulation {
+            Formulation::Temporal => hi / (2.0 * PI * v),
+            Formulation::Spatial => hi,
+        }
+    }
+
+    /// Wavenumbers `kappa_0` and `dkappa` (rad/m) at speed `v` (m/s).
+    pub fn wavenumbers(&self, v: f64) -> (f64, f64) {
+        match self.formulation {
+            Formulation::Temporal => (self.lo / v, self.step / v),
+            Formulation::Spatial => (2.0 * PI * self.lo, 2.0 * PI * self.step),
+        }
+    }
+
+    /// `beta_k(v)` (m): the Rayleigh scale of harmonic k at speed `v` (m/s).
+    pub fn beta(&self, k: usize, v: f64) -> f64 {
+        self.base[k] * self.speed_scale(v)
+    }
+
+    fn speed_scale(&self, v: f64) -> f64 {
+        match self.formulation {
+            Formulation::Temporal => v.powf(0.5 * (self.waviness - 1.0)),
+            Formulation::Spatial => 1.0,
+        }
+    }
+
+    /// The road `sum_k beta_k(v) U_k cos(kappa_k (x - x_ref) + Phi_k)`, enveloped, sampled over
+    /// `[lo, hi]` (m, bridge coordinates), from standard Rayleigh variates `rayleigh` and phases
+    /// `phases` (rad), one per harmonic.
+    pub fn profile(
+        &self,
+        v: f64,
+        rayleigh: &[f64],
+        phases: &[f64],
+        x_ref: f64,
+        lo: f64,
+        hi: f64,
+    ) -> SampledProfile {
+        let n = self.fft.len();
+        let (k0, dk) = self.wavenumbers(v);
+        let h = 2.0 * PI / (n as f64 * dk);
+        let xi_lo = lo - x_ref;
+        let scale = self.speed_scale(v);
+        let mut a = vec![Complex64::new(0.0, 0.0); n];
+        let mut b = vec![Complex64::new(0.0, 0.0); n];
+        for k in 0..self.count {
+            let kappa = k0 + k as f64 * dk;
+            let mut amp = self.base[k] * scale * rayleigh[k];
+            if self.envelope > 0.0 {
+                amp *= harmonic_factor(kappa, self.envelope);
+            }
+            let (s, c) = (phases[k] + k as f64 * dk * xi_lo).sin_cos();
+            a[k] = Complex64::new(amp * c, amp * s);
+            b[k] = Complex64::new(-kappa * amp * s, kappa * amp * c);
+        }
+        let mut scratch = vec![Complex64::new(0.0, 0.0); self.fft.get_inplace_scratch_len()];
+        self.fft.process_with_scratch(&mut a, &mut scratch);
+        self.fft.process_with_scratch(&mut b, &mut scratch);
+        let samples = ((hi - lo) / h).ceil() as usize + 2;
+        let mut height = Vec::with_capacity(samples);
+        let mut slope = Vec::with_capacity(samples);
+        let (rs, rc) = (k0 * h).sin_cos();
+        let rot = Complex64::new(rc, rs);
+        let mut w = Complex64::new(0.0, 0.0);
+        for m in 0..samples {
+            if m % 1024 == 0 {
+                let (s, c) = (k0 * (xi_lo + m as f64 * h)).sin_cos();
+                w = Complex64::new(c, s);
+            }
+            let i = m % n;
+            height.push((w * a[i]).re);
+            slope.push((w * b[i]).re);
+            w *= rot;
+        }
+        SampledProfile {
+            x0: lo,
+            h,
+            height,
+            slope,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fft_profile_equals_the_direct_cosine_sum() {
+        // Second method: the plain sum of cosines and its derivative.
+        let psd = RoadPsd {
+            gd_n0: 64e-6,
+            waviness: 2.0,
+        };
+        let road = HarmonicRoad::new(Formulation::Temporal, 1.74, 75.54, 710, psd, 0.24);
+        let v = 25.0;
+        let u: Vec<f64> = (0..710)
+            .map(|k| 0.5 + (k as f64 * 0.37).sin().abs())
+            .collect();
+        let phi: Vec<f64> = (0..710).map(|k| (k as f64 * 1.93) % (2.0 * PI)).collect();
+        let x_ref = -10.0;
+        let p = road.profile(v, &u, &phi, x_ref, -23.0, 45.0);
+        let (k0, dk) = road.wavenumbers(v);
+        let direct = |x: f64| {
+            let mut r = 0.0;
+            let mut d = 0.0;
+            for k in 0..710 {
+                let kappa = k0 + k as f64 * dk;
+                let c = road.beta(k, v) * u[k] * harmonic_factor(kappa, 0.24);
+                let arg = kappa * (x - x_ref) + phi[k];
+                r += c * arg.cos();
+                d -= c * kappa * arg.sin();
+            }
+            (r, d)
+        };
+        let rms = (p.height.iter().map(|r| r * r).sum::<f64>() / p.height.len() as f64).sqrt();
+        let srms = (p.slope.iter().map(|r| r * r).sum::<f64>() / p.slope.len() as f64).sqrt();
+        // At the nodes the FFT is exact.
+        for m in [0, 17, 100] {
+            let (r, d) = direct(p.x0 + m as f64 * p.h);
+            assert!((p.height[m] - r).abs() < 1e-9 * rms);
+            assert!((p.slope[m] - d).abs() < 1e-9 * srms);
+        }
+        // Between nodes the Hermite lookup is within a fraction of a percent of the rms.
+        for x in [-20.1234, -3.3, 0.77, 12.5, 39.99] {
+            let (r, d) = direct(x);
+            let (pr, pd) = p.eval(x);
+            assert!((pr - r).abs() < 2e-3 * rms, "{pr} vs {r}");
+            assert!((pd - d).abs() < 2e-2 * srms, "{pd} vs {d}");
+        }
+    }
+}

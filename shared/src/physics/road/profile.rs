@@ -1,0 +1,126 @@
+//! A road profile sampled on a uniform grid, with heights and slopes at the nodes, looked up by
+//! cubic Hermite interpolation (exact to `O(h^4)` in height, `O(h^3)` in slope). Every road kind
+//! is reduced to this once per run, so the time loop pays a few flops per axle per step.
+
+/// Heights and slopes at `x0 + i h`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SampledProfile {
+    /// Position of sample 0 (m, bridge coordinates: 0 at the left support).
+    pub x0: f64,
+    /// Spacing (m).
+    pub h: f64,
+    /// Heights (m, positive upward).
+    pub height: Vec<f64>,
+    /// Slopes `dr/dx` (-).
+    pub slope: Vec<f64>,
+}
+
+impl SampledProfile {
+    /// Height (m) and slope (-) at `x` (m); level continuation outside the samples.
+    #[inline]
+    pub fn eval(&self, x: f64) -> (f64, f64) {
+        let s = (x - self.x0) / self.h;
+        let last = self.height.len() - 1;
+        if s <= 0.0 {
+            return (self.height[0], 0.0);
+        }
+        if s >= last as f64 {
+            return (self.height[last], 0.0);
+        }
+        let i = s as usize;
+        let t = s - i as f64;
+        let (y0, y1) = (self.height[i], self.height[i + 1]);
+        let (d0, d1) = (self.slope[i] * self.h, self.slope[i + 1] * self.h);
+        let t2 = t * t;
+        let t3 = t2 * t;
+        let r = (2.0 * t3 - 3.0 * t2 + 1.0) * y0
+            + (t3 - 2.0 * t2 + t) * d0
+            + (-2.0 * t3 + 3.0 * t2) * y1
+            + (t3 - t2) * d1;
+        let dr = ((6.0 * t2 - 6.0 * t) * (y0 - y1)
+            + (3.0 * t2 - 4.0 * t + 1.0) * d0
+            + (3.0 * t2 - 2.0 * t) * d1)
+            / self.h;
+        (r, dr)
+    }
+
+    /// Heights only, from linear interpolation of measured samples `(x, r)` onto a grid of
+    /// spacing `h` over `[lo, hi]`, smoothed by a moving average of length `envelope` (m), with
+    /// slopes by central differences.
+    pub fn from_measured(x: &[f64], r: &[f64], lo: f64, hi: f64, h: f64, envelope: f64) -> Self {
+        let n = ((hi - lo) / h).ceil() as usize + 1;
+        let mut j = 0;
+        let raw: Vec<f64> = (0..n)
+            .map(|i| {
+                let p = lo + i as f64 * h;
+                if p <= x[0] {
+                    return r[0];
+                }
+                if p >= x[x.len() - 1] {
+                    return r[r.len() - 1];
+                }
+                while x[j + 1] < p {
+                    j += 1;
+                }
+                let t = (p - x[j]) / (x[j + 1] - x[j]);
+                r[j] + t * (r[j + 1] - r[j])
+            })
+            .collect();
+        let height = super::envelope::moving_average(&raw, h, envelope);
+        let slope = (0..n)
+            .map(|i| {
+                let (a, b) = (i.saturating_sub(1), (i + 1).min(n - 1));
+                if a == b {
+                    0.0
+                } else {
+                    (height[b] - height[a]) / ((b - a) as f64 * h)
+                }
+            })
+            .collect();
+        Self {
+            x0: lo,
+            h,
+            height,
+            slope,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hermite_lookup_reproduces_a_cubic_exactly() {
+        let f = |x: f64| 0.1 * x * x * x - 0.4 * x * x + x - 2.0;
+        let df = |x: f64| 0.3 * x * x - 0.8 * x + 1.0;
+        let h = 0.5;
+        let p = SampledProfile {
+            x0: -1.0,
+            h,
+            height: (0..20).map(|i| f(-1.0 + i as f64 * h)).collect(),
+            slope: (0..20).map(|i| df(-1.0 + i as f64 * h)).collect(),
+        };
+        for x in [-0.9, 0.123, 3.7, 8.2] {
+            let (r, dr) = p.eval(x);
+            assert!((r - f(x)).abs() < 1e-12 && (dr - df(x)).abs() < 1e-12);
+        }
+        assert_eq!(p.eval(-5.0), (f(-1.0), 0.0));
+    }
+
+    #[test]
+    fn measured_samples_are_interpolated_linearly() {
+        let p = SampledProfile::from_measured(
+            &[0.0, 1.0, 3.0],
+            &[0.0, 0.01, -0.01],
+            -1.0,
+            4.0,
+            0.01,
+            0.0,
+        );
+        assert!((p.eval(0.5).0 - 0.005).abs() < 1e-9);
+        assert!((p.eval(2.0).0 - 0.0).abs() < 1e-9);
+        assert!((p.eval(3.5).0 + 0.01).abs() < 1e-12);
+        assert!((p.eval(-0.5).0).abs() < 1e-12);
+    }
+}
