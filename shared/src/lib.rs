@@ -9,6 +9,7 @@
 //!
 //! No I/O lives here: no threads, no sockets, no database. The binaries are the edges.
 
+pub mod api;
 pub mod batch;
 pub mod physics;
 pub mod scenario;

@@ -1,0 +1,148 @@
+//! The SQLite store: one writer thread owns the read-write connection and commits requests in
+//! groups; readers use connections of their own, so polling never waits behind a commit.
+//!
+//! WAL journal, `busy_timeout`, foreign keys, and `synchronous = FULL` by default: a write is
+//! answered only after its group is committed, so nothing acknowledged is lost even on power loss.
+
+mod readers;
+mod writer;
+
+pub use readers::Readers;
+pub use writer::Writer;
+
+use rusqlite::Connection;
+use rusqlite_migration::{Migrations, M};
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+/// The schema, as numbered migrations applied in order; a database of an older version is
+/// migrated forward, never recreated.
+const MIGRATIONS: &[M<'static>] = &[M::up(include_str!("../../../migrations/0001_queue.sql"))];
+
+/// How long a connection waits for a lock held by another before giving up.
+const BUSY_TIMEOUT: Duration = Duration::from_secs(10);
+
+/// A failure of the database itself (not of a request).
+#[derive(Debug, thiserror::Error)]
+pub enum StoreError {
+    /// SQLite refused a statement or the file could not be used.
+    #[error("database error: {0}")]
+    Sqlite(#[from] rusqlite::Error),
+    /// The schema could not be brought to the current version.
+    #[error("database migration failed: {0}")]
+    Migration(#[from] rusqlite_migration::Error),
+    /// The transaction that held the request could not begin or commit.
+    #[error("database error: {0}")]
+    Group(String),
+    /// The writer thread has stopped (the server is shutting down).
+    #[error("the database writer has stopped")]
+    Closed,
+}
+
+/// How hard SQLite syncs a commit to disk.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Synchronous {
+    /// Every commit reaches the disk before it is acknowledged (survives power loss).
+    Full,
+    /// Commits survive a crash of the process but maybe not a power loss (faster).
+    Normal,
+}
+
+/// The database: its writer and its readers.
+#[derive(Clone)]
+pub struct Store {
+    /// Serialised writes, committed in groups.
+    pub writer: Writer,
+    /// Read-only connections.
+    pub readers: Readers,
+}
+
+impl Store {
+    /// Opens (creating if absent) and migrates the database at `path`, and starts its writer.
+    pub fn open(path: &Path, synchronous: Synchronous) -> Result<Store, StoreError> {
+        let mut conn = Connection::open(path)?;
+        configure(&conn, synchronous)?;
+        Migrations::from_slice(MIGRATIONS).to_latest(&mut conn)?;
+        let readers = Readers::new(PathBuf::from(path));
+        Ok(Store {
+            writer: Writer::start(conn),
+            readers,
+        })
+    }
+}
+
+/// Applies the connection settings every connection of the store shares.
+fn configure(conn: &Connection, synchronous: Synchronous) -> Result<(), rusqlite::Error> {
+    conn.busy_timeout(BUSY_TIMEOUT)?;
+    conn.pragma_update(None, "journal_mode", "WAL")?;
+    conn.pragma_update(
+        None,
+        "synchronous",
+        match synchronous {
+            Synchronous::Full => "FULL",
+            Synchronous::Normal => "NORMAL",
+        },
+    )?;
+    conn.pragma_update(None, "foreign_keys", "ON")?;
+    Ok(())
+}
+
+/// A migrated in-memory database, for unit tests of the queue's SQL.
+#[cfg(test)]
+pub fn memory() -> Connection {
+    let mut conn = Connection::open_in_memory().unwrap();
+    conn.pragma_update(None, "foreign_keys", "ON").unwrap();
+    Migrations::from_slice(MIGRATIONS)
+        .to_latest(&mut conn)
+        .unwrap();
+    conn
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn migrations_are_valid() {
+        Migrations::from_slice(MIGRATIONS).validate().unwrap();
+    }
+
+    #[tokio::test]
+    async fn reopening_keeps_the_data_and_the_schema_version() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("vbi.sqlite");
+        {
+            let store = Store::open(&path, Synchronous::Full).unwrap();
+            store
+                .writer
+                .write(|c| {
+                    c.execute(
+                        "INSERT INTO workers (id, first_seen, last_seen) VALUES ('w', 1, 2)",
+                        [],
+                    )
+                    .map_err(StoreError::from)
+                })
+                .await
+                .unwrap();
+        }
+        let store = Store::open(&path, Synchronous::Full).unwrap();
+        let n: i64 = store
+            .readers
+            .read(|c| {
+                c.query_row("SELECT COUNT(*) FROM workers", [], |r| r.get(0))
+                    .map_err(StoreError::from)
+            })
+            .await
+            .unwrap();
+        assert_eq!(n, 1);
+        let version: i64 = store
+            .readers
+            .read(|c| {
+                c.query_row("PRAGMA user_version", [], |r| r.get(0))
+                    .map_err(StoreError::from)
+            })
+            .await
+            .unwrap();
+        assert_eq!(version, MIGRATIONS.len() as i64);
+    }
+}

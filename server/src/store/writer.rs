@@ -1,0 +1,248 @@
+//! The one writer: a thread that owns the read-write connection and commits queued requests
+//! together (group commit), answering each only after the commit that holds it.
+//!
+//! Each request runs inside its own savepoint, so one that fails is rolled back alone while the
+//! others of its group commit. One fsync then serves a whole group, which is what lets many
+//! workers report at once without each paying for a sync of its own.
+
+use super::StoreError;
+use rusqlite::Connection;
+use std::sync::mpsc;
+use tokio::sync::oneshot;
+
+/// Most requests committed in one transaction.
+const MAX_GROUP: usize = 256;
+
+/// Runs a request on the connection and returns how to answer it once the group's commit
+/// outcome is known (`None` = committed).
+type Job = Box<dyn FnOnce(Result<&Connection, &StoreError>) -> Reply + Send>;
+/// Answers a request with the outcome of its group's commit.
+type Reply = Box<dyn FnOnce(Option<&StoreError>) + Send>;
+
+enum Message {
+    Job(Job),
+    /// Copies the WAL into the database file (at shutdown), outside any transaction.
+    Checkpoint(oneshot::Sender<Result<(), StoreError>>),
+}
+
+/// A handle to the writer thread; clones share it. The thread ends when every handle is gone.
+#[derive(Clone)]
+pub struct Writer {
+    sender: mpsc::Sender<Message>,
+}
+
+impl Writer {
+    /// Starts the writer thread on `conn`.
+    pub fn start(conn: Connection) -> Writer {
+        let (sender, receiver) = mpsc::channel();
+        std::thread::Builder::new()
+            .name("vbi-db-writer".into())
+            .spawn(move || run(conn, receiver))
+            .expect("spawning the database writer thread");
+        Writer { sender }
+    }
+
+    /// Runs `f` in the writer's next transaction and returns its value once committed. If `f`
+    /// fails, its changes are rolled back and the error returned.
+    pub async fn write<R, E>(
+        &self,
+        f: impl FnOnce(&Connection) -> Result<R, E> + Send + 'static,
+    ) -> Result<R, E>
+    where
+        R: Send + 'static,
+        E: From<StoreError> + Send + 'static,
+    {
+        let receiver = self.submit(f)?;
+        receiver.await.unwrap_or(Err(E::from(StoreError::Closed)))
+    }
+
+    /// [`Writer::write`] for a thread outside the async runtime (the embedded workers).
+    pub fn write_blocking<R, E>(
+        &self,
+        f: impl FnOnce(&Connection) -> Result<R, E> + Send + 'static,
+    ) -> Result<R, E>
+    where
+        R: Send + 'static,
+        E: From<StoreError> + Send + 'static,
+    {
+        let receiver = self.submit(f)?;
+        receiver
+            .blocking_recv()
+            .unwrap_or(Err(E::from(StoreError::Closed)))
+    }
+
+    /// Checkpoints the WAL into the main database file.
+    pub async fn checkpoint(&self) -> Result<(), StoreError> {
+        let (tx, rx) = oneshot::channel();
+        self.sender
+            .send(Message::Checkpoint(tx))
+            .map_err(|_| StoreError::Closed)?;
+        rx.await.unwrap_or(Err(StoreError::Closed))
+    }
+
+    fn submit<R, E>(
+        &self,
+        f: impl FnOnce(&Connection) -> Result<R, E> + Send + 'static,
+    ) -> Result<oneshot::Receiver<Result<R, E>>, E>
+    where
+        R: Send + 'static,
+        E: From<StoreError> + Send + 'static,
+    {
+        let (tx, rx) = oneshot::channel();
+        let job: Job = Box::new(move |conn| {
+            let outcome: Result<R, E> = match conn {
+                Ok(conn) => in_savepoint(conn, f),
+                Err(e) => Err(E::from(StoreError::Group(e.to_string()))),
+            };
+            Box::new(move |commit: Option<&StoreError>| {
+                let answer = match commit {
+                    None => outcome,
+                    Some(e) => Err(E::from(StoreError::Group(e.to_string()))),
+                };
+                let _ = tx.send(answer);
+            })
+        });
+        self.sender
+            .send(Message::Job(job))
+            .map_err(|_| E::from(StoreError::Closed))?;
+        Ok(rx)
+    }
+}
+
+/// Runs `f` inside a savepoint, rolling back its changes alone when it fails.
+fn in_savepoint<R, E: From<StoreError>>(
+    conn: &Connection,
+    f: impl FnOnce(&Connection) -> Result<R, E>,
+) -> Result<R, E> {
+    conn.execute_batch("SAVEPOINT request")
+        .map_err(|e| E::from(e.into()))?;
+    let outcome = f(conn);
+    let end = if outcome.is_ok() {
+        "RELEASE request"
+    } else {
+        "ROLLBACK TO request; RELEASE request"
+    };
+    conn.execute_batch(end).map_err(|e| E::from(e.into()))?;
+    outcome
+}
+
+fn run(conn: Connection, receiver: mpsc::Receiver<Message>) {
+    let mut pending = None;
+    loop {
+        let first = match pending.take() {
+            Some(message) => message,
+            None => match receiver.recv() {
+                Ok(message) => message,
+                Err(_) => break,
+            },
+        };
+        let mut jobs = match first {
+            Message::Job(job) => vec![job],
+            Message::Checkpoint(reply) => {
+                let result = conn
+                    .execute_batch("PRAGMA wal_checkpoint(TRUNCATE)")
+                    .map_err(StoreError::from);
+                let _ = reply.send(result);
+                continue;
+            }
+        };
+        while jobs.len() < MAX_GROUP {
+            match receiver.try_recv() {
+                Ok(Message::Job(job)) => jobs.push(job),
+                Ok(checkpoint) => {
+                    pending = Some(checkpoint);
+                    break;
+                }
+                Err(_) => break,
+            }
+        }
+        commit_group(&conn, jobs);
+    }
+    // Last handle gone: leave a compact database behind.
+    let _ = conn.execute_batch("PRAGMA wal_checkpoint(TRUNCATE)");
+}
+
+fn commit_group(conn: &Connection, jobs: Vec<Job>) {
+    if let Err(e) = conn.execute_batch("BEGIN IMMEDIATE") {
+        let e = StoreError::from(e);
+        for job in jobs {
+            job(Err(&e))(Some(&e));
+        }
+        return;
+    }
+    let replies: Vec<Reply> = jobs.into_iter().map(|job| job(Ok(conn))).collect();
+    match conn.execute_batch("COMMIT") {
+        Ok(()) => replies.into_iter().for_each(|reply| reply(None)),
+        Err(e) => {
+            tracing::error!(error = %e, "commit failed; the group's requests are refused");
+            let _ = conn.execute_batch("ROLLBACK");
+            let e = StoreError::from(e);
+            replies.into_iter().for_each(|reply| reply(Some(&e)));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn writer() -> Writer {
+        let conn = Connection::open_in_memory().unwrap();
+        conn.execute_batch("CREATE TABLE t (x INTEGER PRIMARY KEY)")
+            .unwrap();
+        Writer::start(conn)
+    }
+
+    #[tokio::test]
+    async fn a_failing_request_rolls_back_alone() {
+        let w = writer();
+        let ok = w.write(|c| {
+            c.execute("INSERT INTO t VALUES (1)", [])
+                .map_err(StoreError::from)
+        });
+        let bad = w.write(|c| -> Result<(), StoreError> {
+            c.execute("INSERT INTO t VALUES (2)", [])?;
+            c.execute("INSERT INTO t VALUES (1)", [])?; // duplicate key: the request fails
+            Ok(())
+        });
+        let (ok, bad) = tokio::join!(ok, bad);
+        assert!(ok.is_ok());
+        assert!(bad.is_err());
+        let rows: Vec<i64> = w
+            .write(|c| -> Result<Vec<i64>, StoreError> {
+                let mut s = c.prepare("SELECT x FROM t ORDER BY x")?;
+                let rows = s.query_map([], |r| r.get(0))?;
+                Ok(rows.collect::<Result<_, _>>()?)
+            })
+            .await
+            .unwrap();
+        assert_eq!(rows, vec![1], "row 2 of the failed request must be rolled back");
+    }
+
+    #[test]
+    fn concurrent_requests_all_commit() {
+        let w = writer();
+        let threads: Vec<_> = (0..8)
+            .map(|i| {
+                let w = w.clone();
+                std::thread::spawn(move || {
+                    for j in 0..50 {
+                        w.write_blocking(move |c| {
+                            c.execute("INSERT INTO t VALUES (?1)", [i * 1000 + j])
+                                .map_err(StoreError::from)
+                        })
+                        .unwrap();
+                    }
+                })
+            })
+            .collect();
+        threads.into_iter().for_each(|t| t.join().unwrap());
+        let n: i64 = w
+            .write_blocking(|c| {
+                c.query_row("SELECT COUNT(*) FROM t", [], |r| r.get(0))
+                    .map_err(StoreError::from)
+            })
+            .unwrap();
+        assert_eq!(n, 400);
+    }
+}

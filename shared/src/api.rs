@@ -1,0 +1,307 @@
+//! Wire types of the REST API between `vbi-server`, its clients and its workers.
+//!
+//! Pure serde types: the server and the worker both build on them, so a field renamed here is
+//! renamed on both sides at once. Study definitions and results are carried as the documents of
+//! [`crate::study`] (a definition as submitted JSON, results as `StudyResults`).
+
+use crate::batch::{BatchOutput, BatchSpec};
+use crate::validation::FieldError;
+use serde::{Deserialize, Serialize};
+use uuid::Uuid;
+
+/// Life cycle of a study.
+///
+/// `pending` (queued, nothing claimed yet) → `running` → `succeeded`, or `failed` (a batch kept
+/// failing), or via `cancelling` (cancel asked while batches were leased) → `cancelled`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(rename_all = "snake_case")]
+pub enum StudyState {
+    /// Accepted and queued; no batch claimed yet.
+    Pending,
+    /// At least one batch claimed.
+    Running,
+    /// Cancel requested; waiting for leased batches to be given up.
+    Cancelling,
+    /// Every batch done and the results aggregated.
+    Succeeded,
+    /// A batch failed `max_attempts` times, or aggregation failed; see `error`.
+    Failed,
+    /// Cancelled by a client.
+    Cancelled,
+}
+
+impl StudyState {
+    /// Every state, in life-cycle order.
+    pub const ALL: [StudyState; 6] = [
+        StudyState::Pending,
+        StudyState::Running,
+        StudyState::Cancelling,
+        StudyState::Succeeded,
+        StudyState::Failed,
+        StudyState::Cancelled,
+    ];
+
+    /// The state's name on the wire and in the database.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            StudyState::Pending => "pending",
+            StudyState::Running => "running",
+            StudyState::Cancelling => "cancelling",
+            StudyState::Succeeded => "succeeded",
+            StudyState::Failed => "failed",
+            StudyState::Cancelled => "cancelled",
+        }
+    }
+
+    /// Parses a state name as written by [`StudyState::as_str`].
+    pub fn parse(name: &str) -> Option<StudyState> {
+        StudyState::ALL.into_iter().find(|s| s.as_str() == name)
+    }
+
+    /// True once the study can change no more (succeeded, failed, cancelled).
+    pub fn is_finished(self) -> bool {
+        matches!(
+            self,
+            StudyState::Succeeded | StudyState::Failed | StudyState::Cancelled
+        )
+    }
+}
+
+/// Number of batches of a study in each batch state.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct BatchCounts {
+    /// Waiting to be claimed.
+    pub queued: u64,
+    /// Claimed by a worker whose lease has not expired.
+    pub leased: u64,
+    /// Result committed.
+    pub done: u64,
+    /// Failed `max_attempts` times.
+    pub failed: u64,
+    /// Dropped by a cancellation or by the failure of another batch.
+    pub cancelled: u64,
+}
+
+/// How far a study has come.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct Progress {
+    /// Batches by state.
+    pub batches: BatchCounts,
+    /// Model runs whose results are committed.
+    pub runs_done: u64,
+    /// Model runs of the whole study.
+    pub runs_total: u64,
+    /// `100 runs_done / runs_total` (percent).
+    pub percent: f64,
+    /// Runs committed per second over the recent window (runs/s).
+    pub runs_per_second: f64,
+    /// Estimated time to completion at the recent rate (s); absent until a rate is known.
+    pub eta_seconds: Option<f64>,
+    /// Workers holding a lease on a batch of this study.
+    pub active_workers: u64,
+}
+
+/// A study as the API shows it (`POST /v1/studies`, `GET /v1/studies/{id}`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct StudyStatus {
+    /// The study's id (a UUID, time-ordered).
+    pub id: Uuid,
+    /// The name given in the definition.
+    pub name: String,
+    /// Where the study is in its life cycle.
+    pub state: StudyState,
+    /// Work done and to do.
+    pub progress: Progress,
+    /// When the study was accepted (RFC 3339, UTC).
+    pub created_at: String,
+    /// When its first batch was claimed (RFC 3339, UTC).
+    pub started_at: Option<String>,
+    /// When it succeeded, failed or was cancelled (RFC 3339, UTC).
+    pub finished_at: Option<String>,
+    /// Why it failed, for a person.
+    pub error: Option<String>,
+    /// The definition as submitted.
+    #[cfg_attr(feature = "openapi", schema(value_type = Object))]
+    pub definition: serde_json::Value,
+}
+
+/// One page of `GET /v1/studies`, newest first.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct StudyList {
+    /// The studies of this page.
+    pub studies: Vec<StudyStatus>,
+    /// Pass as `page_token` to get the next page; absent on the last page.
+    pub next_page_token: Option<String>,
+}
+
+/// A worker asks for a batch (`POST /v1/leases`).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct LeaseRequest {
+    /// A name the worker chose for itself, unique among workers (host, process, thread).
+    pub worker: String,
+}
+
+/// A batch leased to a worker: everything it needs to compute it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct Lease {
+    /// The batch's id, used in the heartbeat and result URLs.
+    pub batch_id: i64,
+    /// The study the batch belongs to.
+    pub study_id: Uuid,
+    /// Fencing token: only requests carrying the current attempt are accepted.
+    pub attempt: u32,
+    /// Rows of one phase set to compute.
+    #[cfg_attr(feature = "openapi", schema(value_type = Object))]
+    pub spec: BatchSpec,
+    /// Seconds until the lease expires unless a heartbeat extends it (s).
+    pub lease_seconds: f64,
+    /// The study's definition as submitted; the worker regenerates the batch's inputs from it.
+    #[cfg_attr(feature = "openapi", schema(value_type = Object))]
+    pub definition: serde_json::Value,
+}
+
+/// A worker says it is still computing a batch (`POST /v1/batches/{id}/heartbeat`).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct Heartbeat {
+    /// The attempt of the lease being extended.
+    pub attempt: u32,
+    /// Model runs of this batch computed so far.
+    pub runs_done: u64,
+}
+
+/// The server's answer to a heartbeat.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct HeartbeatAnswer {
+    /// The study was cancelled or failed: stop and give the batch up.
+    pub cancel_requested: bool,
+    /// Seconds the lease now has left (s).
+    pub lease_seconds: f64,
+}
+
+/// A worker hands in a computed batch (`POST /v1/batches/{id}/result`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct ResultSubmission {
+    /// The attempt of the lease the result was computed under.
+    pub attempt: u32,
+    /// The outputs of every run of the batch.
+    #[cfg_attr(feature = "openapi", schema(value_type = Object))]
+    pub output: BatchOutput,
+}
+
+/// The server's acknowledgement of a committed result.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct ResultAck {
+    /// True when this exact result had already been committed (a retried submission).
+    pub duplicate: bool,
+}
+
+/// A worker reports that it could not compute a batch (`POST /v1/batches/{id}/failure`).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct FailureReport {
+    /// The attempt of the lease that failed.
+    pub attempt: u32,
+    /// What went wrong, for a person; becomes the study's error if the batch fails for good.
+    pub message: String,
+}
+
+/// A worker gives a batch back without counting a failure (`POST /v1/batches/{id}/release`),
+/// e.g. on SIGTERM or when told to cancel.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct Release {
+    /// The attempt of the lease given up.
+    pub attempt: u32,
+}
+
+/// A worker as the server has seen it (`GET /v1/workers`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct WorkerStatus {
+    /// The name the worker gave itself.
+    pub worker: String,
+    /// Its last lease, heartbeat or result (RFC 3339, UTC).
+    pub last_seen: String,
+    /// Batches whose results it handed in.
+    pub batches_done: u64,
+    /// Runs it handed in per second over the recent window (runs/s).
+    pub runs_per_second: f64,
+}
+
+/// The answer of `GET /v1/workers`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct WorkerList {
+    /// Every worker seen, most recently seen first.
+    pub workers: Vec<WorkerStatus>,
+}
+
+/// An RFC 9457 problem document (`application/problem+json`), the body of every error.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct Problem {
+    /// A stable URI reference naming the kind of problem (`/problems/invalid-definition`).
+    #[serde(rename = "type")]
+    pub kind: String,
+    /// A short summary of the kind of problem.
+    pub title: String,
+    /// The HTTP status code.
+    pub status: u16,
+    /// What went wrong in this occurrence, naming the field and what is allowed.
+    pub detail: String,
+    /// Every field error at once (empty for problems that are not about a document's fields).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    #[cfg_attr(feature = "openapi", schema(value_type = Vec<Object>))]
+    pub errors: Vec<FieldError>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn state_names_round_trip_and_match_serde() {
+        for state in StudyState::ALL {
+            assert_eq!(StudyState::parse(state.as_str()), Some(state));
+            let json = serde_json::to_string(&state).unwrap();
+            assert_eq!(json, format!("\"{}\"", state.as_str()));
+        }
+        assert_eq!(StudyState::parse("done"), None);
+    }
+
+    #[test]
+    fn problem_serialises_type_and_omits_empty_errors() {
+        let p = Problem {
+            kind: "/problems/not-found".into(),
+            title: "Not found".into(),
+            status: 404,
+            detail: "no study 1".into(),
+            errors: vec![],
+        };
+        let v = serde_json::to_value(&p).unwrap();
+        assert_eq!(v["type"], "/problems/not-found");
+        assert!(v.get("errors").is_none());
+    }
+
+    #[test]
+    fn submissions_refuse_unknown_fields() {
+        let err = serde_json::from_str::<Heartbeat>(r#"{"attempt":1,"runs_done":0,"x":1}"#);
+        assert!(err.is_err());
+    }
+}
