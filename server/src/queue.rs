@@ -308,10 +308,8 @@ pub fn heartbeat(
 ) -> Result<Beat, QueueError> {
     let row = lease_row(conn, batch_id)?;
     check_fence(&row, batch_id, attempt, now)?;
-    conn.prepare_cached(
-        "UPDATE batches SET lease_expires_at = ?2, runs_done = ?3 WHERE id = ?1",
-    )?
-    .execute(params![batch_id, now + leasing.lease_ms, runs_done as i64])?;
+    conn.prepare_cached("UPDATE batches SET lease_expires_at = ?2, runs_done = ?3 WHERE id = ?1")?
+        .execute(params![batch_id, now + leasing.lease_ms, runs_done as i64])?;
     if let Some(worker) = &row.worker {
         touch_worker(conn, worker, now)?;
     }
@@ -454,12 +452,7 @@ fn fail_attempt(
 }
 
 /// A worker gives the batch back without a failure (SIGTERM, or told to cancel).
-pub fn release(
-    conn: &Connection,
-    batch_id: i64,
-    attempt: u32,
-    now: i64,
-) -> Result<(), QueueError> {
+pub fn release(conn: &Connection, batch_id: i64, attempt: u32, now: i64) -> Result<(), QueueError> {
     let row = lease_row(conn, batch_id)?;
     check_fence(&row, batch_id, attempt, now)?;
     let active = matches!(
@@ -470,7 +463,10 @@ pub fn release(
         "UPDATE batches SET state = ?2, worker = NULL, lease_expires_at = NULL, runs_done = 0
          WHERE id = ?1",
     )?
-    .execute(params![batch_id, if active { "queued" } else { "cancelled" }])?;
+    .execute(params![
+        batch_id,
+        if active { "queued" } else { "cancelled" }
+    ])?;
     if !active {
         settle_cancelling(conn, &row.study_id, now)?;
     }
@@ -764,8 +760,14 @@ mod tests {
         let error: String = conn
             .query_row("SELECT error FROM studies", [], |r| r.get(0))
             .unwrap();
-        assert!(error.contains("model diverged") && error.contains("3 times"), "{error}");
-        assert!(claim(&conn, "w", 0, LEASING).unwrap().is_none(), "the rest is dropped");
+        assert!(
+            error.contains("model diverged") && error.contains("3 times"),
+            "{error}"
+        );
+        assert!(
+            claim(&conn, "w", 0, LEASING).unwrap().is_none(),
+            "the rest is dropped"
+        );
     }
 
     #[test]
@@ -825,7 +827,10 @@ mod tests {
         again.definition = r#"{ "name" : "t" }"#.into(); // same JSON, other spacing
         assert_eq!(submit(&conn, &again, 0).unwrap(), Submitted::Replayed(s.id));
         again.definition = r#"{"name":"u"}"#.into();
-        assert!(matches!(submit(&conn, &again, 0), Err(QueueError::Invalid(_))));
+        assert!(matches!(
+            submit(&conn, &again, 0),
+            Err(QueueError::Invalid(_))
+        ));
         let n: i64 = conn
             .query_row("SELECT COUNT(*) FROM studies", [], |r| r.get(0))
             .unwrap();

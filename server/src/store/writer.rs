@@ -216,7 +216,11 @@ mod tests {
             })
             .await
             .unwrap();
-        assert_eq!(rows, vec![1], "row 2 of the failed request must be rolled back");
+        assert_eq!(
+            rows,
+            vec![1],
+            "row 2 of the failed request must be rolled back"
+        );
     }
 
     #[test]

@@ -1,0 +1,108 @@
+//! The server's configuration: every flag has an environment variable and a default, and
+//! `vbi-server --help` lists them all.
+
+use crate::store::Synchronous;
+use std::net::SocketAddr;
+use std::path::PathBuf;
+
+/// How log lines are written.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum LogFormat {
+    /// Human-readable lines.
+    Text,
+    /// One JSON object per line, for log collectors.
+    Json,
+}
+
+/// Command line of `vbi-server`.
+#[derive(Debug, Clone, clap::Parser)]
+#[command(
+    name = "vbi-server",
+    version,
+    about = "Serves the vbi study queue: accepts studies over a REST API, leases their batches to \
+             workers, and aggregates Sobol' indices."
+)]
+pub struct Config {
+    /// Address to listen on. Anything but loopback requires both tokens. Port 0 picks a free
+    /// port; the bound address is printed on stdout.
+    #[arg(long, env = "VBI_LISTEN", default_value = "127.0.0.1:8080")]
+    pub listen: SocketAddr,
+
+    /// SQLite database file (created if absent, migrated if older).
+    #[arg(long, env = "VBI_DATABASE", default_value = "vbi.sqlite")]
+    pub database: PathBuf,
+
+    /// Embedded worker threads [default: the number of cores]; 0 runs none.
+    #[arg(long, env = "VBI_LOCAL_WORKERS")]
+    pub local_workers: Option<usize>,
+
+    /// Token clients must send (`Authorization: Bearer ...`) to submit, cancel and delete.
+    #[arg(long, env = "VBI_CLIENT_TOKEN", hide_env_values = true)]
+    pub client_token: Option<String>,
+
+    /// File holding the client token (first line), instead of --client-token.
+    #[arg(long, env = "VBI_CLIENT_TOKEN_FILE", conflicts_with = "client_token")]
+    pub client_token_file: Option<PathBuf>,
+
+    /// Token workers must send to lease batches, heartbeat and hand in results.
+    #[arg(long, env = "VBI_WORKER_TOKEN", hide_env_values = true)]
+    pub worker_token: Option<String>,
+
+    /// File holding the worker token (first line), instead of --worker-token.
+    #[arg(long, env = "VBI_WORKER_TOKEN_FILE", conflicts_with = "worker_token")]
+    pub worker_token_file: Option<PathBuf>,
+
+    /// Seconds a lease lasts without a heartbeat (s).
+    #[arg(long, env = "VBI_LEASE_SECONDS", default_value_t = 60.0,
+          value_parser = positive_seconds)]
+    pub lease_seconds: f64,
+
+    /// Failed or expired attempts after which a batch, and its study, fail.
+    #[arg(long, env = "VBI_MAX_ATTEMPTS", default_value_t = 3,
+          value_parser = clap::value_parser!(u32).range(1..=100))]
+    pub max_attempts: u32,
+
+    /// Base rows per batch [default: the study's own choice, seconds to a minute of work].
+    #[arg(long, env = "VBI_ROWS_PER_BATCH",
+          value_parser = clap::value_parser!(u32).range(1..))]
+    pub rows_per_batch: Option<u32>,
+
+    /// Largest study definition accepted (bytes); larger bodies get 413.
+    #[arg(long, env = "VBI_MAX_BODY_BYTES", default_value_t = 1 << 20)]
+    pub max_body_bytes: usize,
+
+    /// Largest batch result a worker may hand in (bytes).
+    #[arg(long, env = "VBI_MAX_RESULT_BYTES", default_value_t = 256 << 20)]
+    pub max_result_bytes: usize,
+
+    /// How commits are synced to disk: `full` survives power loss, `normal` only crashes.
+    #[arg(long, env = "VBI_SYNCHRONOUS", value_enum, default_value_t = Synchronous::Full)]
+    pub synchronous: Synchronous,
+
+    /// Log format.
+    #[arg(long, env = "VBI_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]
+    pub log_format: LogFormat,
+}
+
+fn positive_seconds(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(s) if s.is_finite() && (0.1..=86_400.0).contains(&s) => Ok(s),
+        _ => Err(format!(
+            "must be a number of seconds in [0.1, 86400], got {text:?}"
+        )),
+    }
+}
+
+/// Reads a token from a flag or a file; an empty token counts as none.
+pub fn token(value: &Option<String>, file: &Option<PathBuf>) -> anyhow::Result<Option<String>> {
+    let token = match (value, file) {
+        (Some(v), _) => Some(v.trim().to_string()),
+        (None, Some(path)) => {
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| anyhow::anyhow!("reading token file {}: {e}", path.display()))?;
+            Some(text.lines().next().unwrap_or("").trim().to_string())
+        }
+        (None, None) => None,
+    };
+    Ok(token.filter(|t| !t.is_empty()))
+}

@@ -1,0 +1,145 @@
+//! The HTTP API under `/v1`, plus `/healthz`, `/metrics` and `/openapi.json`.
+
+mod ops;
+mod studies;
+mod work;
+
+use crate::app::AppState;
+use crate::auth::Role;
+use crate::problem::ApiError;
+use axum::body::Bytes;
+use axum::extract::rejection::BytesRejection;
+use axum::extract::{DefaultBodyLimit, Request, State};
+use axum::http::StatusCode;
+use axum::middleware::{self, Next};
+use axum::response::Response;
+use axum::routing::{get, post};
+use axum::Router;
+use serde::de::DeserializeOwned;
+use utoipa::OpenApi;
+
+/// The OpenAPI document of the API, generated from the handlers and wire types.
+#[derive(OpenApi)]
+#[openapi(
+    info(title = "vbi", description = "Distributed Monte Carlo studies of vehicle-bridge \
+          interaction: submit studies, lease their batches, read grouped Sobol' indices."),
+    paths(
+        studies::submit, studies::list, studies::get_one, studies::results, studies::cancel,
+        studies::delete, work::lease, work::heartbeat, work::result, work::failure,
+        work::release, ops::workers, ops::healthz, ops::metrics
+    ),
+    components(schemas(
+        vbi_shared::api::StudyStatus, vbi_shared::api::StudyList, vbi_shared::api::StudyState,
+        vbi_shared::api::Progress, vbi_shared::api::BatchCounts, vbi_shared::api::LeaseRequest,
+        vbi_shared::api::Lease, vbi_shared::api::Heartbeat, vbi_shared::api::HeartbeatAnswer,
+        vbi_shared::api::ResultSubmission, vbi_shared::api::ResultAck,
+        vbi_shared::api::FailureReport, vbi_shared::api::Release,
+        vbi_shared::api::WorkerStatus, vbi_shared::api::WorkerList, vbi_shared::api::Problem
+    )),
+    modifiers(&BearerAuth)
+)]
+pub struct ApiDoc;
+
+/// Declares the bearer-token scheme the client and worker routes use.
+struct BearerAuth;
+
+impl utoipa::Modify for BearerAuth {
+    fn modify(&self, openapi: &mut utoipa::openapi::OpenApi) {
+        use utoipa::openapi::security::{HttpAuthScheme, HttpBuilder, SecurityScheme};
+        let components = openapi.components.get_or_insert_with(Default::default);
+        components.add_security_scheme(
+            "bearer",
+            SecurityScheme::Http(HttpBuilder::new().scheme(HttpAuthScheme::Bearer).build()),
+        );
+    }
+}
+
+/// The whole router.
+pub fn router(state: AppState) -> Router {
+    let client = Router::new()
+        .route("/v1/studies", post(studies::submit))
+        .route("/v1/studies/{id}/cancel", post(studies::cancel))
+        .route("/v1/studies/{id}", axum::routing::delete(studies::delete))
+        .layer(DefaultBodyLimit::max(state.max_body_bytes))
+        .route_layer(middleware::from_fn_with_state(
+            state.clone(),
+            require_client,
+        ));
+    let worker = Router::new()
+        .route("/v1/leases", post(work::lease))
+        .route("/v1/batches/{id}/heartbeat", post(work::heartbeat))
+        .route("/v1/batches/{id}/result", post(work::result))
+        .route("/v1/batches/{id}/failure", post(work::failure))
+        .route("/v1/batches/{id}/release", post(work::release))
+        .layer(DefaultBodyLimit::max(state.max_result_bytes))
+        .route_layer(middleware::from_fn_with_state(
+            state.clone(),
+            require_worker,
+        ));
+    let open = Router::new()
+        .route("/v1/studies", get(studies::list))
+        .route("/v1/studies/{id}", get(studies::get_one))
+        .route("/v1/studies/{id}/results", get(studies::results))
+        .route("/v1/workers", get(ops::workers))
+        .route("/healthz", get(ops::healthz))
+        .route("/metrics", get(ops::metrics))
+        .route("/openapi.json", get(ops::openapi));
+    client
+        .merge(worker)
+        .merge(open)
+        .fallback(not_found)
+        .method_not_allowed_fallback(method_not_allowed)
+        .with_state(state)
+}
+
+async fn require_client(State(state): State<AppState>, request: Request, next: Next) -> Response {
+    authorised(state, Role::Client, request, next).await
+}
+
+async fn require_worker(State(state): State<AppState>, request: Request, next: Next) -> Response {
+    authorised(state, Role::Worker, request, next).await
+}
+
+async fn authorised(state: AppState, role: Role, request: Request, next: Next) -> Response {
+    match state.tokens.check(role, request.headers()) {
+        Ok(()) => next.run(request).await,
+        Err(e) => axum::response::IntoResponse::into_response(e),
+    }
+}
+
+async fn not_found() -> ApiError {
+    ApiError::not_found("no such route; see /openapi.json")
+}
+
+async fn method_not_allowed() -> ApiError {
+    ApiError::new(
+        StatusCode::METHOD_NOT_ALLOWED,
+        "method-not-allowed",
+        "Method not allowed",
+        "this route does not take that method; see /openapi.json",
+    )
+}
+
+/// The body of a request, or 413 when over the route's limit.
+fn body(body: Result<Bytes, BytesRejection>, limit: usize) -> Result<Bytes, ApiError> {
+    body.map_err(|rejection| {
+        if rejection.status() == StatusCode::PAYLOAD_TOO_LARGE {
+            ApiError::too_large(limit)
+        } else {
+            ApiError::malformed(rejection.body_text())
+        }
+    })
+}
+
+/// Parses a JSON body into `T`: 400 when it is not JSON, 422 naming the field otherwise.
+fn json<T: DeserializeOwned>(bytes: &[u8], what: &str) -> Result<T, ApiError> {
+    let value: serde_json::Value = serde_json::from_slice(bytes)
+        .map_err(|e| ApiError::malformed(format!("the body is not valid JSON: {e}")))?;
+    vbi_shared::validation::from_value(&value, "").map_err(|e| ApiError::invalid(what, e))
+}
+
+/// Parses an id from a path segment (404 when it is not one).
+fn path_id<T: std::str::FromStr>(text: &str, what: &str) -> Result<T, ApiError> {
+    text.parse()
+        .map_err(|_| ApiError::not_found(format!("no {what} {text:?}")))
+}

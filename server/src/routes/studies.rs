@@ -1,0 +1,287 @@
+//! Studies: submit (validated whole before anything is queued), list, read, results, cancel,
+//! delete.
+
+use super::{body, path_id};
+use crate::aggregate;
+use crate::app::AppState;
+use crate::problem::ApiError;
+use crate::queue::{self, NewStudy, Submitted};
+use crate::time::now_ms;
+use crate::views;
+use axum::body::Bytes;
+use axum::extract::rejection::BytesRejection;
+use axum::extract::{Path, Query, State};
+use axum::http::{header, HeaderMap, StatusCode};
+use axum::response::{IntoResponse, Response};
+use axum::Json;
+use serde::Deserialize;
+use uuid::Uuid;
+use vbi_shared::api::{Problem, StudyList, StudyState, StudyStatus};
+use vbi_shared::study::Study;
+
+/// Longest `Idempotency-Key` accepted (characters).
+const MAX_KEY_LEN: usize = 255;
+/// Default and largest page of `GET /v1/studies`.
+const PAGE: (usize, usize) = (50, 500);
+
+/// Submits a study definition (the document `vbi-worker study` takes). Validated whole:
+/// nothing is queued unless every field is right. Honours `Idempotency-Key`.
+#[utoipa::path(post, path = "/v1/studies", tag = "studies",
+    request_body(content = Object, description = "A study definition", content_type = "application/json"),
+    params(("Idempotency-Key" = Option<String>, Header, description = "Replays the first answer for the same key and body")),
+    responses(
+        (status = 201, body = StudyStatus, description = "Queued; `Location` names it"),
+        (status = 400, body = Problem, content_type = "application/problem+json"),
+        (status = 413, body = Problem, content_type = "application/problem+json"),
+        (status = 422, body = Problem, content_type = "application/problem+json", description = "Invalid fields, all listed"),
+    ),
+    security(("bearer" = [])))]
+pub async fn submit(
+    State(state): State<AppState>,
+    headers: HeaderMap,
+    raw: Result<Bytes, BytesRejection>,
+) -> Result<Response, ApiError> {
+    let bytes = body(raw, state.max_body_bytes)?;
+    let key = idempotency_key(&headers)?;
+    let text = std::str::from_utf8(&bytes)
+        .map_err(|e| ApiError::malformed(format!("the body is not UTF-8: {e}")))?
+        .to_string();
+    let rows_per_batch = state.rows_per_batch;
+    // Validation and planning are CPU work: keep them off the async threads.
+    let prepared = tokio::task::spawn_blocking(move || prepare(&text, key, rows_per_batch))
+        .await
+        .map_err(ApiError::internal)?;
+    let (new, study) = match prepared {
+        Ok(p) => p,
+        Err(e) => {
+            state.metrics.inc(&state.metrics.studies_rejected);
+            return Err(e);
+        }
+    };
+    let now = now_ms();
+    let submitted = state
+        .store
+        .writer
+        .write(move |c| queue::submit(c, &new, now))
+        .await?;
+    let id = match submitted {
+        Submitted::Created(id) => {
+            if let Ok(mut m) = state.studies.lock() {
+                m.insert(id, study.into());
+            }
+            state.metrics.inc(&state.metrics.studies_submitted);
+            state.work_available.ring();
+            tracing::info!(study = %id, "study queued");
+            id
+        }
+        Submitted::Replayed(id) => id,
+    };
+    let status = state
+        .store
+        .readers
+        .read(move |c| views::study(c, id, now_ms()))
+        .await?;
+    Ok((
+        StatusCode::CREATED,
+        [(header::LOCATION, format!("/v1/studies/{id}"))],
+        Json(status),
+    )
+        .into_response())
+}
+
+/// Parses, validates and plans a submitted definition.
+fn prepare(
+    text: &str,
+    idempotency_key: Option<String>,
+    rows_per_batch: Option<u32>,
+) -> Result<(NewStudy, Study), ApiError> {
+    let value: serde_json::Value = serde_json::from_str(text)
+        .map_err(|e| ApiError::malformed(format!("the body is not valid JSON: {e}")))?;
+    let study = Study::from_value(&value).map_err(|e| ApiError::invalid("study definition", e))?;
+    let rows = rows_per_batch.unwrap_or_else(|| study.default_rows_per_batch());
+    let batches = study.plan(rows);
+    let new = NewStudy {
+        id: Uuid::now_v7(),
+        name: study.definition().name.clone(),
+        definition: text.to_string(),
+        runs_per_row: study.runs_per_row(),
+        values_per_row: u64::from(study.runs_per_row()) * study.output_names().len() as u64,
+        runs_total: study.total_runs(),
+        idempotency_key,
+        batches,
+    };
+    Ok((new, study))
+}
+
+fn idempotency_key(headers: &HeaderMap) -> Result<Option<String>, ApiError> {
+    let Some(value) = headers.get("idempotency-key") else {
+        return Ok(None);
+    };
+    let key = value
+        .to_str()
+        .ok()
+        .filter(|k| !k.is_empty() && k.len() <= MAX_KEY_LEN)
+        .ok_or_else(|| {
+            ApiError::bad_parameter(
+                "Idempotency-Key",
+                format!("must be 1 to {MAX_KEY_LEN} visible ASCII characters"),
+            )
+        })?;
+    Ok(Some(key.to_string()))
+}
+
+/// Query of `GET /v1/studies`.
+#[derive(Debug, Deserialize, utoipa::IntoParams)]
+pub struct ListQuery {
+    /// Only studies in this state.
+    state: Option<String>,
+    /// Studies per page (1 to 500, default 50).
+    page_size: Option<String>,
+    /// The `next_page_token` of the previous page.
+    page_token: Option<String>,
+}
+
+/// Lists studies, newest first, optionally of one state, a page at a time.
+#[utoipa::path(get, path = "/v1/studies", tag = "studies", params(ListQuery),
+    responses((status = 200, body = StudyList),
+              (status = 400, body = Problem, content_type = "application/problem+json")))]
+pub async fn list(
+    State(state): State<AppState>,
+    Query(q): Query<ListQuery>,
+) -> Result<Json<StudyList>, ApiError> {
+    let filter = match &q.state {
+        None => None,
+        Some(s) => Some(StudyState::parse(s).ok_or_else(|| {
+            ApiError::bad_parameter(
+                "state",
+                "must be one of pending, running, cancelling, succeeded, failed, cancelled",
+            )
+        })?),
+    };
+    let limit = match &q.page_size {
+        None => PAGE.0,
+        Some(s) => s
+            .parse::<usize>()
+            .ok()
+            .filter(|n| (1..=PAGE.1).contains(n))
+            .ok_or_else(|| {
+                ApiError::bad_parameter(
+                    "page_size",
+                    format!("must be an integer in [1, {}]", PAGE.1),
+                )
+            })?,
+    };
+    let after = match &q.page_token {
+        None => None,
+        Some(t) => Some(Uuid::parse_str(t).map_err(|_| {
+            ApiError::bad_parameter(
+                "page_token",
+                "must be a next_page_token from a previous page",
+            )
+        })?),
+    };
+    let page = state
+        .store
+        .readers
+        .read(move |c| views::list(c, filter, after, limit, now_ms()))
+        .await?;
+    Ok(Json(page))
+}
+
+/// A study: state, progress (batches, runs, rate, ETA, workers), timestamps, error.
+#[utoipa::path(get, path = "/v1/studies/{id}", tag = "studies",
+    params(("id" = Uuid, Path, description = "Study id")),
+    responses((status = 200, body = StudyStatus),
+              (status = 404, body = Problem, content_type = "application/problem+json")))]
+pub async fn get_one(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<Json<StudyStatus>, ApiError> {
+    let id: Uuid = path_id(&id, "study")?;
+    let status = state
+        .store
+        .readers
+        .read(move |c| views::study(c, id, now_ms()))
+        .await?;
+    Ok(Json(status))
+}
+
+/// The results document (the one `vbi-worker study` prints); while the study runs, the
+/// phase sets complete so far, marked `partial`.
+#[utoipa::path(get, path = "/v1/studies/{id}/results", tag = "studies",
+    params(("id" = Uuid, Path, description = "Study id")),
+    responses((status = 200, body = Object, description = "The StudyResults document"),
+              (status = 404, body = Problem, content_type = "application/problem+json")))]
+pub async fn results(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<Response, ApiError> {
+    let id: Uuid = path_id(&id, "study")?;
+    let source = state
+        .store
+        .readers
+        .read(move |c| views::results_source(c, id))
+        .await?;
+    let text = match source.results {
+        Some(text) => text,
+        None => {
+            let st = state.clone();
+            tokio::task::spawn_blocking(move || {
+                let partial = aggregate::partial(&st, id, &source).map_err(|e| {
+                    ApiError::new(StatusCode::CONFLICT, "no-results", "No results", e)
+                })?;
+                serde_json::to_string(&partial).map_err(ApiError::internal)
+            })
+            .await
+            .map_err(ApiError::internal)??
+        }
+    };
+    Ok(([(header::CONTENT_TYPE, "application/json")], text).into_response())
+}
+
+/// Cancels a study: queued batches at once, leased ones on their next heartbeat.
+#[utoipa::path(post, path = "/v1/studies/{id}/cancel", tag = "studies",
+    params(("id" = Uuid, Path, description = "Study id")),
+    responses((status = 200, body = StudyStatus),
+              (status = 404, body = Problem, content_type = "application/problem+json"),
+              (status = 409, body = Problem, content_type = "application/problem+json", description = "Already finished")),
+    security(("bearer" = [])))]
+pub async fn cancel(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<Json<StudyStatus>, ApiError> {
+    let id: Uuid = path_id(&id, "study")?;
+    state
+        .store
+        .writer
+        .write(move |c| queue::cancel(c, id, now_ms()))
+        .await?;
+    tracing::info!(study = %id, "study cancelled");
+    let status = state
+        .store
+        .readers
+        .read(move |c| views::study(c, id, now_ms()))
+        .await?;
+    Ok(Json(status))
+}
+
+/// Deletes a finished study with its batches and results.
+#[utoipa::path(delete, path = "/v1/studies/{id}", tag = "studies",
+    params(("id" = Uuid, Path, description = "Study id")),
+    responses((status = 204, description = "Deleted"),
+              (status = 404, body = Problem, content_type = "application/problem+json"),
+              (status = 409, body = Problem, content_type = "application/problem+json", description = "Not finished")),
+    security(("bearer" = [])))]
+pub async fn delete(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<StatusCode, ApiError> {
+    let id: Uuid = path_id(&id, "study")?;
+    state
+        .store
+        .writer
+        .write(move |c| queue::delete(c, id))
+        .await?;
+    state.forget(id);
+    Ok(StatusCode::NO_CONTENT)
+}

@@ -1,0 +1,181 @@
+//! The worker side: lease a batch, heartbeat, hand in its result, report a failure, or give
+//! it back. Every request after the lease is fenced by the lease's attempt.
+
+use super::{body, json, path_id};
+use crate::app::AppState;
+use crate::problem::ApiError;
+use crate::queue::{self, QueueError};
+use crate::time::now_ms;
+use axum::body::Bytes;
+use axum::extract::rejection::BytesRejection;
+use axum::extract::{Path, State};
+use axum::http::StatusCode;
+use axum::response::{IntoResponse, Response};
+use axum::Json;
+use vbi_shared::api::{
+    FailureReport, Heartbeat, HeartbeatAnswer, Lease, LeaseRequest, Problem, Release, ResultAck,
+    ResultSubmission,
+};
+
+/// Leases the next batch (fair across studies, in order within one); `204` when none.
+#[utoipa::path(post, path = "/v1/leases", tag = "workers", request_body = LeaseRequest,
+    responses((status = 200, body = Lease), (status = 204, description = "No work now")),
+    security(("bearer" = [])))]
+pub async fn lease(
+    State(state): State<AppState>,
+    raw: Result<Bytes, BytesRejection>,
+) -> Result<Response, ApiError> {
+    let request: LeaseRequest = json(&body(raw, state.max_result_bytes)?, "lease request")?;
+    if request.worker.is_empty() || request.worker.len() > 200 {
+        return Err(ApiError::bad_parameter(
+            "worker",
+            "must be 1 to 200 characters",
+        ));
+    }
+    let leasing = state.leasing;
+    let claimed = state
+        .store
+        .writer
+        .write(move |c| queue::claim(c, &request.worker, now_ms(), leasing))
+        .await?;
+    let Some(c) = claimed else {
+        return Ok(StatusCode::NO_CONTENT.into_response());
+    };
+    state.metrics.inc(&state.metrics.leases);
+    tracing::debug!(study = %c.study_id, batch = c.batch_id, attempt = c.attempt, "leased");
+    let definition = serde_json::from_str(&c.definition).map_err(ApiError::internal)?;
+    Ok(Json(Lease {
+        batch_id: c.batch_id,
+        study_id: c.study_id,
+        attempt: c.attempt,
+        spec: c.spec,
+        lease_seconds: leasing.lease_ms as f64 / 1000.0,
+        definition,
+    })
+    .into_response())
+}
+
+/// Extends a lease; the answer says whether the study wants the batch stopped.
+#[utoipa::path(post, path = "/v1/batches/{id}/heartbeat", tag = "workers", request_body = Heartbeat,
+    params(("id" = i64, Path, description = "Batch id")),
+    responses((status = 200, body = HeartbeatAnswer),
+              (status = 409, body = Problem, content_type = "application/problem+json", description = "Stale attempt or expired lease")),
+    security(("bearer" = [])))]
+pub async fn heartbeat(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+    raw: Result<Bytes, BytesRejection>,
+) -> Result<Json<HeartbeatAnswer>, ApiError> {
+    let id: i64 = path_id(&id, "batch")?;
+    let beat: Heartbeat = json(&body(raw, state.max_result_bytes)?, "heartbeat")?;
+    let leasing = state.leasing;
+    let answer = state
+        .store
+        .writer
+        .write(move |c| queue::heartbeat(c, id, beat.attempt, beat.runs_done, now_ms(), leasing))
+        .await?;
+    state.metrics.inc(&state.metrics.heartbeats);
+    Ok(Json(HeartbeatAnswer {
+        cancel_requested: answer.cancel_requested,
+        lease_seconds: leasing.lease_ms as f64 / 1000.0,
+    }))
+}
+
+/// Hands in a batch's outputs; answered once committed. A repeat of a committed result is
+/// acknowledged (`duplicate`), another result for the same attempt refused (422), a result of
+/// an expired or superseded lease refused (409).
+#[utoipa::path(post, path = "/v1/batches/{id}/result", tag = "workers", request_body = ResultSubmission,
+    params(("id" = i64, Path, description = "Batch id")),
+    responses((status = 200, body = ResultAck),
+              (status = 409, body = Problem, content_type = "application/problem+json", description = "Stale attempt or expired lease"),
+              (status = 422, body = Problem, content_type = "application/problem+json", description = "Wrong shape, or a different result for a committed attempt")),
+    security(("bearer" = [])))]
+pub async fn result(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+    raw: Result<Bytes, BytesRejection>,
+) -> Result<Json<ResultAck>, ApiError> {
+    let id: i64 = path_id(&id, "batch")?;
+    let bytes = body(raw, state.max_result_bytes)?;
+    let submission: ResultSubmission = serde_json::from_slice(&bytes).or_else(|_| {
+        // The slow path, only to name the bad field.
+        json::<ResultSubmission>(&bytes, "result")
+    })?;
+    let committed = state
+        .store
+        .writer
+        .write(move |c| {
+            queue::commit_result(c, id, submission.attempt, &submission.output, now_ms())
+        })
+        .await;
+    let committed = match committed {
+        Ok(c) => c,
+        Err(e @ (QueueError::Conflict(_) | QueueError::Invalid(_))) => {
+            state.metrics.inc(&state.metrics.results_refused);
+            tracing::warn!(batch = id, error = %e, "result refused");
+            return Err(e.into());
+        }
+        Err(e) => return Err(e.into()),
+    };
+    if committed.duplicate {
+        state.metrics.inc(&state.metrics.results_duplicate);
+    } else {
+        state.metrics.inc(&state.metrics.results);
+    }
+    if committed.study_complete {
+        state.aggregate_now.notify_one();
+    }
+    Ok(Json(ResultAck {
+        duplicate: committed.duplicate,
+    }))
+}
+
+/// Reports that a batch could not be computed; it is retried, and after `max_attempts` its
+/// study fails with this message.
+#[utoipa::path(post, path = "/v1/batches/{id}/failure", tag = "workers", request_body = FailureReport,
+    params(("id" = i64, Path, description = "Batch id")),
+    responses((status = 204, description = "Recorded"),
+              (status = 409, body = Problem, content_type = "application/problem+json")),
+    security(("bearer" = [])))]
+pub async fn failure(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+    raw: Result<Bytes, BytesRejection>,
+) -> Result<StatusCode, ApiError> {
+    let id: i64 = path_id(&id, "batch")?;
+    let report: FailureReport = json(&body(raw, state.max_result_bytes)?, "failure report")?;
+    let leasing = state.leasing;
+    tracing::warn!(batch = id, attempt = report.attempt, error = %report.message, "batch failed");
+    state
+        .store
+        .writer
+        .write(move |c| {
+            queue::report_failure(c, id, report.attempt, &report.message, now_ms(), leasing)
+        })
+        .await?;
+    state.metrics.inc(&state.metrics.failures);
+    state.work_available.ring();
+    Ok(StatusCode::NO_CONTENT)
+}
+
+/// Gives a leased batch back without counting a failure (worker stopping, or cancelled).
+#[utoipa::path(post, path = "/v1/batches/{id}/release", tag = "workers", request_body = Release,
+    params(("id" = i64, Path, description = "Batch id")),
+    responses((status = 204, description = "Released"),
+              (status = 409, body = Problem, content_type = "application/problem+json")),
+    security(("bearer" = [])))]
+pub async fn release(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+    raw: Result<Bytes, BytesRejection>,
+) -> Result<StatusCode, ApiError> {
+    let id: i64 = path_id(&id, "batch")?;
+    let release: Release = json(&body(raw, state.max_result_bytes)?, "release")?;
+    state
+        .store
+        .writer
+        .write(move |c| queue::release(c, id, release.attempt, now_ms()))
+        .await?;
+    state.work_available.ring();
+    Ok(StatusCode::NO_CONTENT)
+}

@@ -1,0 +1,273 @@
+//! The read side: studies, their progress and their outputs as the API shows them, read on a
+//! reader connection (one snapshot per request).
+
+use crate::queue::{decode_values, parse_id, QueueError};
+use crate::time::rfc3339;
+use rusqlite::{params, Connection, OptionalExtension, Row};
+use uuid::Uuid;
+use vbi_shared::api::{
+    BatchCounts, Progress, StudyList, StudyState, StudyStatus, WorkerList, WorkerStatus,
+};
+use vbi_shared::batch::{BatchOutput, BatchSpec};
+
+/// The window over which rates are measured (ms).
+const RATE_WINDOW_MS: i64 = 60_000;
+
+const STUDY_COLUMNS: &str = "id, name, state, error, definition, runs_per_row, runs_total, \
+                             created_at, started_at, finished_at";
+
+/// One study's status.
+pub fn study(conn: &Connection, id: Uuid, now: i64) -> Result<StudyStatus, QueueError> {
+    let sql = format!("SELECT {STUDY_COLUMNS} FROM studies WHERE id = ?1");
+    let status = conn
+        .prepare_cached(&sql)?
+        .query_row([id.to_string()], |r| Ok(study_row(r)))
+        .optional()?
+        .ok_or_else(|| QueueError::NotFound(format!("no study {id}")))??;
+    Ok(with_progress(conn, status, now)?.status)
+}
+
+/// A page of studies, newest first, optionally of one state, after the id `after`.
+pub fn list(
+    conn: &Connection,
+    state: Option<StudyState>,
+    after: Option<Uuid>,
+    limit: usize,
+    now: i64,
+) -> Result<StudyList, QueueError> {
+    let sql = format!(
+        "SELECT {STUDY_COLUMNS} FROM studies
+         WHERE (?1 IS NULL OR state = ?1) AND (?2 IS NULL OR id < ?2)
+         ORDER BY id DESC LIMIT ?3"
+    );
+    let rows: Vec<Result<Partial, QueueError>> = conn
+        .prepare_cached(&sql)?
+        .query_map(
+            params![
+                state.map(StudyState::as_str),
+                after.map(|a| a.to_string()),
+                limit as i64 + 1
+            ],
+            |r| Ok(study_row(r)),
+        )?
+        .collect::<Result<_, _>>()?;
+    let mut studies = Vec::new();
+    for row in rows.into_iter().take(limit) {
+        studies.push(with_progress(conn, row?, now)?);
+    }
+    let more: i64 = conn
+        .prepare_cached(
+            "SELECT COUNT(*) FROM studies WHERE (?1 IS NULL OR state = ?1) AND id < ?2",
+        )?
+        .query_row(
+            params![
+                state.map(StudyState::as_str),
+                studies.last().map(|s| s.status.id.to_string())
+            ],
+            |r| r.get(0),
+        )?;
+    let next_page_token = match studies.last() {
+        Some(last) if more > 0 && studies.len() == limit => Some(last.status.id.to_string()),
+        _ => None,
+    };
+    Ok(StudyList {
+        studies: studies.into_iter().map(|s| s.status).collect(),
+        next_page_token,
+    })
+}
+
+/// A study row before its progress is counted.
+struct Partial {
+    status: StudyStatus,
+    runs_per_row: i64,
+    started_at: Option<i64>,
+}
+
+fn study_row(r: &Row<'_>) -> Result<Partial, QueueError> {
+    let id: String = r.get(0)?;
+    let state: String = r.get(2)?;
+    let definition: String = r.get(4)?;
+    let runs_total: i64 = r.get(6)?;
+    let created_at: i64 = r.get(7)?;
+    let started_at: Option<i64> = r.get(8)?;
+    let finished_at: Option<i64> = r.get(9)?;
+    Ok(Partial {
+        status: StudyStatus {
+            id: parse_id(&id)?,
+            name: r.get(1)?,
+            state: StudyState::parse(&state).unwrap_or(StudyState::Failed),
+            progress: Progress {
+                batches: BatchCounts::default(),
+                runs_done: 0,
+                runs_total: runs_total as u64,
+                percent: 0.0,
+                runs_per_second: 0.0,
+                eta_seconds: None,
+                active_workers: 0,
+            },
+            created_at: rfc3339(created_at),
+            started_at: started_at.map(rfc3339),
+            finished_at: finished_at.map(rfc3339),
+            error: r.get(3)?,
+            definition: serde_json::from_str(&definition).unwrap_or(serde_json::Value::Null),
+        },
+        runs_per_row: r.get(5)?,
+        started_at,
+    })
+}
+
+fn with_progress(conn: &Connection, mut p: Partial, now: i64) -> Result<Partial, QueueError> {
+    let id = p.status.id.to_string();
+    let progress = &mut p.status.progress;
+    let mut counts = conn.prepare_cached(
+        "SELECT state, COUNT(*), SUM(runs_done) FROM batches WHERE study_id = ?1 GROUP BY state",
+    )?;
+    let mut rows = counts.query([&id])?;
+    while let Some(r) = rows.next()? {
+        let state: String = r.get(0)?;
+        let n: i64 = r.get(1)?;
+        let runs: i64 = r.get::<_, Option<i64>>(2)?.unwrap_or(0);
+        let n = n as u64;
+        match state.as_str() {
+            "queued" => progress.batches.queued = n,
+            "leased" => progress.batches.leased = n,
+            "done" => progress.batches.done = n,
+            "failed" => progress.batches.failed = n,
+            _ => progress.batches.cancelled = n,
+        }
+        if state == "done" || state == "leased" {
+            progress.runs_done += runs as u64;
+        }
+    }
+    let (recent_rows, workers): (i64, i64) = conn
+        .prepare_cached(
+            "SELECT COALESCE(SUM(CASE WHEN state = 'done' AND finished_at >= ?2
+                                      THEN row_end - row_start ELSE 0 END), 0),
+                    COUNT(DISTINCT CASE WHEN state = 'leased' THEN worker END)
+             FROM batches WHERE study_id = ?1",
+        )?
+        .query_row(params![id, now - RATE_WINDOW_MS], |r| {
+            Ok((r.get(0)?, r.get(1)?))
+        })?;
+    progress.active_workers = workers as u64;
+    if progress.runs_total > 0 {
+        progress.percent = 100.0 * progress.runs_done as f64 / progress.runs_total as f64;
+    }
+    let window_ms = match p.started_at {
+        Some(start) => (now - start).clamp(1, RATE_WINDOW_MS),
+        None => RATE_WINDOW_MS,
+    };
+    progress.runs_per_second = (recent_rows * p.runs_per_row) as f64 * 1000.0 / window_ms as f64;
+    if progress.runs_per_second > 0.0 && !p.status.state.is_finished() {
+        let left = progress.runs_total.saturating_sub(progress.runs_done) as f64;
+        progress.eta_seconds = Some(left / progress.runs_per_second);
+    }
+    Ok(p)
+}
+
+/// What the results of a study are made from.
+pub struct ResultsSource {
+    /// The study's state.
+    pub state: StudyState,
+    /// The definition (JSON text).
+    pub definition: String,
+    /// The stored final results (JSON text), once succeeded.
+    pub results: Option<String>,
+    /// The outputs of every done batch (empty when `results` is stored).
+    pub outputs: Vec<BatchOutput>,
+}
+
+/// Reads what the results of a study need: the final document if stored, else every done
+/// batch's outputs.
+pub fn results_source(conn: &Connection, id: Uuid) -> Result<ResultsSource, QueueError> {
+    let (state, definition, results): (String, String, Option<String>) = conn
+        .prepare_cached("SELECT state, definition, results FROM studies WHERE id = ?1")?
+        .query_row([id.to_string()], |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)))
+        .optional()?
+        .ok_or_else(|| QueueError::NotFound(format!("no study {id}")))?;
+    let outputs = if results.is_some() {
+        Vec::new()
+    } else {
+        outputs(conn, id)?
+    };
+    Ok(ResultsSource {
+        state: StudyState::parse(&state).unwrap_or(StudyState::Failed),
+        definition,
+        results,
+        outputs,
+    })
+}
+
+/// The outputs of every done batch of a study, in plan order.
+pub fn outputs(conn: &Connection, id: Uuid) -> Result<Vec<BatchOutput>, QueueError> {
+    let outputs = conn
+        .prepare_cached(
+            "SELECT phase_set, row_start, row_end, output FROM batches
+             WHERE study_id = ?1 AND state = 'done' ORDER BY seq",
+        )?
+        .query_map([id.to_string()], |r| {
+            let bytes: Vec<u8> = r.get(3)?;
+            Ok(BatchOutput {
+                batch: BatchSpec {
+                    phase_set: r.get(0)?,
+                    row_start: r.get(1)?,
+                    row_end: r.get(2)?,
+                },
+                values: decode_values(&bytes),
+            })
+        })?
+        .collect::<Result<_, _>>()?;
+    Ok(outputs)
+}
+
+/// Every worker seen, most recently seen first.
+pub fn workers(conn: &Connection, now: i64) -> Result<WorkerList, QueueError> {
+    let workers = conn
+        .prepare_cached(
+            "SELECT w.id, w.last_seen, w.batches_done,
+                    (SELECT COALESCE(SUM((b.row_end - b.row_start) * s.runs_per_row), 0)
+                     FROM batches b JOIN studies s ON s.id = b.study_id
+                     WHERE b.worker = w.id AND b.state = 'done' AND b.finished_at >= ?1)
+             FROM workers w ORDER BY w.last_seen DESC",
+        )?
+        .query_map([now - RATE_WINDOW_MS], |r| {
+            let last_seen: i64 = r.get(1)?;
+            let batches_done: i64 = r.get(2)?;
+            let recent_runs: i64 = r.get(3)?;
+            Ok(WorkerStatus {
+                worker: r.get(0)?,
+                last_seen: rfc3339(last_seen),
+                batches_done: batches_done as u64,
+                runs_per_second: recent_runs as f64 * 1000.0 / RATE_WINDOW_MS as f64,
+            })
+        })?
+        .collect::<Result<_, _>>()?;
+    Ok(WorkerList { workers })
+}
+
+/// Counts for `/metrics`: studies by state, batches by state, workers seen in the window.
+pub fn gauges(conn: &Connection, now: i64) -> Result<Gauges, QueueError> {
+    let by_state = |sql: &str| -> Result<Vec<(String, i64)>, QueueError> {
+        Ok(conn
+            .prepare_cached(sql)?
+            .query_map([], |r| Ok((r.get(0)?, r.get(1)?)))?
+            .collect::<Result<_, _>>()?)
+    };
+    Ok(Gauges {
+        studies: by_state("SELECT state, COUNT(*) FROM studies GROUP BY state")?,
+        batches: by_state("SELECT state, COUNT(*) FROM batches GROUP BY state")?,
+        workers_recent: conn
+            .prepare_cached("SELECT COUNT(*) FROM workers WHERE last_seen >= ?1")?
+            .query_row([now - RATE_WINDOW_MS], |r| r.get(0))?,
+    })
+}
+
+/// Database counts shown by `/metrics`.
+pub struct Gauges {
+    /// Studies per state.
+    pub studies: Vec<(String, i64)>,
+    /// Batches per state.
+    pub batches: Vec<(String, i64)>,
+    /// Workers seen in the last minute.
+    pub workers_recent: i64,
+}
