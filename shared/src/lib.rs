@@ -13,5 +13,6 @@ pub mod api;
 pub mod batch;
 pub mod physics;
 pub mod scenario;
+pub mod sensitivity;
 pub mod study;
 pub mod validation;

@@ -1,0 +1,21 @@
+//! The sensitivity engine: grouped Sobol' indices by the Saltelli design, with SALib's
+//! estimators, averaged over phase sets (sensitivity.md).
+//!
+//! - [`counter_rng`], [`sobol_sequence`]: random and quasi-random numbers addressed by
+//!   `(seed, phase set, row)`, so any batch is regenerated from its description alone.
+//! - [`design`]: inputs, groups, and the A, B, AB_g, BA_g runs of each base row.
+//! - [`estimators`], [`bootstrap`], [`normal`]: SALib's formulas and intervals.
+//! - [`averaging`]: mean of ratios, pooled estimate, between-set error, sanity checks.
+//! - [`models`]: the simulator and the analytic benchmarks (Ishigami, G-function).
+//! - [`report`], [`salib`]: index tables and SALib's problem/layout.
+
+pub mod averaging;
+pub mod bootstrap;
+pub mod counter_rng;
+pub mod design;
+pub mod estimators;
+pub mod models;
+pub mod normal;
+pub mod report;
+pub mod salib;
+pub mod sobol_sequence;

@@ -1,0 +1,80 @@
+//! Models a study can run: the vehicle–bridge simulator and two analytic benchmarks whose
+//! indices are known in closed form, so the whole pipeline (design, batches, workers,
+//! aggregation, estimators) is checked against exact answers.
+//!
+//! A model declares its random inputs with their laws; the design draws uniforms, maps them
+//! through the laws, and hands the model one row of inputs per run.
+
+pub mod g_function;
+pub mod ishigami;
+pub mod vbi;
+
+use std::fmt::Debug;
+
+/// The probability law of one random input.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Law {
+    /// Uniform on `[min, max]` (in the input's units).
+    Uniform {
+        /// Lower bound.
+        min: f64,
+        /// Upper bound.
+        max: f64,
+    },
+    /// Standard Rayleigh (scale 1): `U = sqrt(-2 ln(1 - u))` for uniform `u`.
+    Rayleigh,
+}
+
+impl Law {
+    /// The input value at probability `u` in (0, 1) (inverse CDF).
+    pub fn from_unit(&self, u: f64) -> f64 {
+        match *self {
+            Law::Uniform { min, max } => min + u * (max - min),
+            Law::Rayleigh => (-2.0 * (-u).ln_1p()).sqrt(),
+        }
+    }
+}
+
+/// One random input of a model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Input {
+    /// Name shown in exports (`speed`, `U_12`, `x1`).
+    pub name: String,
+    /// Its law.
+    pub law: Law,
+}
+
+/// A model the Saltelli design can evaluate; shared by every worker thread.
+pub trait Model: Send + Sync + Debug {
+    /// The random inputs of one run, in design order (speed first for the simulator).
+    fn inputs(&self) -> &[Input];
+    /// Phases fixed for a whole phase set (rad) that each run needs; 0 for models without a
+    /// random road, or when the phases are inputs.
+    fn fixed_phase_count(&self) -> usize {
+        0
+    }
+    /// Names of the analysed outputs, in the order [`Model::evaluate`] writes them.
+    fn outputs(&self) -> &[String];
+    /// Runs the model on inputs `x` (one per [`Model::inputs`], in their units) with the phase
+    /// set's fixed `phases` (rad), writing one value per output to `out`.
+    fn evaluate(&self, x: &[f64], phases: &[f64], out: &mut [f64]) -> Result<(), String>;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Law;
+
+    #[test]
+    fn rayleigh_transform_has_the_standard_moments() {
+        // E[U] = sqrt(pi/2), E[U^2] = 2 for the standard Rayleigh law; midpoint rule in u.
+        let n = 200_000;
+        let (mut m1, mut m2) = (0.0, 0.0);
+        for i in 0..n {
+            let x = Law::Rayleigh.from_unit((i as f64 + 0.5) / n as f64);
+            m1 += x;
+            m2 += x * x;
+        }
+        assert!((m1 / n as f64 - (std::f64::consts::PI / 2.0).sqrt()).abs() < 1e-4);
+        assert!((m2 / n as f64 - 2.0).abs() < 1e-3);
+    }
+}

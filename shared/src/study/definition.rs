@@ -1,0 +1,153 @@
+//! The study definition document (issue 3) and its validation.
+//!
+//! `{"name", "model": {"kind": "vbi" | "ishigami" | "g_function", ...}, "samples", "phase_sets",
+//! "outputs", "sampler", "second_order", "seed", "resamples", "conf_level"}`. Parsing is strict
+//! (unknown fields are errors); the checks that follow report every bad field at once.
+
+use crate::sensitivity::design::SamplerKind;
+use serde::{Deserialize, Serialize};
+
+/// Fewest base rows N (the bootstrap needs two).
+pub const MIN_SAMPLES: u32 = 2;
+/// Most base rows N (2^24; the Sobol' points have 32 bits).
+pub const MAX_SAMPLES: u32 = 1 << 24;
+/// Most phase sets R.
+pub const MAX_PHASE_SETS: u32 = 1000;
+/// Most model runs of one study (`R N (G + 2)`, or `R N (2G + 2)`).
+pub const MAX_TOTAL_RUNS: u64 = 20_000_000;
+/// Most road harmonics a study may sample (each is an input; the Sobol' table has 21 201
+/// dimensions and a row of phases-as-inputs needs `2 (1 + 2 K)` of them).
+pub const MAX_HARMONICS: usize = 5000;
+/// Most inputs of a G-function.
+pub const MAX_G_INPUTS: usize = 1000;
+/// Most groups (bands, G-function groups) of a study.
+pub const MAX_GROUPS: usize = 64;
+/// Bootstrap resamples allowed.
+pub const MIN_RESAMPLES: u32 = 2;
+/// Bootstrap resamples allowed.
+pub const MAX_RESAMPLES: u32 = 10_000;
+
+/// The study definition document, as submitted (sensitivity.md; issue 3 lists its fields).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StudyDefinition {
+    /// Name a person gave the study.
+    pub name: String,
+    /// What is run: the simulator or an analytic benchmark.
+    pub model: ModelDefinition,
+    /// Base rows N per phase set.
+    pub samples: u32,
+    /// Number of phase sets R (independent replicates for the analytic models).
+    #[serde(default = "default_phase_sets")]
+    pub phase_sets: u32,
+    /// Outputs to analyse; absent: all of the model's (`y` for the analytic models).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub outputs: Option<Vec<String>>,
+    /// How base rows are drawn.
+    #[serde(default)]
+    pub sampler: SamplerKind,
+    /// Whether to run the BA_g matrices and estimate second-order indices.
+    #[serde(default)]
+    pub second_order: bool,
+    /// Seed of every random number of the study.
+    #[serde(default)]
+    pub seed: u64,
+    /// Bootstrap resamples for the intervals.
+    #[serde(default = "default_resamples")]
+    pub resamples: u32,
+    /// Confidence level of the intervals, in (0, 1).
+    #[serde(default = "default_conf_level")]
+    pub conf_level: f64,
+}
+
+fn default_phase_sets() -> u32 {
+    1
+}
+fn default_resamples() -> u32 {
+    100
+}
+fn default_conf_level() -> f64 {
+    0.95
+}
+
+/// The model a study runs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum ModelDefinition {
+    /// The vehicle–bridge simulator over a random harmonic road.
+    Vbi(VbiDefinition),
+    /// The Ishigami function.
+    Ishigami(IshigamiDefinition),
+    /// Sobol's G-function.
+    GFunction(GFunctionDefinition),
+}
+
+/// The simulator as a study model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VbiDefinition {
+    /// A scenario document without `speed` (physics.md), whose road is a random temporal road.
+    pub scenario: serde_json::Value,
+    /// The speed's range; the speed is uniform on it.
+    pub speed: SpeedRange,
+    /// Frequency bands, each a group; harmonics no band covers form the group `rest`.
+    #[serde(default)]
+    pub bands: Vec<Band>,
+    /// Beyond the paper: draw the phases per run, as a group `phases` of their own, instead of
+    /// fixing one phase set per design.
+    #[serde(default)]
+    pub phases_as_group: bool,
+}
+
+/// Range of the speed (m/s).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SpeedRange {
+    /// Lowest speed (m/s).
+    pub min: f64,
+    /// Highest speed (m/s); also the design speed that fixes the time step of every run.
+    pub max: f64,
+}
+
+/// A band of road temporal frequencies `[min_hz, max_hz)`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Band {
+    /// Group name.
+    pub name: String,
+    /// Lower edge (Hz), inclusive.
+    pub min_hz: f64,
+    /// Upper edge (Hz), exclusive.
+    pub max_hz: f64,
+}
+
+/// The Ishigami function's coefficients.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IshigamiDefinition {
+    /// Coefficient `a` (default 7).
+    #[serde(default = "default_ishigami_a")]
+    pub a: f64,
+    /// Coefficient `b` (default 0.1).
+    #[serde(default = "default_ishigami_b")]
+    pub b: f64,
+}
+
+fn default_ishigami_a() -> f64 {
+    7.0
+}
+fn default_ishigami_b() -> f64 {
+    0.1
+}
+
+/// The G-function's coefficients and optional groups.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GFunctionDefinition {
+    /// One coefficient `a_i >= 0` per input.
+    pub a: Vec<f64>,
+    /// Groups of 0-based input indices (`x1` is 0), named `g1`, `g2`, ...; inputs in no group
+    /// form the group `rest`. Absent: every input is its own group `x1`, `x2`, ...
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub groups: Option<Vec<Vec<usize>>>,
+}

@@ -1,0 +1,385 @@
+//! Validation of a study definition and construction of its model and groups.
+
+use super::definition::*;
+use super::results::GroupDescription;
+use crate::physics::Simulator;
+use crate::scenario::Scenario;
+use crate::sensitivity::design::{Group, SamplerKind};
+use crate::sensitivity::models::g_function::GFunction;
+use crate::sensitivity::models::ishigami::Ishigami;
+use crate::sensitivity::models::vbi::{Output, VbiModel};
+use crate::sensitivity::models::Model;
+use crate::sensitivity::sobol_sequence;
+use crate::validation::ValidationErrors;
+
+/// A group with what the results document says about it.
+#[derive(Debug, Clone)]
+pub struct GroupInfo {
+    /// Members and name.
+    pub group: Group,
+    /// Its description in results.
+    pub description: GroupDescription,
+}
+
+/// What a valid definition builds.
+pub struct Prepared {
+    /// The model.
+    pub model: Box<dyn Model>,
+    /// Its groups, a partition of its inputs, in report order.
+    pub groups: Vec<GroupInfo>,
+}
+
+/// Checks every field of `def` and builds its model; all problems are reported at once.
+pub fn prepare(def: &StudyDefinition) -> Result<Prepared, ValidationErrors> {
+    let mut errors = ValidationErrors::new();
+    errors.check(
+        !def.name.trim().is_empty() && def.name.len() <= 200,
+        "name",
+        "must be a non-empty name of at most 200 characters",
+    );
+    errors.check(
+        (MIN_SAMPLES..=MAX_SAMPLES).contains(&def.samples),
+        "samples",
+        format!(
+            "must be an integer in [{MIN_SAMPLES}, {MAX_SAMPLES}], got {}",
+            def.samples
+        ),
+    );
+    errors.check(
+        (1..=MAX_PHASE_SETS).contains(&def.phase_sets),
+        "phase_sets",
+        format!(
+            "must be an integer in [1, {MAX_PHASE_SETS}], got {}",
+            def.phase_sets
+        ),
+    );
+    errors.check(
+        (MIN_RESAMPLES..=MAX_RESAMPLES).contains(&def.resamples),
+        "resamples",
+        format!(
+            "must be an integer in [{MIN_RESAMPLES}, {MAX_RESAMPLES}], got {}",
+            def.resamples
+        ),
+    );
+    errors.check(
+        def.conf_level > 0.0 && def.conf_level < 1.0,
+        "conf_level",
+        format!(
+            "must lie in the open interval (0, 1), got {}",
+            def.conf_level
+        ),
+    );
+    let built = match &def.model {
+        ModelDefinition::Ishigami(m) => ishigami(m, &mut errors),
+        ModelDefinition::GFunction(m) => g_function(m, &mut errors),
+        ModelDefinition::Vbi(m) => vbi(m, def.outputs.as_deref(), &mut errors),
+    };
+    if !matches!(def.model, ModelDefinition::Vbi(_)) {
+        if let Some(outputs) = &def.outputs {
+            errors.check(
+                outputs.len() == 1 && outputs[0] == "y",
+                "outputs",
+                "an analytic model has the single output `y`: give [\"y\"] or leave it out",
+            );
+        }
+    }
+    if let Some(p) = &built {
+        let g = p.groups.len() as u64;
+        let runs_per_row = if def.second_order { 2 * g + 2 } else { g + 2 };
+        let runs = u64::from(def.phase_sets) * u64::from(def.samples) * runs_per_row;
+        errors.check(
+            runs <= MAX_TOTAL_RUNS,
+            "samples",
+            format!(
+                "the study needs phase_sets x samples x {runs_per_row} runs per row = {runs} \
+                 runs; at most {MAX_TOTAL_RUNS} are allowed: lower samples or phase_sets"
+            ),
+        );
+        let dims = 2 * p.model.inputs().len();
+        if def.sampler == SamplerKind::Sobol {
+            errors.check(
+                dims <= sobol_sequence::max_dimensions(),
+                "sampler",
+                format!(
+                    "Sobol' points of {dims} dimensions are needed; the direction numbers \
+                     cover {}: use \"random\" or fewer inputs",
+                    sobol_sequence::max_dimensions()
+                ),
+            );
+        }
+    }
+    match built {
+        Some(p) if errors.is_empty() => Ok(p),
+        _ => Err(errors),
+    }
+}
+
+/// One group per input of an analytic model, named `x1`, `x2`, ...
+fn singletons(n: usize) -> Vec<GroupInfo> {
+    (0..n)
+        .map(|i| info(format!("x{}", i + 1), "input", vec![i], None))
+        .collect()
+}
+
+fn info(name: String, kind: &str, members: Vec<usize>, band: Option<&Band>) -> GroupInfo {
+    GroupInfo {
+        description: GroupDescription {
+            name: name.clone(),
+            kind: kind.to_string(),
+            inputs: members.len(),
+            min_hz: band.map(|b| b.min_hz),
+            max_hz: band.map(|b| b.max_hz),
+        },
+        group: Group { name, members },
+    }
+}
+
+fn ishigami(m: &IshigamiDefinition, errors: &mut ValidationErrors) -> Option<Prepared> {
+    errors.range("model.a", m.a, -1e6, 1e6);
+    errors.range("model.b", m.b, -1e6, 1e6);
+    Some(Prepared {
+        model: Box::new(Ishigami::new(m.a, m.b)),
+        groups: singletons(3),
+    })
+}
+
+fn g_function(m: &GFunctionDefinition, errors: &mut ValidationErrors) -> Option<Prepared> {
+    let n = m.a.len();
+    errors.check(
+        (1..=MAX_G_INPUTS).contains(&n),
+        "model.a",
+        format!("must hold between 1 and {MAX_G_INPUTS} coefficients, got {n}"),
+    );
+    for (i, a) in m.a.iter().enumerate() {
+        errors.range(format!("model.a[{i}]"), *a, 0.0, 1e12);
+    }
+    let groups = match &m.groups {
+        None => singletons(n),
+        Some(groups) => {
+            errors.check(
+                groups.len() <= MAX_GROUPS,
+                "model.groups",
+                format!("at most {MAX_GROUPS} groups"),
+            );
+            let mut owner = vec![None; n];
+            let mut out = Vec::new();
+            for (g, members) in groups.iter().enumerate() {
+                errors.check(
+                    !members.is_empty(),
+                    format!("model.groups[{g}]"),
+                    "must list at least one input index",
+                );
+                for (j, &i) in members.iter().enumerate() {
+                    let field = format!("model.groups[{g}][{j}]");
+                    if i >= n {
+                        errors.push(field, format!("input index {i} outside 0..{n} (0-based)"));
+                    } else if let Some(other) = owner[i] {
+                        errors.push(field, format!("input {i} is already in group {other}"));
+                    } else {
+                        owner[i] = Some(g);
+                    }
+                }
+                let mut sorted: Vec<usize> = members.iter().copied().filter(|&i| i < n).collect();
+                sorted.sort_unstable();
+                sorted.dedup();
+                out.push(info(format!("g{}", g + 1), "group", sorted, None));
+            }
+            let rest: Vec<usize> = (0..n).filter(|&i| owner[i].is_none()).collect();
+            if !rest.is_empty() {
+                out.push(info("rest".to_string(), "rest", rest, None));
+            }
+            out
+        }
+    };
+    Some(Prepared {
+        model: Box::new(GFunction::new(m.a.clone())),
+        groups,
+    })
+}
+
+fn vbi(
+    m: &VbiDefinition,
+    outputs: Option<&[String]>,
+    errors: &mut ValidationErrors,
+) -> Option<Prepared> {
+    // Outputs.
+    let mut selected = Vec::new();
+    match outputs {
+        None => selected.extend(Output::ALL),
+        Some(list) => {
+            errors.check(!list.is_empty(), "outputs", "must name at least one output");
+            for (i, name) in list.iter().enumerate() {
+                match Output::from_name(name) {
+                    Some(o) if selected.contains(&o) => {
+                        errors.push(format!("outputs[{i}]"), format!("`{name}` is given twice"))
+                    }
+                    Some(o) => selected.push(o),
+                    None => errors.push(
+                        format!("outputs[{i}]"),
+                        format!(
+                            "unknown output `{name}`; allowed: dif_displacement, dif_strain, \
+                             normalized_acceleration"
+                        ),
+                    ),
+                }
+            }
+        }
+    }
+    // Speed.
+    errors.range("model.speed.min", m.speed.min, 0.1, 200.0);
+    errors.range("model.speed.max", m.speed.max, 0.1, 200.0);
+    let speed_ok = m.speed.min.is_finite() && m.speed.max.is_finite();
+    if speed_ok && m.speed.min >= m.speed.max {
+        errors.push(
+            "model.speed.max",
+            format!(
+                "must exceed model.speed.min = {} m/s, got {} m/s",
+                m.speed.min, m.speed.max
+            ),
+        );
+    }
+    // Bands on their own.
+    errors.check(
+        m.bands.len() <= MAX_GROUPS,
+        "model.bands",
+        format!("at most {MAX_GROUPS} bands"),
+    );
+    let reserved = ["speed", "rest", "phases"];
+    for (i, b) in m.bands.iter().enumerate() {
+        let field = format!("model.bands[{i}]");
+        if b.name.trim().is_empty() || reserved.contains(&b.name.as_str()) {
+            errors.push(
+                format!("{field}.name"),
+                "must be a non-empty name other than speed, rest and phases",
+            );
+        } else if m.bands[..i].iter().any(|o| o.name == b.name) {
+            errors.push(
+                format!("{field}.name"),
+                format!("`{}` names two bands", b.name),
+            );
+        }
+        errors.range(format!("{field}.min_hz"), b.min_hz, 0.0, 1e4);
+        errors.range(format!("{field}.max_hz"), b.max_hz, 0.0, 1e4);
+        if b.min_hz.is_finite() && b.max_hz.is_finite() && b.min_hz >= b.max_hz {
+            errors.push(
+                format!("{field}.max_hz"),
+                format!("must exceed min_hz = {} Hz, got {} Hz", b.min_hz, b.max_hz),
+            );
+        }
+        for (j, o) in m.bands[..i].iter().enumerate() {
+            if b.min_hz < o.max_hz && o.min_hz < b.max_hz {
+                errors.push(
+                    field.clone(),
+                    format!(
+                        "[{}, {}) Hz overlaps model.bands[{j}] `{}` [{}, {}) Hz",
+                        b.min_hz, b.max_hz, o.name, o.min_hz, o.max_hz
+                    ),
+                );
+            }
+        }
+    }
+    // Scenario, then the road's grid.
+    let scenario = match Scenario::from_value(&m.scenario, "model.scenario") {
+        Ok(s) => s,
+        Err(e) => {
+            errors.errors.extend(e.errors);
+            return None;
+        }
+    };
+    if scenario.speed.is_some() {
+        errors.push(
+            "model.scenario.speed",
+            "must be absent in a study: the speed is an input, drawn from model.speed",
+        );
+        return None;
+    }
+    if !speed_ok || m.speed.min >= m.speed.max || m.speed.min < 0.1 || m.speed.max > 200.0 {
+        return None;
+    }
+    let simulator = match Simulator::new(&scenario, m.speed.max) {
+        Ok(s) => s,
+        Err(e) => {
+            for err in e.errors {
+                let field = if err.field.starts_with("model.") {
+                    err.field
+                } else {
+                    crate::validation::join_path("model.scenario", &err.field)
+                };
+                errors.push(field, err.message);
+            }
+            return None;
+        }
+    };
+    let Some(grid) = simulator.road_grid() else {
+        errors.push(
+            "model.scenario.road",
+            "a study needs a random temporal road (a class or gd_n0 with its frequency grid), \
+             whose harmonics are the inputs",
+        );
+        return None;
+    };
+    if grid.count > MAX_HARMONICS {
+        errors.push(
+            "model.scenario.road.frequencies",
+            format!(
+                "a study samples at most {MAX_HARMONICS} harmonics, got {}",
+                grid.count
+            ),
+        );
+        return None;
+    }
+    let k = grid.count;
+    let (f_lo, f_hi) = (grid.frequency_hz(0), grid.frequency_hz(k.saturating_sub(1)));
+    let mut owner: Vec<Option<usize>> = vec![None; k];
+    let mut members: Vec<Vec<usize>> = vec![Vec::new(); m.bands.len()];
+    for (h, slot) in owner.iter_mut().enumerate() {
+        let f = grid.frequency_hz(h);
+        if let Some(b) = m.bands.iter().position(|b| f >= b.min_hz && f < b.max_hz) {
+            *slot = Some(b);
+            members[b].push(1 + h);
+        }
+    }
+    for (i, (b, mem)) in m.bands.iter().zip(&members).enumerate() {
+        if mem.is_empty() && b.min_hz < b.max_hz {
+            errors.push(
+                format!("model.bands[{i}]"),
+                format!(
+                    "[{}, {}) Hz holds no harmonic of the road's grid ({} harmonics from \
+                     {f_lo:.4} to {f_hi:.4} Hz)",
+                    b.min_hz, b.max_hz, k
+                ),
+            );
+        }
+    }
+    let mut groups = vec![info("speed".to_string(), "speed", vec![0], None)];
+    for (b, mem) in m.bands.iter().zip(members) {
+        groups.push(info(b.name.clone(), "band", mem, Some(b)));
+    }
+    let rest: Vec<usize> = (0..k)
+        .filter(|&h| owner[h].is_none())
+        .map(|h| 1 + h)
+        .collect();
+    if !rest.is_empty() {
+        groups.push(info("rest".to_string(), "rest", rest, None));
+    }
+    if m.phases_as_group {
+        groups.push(info(
+            "phases".to_string(),
+            "phases",
+            (1 + k..1 + 2 * k).collect(),
+            None,
+        ));
+    }
+    let model = VbiModel::new(
+        simulator,
+        grid,
+        m.speed.min,
+        m.speed.max,
+        m.phases_as_group,
+        selected,
+    );
+    Some(Prepared {
+        model: Box::new(model),
+        groups,
+    })
+}

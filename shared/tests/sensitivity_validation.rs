@@ -1,0 +1,111 @@
+//! Bad study definitions: every bad field is named, all at once, and nothing panics.
+
+use serde_json::json;
+use vbi_shared::study::Study;
+
+fn fields(def: serde_json::Value) -> Vec<String> {
+    match Study::from_value(&def) {
+        Ok(_) => panic!("accepted {def}"),
+        Err(e) => e.errors.into_iter().map(|e| e.field).collect(),
+    }
+}
+
+#[test]
+fn every_bad_field_is_reported_at_once() {
+    let f = fields(
+        json!({"name": "", "model": {"kind": "g_function", "a": [1, -2, 3],
+        "groups": [[0, 5], [0], []]}, "samples": 1, "phase_sets": 0, "resamples": 1,
+        "conf_level": 1.5, "outputs": ["dif_strain"]}),
+    );
+    for expected in [
+        "name",
+        "samples",
+        "phase_sets",
+        "resamples",
+        "conf_level",
+        "model.a[1]",
+        "model.groups[0][1]",
+        "model.groups[1][0]",
+        "model.groups[2]",
+        "outputs",
+    ] {
+        assert!(
+            f.contains(&expected.to_string()),
+            "{expected} missing from {f:?}"
+        );
+    }
+}
+
+#[test]
+fn unknown_fields_and_wrong_types_name_their_path() {
+    // Inside the tagged `model` the path stops at `model`; the message names the field.
+    let e = Study::from_value(&json!({"name": "x", "model": {"kind": "ishigami", "c": 1},
+        "samples": 8}))
+    .unwrap_err();
+    assert_eq!(e.errors[0].field, "model");
+    assert!(
+        e.errors[0].message.contains("unknown field `c`"),
+        "{}",
+        e.errors[0].message
+    );
+    assert_eq!(
+        fields(json!({"name": "x", "model": {"kind": "ishigami"}, "samples": "many"})),
+        ["samples"]
+    );
+    assert_eq!(
+        fields(
+            json!({"name": "x", "model": {"kind": "ishigami"}, "samples": 8,
+            "sampler": "halton"})
+        ),
+        ["sampler"]
+    );
+    assert_eq!(
+        fields(json!({"name": "x", "model": {"kind": "lorenz"}, "samples": 8})),
+        ["model.kind"]
+    );
+    assert!(Study::from_json_str("{not json").is_err());
+}
+
+#[test]
+fn studies_beyond_the_limits_are_refused_naming_the_lever() {
+    let f = fields(
+        json!({"name": "big", "model": {"kind": "ishigami"}, "samples": 1_000_000,
+        "phase_sets": 100}),
+    );
+    assert_eq!(f, ["samples"]);
+    let e = Study::from_value(&json!({"name": "big", "model": {"kind": "ishigami"},
+        "samples": 1_000_000, "phase_sets": 100}))
+    .unwrap_err();
+    assert!(
+        e.errors[0].message.contains("500000000 runs"),
+        "{}",
+        e.errors[0].message
+    );
+}
+
+#[test]
+fn vbi_band_and_speed_errors_are_reported_before_the_scenario_is_needed() {
+    // Overlapping bands, min >= max, reserved names and a reversed speed range: reported
+    // together with whatever the scenario has.
+    let f = fields(
+        json!({"name": "bands", "model": {"kind": "vbi", "scenario": {},
+        "speed": {"min": 30, "max": 10},
+        "bands": [{"name": "low", "min_hz": 0.2, "max_hz": 4.6},
+                  {"name": "mid", "min_hz": 4.0, "max_hz": 10.5},
+                  {"name": "speed", "min_hz": 12, "max_hz": 11}]},
+        "samples": 8, "outputs": ["dif_strain", "dif_strain", "deflection"]}),
+    );
+    for expected in [
+        "model.speed.max",
+        "model.bands[1]",
+        "model.bands[2].name",
+        "model.bands[2].max_hz",
+        "outputs[1]",
+        "outputs[2]",
+    ] {
+        assert!(
+            f.contains(&expected.to_string()),
+            "{expected} missing from {f:?}"
+        );
+    }
+}
