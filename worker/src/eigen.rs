@@ -1,10 +1,26 @@
-//! TEMPORARY placeholder for `vbi-worker eigen`; replaced by its implementation.
+//! `vbi-worker eigen FILE`: the undamped modes of a scenario's vehicle (frequency and dominant
+//! DOF of each) and the bridge's natural frequencies, as JSON.
+
+use anyhow::Context;
+use std::io::Write;
+use std::path::PathBuf;
+use vbi_shared::physics::eigen;
+use vbi_shared::scenario::Scenario;
 
 /// Flags of `vbi-worker eigen`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Scenario file (JSON); only its `vehicle` and `bridge` matter.
+    pub file: PathBuf,
+}
 
 /// Runs `vbi-worker eigen`.
-pub fn execute(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("`eigen` is not implemented yet")
+pub fn execute(args: Args) -> anyhow::Result<()> {
+    let text = std::fs::read_to_string(&args.file)
+        .with_context(|| format!("cannot read scenario {}", args.file.display()))?;
+    let scenario = Scenario::from_json_str(&text)
+        .map_err(|e| anyhow::anyhow!("invalid scenario {}:\n{e}", args.file.display()))?;
+    let report = eigen::report(&scenario);
+    writeln!(std::io::stdout().lock(), "{}", serde_json::to_string_pretty(&report)?)?;
+    Ok(())
 }

@@ -1,0 +1,219 @@
+//! physics.md §7: each public verification case against its independent reference.
+
+use serde_json::{json, Value};
+use std::f64::consts::PI;
+use vbi_shared::physics::{RoadInput, RunSummary, Simulator};
+use vbi_shared::scenario::Scenario;
+
+fn simulator(doc: Value, design_speed: f64) -> Simulator {
+    let s = Scenario::from_value(&doc, "").expect("valid scenario");
+    Simulator::new(&s, design_speed).expect("prepares")
+}
+
+fn run(doc: Value, speed: f64) -> RunSummary {
+    simulator(doc, speed).simulate(speed, RoadInput::Scenario).expect("runs")
+}
+
+/// Frýba's closed-form modal response to a constant moving force (physics.md §7), deflection at
+/// mid-span positive downward, summed over `modes`.
+fn fryba_midspan(t: f64, p: f64, v: f64, l: f64, mu: f64, ei: f64, zeta: f64, modes: usize) -> f64 {
+    let mut u = 0.0;
+    for j in 1..=modes {
+        let w = (j as f64 * PI / l).powi(2) * (ei / mu).sqrt();
+        let om = j as f64 * PI * v / l;
+        let f = 2.0 * p / (mu * l);
+        let c = zeta * w;
+        let wd = (w * w - c * c).sqrt();
+        let d = (w * w - om * om).powi(2) + 4.0 * c * c * om * om;
+        let q = f / d
+            * ((w * w - om * om) * (om * t).sin() - 2.0 * c * om * (om * t).cos()
+                + (-c * t).exp()
+                    * (2.0 * c * om * (wd * t).cos()
+                        + (om / wd) * (2.0 * c * c - (w * w - om * om)) * (wd * t).sin()));
+        u += q * (j as f64 * PI / 2.0).sin();
+    }
+    u
+}
+
+#[test]
+fn moving_force_matches_frybas_closed_form_to_a_tenth_of_a_percent() {
+    let (p, l, mu, ei, zeta) = (100e3, 40.0, 12_000.0, 1.26e11, 0.02);
+    for v in [15.0, 35.0] {
+        let r = run(
+            json!({
+                "vehicle": {"kind": "moving_forces", "axles": [{"load": p, "offset": 0.0}]},
+                "approach": 0.0,
+                "speed": v
+            }),
+            v,
+        );
+        let t_end = l / v;
+        let exact = (0..=200_000)
+            .map(|i| fryba_midspan(t_end * i as f64 / 200_000.0, p, v, l, mu, ei, zeta, 5))
+            .fold(f64::NEG_INFINITY, f64::max);
+        let err = (r.max_deflection - exact).abs() / exact;
+        assert!(err < 1e-3, "v = {v}: {} vs {exact} ({err:e})", r.max_deflection);
+    }
+}
+
+#[test]
+fn sprung_mass_benchmark() {
+    // 25 m beam, 5 750 kg on 1 595 kN/m at 25 m/s, no damping, dt = 1 ms, many modes: minimum
+    // mid-span displacement between -4.1855e-4 and -4.1853e-4 m at t = 0.436 s.
+    let doc: Value = serde_json::from_str(include_str!("../../examples/scenario-sprung-mass.json"))
+        .expect("example parses");
+    let r = run(doc, 25.0);
+    assert!(
+        (4.1853e-4..=4.1855e-4).contains(&r.max_deflection),
+        "{:e}",
+        r.max_deflection
+    );
+    assert!((r.max_deflection_time - 0.436).abs() < 0.5e-3, "{}", r.max_deflection_time);
+}
+
+#[test]
+fn dif_tends_to_one_as_speed_tends_to_zero_for_every_vehicle() {
+    let vehicles = [
+        json!({"preset": "paper_table2"}),
+        json!({"kind": "moving_forces", "axles": [{"load": 1e5, "offset": 0.0}, {"load": 2e5, "offset": 4.0}]}),
+        json!({"kind": "sprung_mass", "mass": 20e3, "stiffness": 4e6, "damping": 2e4}),
+        json!({"kind": "quarter_car", "sprung_mass": 18e3, "unsprung_mass": 2e3,
+               "suspension_stiffness": 2e6, "suspension_damping": 2e4,
+               "tyre_stiffness": 8e6, "tyre_damping": 1e4}),
+    ];
+    for vehicle in vehicles {
+        let r = run(json!({"vehicle": vehicle, "speed": 0.5, "solver": {"time_step": 0.004}}), 0.5);
+        assert!((r.dif_displacement - 1.0).abs() < 2e-3, "{vehicle}: {}", r.dif_displacement);
+        assert!((r.dif_strain - 1.0).abs() < 2e-3, "{vehicle}: {}", r.dif_strain);
+        assert!(r.normalized_acceleration < 1e-3);
+    }
+}
+
+fn benchmark_doc(scheme: &str, dt: f64) -> Value {
+    json!({"road": {"class": "A", "seed": 3}, "speed": 25.0,
+           "solver": {"scheme": scheme, "time_step": dt}})
+}
+
+#[test]
+fn coupled_and_staggered_agree_as_the_time_step_shrinks() {
+    let mut previous = f64::INFINITY;
+    for dt in [2e-3, 5e-4, 1.25e-4] {
+        let c = run(benchmark_doc("coupled", dt), 25.0);
+        let s = run(benchmark_doc("staggered", dt), 25.0);
+        let diff = (c.max_deflection - s.max_deflection).abs() / c.max_deflection
+            + (c.normalized_acceleration - s.normalized_acceleration).abs() / c.normalized_acceleration;
+        // The staggered lag is first order in dt: quartering dt must cut the gap at least 2.5x.
+        assert!(diff < previous / 2.5, "dt = {dt}: {diff} after {previous}");
+        previous = diff;
+    }
+    assert!(previous < 2e-4, "{previous}");
+}
+
+#[test]
+fn iterated_staggered_scheme_converges_to_the_coupled_solution() {
+    let c = run(benchmark_doc("coupled", 2e-3), 25.0);
+    let mut doc = benchmark_doc("staggered", 2e-3);
+    doc["solver"]["iterations"] = json!(50);
+    doc["solver"]["tolerance"] = json!(1e-13);
+    let s = run(doc, 25.0);
+    assert!((c.max_deflection - s.max_deflection).abs() < 1e-10 * c.max_deflection);
+    assert!((c.max_acceleration - s.max_acceleration).abs() < 1e-8 * c.max_acceleration);
+    for (a, b) in c.peak_tyre_force.iter().zip(&s.peak_tyre_force) {
+        assert!((a - b).abs() < 1e-6 * a);
+    }
+}
+
+#[test]
+fn coupled_results_converge_at_second_order_in_the_time_step() {
+    let at = |dt: f64| run(benchmark_doc("coupled", dt), 25.0).max_deflection;
+    let (a, b, c) = (at(2e-3), at(1e-3), at(5e-4));
+    // Average acceleration is second order: successive differences shrink about 4x (the max
+    // over discrete samples adds a little noise; ask for 2.5x).
+    assert!((b - c).abs() < (a - b).abs() / 2.5, "{a} {b} {c}");
+    assert!((b - c).abs() / c < 1e-3);
+}
+
+#[test]
+fn results_converge_in_the_number_of_modes() {
+    let at = |modes: usize| {
+        run(json!({"bridge": {"modes": modes}, "road": {"class": "A", "seed": 3}, "speed": 25.0,
+                   "solver": {"time_step": 1e-3}}), 25.0)
+    };
+    let reference = at(11);
+    let gap = |n: usize| {
+        let r = at(n);
+        (
+            (r.max_deflection - reference.max_deflection).abs() / reference.max_deflection,
+            (r.dif_strain - reference.dif_strain).abs(),
+        )
+    };
+    let (g1, g3, g5) = (gap(1), gap(3), gap(5));
+    // Each added symmetric mode brings the deflection closer to the 11-mode answer. The strain
+    // series alternates (phi_j(L/2) = +1, -1, +1, ...) and converges slowly, but its DIF, whose
+    // static reference is truncated alike, approaches the 11-mode value steadily.
+    assert!(g1.0 > g3.0 && g3.0 > g5.0 && g5.0 < 1e-3, "{g1:?} {g3:?} {g5:?}");
+    assert!(g1.1 > g3.1 && g3.1 > g5.1, "{g1:?} {g3:?} {g5:?}");
+}
+
+#[test]
+fn fig2_decomposition_adds_up_by_linearity() {
+    let sim = simulator(json!({"road": {"class": "B", "seed": 5}, "speed": 25.0}), 25.0);
+    let d = sim.decompose(25.0, RoadInput::Scenario).unwrap();
+    let scale = d.total.iter().cloned().fold(0.0, f64::max);
+    for i in 0..d.time.len() {
+        let sum = d.moving_weight[i] + d.deck_source[i] + d.road_source[i];
+        assert!((sum - d.total[i]).abs() < 1e-9 * scale);
+    }
+    // The moving weight is the biggest part; the road source is not negligible on class B.
+    let mw = d.moving_weight.iter().cloned().fold(0.0, f64::max);
+    let road = d.road_source.iter().cloned().map(f64::abs).fold(0.0, f64::max);
+    assert!(mw > 0.8 * scale && road > 1e-3 * scale);
+}
+
+#[test]
+fn history_matches_the_summary() {
+    let sim = simulator(json!({"road": {"class": "A"}, "speed": 20.0}), 20.0);
+    let (s, h) = sim.simulate_with_history(20.0, RoadInput::Scenario).unwrap();
+    assert_eq!(h.time.len(), s.steps + 1);
+    let max = h.deflection.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    assert_eq!(max, s.max_deflection);
+    let st = h.static_deflection.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    assert!(st <= s.static_deflection * (1.0 + 1e-12) && st > 0.99 * s.static_deflection);
+    assert_eq!(sim.simulate(20.0, RoadInput::Scenario).unwrap(), s);
+    let csv = h.to_csv();
+    assert!(csv.starts_with("time_s,deflection_m,static_deflection_m"));
+    assert_eq!(csv.lines().count(), h.time.len() + 1);
+}
+
+#[test]
+fn variates_drive_the_road_and_bad_inputs_are_errors() {
+    let sim = simulator(json!({"road": {"class": "A"}}), 30.0);
+    let grid = sim.road_grid().unwrap();
+    assert_eq!(grid.count, 710);
+    assert!((grid.omega(1) - grid.omega(0) - 0.10394).abs() < 1e-4);
+    let u = vec![1.0; 710];
+    let phi = vec![0.3; 710];
+    let a = sim.simulate(25.0, RoadInput::Variates { rayleigh: &u, phases: &phi }).unwrap();
+    let b = sim.simulate(25.0, RoadInput::Variates { rayleigh: &u, phases: &phi }).unwrap();
+    assert_eq!(a, b);
+    assert!(sim.simulate(25.0, RoadInput::Variates { rayleigh: &u[1..], phases: &phi }).is_err());
+    assert!(sim.simulate(31.0, RoadInput::Scenario).is_err());
+    let smooth = simulator(json!({}), 30.0);
+    assert!(smooth.road_grid().is_none());
+    assert!(smooth.simulate(25.0, RoadInput::Variates { rayleigh: &u, phases: &phi }).is_err());
+    let s = Scenario::from_value(&json!({}), "").unwrap();
+    let e = Simulator::new(&s, -1.0).unwrap_err();
+    assert_eq!(e.errors[0].field, "speed");
+}
+
+#[test]
+fn measured_profile_bump_excites_the_vehicle() {
+    // A 2 cm bump at mid-span raises the peak axle force of the quarter car over a smooth road.
+    let vehicle = json!({"kind": "quarter_car", "sprung_mass": 18e3, "unsprung_mass": 2e3,
+        "suspension_stiffness": 2e6, "suspension_damping": 2e4, "tyre_stiffness": 8e6, "tyre_damping": 1e4});
+    let smooth = run(json!({"vehicle": vehicle, "speed": 20.0}), 20.0);
+    let bump = run(json!({"vehicle": vehicle, "speed": 20.0,
+        "road": {"profile": {"x": [19.5, 20.0, 20.5], "r": [0.0, 0.02, 0.0]}}}), 20.0);
+    assert!(bump.peak_tyre_force[0] > smooth.peak_tyre_force[0] * 1.2);
+    assert_eq!(smooth.static_axle_load[0], 20e3 * 9.81);
+}
