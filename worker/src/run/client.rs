@@ -1,0 +1,142 @@
+//! The worker's side of the HTTP API: one blocking `ureq` agent (http and https through
+//! rustls), the worker token, and server answers sorted into what the loop must do about them.
+
+use serde::de::DeserializeOwned;
+use serde::Serialize;
+use std::time::Duration;
+use vbi_shared::api::{
+    FailureReport, Heartbeat, HeartbeatAnswer, Lease, LeaseRequest, Release, ResultAck,
+    ResultSubmission,
+};
+
+/// Why a request did not get the answer hoped for, by what the worker does next.
+#[derive(Debug, thiserror::Error)]
+pub enum Refusal {
+    /// The server could not be reached, or the connection broke: retry with backoff.
+    #[error("server unreachable: {0}")]
+    Transport(String),
+    /// The server failed (5xx): retry with backoff.
+    #[error("server error: {0}")]
+    Server(String),
+    /// The token is missing or wrong (401/403): stop.
+    #[error("{0}")]
+    Auth(String),
+    /// The lease is no longer ours (409): drop the batch.
+    #[error("{0}")]
+    Conflict(String),
+    /// No such batch (404): drop it.
+    #[error("{0}")]
+    NotFound(String),
+    /// The server refused the request as wrong (other 4xx).
+    #[error("{0}")]
+    Rejected(String),
+}
+
+/// A connection to one vbi-server.
+pub struct Client {
+    agent: ureq::Agent,
+    base: String,
+    authorization: Option<String>,
+}
+
+impl Client {
+    /// A client of the server at `url` (`http://host:port` or `https://...`).
+    pub fn new(url: &str, token: Option<String>) -> anyhow::Result<Client> {
+        let base = url.trim_end_matches('/').to_string();
+        anyhow::ensure!(
+            base.starts_with("http://") || base.starts_with("https://"),
+            "--server must be an http:// or https:// URL, got {url:?}"
+        );
+        let agent = ureq::AgentBuilder::new()
+            .timeout_connect(Duration::from_secs(10))
+            .timeout(Duration::from_secs(300))
+            .build();
+        Ok(Client {
+            agent,
+            base,
+            authorization: token.map(|t| format!("Bearer {t}")),
+        })
+    }
+
+    /// Asks for a batch; `None` when the server has no work now.
+    pub fn lease(&self, worker: &str) -> Result<Option<Lease>, Refusal> {
+        let request = LeaseRequest {
+            worker: worker.to_string(),
+        };
+        let response = self.post("/v1/leases", &request)?;
+        if response.status() == 204 {
+            return Ok(None);
+        }
+        read(response).map(Some)
+    }
+
+    /// Extends a lease.
+    pub fn heartbeat(&self, batch: i64, beat: &Heartbeat) -> Result<HeartbeatAnswer, Refusal> {
+        read(self.post(&format!("/v1/batches/{batch}/heartbeat"), beat)?)
+    }
+
+    /// Hands in a result.
+    pub fn result(&self, batch: i64, result: &ResultSubmission) -> Result<ResultAck, Refusal> {
+        read(self.post(&format!("/v1/batches/{batch}/result"), result)?)
+    }
+
+    /// Reports a failed batch.
+    pub fn failure(&self, batch: i64, attempt: u32, message: &str) -> Result<(), Refusal> {
+        let report = FailureReport {
+            attempt,
+            message: message.to_string(),
+        };
+        self.post(&format!("/v1/batches/{batch}/failure"), &report)
+            .map(drop)
+    }
+
+    /// Gives a batch back.
+    pub fn release(&self, batch: i64, attempt: u32) -> Result<(), Refusal> {
+        self.post(
+            &format!("/v1/batches/{batch}/release"),
+            &Release { attempt },
+        )
+        .map(drop)
+    }
+
+    fn post(&self, path: &str, body: &impl Serialize) -> Result<ureq::Response, Refusal> {
+        let mut request = self.agent.post(&format!("{}{path}", self.base));
+        if let Some(auth) = &self.authorization {
+            request = request.set("Authorization", auth);
+        }
+        let text = serde_json::to_string(body).map_err(|e| Refusal::Rejected(e.to_string()))?;
+        match request
+            .set("Content-Type", "application/json")
+            .send_string(&text)
+        {
+            Ok(response) => Ok(response),
+            Err(ureq::Error::Status(code, response)) => {
+                let detail = problem_detail(response);
+                Err(match code {
+                    401 | 403 => Refusal::Auth(detail),
+                    404 => Refusal::NotFound(detail),
+                    409 => Refusal::Conflict(detail),
+                    500.. => Refusal::Server(format!("{code}: {detail}")),
+                    _ => Refusal::Rejected(format!("{code}: {detail}")),
+                })
+            }
+            Err(ureq::Error::Transport(t)) => Err(Refusal::Transport(t.to_string())),
+        }
+    }
+}
+
+fn read<T: DeserializeOwned>(response: ureq::Response) -> Result<T, Refusal> {
+    let text = response
+        .into_string()
+        .map_err(|e| Refusal::Transport(e.to_string()))?;
+    serde_json::from_str(&text).map_err(|e| Refusal::Server(format!("unreadable answer: {e}")))
+}
+
+/// The `detail` of a problem+json answer, or its raw text.
+fn problem_detail(response: ureq::Response) -> String {
+    let text = response.into_string().unwrap_or_default();
+    serde_json::from_str::<serde_json::Value>(&text)
+        .ok()
+        .and_then(|v| v.get("detail").and_then(|d| d.as_str()).map(str::to_string))
+        .unwrap_or(text)
+}
