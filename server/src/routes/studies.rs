@@ -41,8 +41,20 @@ pub async fn submit(
     headers: HeaderMap,
     raw: Result<Bytes, BytesRejection>,
 ) -> Result<Response, ApiError> {
+    let answer = accept(&state, &headers, raw).await;
+    if answer.is_err() {
+        state.metrics.inc(&state.metrics.studies_rejected);
+    }
+    answer
+}
+
+async fn accept(
+    state: &AppState,
+    headers: &HeaderMap,
+    raw: Result<Bytes, BytesRejection>,
+) -> Result<Response, ApiError> {
     let bytes = body(raw, state.max_body_bytes)?;
-    let key = idempotency_key(&headers)?;
+    let key = idempotency_key(headers)?;
     let text = std::str::from_utf8(&bytes)
         .map_err(|e| ApiError::malformed(format!("the body is not UTF-8: {e}")))?
         .to_string();
@@ -51,13 +63,7 @@ pub async fn submit(
     let prepared = tokio::task::spawn_blocking(move || prepare(&text, key, rows_per_batch))
         .await
         .map_err(ApiError::internal)?;
-    let (new, study) = match prepared {
-        Ok(p) => p,
-        Err(e) => {
-            state.metrics.inc(&state.metrics.studies_rejected);
-            return Err(e);
-        }
-    };
+    let (new, study) = prepared?;
     let now = now_ms();
     let submitted = state
         .store
