@@ -1,10 +1,212 @@
-//! TEMPORARY placeholder for `vbi-worker study`; replaced by its implementation.
+//! `vbi-worker study FILE [--threads N]`: runs a whole sensitivity study on this machine and
+//! prints its results JSON — the same document the server returns. Batches are spread over
+//! threads; the results do not depend on how many.
+
+use anyhow::Context;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::io::IsTerminal;
+use std::ops::ControlFlow;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Mutex;
+use std::time::Instant;
+use vbi_shared::batch::BatchOutput;
+use vbi_shared::sensitivity::salib::{column_text, matrix_text};
+use vbi_shared::study::{Study, StudyResults};
 
 /// Flags of `vbi-worker study`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Study definition (JSON; see examples/ishigami.json, examples/paper-table-iv.json).
+    pub file: PathBuf,
+    /// Worker threads (default: the available cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Base rows per batch (default: the study's own, seconds to a minute of work).
+    #[arg(long)]
+    pub rows_per_batch: Option<u32>,
+    /// Also write the design in SALib's layout to this directory: `problem.json`, and per phase
+    /// set `phase_set_<r>/X.txt`, `Y_<output>.txt` (and `phases.txt`, rad).
+    #[arg(long, value_name = "DIR")]
+    pub salib_dir: Option<PathBuf>,
+}
 
 /// Runs `vbi-worker study`.
-pub fn execute(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("`study` is not implemented yet")
+pub fn execute(args: Args) -> anyhow::Result<()> {
+    let text = std::fs::read_to_string(&args.file)
+        .with_context(|| format!("cannot read study file {}", args.file.display()))?;
+    let study = Study::from_json_str(&text)
+        .map_err(|e| anyhow::anyhow!("{} is not a valid study:\n{e}", args.file.display()))?;
+    let threads = args
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .max(1);
+    let rows = args
+        .rows_per_batch
+        .unwrap_or_else(|| study.default_rows_per_batch());
+    let started = Instant::now();
+    let outputs = run_batches(&study, rows, threads)?;
+    let seconds = started.elapsed().as_secs_f64();
+    let results = study.aggregate(&outputs)?;
+    eprintln!(
+        "{} runs in {seconds:.2} s on {threads} thread(s): {:.0} runs/s ({:.0} runs/s per thread)",
+        study.total_runs(),
+        study.total_runs() as f64 / seconds,
+        study.total_runs() as f64 / seconds / threads as f64
+    );
+    if let Some(dir) = &args.salib_dir {
+        write_salib(&study, &outputs, dir)?;
+    }
+    print(&results)
+}
+
+/// Prints the results document.
+fn print(results: &StudyResults) -> anyhow::Result<()> {
+    println!("{}", serde_json::to_string_pretty(results)?);
+    Ok(())
+}
+
+/// Evaluates every batch of `study` on `threads` threads; stops all at the first failure.
+fn run_batches(study: &Study, rows: u32, threads: usize) -> anyhow::Result<Vec<BatchOutput>> {
+    let plan = study.plan(rows);
+    let bar = progress_bar(study.total_runs());
+    let next = AtomicUsize::new(0);
+    let failed = AtomicBool::new(false);
+    let done: Mutex<Vec<BatchOutput>> = Mutex::new(Vec::with_capacity(plan.len()));
+    let first_error: Mutex<Option<anyhow::Error>> = Mutex::new(None);
+    std::thread::scope(|scope| {
+        for _ in 0..threads.min(plan.len()) {
+            scope.spawn(|| loop {
+                let i = next.fetch_add(1, Ordering::Relaxed);
+                if i >= plan.len() || failed.load(Ordering::Relaxed) {
+                    return;
+                }
+                let mut reported = 0;
+                let mut observer = |runs: u64| {
+                    bar.inc(runs - reported);
+                    reported = runs;
+                    if failed.load(Ordering::Relaxed) {
+                        ControlFlow::Break(())
+                    } else {
+                        ControlFlow::Continue(())
+                    }
+                };
+                match study.evaluate(&plan[i], &mut observer) {
+                    Ok(Some(out)) => done.lock().expect("no panics hold it").push(out),
+                    Ok(None) => return,
+                    Err(e) => {
+                        failed.store(true, Ordering::Relaxed);
+                        first_error
+                            .lock()
+                            .expect("no panics hold it")
+                            .get_or_insert(e.into());
+                        return;
+                    }
+                }
+            });
+        }
+    });
+    bar.finish_and_clear();
+    if let Some(e) = first_error.into_inner().expect("threads joined") {
+        return Err(e.context("the study stopped"));
+    }
+    Ok(done.into_inner().expect("threads joined"))
+}
+
+/// A bar of runs done, rate and ETA on stderr when it is a terminal; hidden otherwise.
+fn progress_bar(total: u64) -> ProgressBar {
+    if !std::io::stderr().is_terminal() {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(total);
+    if let Ok(style) = ProgressStyle::with_template(
+        "{wide_bar} {human_pos}/{human_len} runs  {per_sec}  ETA {eta}",
+    ) {
+        bar.set_style(style);
+    }
+    bar
+}
+
+/// Writes the design and outputs in SALib's layout under `dir`.
+fn write_salib(study: &Study, outputs: &[BatchOutput], dir: &Path) -> anyhow::Result<()> {
+    let export = study.salib_export(outputs)?;
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let write = |path: PathBuf, text: String| {
+        std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))
+    };
+    write(
+        dir.join("problem.json"),
+        serde_json::to_string_pretty(&export.problem)?,
+    )?;
+    for set in &export.phase_sets {
+        let sub = dir.join(format!("phase_set_{}", set.phase_set));
+        std::fs::create_dir_all(&sub)
+            .with_context(|| format!("cannot create {}", sub.display()))?;
+        write(sub.join("X.txt"), matrix_text(&set.x))?;
+        for (name, y) in &set.y {
+            write(sub.join(format!("Y_{name}.txt")), column_text(y))?;
+        }
+        if !set.phases.is_empty() {
+            write(sub.join("phases.txt"), column_text(&set.phases))?;
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use vbi_shared::sensitivity::bootstrap::BootstrapSettings;
+    use vbi_shared::sensitivity::salib::{analyze, parse_outputs, SalibProblem};
+
+    fn study() -> Study {
+        Study::from_value(
+            &serde_json::json!({"name": "t", "model": {"kind": "ishigami"},
+            "samples": 50, "phase_sets": 2, "second_order": true, "seed": 8}),
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn threads_do_not_change_the_results() {
+        let s = study();
+        let one = s.aggregate(&run_batches(&s, 7, 1).unwrap()).unwrap();
+        let three = s.aggregate(&run_batches(&s, 7, 3).unwrap()).unwrap();
+        assert_eq!(
+            serde_json::to_string(&one).unwrap(),
+            serde_json::to_string(&three).unwrap()
+        );
+    }
+
+    #[test]
+    fn salib_files_read_back_give_the_studys_indices() {
+        let s = study();
+        let outputs = run_batches(&s, 50, 2).unwrap();
+        let results = s.aggregate(&outputs).unwrap();
+        let dir = std::env::temp_dir().join(format!("vbi-salib-{}", std::process::id()));
+        write_salib(&s, &outputs, &dir).unwrap();
+        let problem = SalibProblem::from_value(
+            &serde_json::from_str(&std::fs::read_to_string(dir.join("problem.json")).unwrap())
+                .unwrap(),
+        )
+        .unwrap();
+        let y = parse_outputs(
+            &std::fs::read_to_string(dir.join("phase_set_1").join("Y_y.txt")).unwrap(),
+        )
+        .unwrap();
+        let x = std::fs::read_to_string(dir.join("phase_set_1").join("X.txt")).unwrap();
+        assert_eq!(x.lines().count(), 50 * 8);
+        assert_eq!(x.lines().next().unwrap().split(' ').count(), 3);
+        std::fs::remove_dir_all(&dir).unwrap();
+        let settings = BootstrapSettings {
+            resamples: 10,
+            conf_level: 0.95,
+            seed: 0,
+        };
+        let a = analyze(&problem, &y, true, &settings).unwrap();
+        let own = &results.outputs["y"].per_phase_set[1].indices;
+        for (x, o) in a.table.groups.iter().zip(&own.groups) {
+            assert_eq!((x.S1, x.ST), (o.S1, o.ST));
+        }
+    }
 }

@@ -38,8 +38,9 @@ pub struct EvaluationError(pub String);
 #[error("{0}")]
 pub struct AggregationError(pub String);
 
-/// Estimated cost of one simulator run (s), used only to size batches.
-const VBI_RUN_SECONDS: f64 = 1e-3;
+/// Estimated cost of one simulator run (s; about 2-3 ms measured on the paper's scenario), used
+/// only to size batches.
+const VBI_RUN_SECONDS: f64 = 2e-3;
 /// Work a simulator batch should hold (s of one core).
 const VBI_BATCH_SECONDS: f64 = 20.0;
 /// Output values an analytic-model batch should hold (its runs cost microseconds; the batch
