@@ -163,7 +163,8 @@ mod tests {
 
     #[test]
     fn serde_errors_name_the_field_path() {
-        let v = serde_json::json!({"bridge": {"span": 1.0}, "bands": [{"span": 1.0}, {"span": "x"}]});
+        let v =
+            serde_json::json!({"bridge": {"span": 1.0}, "bands": [{"span": 1.0}, {"span": "x"}]});
         let err = from_value::<Outer>(&v, "model").unwrap_err();
         assert_eq!(err.errors[0].field, "model.bands[1].span");
         let v = serde_json::json!({"bridge": {"span": 1.0, "spam": 2}, "bands": []});

@@ -51,9 +51,7 @@ fn main() -> ExitCode {
         Some(Command::Analyze(args)) => analyze::execute(args),
         None => match cli.run {
             Some(args) => run::execute(args),
-            None => Err(anyhow::anyhow!(
-                "no command given: see `vbi-worker --help`"
-            )),
+            None => Err(anyhow::anyhow!("no command given: see `vbi-worker --help`")),
         },
     };
     match result {
