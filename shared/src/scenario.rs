@@ -109,6 +109,8 @@ impl DampingRatio {
 }
 
 /// The vehicle of a scenario: a named preset or an explicit parameter set.
+// Parsed once per scenario and never stored in bulk: boxing the larger variant buys nothing.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(untagged)]
 pub enum VehicleSpec {
@@ -139,6 +141,8 @@ pub enum VehiclePreset {
 }
 
 /// An explicit vehicle parameter set, tagged by `kind`.
+// Parsed once per scenario and never stored in bulk: boxing the larger variant buys nothing.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum CustomVehicle {
@@ -235,6 +239,8 @@ pub struct TractorSemitrailerSpec {
 }
 
 /// The road surface.
+// Parsed once per scenario and never stored in bulk: boxing the larger variant buys nothing.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(untagged)]
 pub enum RoadSpec {
@@ -742,7 +748,8 @@ fn check_road(r: &RoadSpec, path: &str, e: &mut ValidationErrors) {
             positive(e, p("omega_min"), r.omega_min, 1e4);
             positive(e, p("omega_max"), r.omega_max, 1e4);
             e.check(
-                !(r.omega_max <= r.omega_min),
+                // NaN is reported by the range checks above.
+                r.omega_max > r.omega_min || r.omega_max.is_nan() || r.omega_min.is_nan(),
                 p("omega_max"),
                 format!(
                     "must exceed omega_min ({}), got {}",
@@ -762,7 +769,9 @@ fn check_road(r: &RoadSpec, path: &str, e: &mut ValidationErrors) {
                 100.0,
             );
             e.check(
-                !(r.spatial_frequency_max <= r.spatial_frequency_min),
+                r.spatial_frequency_max > r.spatial_frequency_min
+                    || r.spatial_frequency_max.is_nan()
+                    || r.spatial_frequency_min.is_nan(),
                 p("spatial_frequency_max"),
                 format!(
                     "must exceed spatial_frequency_min ({}), got {}",

@@ -75,9 +75,19 @@ fn periodogram_follows_the_psd_times_the_envelope() {
     // Harmonics on exact FFT bins of one period (omega_l = 17 d_omega), mean-square amplitudes:
     // the one-sided periodogram 2 |X_b / N|^2 / dn equals G_d(n_b) sinc^2(kappa a / 2).
     let (d_omega, count, v, a) = (0.1, 700, 20.0, 0.24);
-    let psd = RoadPsd { gd_n0: RoadClass::C.gd_n0(), waviness: 2.0 };
+    let psd = RoadPsd {
+        gd_n0: RoadClass::C.gd_n0(),
+        waviness: 2.0,
+    };
     let lo = 17.0 * d_omega;
-    let road = HarmonicRoad::new(Formulation::Temporal, lo, lo + count as f64 * d_omega, count, psd, a);
+    let road = HarmonicRoad::new(
+        Formulation::Temporal,
+        lo,
+        lo + count as f64 * d_omega,
+        count,
+        psd,
+        a,
+    );
     let (u, phi) = seeded_variates(9, count, Amplitudes::MeanSquare);
     let (h, dx) = one_period(&road, v, &u, &phi);
     let n = h.len();
@@ -89,16 +99,25 @@ fn periodogram_follows_the_psd_times_the_envelope() {
         let nb = b as f64 * dn;
         let estimate = 2.0 * (x[b].norm() / n as f64).powi(2) / dn;
         let expected = psd.spatial(nb) * harmonic_factor(2.0 * PI * nb, a).powi(2);
-        assert!((estimate - expected).abs() < 1e-6 * expected, "bin {b}: {estimate} vs {expected}");
+        assert!(
+            (estimate - expected).abs() < 1e-6 * expected,
+            "bin {b}: {estimate} vs {expected}"
+        );
     }
     // Nothing outside the band.
-    let leak: f64 = (1..17).chain(17 + count..n / 2).map(|b| x[b].norm()).fold(0.0, f64::max);
+    let leak: f64 = (1..17)
+        .chain(17 + count..n / 2)
+        .map(|b| x[b].norm())
+        .fold(0.0, f64::max);
     assert!(leak < 1e-9 * x[17].norm());
 }
 
 #[test]
 fn spatial_grid_does_not_move_with_speed() {
-    let psd = RoadPsd { gd_n0: 64e-6, waviness: 2.0 };
+    let psd = RoadPsd {
+        gd_n0: 64e-6,
+        waviness: 2.0,
+    };
     let road = HarmonicRoad::new(Formulation::Spatial, 0.01, 0.5, 200, psd, 0.0);
     assert_eq!(road.wavenumbers(10.0), road.wavenumbers(30.0));
     assert_eq!(road.beta(5, 10.0), road.beta(5, 30.0));

@@ -11,12 +11,24 @@ fn simulator(doc: Value, design_speed: f64) -> Simulator {
 }
 
 fn run(doc: Value, speed: f64) -> RunSummary {
-    simulator(doc, speed).simulate(speed, RoadInput::Scenario).expect("runs")
+    simulator(doc, speed)
+        .simulate(speed, RoadInput::Scenario)
+        .expect("runs")
 }
 
 /// Frýba's closed-form modal response to a constant moving force (physics.md §7), deflection at
 /// mid-span positive downward, summed over `modes`.
-fn fryba_midspan(t: f64, p: f64, v: f64, l: f64, mu: f64, ei: f64, zeta: f64, modes: usize) -> f64 {
+/// A simply supported beam: span (m), mass per length (kg/m), EI (N m²), damping ratio.
+#[derive(Clone, Copy)]
+struct Beam {
+    l: f64,
+    mu: f64,
+    ei: f64,
+    zeta: f64,
+}
+
+fn fryba_midspan(t: f64, p: f64, v: f64, beam: &Beam, modes: usize) -> f64 {
+    let Beam { l, mu, ei, zeta } = *beam;
     let mut u = 0.0;
     for j in 1..=modes {
         let w = (j as f64 * PI / l).powi(2) * (ei / mu).sqrt();
@@ -37,7 +49,13 @@ fn fryba_midspan(t: f64, p: f64, v: f64, l: f64, mu: f64, ei: f64, zeta: f64, mo
 
 #[test]
 fn moving_force_matches_frybas_closed_form_to_a_tenth_of_a_percent() {
-    let (p, l, mu, ei, zeta) = (100e3, 40.0, 12_000.0, 1.26e11, 0.02);
+    let p = 100e3;
+    let beam = Beam {
+        l: 40.0,
+        mu: 12_000.0,
+        ei: 1.26e11,
+        zeta: 0.02,
+    };
     for v in [15.0, 35.0] {
         let r = run(
             json!({
@@ -47,12 +65,16 @@ fn moving_force_matches_frybas_closed_form_to_a_tenth_of_a_percent() {
             }),
             v,
         );
-        let t_end = l / v;
+        let t_end = beam.l / v;
         let exact = (0..=200_000)
-            .map(|i| fryba_midspan(t_end * i as f64 / 200_000.0, p, v, l, mu, ei, zeta, 5))
+            .map(|i| fryba_midspan(t_end * i as f64 / 200_000.0, p, v, &beam, 5))
             .fold(f64::NEG_INFINITY, f64::max);
         let err = (r.max_deflection - exact).abs() / exact;
-        assert!(err < 1e-3, "v = {v}: {} vs {exact} ({err:e})", r.max_deflection);
+        assert!(
+            err < 1e-3,
+            "v = {v}: {} vs {exact} ({err:e})",
+            r.max_deflection
+        );
     }
 }
 
@@ -68,7 +90,11 @@ fn sprung_mass_benchmark() {
         "{:e}",
         r.max_deflection
     );
-    assert!((r.max_deflection_time - 0.436).abs() < 0.5e-3, "{}", r.max_deflection_time);
+    assert!(
+        (r.max_deflection_time - 0.436).abs() < 0.5e-3,
+        "{}",
+        r.max_deflection_time
+    );
 }
 
 #[test]
@@ -82,9 +108,20 @@ fn dif_tends_to_one_as_speed_tends_to_zero_for_every_vehicle() {
                "tyre_stiffness": 8e6, "tyre_damping": 1e4}),
     ];
     for vehicle in vehicles {
-        let r = run(json!({"vehicle": vehicle, "speed": 0.5, "solver": {"time_step": 0.004}}), 0.5);
-        assert!((r.dif_displacement - 1.0).abs() < 2e-3, "{vehicle}: {}", r.dif_displacement);
-        assert!((r.dif_strain - 1.0).abs() < 2e-3, "{vehicle}: {}", r.dif_strain);
+        let r = run(
+            json!({"vehicle": vehicle, "speed": 0.5, "solver": {"time_step": 0.004}}),
+            0.5,
+        );
+        assert!(
+            (r.dif_displacement - 1.0).abs() < 2e-3,
+            "{vehicle}: {}",
+            r.dif_displacement
+        );
+        assert!(
+            (r.dif_strain - 1.0).abs() < 2e-3,
+            "{vehicle}: {}",
+            r.dif_strain
+        );
         assert!(r.normalized_acceleration < 1e-3);
     }
 }
@@ -101,7 +138,8 @@ fn coupled_and_staggered_agree_as_the_time_step_shrinks() {
         let c = run(benchmark_doc("coupled", dt), 25.0);
         let s = run(benchmark_doc("staggered", dt), 25.0);
         let diff = (c.max_deflection - s.max_deflection).abs() / c.max_deflection
-            + (c.normalized_acceleration - s.normalized_acceleration).abs() / c.normalized_acceleration;
+            + (c.normalized_acceleration - s.normalized_acceleration).abs()
+                / c.normalized_acceleration;
         // The staggered lag is first order in dt: quartering dt must cut the gap at least 2.5x.
         assert!(diff < previous / 2.5, "dt = {dt}: {diff} after {previous}");
         previous = diff;
@@ -136,8 +174,11 @@ fn coupled_results_converge_at_second_order_in_the_time_step() {
 #[test]
 fn results_converge_in_the_number_of_modes() {
     let at = |modes: usize| {
-        run(json!({"bridge": {"modes": modes}, "road": {"class": "A", "seed": 3}, "speed": 25.0,
-                   "solver": {"time_step": 1e-3}}), 25.0)
+        run(
+            json!({"bridge": {"modes": modes}, "road": {"class": "A", "seed": 3}, "speed": 25.0,
+                   "solver": {"time_step": 1e-3}}),
+            25.0,
+        )
     };
     let reference = at(11);
     let gap = |n: usize| {
@@ -151,13 +192,19 @@ fn results_converge_in_the_number_of_modes() {
     // Each added symmetric mode brings the deflection closer to the 11-mode answer. The strain
     // series alternates (phi_j(L/2) = +1, -1, +1, ...) and converges slowly, but its DIF, whose
     // static reference is truncated alike, approaches the 11-mode value steadily.
-    assert!(g1.0 > g3.0 && g3.0 > g5.0 && g5.0 < 1e-3, "{g1:?} {g3:?} {g5:?}");
+    assert!(
+        g1.0 > g3.0 && g3.0 > g5.0 && g5.0 < 1e-3,
+        "{g1:?} {g3:?} {g5:?}"
+    );
     assert!(g1.1 > g3.1 && g3.1 > g5.1, "{g1:?} {g3:?} {g5:?}");
 }
 
 #[test]
 fn fig2_decomposition_adds_up_by_linearity() {
-    let sim = simulator(json!({"road": {"class": "B", "seed": 5}, "speed": 25.0}), 25.0);
+    let sim = simulator(
+        json!({"road": {"class": "B", "seed": 5}, "speed": 25.0}),
+        25.0,
+    );
     let d = sim.decompose(25.0, RoadInput::Scenario).unwrap();
     let scale = d.total.iter().cloned().fold(0.0, f64::max);
     for i in 0..d.time.len() {
@@ -166,18 +213,33 @@ fn fig2_decomposition_adds_up_by_linearity() {
     }
     // The moving weight is the biggest part; the road source is not negligible on class B.
     let mw = d.moving_weight.iter().cloned().fold(0.0, f64::max);
-    let road = d.road_source.iter().cloned().map(f64::abs).fold(0.0, f64::max);
+    let road = d
+        .road_source
+        .iter()
+        .cloned()
+        .map(f64::abs)
+        .fold(0.0, f64::max);
     assert!(mw > 0.8 * scale && road > 1e-3 * scale);
 }
 
 #[test]
 fn history_matches_the_summary() {
     let sim = simulator(json!({"road": {"class": "A"}, "speed": 20.0}), 20.0);
-    let (s, h) = sim.simulate_with_history(20.0, RoadInput::Scenario).unwrap();
+    let (s, h) = sim
+        .simulate_with_history(20.0, RoadInput::Scenario)
+        .unwrap();
     assert_eq!(h.time.len(), s.steps + 1);
-    let max = h.deflection.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    let max = h
+        .deflection
+        .iter()
+        .cloned()
+        .fold(f64::NEG_INFINITY, f64::max);
     assert_eq!(max, s.max_deflection);
-    let st = h.static_deflection.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    let st = h
+        .static_deflection
+        .iter()
+        .cloned()
+        .fold(f64::NEG_INFINITY, f64::max);
     assert!(st <= s.static_deflection * (1.0 + 1e-12) && st > 0.99 * s.static_deflection);
     assert_eq!(sim.simulate(20.0, RoadInput::Scenario).unwrap(), s);
     let csv = h.to_csv();
@@ -193,14 +255,46 @@ fn variates_drive_the_road_and_bad_inputs_are_errors() {
     assert!((grid.omega(1) - grid.omega(0) - 0.10394).abs() < 1e-4);
     let u = vec![1.0; 710];
     let phi = vec![0.3; 710];
-    let a = sim.simulate(25.0, RoadInput::Variates { rayleigh: &u, phases: &phi }).unwrap();
-    let b = sim.simulate(25.0, RoadInput::Variates { rayleigh: &u, phases: &phi }).unwrap();
+    let a = sim
+        .simulate(
+            25.0,
+            RoadInput::Variates {
+                rayleigh: &u,
+                phases: &phi,
+            },
+        )
+        .unwrap();
+    let b = sim
+        .simulate(
+            25.0,
+            RoadInput::Variates {
+                rayleigh: &u,
+                phases: &phi,
+            },
+        )
+        .unwrap();
     assert_eq!(a, b);
-    assert!(sim.simulate(25.0, RoadInput::Variates { rayleigh: &u[1..], phases: &phi }).is_err());
+    assert!(sim
+        .simulate(
+            25.0,
+            RoadInput::Variates {
+                rayleigh: &u[1..],
+                phases: &phi
+            }
+        )
+        .is_err());
     assert!(sim.simulate(31.0, RoadInput::Scenario).is_err());
     let smooth = simulator(json!({}), 30.0);
     assert!(smooth.road_grid().is_none());
-    assert!(smooth.simulate(25.0, RoadInput::Variates { rayleigh: &u, phases: &phi }).is_err());
+    assert!(smooth
+        .simulate(
+            25.0,
+            RoadInput::Variates {
+                rayleigh: &u,
+                phases: &phi
+            }
+        )
+        .is_err());
     let s = Scenario::from_value(&json!({}), "").unwrap();
     let e = Simulator::new(&s, -1.0).unwrap_err();
     assert_eq!(e.errors[0].field, "speed");
@@ -212,8 +306,11 @@ fn measured_profile_bump_excites_the_vehicle() {
     let vehicle = json!({"kind": "quarter_car", "sprung_mass": 18e3, "unsprung_mass": 2e3,
         "suspension_stiffness": 2e6, "suspension_damping": 2e4, "tyre_stiffness": 8e6, "tyre_damping": 1e4});
     let smooth = run(json!({"vehicle": vehicle, "speed": 20.0}), 20.0);
-    let bump = run(json!({"vehicle": vehicle, "speed": 20.0,
-        "road": {"profile": {"x": [19.5, 20.0, 20.5], "r": [0.0, 0.02, 0.0]}}}), 20.0);
+    let bump = run(
+        json!({"vehicle": vehicle, "speed": 20.0,
+        "road": {"profile": {"x": [19.5, 20.0, 20.5], "r": [0.0, 0.02, 0.0]}}}),
+        20.0,
+    );
     assert!(bump.peak_tyre_force[0] > smooth.peak_tyre_force[0] * 1.2);
     assert_eq!(smooth.static_axle_load[0], 20e3 * 9.81);
 }

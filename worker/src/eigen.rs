@@ -21,6 +21,10 @@ pub fn execute(args: Args) -> anyhow::Result<()> {
     let scenario = Scenario::from_json_str(&text)
         .map_err(|e| anyhow::anyhow!("invalid scenario {}:\n{e}", args.file.display()))?;
     let report = eigen::report(&scenario);
-    writeln!(std::io::stdout().lock(), "{}", serde_json::to_string_pretty(&report)?)?;
+    writeln!(
+        std::io::stdout().lock(),
+        "{}",
+        serde_json::to_string_pretty(&report)?
+    )?;
     Ok(())
 }

@@ -49,7 +49,11 @@ fn read_profile(path: &PathBuf) -> anyhow::Result<(Vec<f64>, Vec<f64>)> {
                 r.push(b);
             }
             _ if x.is_empty() => continue, // a header line
-            _ => bail!("{}:{}: `{line}` is not two numbers x,r", path.display(), n + 1),
+            _ => bail!(
+                "{}:{}: `{line}` is not two numbers x,r",
+                path.display(),
+                n + 1
+            ),
         }
     }
     Ok((x, r))
@@ -71,9 +75,8 @@ pub fn execute(args: Args) -> anyhow::Result<()> {
             serde_json::json!({"profile": {"x": x, "r": r}}),
         );
     }
-    let scenario = Scenario::from_value(&value, "").map_err(|e| {
-        anyhow::anyhow!("invalid scenario {}:\n{e}", args.file.display())
-    })?;
+    let scenario = Scenario::from_value(&value, "")
+        .map_err(|e| anyhow::anyhow!("invalid scenario {}:\n{e}", args.file.display()))?;
     let Some(speed) = args.speed.or(scenario.speed) else {
         bail!(
             "{}: speed: required for a single simulation (m/s, in (0, 150]); give it in the file \
@@ -107,6 +110,10 @@ pub fn execute(args: Args) -> anyhow::Result<()> {
         obj.insert("note".into(), note.into());
     }
     // An error (e.g. a closed pipe), not a panic, when stdout goes away.
-    writeln!(std::io::stdout().lock(), "{}", serde_json::to_string_pretty(&out)?)?;
+    writeln!(
+        std::io::stdout().lock(),
+        "{}",
+        serde_json::to_string_pretty(&out)?
+    )?;
     Ok(())
 }

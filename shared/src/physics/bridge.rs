@@ -38,7 +38,7 @@ impl Bridge {
             omega: (0..n).map(|j| wave(j).powi(2) * c).collect(),
             zeta: (0..n).map(|j| spec.damping_ratio.of_mode(j)).collect(),
             force_factor: 2.0 / (spec.mass_per_length * l),
-            phi_mid: (0..n).map(|j| mid_shape(j)).collect(),
+            phi_mid: (0..n).map(mid_shape).collect(),
             strain_mid: (0..n)
                 .map(|j| -spec.extreme_fibre_distance * wave(j).powi(2) * mid_shape(j))
                 .collect(),

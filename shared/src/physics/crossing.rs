@@ -65,8 +65,9 @@ impl Crossing<'_> {
             speed: v,
             x: start.clone(),
             on: vec![false; na],
-            phi: vec![0.0; na * nb],
-            dphi: vec![0.0; na * nb],
+            tyre_phi: vec![[0.0; MAX_TYRES]; nb],
+            tyre_dphi: vec![[0.0; MAX_TYRES]; nb],
+            loose_phi: vec![0.0; na * nb],
             road: [0.0; MAX_TYRES],
             road_rate: [0.0; MAX_TYRES],
         };
@@ -80,24 +81,36 @@ impl Crossing<'_> {
         let wave: Vec<f64> = (0..nb).map(|j| (j as f64 + 1.0) * PI / l).collect();
         let update = |geo: &mut Geometry, z: &[Complex64]| {
             for i in 0..na {
-                let x = geo.x[i];
-                let on = (0.0..=l).contains(&x);
-                geo.on[i] = on;
-                let row = i * nb..(i + 1) * nb;
-                if on {
+                geo.on[i] = (0.0..=l).contains(&geo.x[i]);
+            }
+            for t in 0..sys.tyres {
+                let i = sys.tyre_axle[t];
+                if geo.on[i] {
                     let mut p = z[i];
-                    for (j, (phi, dphi)) in geo.phi[row.clone()]
-                        .iter_mut()
-                        .zip(&mut geo.dphi[row.clone()])
-                        .enumerate()
+                    for ((phi, dphi), k) in
+                        geo.tyre_phi.iter_mut().zip(&mut geo.tyre_dphi).zip(&wave)
                     {
-                        *phi = p.im;
-                        *dphi = wave[j] * p.re;
+                        phi[t] = p.im;
+                        dphi[t] = k * p.re;
                         p *= z[i];
                     }
                 } else {
-                    geo.phi[row.clone()].fill(0.0);
-                    geo.dphi[row].fill(0.0);
+                    for (phi, dphi) in geo.tyre_phi.iter_mut().zip(&mut geo.tyre_dphi) {
+                        phi[t] = 0.0;
+                        dphi[t] = 0.0;
+                    }
+                }
+            }
+            for &i in &sys.loose_axles {
+                let row = &mut geo.loose_phi[i * nb..(i + 1) * nb];
+                if geo.on[i] {
+                    let mut p = z[i];
+                    for phi in row.iter_mut() {
+                        *phi = p.im;
+                        p *= z[i];
+                    }
+                } else {
+                    row.fill(0.0);
                 }
             }
             for t in 0..sys.tyres {

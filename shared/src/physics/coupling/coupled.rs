@@ -9,7 +9,8 @@
 //! `(I + T G + Q D Phi) F = T y* - c_t (a1 y_n + y'_n) - Q q_W - k_t r - c_t s`, with
 //! `T = k_t + a1 c_t`, `Q = T Phi^T + v c_t Phi'^T` and `s = v r' - Phi^T (a1 q_n + q'_n)`.
 //! This is the same solution as assembling and factoring the full `(n_v + n) x (n_v + n)`
-//! effective matrix every step, for a fraction of the cost.
+//! effective matrix every step, for a fraction of the cost: `I + T G` is constant, and only the
+//! rows of tyres on the deck get the `Q D Phi` term.
 
 use super::{solve_small, Geometry, Loads, Scheme, Scratch, State, System, MAX_TYRES};
 
@@ -27,59 +28,63 @@ impl Scheme for Coupled {
         sc: &mut Scratch,
     ) {
         let nm = sys.newmark;
-        let nb = sys.modes();
         sys.bridge_predictor(loads, geo, st, sc);
         let v1 = st.u * nm.a0 + st.ud * nm.a2 + st.udd;
         let v2 = st.u * nm.a1 + st.ud;
         let ustar = sys.free_x * v1 + sys.free_y * v2;
-        let n = sys.tyres;
-        let mut a = [[0.0; MAX_TYRES]; MAX_TYRES];
-        let mut b = [0.0; MAX_TYRES];
-        for t in 0..n {
-            let (i, dof) = (sys.tyre_axle[t], sys.tyre_dof[t]);
-            let (kt, ct) = (sys.kt[t], sys.ct[t]);
-            let tt = kt + nm.a1 * ct;
-            let mut rhs = tt * ustar[dof]
-                - ct * (nm.a1 * st.u[dof] + st.ud[dof])
-                - kt * geo.road[t]
-                - ct * geo.road_rate[t];
-            for s in 0..n {
-                a[t][s] = tt * sys.free_g[t][s];
-            }
-            a[t][t] += 1.0;
-            if geo.on[i] {
-                let phi = &geo.phi[i * nb..(i + 1) * nb];
-                let dphi = &geo.dphi[i * nb..(i + 1) * nb];
-                let vc = geo.speed * ct;
-                for j in 0..nb {
-                    let qj = tt * phi[j] + vc * dphi[j];
-                    rhs += ct * phi[j] * (nm.a1 * st.q[j] + st.qd[j]) - qj * sc.qw[j];
-                    // Reuse qnew as the row Q_t D (scaled by the modal flexibility).
-                    sc.qnew[j] = qj * sys.modal_flexibility[j];
-                }
-                for s in 0..n {
-                    let l = sys.tyre_axle[s];
-                    if geo.on[l] {
-                        let phs = &geo.phi[l * nb..(l + 1) * nb];
-                        a[t][s] += sc.qnew.iter().zip(phs).map(|(x, p)| x * p).sum::<f64>();
-                    }
-                }
-            }
-            b[t] = rhs;
+        if sys.tyres == 0 {
+            sc.qnew.copy_from_slice(&sc.qw);
+            sys.finish(loads, ustar, st, sc);
+            return;
         }
-        solve_small(&mut a, &mut b, n);
-        sc.qnew.copy_from_slice(&sc.qw);
-        let mut u_new = ustar;
-        for t in 0..n {
-            let i = sys.tyre_axle[t];
-            st.tyre_force[t] = b[t];
-            u_new -= sys.free_z.column(t) * b[t];
-            if geo.on[i] {
-                let phi = &geo.phi[i * nb..(i + 1) * nb];
-                for j in 0..nb {
-                    sc.qnew[j] += sys.modal_flexibility[j] * phi[j] * b[t];
+        // Fixed-size loops over five (padded) tyres: independent accumulators, no bounds checks.
+        let (kt, ct, tt) = (&sys.kt, &sys.ct, &sys.contact_stiffness);
+        let mut b = [0.0; MAX_TYRES];
+        let mut vc = [0.0; MAX_TYRES];
+        for t in 0..MAX_TYRES {
+            let dof = sys.tyre_dof[t];
+            b[t] = tt[t] * ustar[dof]
+                - ct[t] * (nm.a1 * st.u[dof] + st.ud[dof])
+                - kt[t] * geo.road[t]
+                - ct[t] * geo.road_rate[t];
+            vc[t] = geo.speed * ct[t];
+        }
+        let mut a = sys.contact_base;
+        for ((((p, dp), h), qw), f) in geo
+            .tyre_phi
+            .iter()
+            .zip(&geo.tyre_dphi)
+            .zip(&sc.hist)
+            .zip(&sc.qw)
+            .zip(&sys.modal_flexibility)
+        {
+            let mut row = [0.0; MAX_TYRES];
+            for t in 0..MAX_TYRES {
+                let qj = tt[t] * p[t] + vc[t] * dp[t];
+                b[t] += ct[t] * p[t] * h - qj * qw;
+                row[t] = qj * f;
+            }
+            for t in 0..MAX_TYRES {
+                for s in 0..MAX_TYRES {
+                    a[t][s] += row[t] * p[s];
                 }
             }
+        }
+        solve_small(&mut a, &mut b, MAX_TYRES);
+        st.tyre_force = b;
+        let u_new = ustar - sys.free_z * nalgebra::SVector::<f64, MAX_TYRES>::from(b);
+        for (((q, qw), p), f) in sc
+            .qnew
+            .iter_mut()
+            .zip(&sc.qw)
+            .zip(&geo.tyre_phi)
+            .zip(&sys.modal_flexibility)
+        {
+            let mut load = 0.0;
+            for t in 0..MAX_TYRES {
+                load += p[t] * b[t];
+            }
+            *q = qw + f * load;
         }
         sys.finish(loads, u_new, st, sc);
     }

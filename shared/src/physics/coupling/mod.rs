@@ -40,6 +40,8 @@ pub struct System {
     pub modal_damping: Vec<f64>,
     /// Per mode: effective stiffness `omega_j^2 + a1 2 zeta_j omega_j + a0` (1/s²).
     pub modal_effective: Vec<f64>,
+    /// Per mode: `1 / k_hat_j` (s²).
+    pub modal_compliance: Vec<f64>,
     /// Per mode: `(2 / (mu L)) / k_hat_j` (s²/kg): modal displacement per newton at an antinode.
     pub modal_flexibility: Vec<f64>,
     /// Axle offsets behind the front (m).
@@ -52,6 +54,8 @@ pub struct System {
     pub tyres: usize,
     /// Axle index of each tyre.
     pub tyre_axle: [usize; MAX_TYRES],
+    /// Axles without a tyre (constant moving forces).
+    pub loose_axles: Vec<usize>,
     /// DOF carried by each tyre.
     pub tyre_dof: [usize; MAX_TYRES],
     /// Tyre stiffness (N/m).
@@ -64,8 +68,11 @@ pub struct System {
     pub(crate) free_y: Square,
     /// `A_s^-1 E` (E selects the tyre DOFs).
     pub(crate) free_z: ByTyre,
-    /// `E^T A_s^-1 E`.
-    pub(crate) free_g: [[f64; MAX_TYRES]; MAX_TYRES],
+    /// The constant part of the coupled contact matrix, `I + T E^T A_s^-1 E` with
+    /// `T = k_t + a1 c_t`.
+    pub(crate) contact_base: [[f64; MAX_TYRES]; MAX_TYRES],
+    /// `T = k_t + a1 c_t` per tyre (N/m).
+    pub(crate) contact_stiffness: [f64; MAX_TYRES],
     /// Staggered scheme, effective matrix with tyres `A_f = K + a1 C + a0 M`: `A_f^-1 M`.
     pub(crate) full_x: Square,
     /// `A_f^-1 C`.
@@ -117,9 +124,10 @@ impl System {
             .zip(&modal_damping)
             .map(|(w, c)| w * w + nm.a1 * c + nm.a0)
             .collect();
-        let modal_flexibility = modal_effective
+        let modal_compliance: Vec<f64> = modal_effective.iter().map(|k| 1.0 / k).collect();
+        let modal_flexibility = modal_compliance
             .iter()
-            .map(|k| bridge.force_factor / k)
+            .map(|c| bridge.force_factor * c)
             .collect();
         let n = vehicle.dofs();
         assert!(n <= MAX_DOFS, "vehicle models have at most {MAX_DOFS} DOFs");
@@ -160,30 +168,42 @@ impl System {
         };
         let ones = [1.0; MAX_TYRES];
         let free_z = select(&a_free, &ones);
-        let mut free_g = [[0.0; MAX_TYRES]; MAX_TYRES];
-        for (t, row) in free_g.iter_mut().enumerate().take(tyres) {
-            for (s, g) in row.iter_mut().enumerate().take(tyres) {
-                *g = free_z[(tyre_dof[t], s)];
+        let mut contact_stiffness = [0.0; MAX_TYRES];
+        // Padding tyres get an identity row, so a fixed 5 x 5 solve gives them F = 0.
+        let mut contact_base = [[0.0; MAX_TYRES]; MAX_TYRES];
+        for (t, row) in contact_base.iter_mut().enumerate().skip(tyres) {
+            row[t] = 1.0;
+        }
+        for t in 0..tyres {
+            contact_stiffness[t] = kt[t] + nm.a1 * ct[t];
+            for s in 0..tyres {
+                contact_base[t][s] = contact_stiffness[t] * free_z[(tyre_dof[t], s)];
             }
+            contact_base[t][t] += 1.0;
         }
         Self {
             newmark: nm,
             bridge: bridge.clone(),
             modal_damping,
             modal_effective,
+            modal_compliance,
             modal_flexibility,
             offsets: vehicle.axles.iter().map(|a| a.offset).collect(),
             weights: vehicle.axles.iter().map(|a| a.static_load).collect(),
             dofs: n,
             tyres,
             tyre_axle,
+            loose_axles: (0..vehicle.axles.len())
+                .filter(|&i| vehicle.axles[i].tyre.is_none())
+                .collect(),
             tyre_dof,
             kt,
             ct,
             free_x: a_free * padded(m),
             free_y: a_free * padded(&c_free),
             free_z,
-            free_g,
+            contact_base,
+            contact_stiffness,
             full_x: a_full * padded(m),
             full_y: a_full * padded(c),
             full_z: select(&a_full, &ones),
@@ -234,10 +254,13 @@ pub struct Geometry {
     pub x: Vec<f64>,
     /// Whether each axle is on the deck.
     pub on: Vec<bool>,
-    /// `phi_j(x_i)`, axle-major (`i * modes + j`); zero for axles off the deck.
-    pub phi: Vec<f64>,
-    /// `d phi_j / dx (x_i)` (1/m), same layout.
-    pub dphi: Vec<f64>,
+    /// Per mode j, `phi_j` under each tyre (zero off the deck and for padding tyres): mode-major
+    /// so that the step's inner loops run over five independent tyres.
+    pub tyre_phi: Vec<[f64; MAX_TYRES]>,
+    /// Per mode j, `d phi_j / dx` under each tyre (1/m), same layout.
+    pub tyre_dphi: Vec<[f64; MAX_TYRES]>,
+    /// `phi_j(x_i)` of the axles without a tyre, axle-major (`i * modes + j`); zero elsewhere.
+    pub loose_phi: Vec<f64>,
     /// Road height under each tyre (m).
     pub road: [f64; MAX_TYRES],
     /// Road rate under each tyre `v dr/dx` (m/s).
@@ -260,6 +283,8 @@ pub struct Scratch {
     pub(crate) qnew: Vec<f64>,
     pub(crate) qdnew: Vec<f64>,
     pub(crate) qest: Vec<f64>,
+    /// `a1 q_n + q'_n` per mode.
+    pub(crate) hist: Vec<f64>,
 }
 
 impl Scratch {
@@ -271,6 +296,7 @@ impl Scratch {
             qnew: vec![0.0; modes],
             qdnew: vec![0.0; modes],
             qest: vec![0.0; modes],
+            hist: vec![0.0; modes],
         }
     }
 }
@@ -302,17 +328,37 @@ impl System {
         let nb = self.modes();
         for j in 0..nb {
             let (q, qd, qdd) = (st.q[j], st.qd[j], st.qdd[j]);
-            sc.qstar[j] = (nm.a0 * q + nm.a2 * qd + qdd + self.modal_damping[j] * (nm.a1 * q + qd))
-                / self.modal_effective[j];
+            let hist = nm.a1 * q + qd;
+            sc.hist[j] = hist;
+            sc.qstar[j] = (nm.a0 * q + nm.a2 * qd + qdd + self.modal_damping[j] * hist)
+                * self.modal_compliance[j];
             sc.qw[j] = sc.qstar[j];
         }
-        for (i, w) in loads.weights.iter().enumerate() {
-            if geo.on[i] && *w != 0.0 {
-                let phi = &geo.phi[i * nb..(i + 1) * nb];
-                for j in 0..nb {
-                    sc.qw[j] -= self.modal_flexibility[j] * phi[j] * w;
-                }
+        let flex = &self.modal_flexibility;
+        self.modal_load(geo, loads.weights, |j, f| sc.qw[j] -= flex[j] * f);
+    }
+
+    /// Calls `apply(j, sum_i P_i phi_j(x_i))` for every mode, for downward axle forces `forces`.
+    pub(crate) fn modal_load(
+        &self,
+        geo: &Geometry,
+        forces: &[f64],
+        mut apply: impl FnMut(usize, f64),
+    ) {
+        let nb = self.modes();
+        let mut tyre_load = [0.0; MAX_TYRES];
+        for t in 0..self.tyres {
+            tyre_load[t] = forces[self.tyre_axle[t]];
+        }
+        for (j, p) in geo.tyre_phi.iter().enumerate() {
+            let mut f = 0.0;
+            for t in 0..MAX_TYRES {
+                f += p[t] * tyre_load[t];
             }
+            for &i in &self.loose_axles {
+                f += geo.loose_phi[i * nb + j] * forces[i];
+            }
+            apply(j, f);
         }
     }
 
@@ -325,18 +371,22 @@ impl System {
         sc: &Scratch,
     ) {
         let nm = &self.newmark;
-        for j in 0..self.modes() {
-            let a = nm.acceleration(sc.qnew[j], st.q[j], st.qd[j], st.qdd[j]);
-            st.qd[j] = nm.velocity(st.qd[j], st.qdd[j], a);
-            st.qdd[j] = a;
-            st.q[j] = sc.qnew[j];
+        for (((q, qd), qdd), new) in
+            st.q.iter_mut()
+                .zip(&mut st.qd)
+                .zip(&mut st.qdd)
+                .zip(&sc.qnew)
+        {
+            let a = nm.acceleration(*new, *q, *qd, *qdd);
+            *qd = nm.velocity(*qd, *qdd, a);
+            *qdd = a;
+            *q = *new;
         }
-        for r in 0..self.dofs {
-            let a = nm.acceleration(u_new[r], st.u[r], st.ud[r], st.udd[r]);
-            st.ud[r] = nm.velocity(st.ud[r], st.udd[r], a);
-            st.udd[r] = a;
-            st.u[r] = u_new[r];
-        }
+        // Padded DOFs stay zero: their rows of every matrix are zero.
+        let a = (u_new - st.u) * nm.a0 - st.ud * nm.a2 - st.udd;
+        st.ud += (st.udd + a) * (0.5 * nm.dt);
+        st.udd = a;
+        st.u = u_new;
         st.force.copy_from_slice(loads.weights);
         for t in 0..self.tyres {
             st.force[self.tyre_axle[t]] -= st.tyre_force[t];
@@ -365,13 +415,7 @@ impl System {
             force[self.tyre_axle[t]] -= tyre_force[t];
         }
         let mut qdd = vec![0.0; nb];
-        for (i, p) in force.iter().enumerate() {
-            if geo.on[i] {
-                for (j, a) in qdd.iter_mut().enumerate() {
-                    *a -= self.bridge.force_factor * geo.phi[i * nb + j] * p;
-                }
-            }
-        }
+        self.modal_load(geo, &force, |j, f| qdd[j] = -self.bridge.force_factor * f);
         State {
             u,
             ud: VehicleVector::zeros(),
@@ -385,8 +429,8 @@ impl System {
     }
 }
 
-/// Solves the n x n system `a x = b` in place (`b` becomes `x`) by Gaussian elimination with
-/// partial pivoting; n <= [`MAX_TYRES`].
+/// Solves the n x n system `a x = b` in place (`b` becomes `x`, `a` is overwritten) by Gaussian
+/// elimination with partial pivoting; n <= [`MAX_TYRES`].
 pub(crate) fn solve_small(
     a: &mut [[f64; MAX_TYRES]; MAX_TYRES],
     b: &mut [f64; MAX_TYRES],
@@ -404,11 +448,13 @@ pub(crate) fn solve_small(
             b.swap(p, c);
         }
         let inv = 1.0 / a[c][c];
+        a[c][c] = inv;
         for r in c + 1..n {
             let f = a[r][c] * inv;
             if f != 0.0 {
-                for k in c + 1..n {
-                    a[r][k] -= f * a[c][k];
+                let pivot = a[c];
+                for (x, p) in a[r][c + 1..n].iter_mut().zip(&pivot[c + 1..n]) {
+                    *x -= f * p;
                 }
                 b[r] -= f * b[c];
             }
@@ -419,7 +465,7 @@ pub(crate) fn solve_small(
         for k in c + 1..n {
             s -= a[c][k] * b[k];
         }
-        b[c] = s / a[c][c];
+        b[c] = s * a[c][c];
     }
 }
 

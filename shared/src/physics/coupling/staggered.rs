@@ -26,7 +26,6 @@ impl Scheme for Staggered {
         sc: &mut Scratch,
     ) {
         let nm = sys.newmark;
-        let nb = sys.modes();
         sys.bridge_predictor(loads, geo, st, sc);
         let v1 = st.u * nm.a0 + st.ud * nm.a2 + st.udd;
         let v2 = st.u * nm.a1 + st.ud;
@@ -42,42 +41,54 @@ impl Scheme for Staggered {
             let mut w = [0.0; MAX_TYRES];
             let mut wd = [0.0; MAX_TYRES];
             u_new = base;
-            for t in 0..n {
-                let i = sys.tyre_axle[t];
-                w[t] = geo.road[t];
-                wd[t] = geo.road_rate[t];
-                if geo.on[i] {
-                    let phi = &geo.phi[i * nb..(i + 1) * nb];
-                    let dphi = &geo.dphi[i * nb..(i + 1) * nb];
-                    for j in 0..nb {
-                        w[t] += phi[j] * q[j];
-                        wd[t] += phi[j] * sc.qdnew[j] + geo.speed * dphi[j] * q[j];
-                    }
+            w[..n].copy_from_slice(&geo.road[..n]);
+            wd[..n].copy_from_slice(&geo.road_rate[..n]);
+            for (((p, dp), q), qd) in geo
+                .tyre_phi
+                .iter()
+                .zip(&geo.tyre_dphi)
+                .zip(q)
+                .zip(&sc.qdnew)
+            {
+                for t in 0..MAX_TYRES {
+                    w[t] += p[t] * q;
+                    wd[t] += p[t] * qd + geo.speed * dp[t] * q;
                 }
+            }
+            for t in 0..n {
                 u_new += sys.full_z.column(t) * (sys.kt[t] * w[t] + sys.ct[t] * wd[t]);
             }
             let mut change: f64 = 0.0;
             sc.qnew.copy_from_slice(&sc.qw);
             for t in 0..n {
-                let (i, dof) = (sys.tyre_axle[t], sys.tyre_dof[t]);
+                let dof = sys.tyre_dof[t];
                 let yd = nm.a1 * (u_new[dof] - st.u[dof]) - st.ud[dof];
                 let f = sys.kt[t] * (u_new[dof] - w[t]) + sys.ct[t] * (yd - wd[t]);
                 change = change.max((f - previous[t]).abs());
                 previous[t] = f;
                 st.tyre_force[t] = f;
-                if geo.on[i] {
-                    let phi = &geo.phi[i * nb..(i + 1) * nb];
-                    for j in 0..nb {
-                        sc.qnew[j] += sys.modal_flexibility[j] * phi[j] * f;
-                    }
+            }
+            let f = &st.tyre_force;
+            for ((q, p), flex) in sc
+                .qnew
+                .iter_mut()
+                .zip(&geo.tyre_phi)
+                .zip(&sys.modal_flexibility)
+            {
+                let mut load = 0.0;
+                for t in 0..MAX_TYRES {
+                    load += p[t] * f[t];
                 }
+                *q += flex * load;
             }
             if pass + 1 == self.iterations || change <= self.tolerance {
                 break;
             }
             sc.qest.copy_from_slice(&sc.qnew);
-            for j in 0..nb {
-                sc.qdnew[j] = nm.a1 * (sc.qnew[j] - st.q[j]) - st.qd[j];
+            for (((qd_new, q_new), q), qd) in
+                sc.qdnew.iter_mut().zip(&sc.qnew).zip(&st.q).zip(&st.qd)
+            {
+                *qd_new = nm.a1 * (q_new - q) - qd;
             }
         }
         sys.finish(loads, u_new, st, sc);

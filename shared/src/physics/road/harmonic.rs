@@ -180,6 +180,7 @@ impl HarmonicRoad {
         SampledProfile {
             x0: lo,
             h,
+            inv_h: 1.0 / h,
             height,
             slope,
         }

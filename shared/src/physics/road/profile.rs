@@ -9,6 +9,8 @@ pub struct SampledProfile {
     pub x0: f64,
     /// Spacing (m).
     pub h: f64,
+    /// `1 / h` (1/m).
+    pub inv_h: f64,
     /// Heights (m, positive upward).
     pub height: Vec<f64>,
     /// Slopes `dr/dx` (-).
@@ -19,7 +21,7 @@ impl SampledProfile {
     /// Height (m) and slope (-) at `x` (m); level continuation outside the samples.
     #[inline]
     pub fn eval(&self, x: f64) -> (f64, f64) {
-        let s = (x - self.x0) / self.h;
+        let s = (x - self.x0) * self.inv_h;
         let last = self.height.len() - 1;
         if s <= 0.0 {
             return (self.height[0], 0.0);
@@ -40,7 +42,7 @@ impl SampledProfile {
         let dr = ((6.0 * t2 - 6.0 * t) * (y0 - y1)
             + (3.0 * t2 - 4.0 * t + 1.0) * d0
             + (3.0 * t2 - 2.0 * t) * d1)
-            / self.h;
+            * self.inv_h;
         (r, dr)
     }
 
@@ -80,6 +82,7 @@ impl SampledProfile {
         Self {
             x0: lo,
             h,
+            inv_h: 1.0 / h,
             height,
             slope,
         }
@@ -98,6 +101,7 @@ mod tests {
         let p = SampledProfile {
             x0: -1.0,
             h,
+            inv_h: 1.0 / h,
             height: (0..20).map(|i| f(-1.0 + i as f64 * h)).collect(),
             slope: (0..20).map(|i| df(-1.0 + i as f64 * h)).collect(),
         };
