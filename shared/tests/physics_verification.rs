@@ -314,3 +314,18 @@ fn measured_profile_bump_excites_the_vehicle() {
     assert!(bump.peak_tyre_force[0] > smooth.peak_tyre_force[0] * 1.2);
     assert_eq!(smooth.static_axle_load[0], 20e3 * 9.81);
 }
+
+#[test]
+fn simulator_is_shared_across_worker_threads() {
+    fn shareable<T: Send + Sync>(_: &T) {}
+    let sim = simulator(json!({"road": {"class": "A"}}), 25.0);
+    shareable(&sim);
+    let (u, phi) = (vec![1.0; 710], vec![0.0; 710]);
+    let input = RoadInput::Variates { rayleigh: &u, phases: &phi };
+    let alone = sim.simulate(25.0, input).unwrap();
+    let threaded = std::thread::scope(|s| {
+        let h = s.spawn(|| sim.simulate(25.0, input).unwrap());
+        h.join().unwrap()
+    });
+    assert_eq!(alone, threaded);
+}
