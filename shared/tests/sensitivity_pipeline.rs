@@ -344,3 +344,10 @@ fn salib_export_reanalysed_gives_the_studys_own_indices() {
         }
     }
 }
+
+#[test]
+fn a_study_is_shared_by_worker_threads() {
+    fn assert_send_sync<T: Send + Sync>() {}
+    assert_send_sync::<Study>();
+    assert_send_sync::<StudyResults>();
+}

@@ -150,3 +150,49 @@ fn constant_outputs_give_zeros_not_nan() {
     let text = serde_json::to_string(&a.table.groups).unwrap();
     assert!(!text.contains("null") && !text.contains("NaN"));
 }
+
+#[test]
+fn a_study_exported_in_salib_layout_gives_salibs_indices() {
+    // Fixture 4: vbi designed and ran the study, SALib analysed its export. Rebuild the study
+    // here: same problem file, same outputs bit for bit, and the study's own indices equal
+    // SALib's to 1e-9.
+    use std::ops::ControlFlow;
+    use vbi_shared::study::Study;
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures/salib/vbi_export_g_function");
+    let study =
+        Study::from_json_str(&std::fs::read_to_string(dir.join("study.json")).unwrap()).unwrap();
+    let outputs: Vec<_> = study
+        .plan(50)
+        .iter()
+        .map(|b| {
+            study
+                .evaluate(b, &mut |_| ControlFlow::Continue(()))
+                .unwrap()
+                .unwrap()
+        })
+        .collect();
+    let (problem, y, expected) = fixture("vbi_export_g_function");
+    assert_eq!(problem, study.salib_problem());
+    assert_eq!(
+        y,
+        study.salib_export(&outputs).unwrap().phase_sets[0].y["y"]
+    );
+    let results = study.aggregate(&outputs).unwrap();
+    let own = &results.outputs["y"].per_phase_set[0].indices;
+    let (s1, st) = (column(&expected, "S1"), column(&expected, "ST"));
+    for (g, row) in own.groups.iter().enumerate() {
+        assert!(
+            (row.S1 - s1[g]).abs() < 1e-9 && (row.ST - st[g]).abs() < 1e-9,
+            "{g}"
+        );
+    }
+    let s2 = own.S2.as_ref().unwrap();
+    for (g, row) in expected["S2"].as_array().unwrap().iter().enumerate() {
+        for (h, v) in row.as_array().unwrap().iter().enumerate() {
+            if let Some(v) = v.as_f64() {
+                assert!((s2[g][h].unwrap() - v).abs() < 1e-9, "S2[{g}][{h}]");
+            }
+        }
+    }
+}

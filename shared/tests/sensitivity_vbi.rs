@@ -135,3 +135,39 @@ fn simulator_studies_are_identical_for_any_batch_split() {
         .unwrap();
     assert!((0.9..1.5).contains(&mean), "mean DIF {mean}");
 }
+
+#[test]
+fn phases_as_a_group_vary_per_run_and_are_exported() {
+    let mut def = paper(40, json!([{"name": "low", "min_hz": 0.2, "max_hz": 4.6}]));
+    def["model"]["phases_as_group"] = json!(true);
+    def["samples"] = json!(3);
+    def["phase_sets"] = json!(1);
+    let s = study(def);
+    assert_eq!(s.group_names(), ["speed", "low", "rest", "phases"]);
+    let outputs: Vec<_> = s
+        .plan(3)
+        .iter()
+        .map(|b| {
+            s.evaluate(b, &mut |_| ControlFlow::Continue(()))
+                .unwrap()
+                .unwrap()
+        })
+        .collect();
+    let export = s.salib_export(&outputs).unwrap();
+    let set = &export.phase_sets[0];
+    // No phase set of fixed phases; each run carries its own, in [0, 2 pi).
+    assert!(set.phases.is_empty());
+    let phi = |run: usize| set.x[run][1 + 40..].to_vec();
+    assert_ne!(phi(0), phi(6 - 1));
+    assert!(phi(0)
+        .iter()
+        .all(|p| (0.0..2.0 * std::f64::consts::PI).contains(p)));
+    // AB_phases (run 4) takes only the phases from B.
+    assert_eq!(set.x[4][..41], set.x[0][..41]);
+    assert_eq!(set.x[4][41..], set.x[5][41..]);
+    let r = s.aggregate(&outputs).unwrap();
+    assert_eq!(
+        r.outputs["dif_strain"].mean_of_ratios.groups[3].name,
+        "phases"
+    );
+}
