@@ -321,7 +321,10 @@ fn simulator_is_shared_across_worker_threads() {
     let sim = simulator(json!({"road": {"class": "A"}}), 25.0);
     shareable(&sim);
     let (u, phi) = (vec![1.0; 710], vec![0.0; 710]);
-    let input = RoadInput::Variates { rayleigh: &u, phases: &phi };
+    let input = RoadInput::Variates {
+        rayleigh: &u,
+        phases: &phi,
+    };
     let alone = sim.simulate(25.0, input).unwrap();
     let threaded = std::thread::scope(|s| {
         let h = s.spawn(|| sim.simulate(25.0, input).unwrap());
