@@ -87,8 +87,10 @@ fn paper_row(c: &mut Criterion) {
         bench.iter(|| {
             row = row.wrapping_add(1) % 1_000_000;
             ps.base_row(row, &mut a, &mut b);
+            ps.to_inputs(&mut a);
+            ps.to_inputs(&mut b);
             for t in 0..6 {
-                ps.run_inputs(t, &a, &b, &mut x);
+                ps.mix(t, &a, &b, &mut x);
             }
             black_box(&x);
         })

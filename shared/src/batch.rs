@@ -1,5 +1,5 @@
-//! CONTRACT SKELETON (sensitivity helper owns; keep these names, add what you need).
-//! Batches: the unit of distributed work.
+//! Batches: the unit of distributed work. A batch is described by its phase set and row range
+//! alone; a worker regenerates its inputs from the study definition (sensitivity.md section 2).
 
 use serde::{Deserialize, Serialize};
 

@@ -179,14 +179,21 @@ impl PhaseSetDesign<'_> {
 
     /// The model inputs of run `t` of the row whose uniforms are `a`, `b`, written to `x`.
     pub fn run_inputs(&self, t: usize, a: &[f64], b: &[f64], x: &mut [f64]) {
-        self.run_uniforms(t, a, b, x);
-        for (xi, law) in x.iter_mut().zip(&self.design.laws) {
+        self.mix(t, a, b, x);
+        self.to_inputs(x);
+    }
+
+    /// Maps uniforms to model inputs in place through each input's law. Mapping A and B once per
+    /// row and then mixing them ([`Self::mix`]) gives the same numbers as [`Self::run_inputs`]
+    /// with one transform per row instead of one per run.
+    pub fn to_inputs(&self, u: &mut [f64]) {
+        for (xi, law) in u.iter_mut().zip(&self.design.laws) {
             *xi = law.from_unit(*xi);
         }
     }
 
-    /// The uniforms (probabilities) of run `t` of the row whose uniforms are `a`, `b`.
-    pub fn run_uniforms(&self, t: usize, a: &[f64], b: &[f64], u: &mut [f64]) {
+    /// Row `a` with the columns run `t` takes from `b` (uniforms or inputs alike), into `u`.
+    pub fn mix(&self, t: usize, a: &[f64], b: &[f64], u: &mut [f64]) {
         let d = self.design;
         let run = d.run(t);
         for (i, ui) in u.iter_mut().enumerate() {

@@ -92,7 +92,7 @@ impl Study {
                 for row in 0..self.definition.samples {
                     ps.base_row(row, &mut a, &mut b);
                     for t in 0..runs {
-                        ps.run_uniforms(t, &a, &b, &mut u);
+                        ps.mix(t, &a, &b, &mut u);
                         ps.run_inputs(t, &a, &b, &mut x);
                         rows.push(
                             (0..d)

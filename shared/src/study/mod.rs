@@ -171,8 +171,10 @@ impl Study {
         let mut done = 0u64;
         for row in batch.row_start..batch.row_end {
             ps.base_row(row, &mut a, &mut b);
+            ps.to_inputs(&mut a);
+            ps.to_inputs(&mut b);
             for t in 0..runs {
-                ps.run_inputs(t, &a, &b, &mut x);
+                ps.mix(t, &a, &b, &mut x);
                 let place = || {
                     format!(
                         "phase set {}, row {row}, run {}",
