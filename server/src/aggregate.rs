@@ -14,12 +14,7 @@ use vbi_shared::study::StudyResults;
 pub async fn run(state: AppState) {
     loop {
         let _ = tokio::time::timeout(Duration::from_secs(2), state.aggregate_now.notified()).await;
-        let ids = match state
-            .store
-            .readers
-            .read(|c| queue::awaiting_aggregation(c))
-            .await
-        {
+        let ids = match state.store.readers.read(queue::awaiting_aggregation).await {
             Ok(ids) => ids,
             Err(e) => {
                 tracing::error!(error = %e, "listing complete studies failed");

@@ -109,6 +109,11 @@ pub async fn run(config: Config) -> anyhow::Result<()> {
                    "vbi-server listening");
     // The test harness and scripts read the bound address from this line.
     println!("listening on http://{addr}");
+    // Small request/answer pairs: without TCP_NODELAY, Nagle's algorithm meets delayed ACKs
+    // and every round trip waits milliseconds for nothing.
+    let listener = axum::serve::ListenerExt::tap_io(listener, |tcp| {
+        let _ = tcp.set_nodelay(true);
+    });
     axum::serve(listener, routes::router(state.clone()))
         .with_graceful_shutdown(shutdown_signal())
         .await?;

@@ -380,12 +380,14 @@ pub fn commit_result(
     }
     let study_complete = match study_state(conn, &row.study_id)? {
         StudyState::Running | StudyState::Pending => {
-            let open: i64 = conn
+            // `state IN (...)` rather than `!= 'done'`: index seeks, not a scan of the study.
+            let open: bool = conn
                 .prepare_cached(
-                    "SELECT COUNT(*) FROM batches WHERE study_id = ?1 AND state != 'done'",
+                    "SELECT EXISTS (SELECT 1 FROM batches WHERE study_id = ?1
+                                    AND state IN ('queued', 'leased', 'failed', 'cancelled'))",
                 )?
                 .query_row([&row.study_id], |r| r.get(0))?;
-            open == 0
+            !open
         }
         StudyState::Cancelling => {
             settle_cancelling(conn, &row.study_id, now)?;
@@ -540,7 +542,8 @@ pub fn awaiting_aggregation(conn: &Connection) -> Result<Vec<Uuid>, QueueError> 
         .prepare_cached(
             "SELECT s.id FROM studies s
              WHERE s.state = 'running'
-               AND NOT EXISTS (SELECT 1 FROM batches b WHERE b.study_id = s.id AND b.state != 'done')
+               AND NOT EXISTS (SELECT 1 FROM batches b WHERE b.study_id = s.id
+                               AND b.state IN ('queued', 'leased', 'failed', 'cancelled'))
              ORDER BY s.id",
         )?
         .query_map([], |r| r.get(0))?

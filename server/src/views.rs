@@ -271,3 +271,13 @@ pub struct Gauges {
     /// Workers seen in the last minute.
     pub workers_recent: i64,
 }
+
+/// A study's definition (JSON text) and the outputs of its done batches.
+pub fn design(conn: &Connection, id: Uuid) -> Result<(String, Vec<BatchOutput>), QueueError> {
+    let definition: String = conn
+        .prepare_cached("SELECT definition FROM studies WHERE id = ?1")?
+        .query_row([id.to_string()], |r| r.get(0))
+        .optional()?
+        .ok_or_else(|| QueueError::NotFound(format!("no study {id}")))?;
+    Ok((definition, outputs(conn, id)?))
+}

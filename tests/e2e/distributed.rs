@@ -42,6 +42,13 @@ fn embedded_workers_run_a_study_with_one_command() {
     let status = server.wait_finished(&id, Duration::from_secs(60));
     assert_eq!(status["state"], "succeeded", "{status}");
     assert_eq!(server.results(&id), reference_results(&definition));
+    // The design in SALib's layout: per phase set, N (G + 2) rows of X and of Y.
+    let export = server.get(&format!("/v1/studies/{id}/export")).json();
+    let sets = export["phase_sets"].as_array().expect("phase sets");
+    assert_eq!(sets.len(), 2);
+    assert_eq!(sets[0]["x"].as_array().unwrap().len(), 64 * 5);
+    assert_eq!(sets[0]["y"]["y"].as_array().unwrap().len(), 64 * 5);
+    assert_eq!(export["problem"]["num_vars"], 5);
 }
 
 #[test]

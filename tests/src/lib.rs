@@ -34,7 +34,9 @@ pub fn binaries() -> &'static Binaries {
         let workspace = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
         let mut build = Command::new(cargo);
         build
-            .args(["build", "-p", "vbi-server", "-p", "vbi-worker"])
+            // The same targets as `cargo test --workspace`, so features unify alike and the
+            // binaries reuse what the test run already built.
+            .args(["build", "--workspace", "--bins", "--tests"])
             .current_dir(&workspace);
         if profile_dir.file_name().is_some_and(|n| n == "release") {
             build.arg("--release");

@@ -24,7 +24,8 @@ use utoipa::OpenApi;
     info(title = "vbi", description = "Distributed Monte Carlo studies of vehicle-bridge \
           interaction: submit studies, lease their batches, read grouped Sobol' indices."),
     paths(
-        studies::submit, studies::list, studies::get_one, studies::results, studies::cancel,
+        studies::submit, studies::list, studies::get_one, studies::results, studies::export,
+        studies::cancel,
         studies::delete, work::lease, work::heartbeat, work::result, work::failure,
         work::release, ops::workers, ops::healthz, ops::metrics
     ),
@@ -80,6 +81,7 @@ pub fn router(state: AppState) -> Router {
         .route("/v1/studies", get(studies::list))
         .route("/v1/studies/{id}", get(studies::get_one))
         .route("/v1/studies/{id}/results", get(studies::results))
+        .route("/v1/studies/{id}/export", get(studies::export))
         .route("/v1/workers", get(ops::workers))
         .route("/healthz", get(ops::healthz))
         .route("/metrics", get(ops::metrics))

@@ -291,3 +291,44 @@ pub async fn delete(
     state.forget(id);
     Ok(StatusCode::NO_CONTENT)
 }
+
+/// The design's inputs and outputs in SALib's layout (problem dictionary, and per complete
+/// phase set X and each output's Y in SALib's row order), for re-analysis with SALib.
+#[utoipa::path(get, path = "/v1/studies/{id}/export", tag = "studies",
+    params(("id" = Uuid, Path, description = "Study id")),
+    responses((status = 200, body = Object, description = "The SalibExport document"),
+              (status = 404, body = Problem, content_type = "application/problem+json")))]
+pub async fn export(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<Response, ApiError> {
+    let id: Uuid = path_id(&id, "study")?;
+    let (definition, outputs) = state
+        .store
+        .readers
+        .read(move |c| views::design(c, id))
+        .await?;
+    let st = state.clone();
+    let text = tokio::task::spawn_blocking(move || {
+        let study = st.study(id, &definition).map_err(|e| {
+            ApiError::new(
+                StatusCode::CONFLICT,
+                "no-results",
+                "No results",
+                e.to_string(),
+            )
+        })?;
+        let export = study.salib_export(&outputs).map_err(|e| {
+            ApiError::new(
+                StatusCode::CONFLICT,
+                "no-results",
+                "No results",
+                e.to_string(),
+            )
+        })?;
+        serde_json::to_string(&export).map_err(ApiError::internal)
+    })
+    .await
+    .map_err(ApiError::internal)??;
+    Ok(([(header::CONTENT_TYPE, "application/json")], text).into_response())
+}

@@ -1,0 +1,145 @@
+//! Lease + result round trips per second on loopback (issue 4 section 7): the real
+//! `vbi-server` (no embedded workers) and client threads that lease small Ishigami batches,
+//! evaluate them and hand them in, as `vbi-worker` does. Also reports the server's peak
+//! resident memory. Not run in CI: `cargo bench -p vbi-server --bench roundtrip`.
+//!
+//! Flags after `--`: `--clients N` (default 8), `--batches N` (default 8192),
+//! `--synchronous full|normal` (default full).
+
+use std::io::{BufRead, BufReader};
+use std::ops::ControlFlow;
+use std::process::{Command, Stdio};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::Instant;
+use vbi_shared::api::{Lease, ResultSubmission};
+use vbi_shared::study::Study;
+
+/// Base rows per batch: a few microseconds of Ishigami work, so the service dominates.
+const ROWS: u32 = 8;
+
+/// Time spent evaluating batches, summed over client threads (ns).
+static EVAL_NS: AtomicU64 = AtomicU64::new(0);
+
+fn flag(args: &[String], name: &str, default: &str) -> String {
+    args.iter()
+        .position(|a| a == name)
+        .and_then(|i| args.get(i + 1))
+        .cloned()
+        .unwrap_or_else(|| default.to_string())
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let clients: usize = flag(&args, "--clients", "8").parse().expect("--clients");
+    let batches: u32 = flag(&args, "--batches", "8192").parse().expect("--batches");
+    let synchronous = flag(&args, "--synchronous", "full");
+    let dir = tempfile::tempdir().expect("temporary directory");
+    let mut server = Command::new(env!("CARGO_BIN_EXE_vbi-server"))
+        .args(["--listen", "127.0.0.1:0", "--local-workers", "0"])
+        .args([
+            "--rows-per-batch",
+            &ROWS.to_string(),
+            "--synchronous",
+            &synchronous,
+        ])
+        .arg("--database")
+        .arg(dir.path().join("bench.sqlite"))
+        .env("RUST_LOG", "warn")
+        .stdout(Stdio::piped())
+        .spawn()
+        .expect("spawning vbi-server");
+    let mut line = String::new();
+    BufReader::new(server.stdout.take().expect("stdout"))
+        .read_line(&mut line)
+        .expect("the listening line");
+    let url = line.trim().trim_start_matches("listening on ").to_string();
+    let definition = serde_json::json!({
+        "name": "roundtrip bench", "model": {"kind": "ishigami"},
+        "samples": batches * ROWS, "phase_sets": 1, "sampler": "sobol", "seed": 1
+    });
+    let study = Arc::new(Study::from_value(&definition).expect("valid study"));
+    ureq::post(&format!("{url}/v1/studies"))
+        .send_string(&definition.to_string())
+        .expect("submission");
+    let done = Arc::new(AtomicU64::new(0));
+    let start = Instant::now();
+    let threads: Vec<_> = (0..clients)
+        .map(|i| {
+            let (url, study, done) = (url.clone(), study.clone(), done.clone());
+            std::thread::spawn(move || {
+                let agent = ureq::agent();
+                let body = format!(r#"{{"worker":"bench-{i}"}}"#);
+                loop {
+                    let response = agent
+                        .post(&format!("{url}/v1/leases"))
+                        .send_string(&body)
+                        .expect("lease");
+                    if response.status() == 204 {
+                        return;
+                    }
+                    let lease: Lease = response.into_json().expect("lease body");
+                    let t = Instant::now();
+                    let output = study
+                        .evaluate(&lease.spec, &mut |_| ControlFlow::Continue(()))
+                        .expect("evaluation")
+                        .expect("not stopped");
+                    EVAL_NS.fetch_add(t.elapsed().as_nanos() as u64, Ordering::Relaxed);
+                    let submission = ResultSubmission {
+                        attempt: lease.attempt,
+                        output,
+                    };
+                    agent
+                        .post(&format!("{url}/v1/batches/{}/result", lease.batch_id))
+                        .send_json(&submission)
+                        .expect("result");
+                    done.fetch_add(1, Ordering::Relaxed);
+                }
+            })
+        })
+        .collect();
+    threads
+        .into_iter()
+        .for_each(|t| t.join().expect("client thread"));
+    let elapsed = start.elapsed().as_secs_f64();
+    let n = done.load(Ordering::Relaxed);
+    let status =
+        std::fs::read_to_string(format!("/proc/{}/status", server.id())).unwrap_or_default();
+    let cpu = |pid: String| -> f64 {
+        let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+        let fields: Vec<&str> = stat
+            .rsplit(')')
+            .next()
+            .unwrap_or("")
+            .split_whitespace()
+            .collect();
+        let ticks = |i: usize| {
+            fields
+                .get(i)
+                .and_then(|f| f.parse::<f64>().ok())
+                .unwrap_or(0.0)
+        };
+        (ticks(11) + ticks(12)) / 100.0 // utime + stime, in clock ticks of 10 ms
+    };
+    println!(
+        "CPU: server {:.2} s, clients {:.2} s",
+        cpu(server.id().to_string()),
+        cpu("self".into())
+    );
+    let peak = status
+        .lines()
+        .find(|l| l.starts_with("VmHWM"))
+        .unwrap_or("VmHWM: ?")
+        .to_string();
+    println!(
+        "{n} lease+result round trips in {elapsed:.2} s with {clients} clients, \
+         synchronous={synchronous}: {:.0} per second; server {peak}",
+        n as f64 / elapsed
+    );
+    println!(
+        "of which evaluating batches: {:.1} ms per batch per client thread",
+        EVAL_NS.load(Ordering::Relaxed) as f64 / 1e6 / n.max(1) as f64
+    );
+    let _ = server.kill();
+    let _ = server.wait();
+}
