@@ -34,8 +34,7 @@ pub struct Args {
 /// Runs `vbi-worker analyze`.
 pub fn execute(args: Args) -> anyhow::Result<()> {
     let analysis = run(&args)?;
-    println!("{}", serde_json::to_string_pretty(&analysis)?);
-    Ok(())
+    crate::study::print_json(&serde_json::to_string_pretty(&analysis)?)
 }
 
 /// Reads the files and analyses them.

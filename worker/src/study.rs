@@ -4,7 +4,7 @@
 
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
-use std::io::IsTerminal;
+use std::io::{IsTerminal, Write};
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -62,8 +62,16 @@ pub fn execute(args: Args) -> anyhow::Result<()> {
 
 /// Prints the results document.
 fn print(results: &StudyResults) -> anyhow::Result<()> {
-    println!("{}", serde_json::to_string_pretty(results)?);
-    Ok(())
+    print_json(&serde_json::to_string_pretty(results)?)
+}
+
+/// Writes a document to stdout; a reader that went away (`| head`) is not an error.
+pub(crate) fn print_json(text: &str) -> anyhow::Result<()> {
+    let mut out = std::io::stdout().lock();
+    match writeln!(out, "{text}").and_then(|()| out.flush()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        result => result.context("cannot write to stdout"),
+    }
 }
 
 /// Evaluates every batch of `study` on `threads` threads; stops all at the first failure.
