@@ -24,7 +24,7 @@ struct Cli {
     command: Option<Command>,
     /// Without a subcommand, `vbi-worker` joins a server (same flags as `vbi-worker run`).
     #[command(flatten)]
-    run: Option<run::Args>,
+    run: run::Args,
 }
 
 #[derive(Debug, Subcommand)]
@@ -49,10 +49,7 @@ fn main() -> ExitCode {
         Some(Command::Eigen(args)) => eigen::execute(args),
         Some(Command::Study(args)) => study::execute(args),
         Some(Command::Analyze(args)) => analyze::execute(args),
-        None => match cli.run {
-            Some(args) => run::execute(args),
-            None => Err(anyhow::anyhow!("no command given: see `vbi-worker --help`")),
-        },
+        None => run::execute(cli.run),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
