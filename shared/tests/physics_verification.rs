@@ -332,3 +332,15 @@ fn simulator_is_shared_across_worker_threads() {
     });
     assert_eq!(alone, threaded);
 }
+
+#[test]
+fn a_crossing_over_the_step_limit_is_an_error_not_a_hang() {
+    let doc = json!({"solver": {"time_step": 1e-5}, "speed": 0.1});
+    let sim = simulator(doc, 0.1);
+    let steps = sim.steps_at(0.1);
+    // (10 m approach + 40 m span + 12.8 m truck) / 0.1 m/s / 1e-5 s.
+    assert!((steps as f64 - 62.8e6).abs() < 1e3, "{steps}");
+    assert!(steps > vbi_shared::physics::MAX_STEPS);
+    let err = sim.simulate(0.1, RoadInput::Scenario).unwrap_err();
+    assert!(err.0.contains("at most"), "{err}");
+}

@@ -109,3 +109,15 @@ fn vbi_band_and_speed_errors_are_reported_before_the_scenario_is_needed() {
         );
     }
 }
+
+#[test]
+fn a_study_whose_slowest_crossing_takes_too_many_steps_is_refused() {
+    // 62.8 m of travel at 0.1 m/s in steps of 1e-5 s: 6.3e7 steps, far over the limit.
+    let def = json!({"name": "slow", "model": {"kind": "vbi",
+        "scenario": {"road": {"class": "A"}, "solver": {"time_step": 1e-5}},
+        "speed": {"min": 0.1, "max": 30.0},
+        "bands": [{"name": "low", "min_hz": 0.2, "max_hz": 4.6}]},
+        "samples": 8, "phase_sets": 1});
+    let f = fields(def);
+    assert_eq!(f, vec!["model.speed.min".to_string()]);
+}

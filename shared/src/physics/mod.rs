@@ -106,6 +106,11 @@ pub struct RunSummary {
     pub static_axle_load: Vec<f64>,
 }
 
+/// Most time steps one crossing may take. A slow vehicle on a long approach with a tiny time step
+/// could otherwise ask for billions of steps: this bounds the work (and a time history's memory)
+/// that one scenario or study can demand of a worker.
+pub const MAX_STEPS: usize = 2_000_000;
+
 /// Error of a run that could not produce finite results, or was asked something the prepared
 /// scenario cannot do.
 #[derive(Debug, thiserror::Error)]
@@ -214,6 +219,19 @@ impl Simulator {
     /// The time step every run uses (s).
     pub fn time_step(&self) -> f64 {
         self.system.newmark.dt
+    }
+
+    /// Time steps of a crossing at `speed` (m/s), at most [`MAX_STEPS`] for a run to be accepted.
+    pub fn steps_at(&self, speed: f64) -> usize {
+        let length = self.system.offsets.iter().cloned().fold(0.0, f64::max);
+        step_count(
+            self.bridge.span,
+            length,
+            self.approach,
+            speed,
+            self.tail,
+            self.time_step(),
+        )
     }
 
     /// The prepared bridge.
@@ -325,15 +343,15 @@ impl Simulator {
                 self.design_speed
             )));
         }
-        let length = system.offsets.iter().cloned().fold(0.0, f64::max);
-        let steps = step_count(
-            self.bridge.span,
-            length,
-            self.approach,
-            speed,
-            self.tail,
-            self.time_step(),
-        );
+        let steps = self.steps_at(speed);
+        if steps > MAX_STEPS {
+            return Err(SimulationError(format!(
+                "a crossing at {speed} m/s with a time step of {} s takes {steps} steps; at most \
+                 {MAX_STEPS} are allowed: raise the speed or solver.time_step, or shorten the \
+                 approach or the free-vibration tail",
+                self.time_step()
+            )));
+        }
         let (lo, hi) = Crossing::road_range(system, speed, self.approach, steps);
         let profile = self.profile(speed, input, road, lo, hi)?;
         let crossing = Crossing {

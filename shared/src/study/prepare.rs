@@ -310,6 +310,20 @@ fn vbi(
             return None;
         }
     };
+    let steps = simulator.steps_at(m.speed.min);
+    if steps > crate::physics::MAX_STEPS {
+        errors.push(
+            "model.speed.min",
+            format!(
+                "a crossing at {} m/s takes {steps} time steps of {} s; at most {} are allowed: \
+                 raise model.speed.min or model.scenario.solver.time_step",
+                m.speed.min,
+                simulator.time_step(),
+                crate::physics::MAX_STEPS
+            ),
+        );
+        return None;
+    }
     let Some(grid) = simulator.road_grid() else {
         errors.push(
             "model.scenario.road",
