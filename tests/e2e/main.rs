@@ -5,4 +5,5 @@ mod auth;
 mod distributed;
 mod failures;
 mod leases;
+mod simulations;
 mod validation;

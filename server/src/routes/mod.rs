@@ -1,6 +1,7 @@
 //! The HTTP API under `/v1`, plus `/healthz`, `/metrics` and `/openapi.json`.
 
 mod ops;
+mod simulations;
 mod studies;
 mod work;
 
@@ -25,7 +26,7 @@ use utoipa::OpenApi;
           interaction: submit studies, lease their batches, read grouped Sobol' indices."),
     paths(
         studies::submit, studies::list, studies::get_one, studies::results, studies::export,
-        studies::cancel,
+        studies::cancel, simulations::simulate,
         studies::delete, work::lease, work::heartbeat, work::result, work::failure,
         work::release, ops::workers, ops::healthz, ops::metrics
     ),
@@ -61,6 +62,7 @@ pub fn router(state: AppState) -> Router {
         .route("/v1/studies", post(studies::submit))
         .route("/v1/studies/{id}/cancel", post(studies::cancel))
         .route("/v1/studies/{id}", axum::routing::delete(studies::delete))
+        .route("/v1/simulations", post(simulations::simulate))
         .layer(DefaultBodyLimit::max(state.max_body_bytes))
         .route_layer(middleware::from_fn_with_state(
             state.clone(),
