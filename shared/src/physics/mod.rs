@@ -223,7 +223,12 @@ impl Simulator {
 
     /// Time steps of a crossing at `speed` (m/s), at most [`MAX_STEPS`] for a run to be accepted.
     pub fn steps_at(&self, speed: f64) -> usize {
-        let length = self.system.offsets.iter().cloned().fold(0.0, f64::max);
+        self.steps_of(&self.system, speed)
+    }
+
+    /// Time steps of a crossing of `system`'s axles at `speed` (m/s).
+    fn steps_of(&self, system: &System, speed: f64) -> usize {
+        let length = system.offsets.iter().cloned().fold(0.0, f64::max);
         step_count(
             self.bridge.span,
             length,
@@ -247,14 +252,7 @@ impl Simulator {
     /// One crossing at `speed` (m/s).
     pub fn simulate(&self, speed: f64, road: RoadInput<'_>) -> Result<RunSummary, SimulationError> {
         let mut rec = SummaryRecorder::new(self.system.axles());
-        let steps = self.run(
-            &self.system,
-            self.weights(),
-            speed,
-            road,
-            &self.road,
-            &mut rec,
-        )?;
+        let steps = self.run_own(speed, road, &mut rec)?;
         self.summary(&rec, steps)
     }
 
@@ -268,15 +266,18 @@ impl Simulator {
             SummaryRecorder::new(self.system.axles()),
             HistoryRecorder::new(&self.bridge, &self.system.weights, self.system.tyres),
         );
-        let steps = self.run(
-            &self.system,
-            self.weights(),
-            speed,
-            road,
-            &self.road,
-            &mut rec,
-        )?;
+        let steps = self.run_own(speed, road, &mut rec)?;
         Ok((self.summary(&rec.0, steps)?, rec.1.history))
+    }
+
+    /// One crossing of the prepared vehicle with its own weights and road, feeding `rec`.
+    fn run_own<R: Recorder>(
+        &self,
+        speed: f64,
+        road: RoadInput<'_>,
+        rec: &mut R,
+    ) -> Result<usize, SimulationError> {
+        self.run(&self.system, self.weights(), speed, road, &self.road, rec)
     }
 
     /// The paper's Fig. 2 decomposition of the mid-span deflection at `speed` (m/s): four
@@ -343,7 +344,7 @@ impl Simulator {
                 self.design_speed
             )));
         }
-        let steps = self.steps_at(speed);
+        let steps = self.steps_of(system, speed);
         if steps > MAX_STEPS {
             return Err(SimulationError(format!(
                 "a crossing at {speed} m/s with a time step of {} s takes {steps} steps; at most \
