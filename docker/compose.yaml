@@ -1,6 +1,9 @@
 # One server with its database on a volume, and a scalable pool of workers:
-#   VBI_CLIENT_TOKEN=... VBI_WORKER_TOKEN=... docker compose -f docker/compose.yaml up --scale worker=4
-# The server listens beyond loopback inside the compose network, so both tokens are required.
+#   export VBI_CLIENT_TOKEN=$(openssl rand -hex 32) VBI_WORKER_TOKEN=$(openssl rand -hex 32)
+#   docker compose -f docker/compose.yaml up -d --scale worker=4
+# The image listens on 0.0.0.0:8080 inside the compose network, so both tokens are required.
+# Its HEALTHCHECK (curl /healthz) gates the workers' start; the workers, which serve no HTTP,
+# switch it off.
 services:
   server:
     build:
@@ -8,20 +11,14 @@ services:
       dockerfile: docker/Dockerfile
     image: vbi
     environment:
-      VBI_LISTEN: 0.0.0.0:8080
-      VBI_DATABASE: /var/lib/vbi/data/vbi.sqlite
-      VBI_LOCAL_WORKERS: "0"
       VBI_CLIENT_TOKEN: ${VBI_CLIENT_TOKEN:?set VBI_CLIENT_TOKEN}
       VBI_WORKER_TOKEN: ${VBI_WORKER_TOKEN:?set VBI_WORKER_TOKEN}
     volumes:
       - vbi-data:/var/lib/vbi/data
     ports:
       - "127.0.0.1:8080:8080"
-    healthcheck:
-      test: ["CMD", "curl", "-fsS", "http://127.0.0.1:8080/healthz"]
-      interval: 10s
-      timeout: 3s
-      retries: 5
+    stop_grace_period: 30s
+    restart: unless-stopped
   worker:
     build:
       context: ..
@@ -35,6 +32,10 @@ services:
     environment:
       VBI_SERVER: http://server:8080
       VBI_WORKER_TOKEN: ${VBI_WORKER_TOKEN:?set VBI_WORKER_TOKEN}
+    healthcheck:
+      disable: true
+    stop_grace_period: 30s
+    restart: unless-stopped
     deploy:
       replicas: 2
 volumes:
