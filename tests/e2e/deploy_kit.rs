@@ -3,7 +3,7 @@
 //! stopped by PID when dropped, plain HTTP, and the local reference run of a study.
 
 use serde_json::Value;
-use std::io::{BufRead, BufReader};
+use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::mpsc;
@@ -74,7 +74,8 @@ pub fn prerequisites(test: &str, tools: &[&str], root: bool, installer: &str) ->
         missing.join(", ")
     );
     assert!(!in_ci(), "{message}; required under CI=true");
-    eprintln!("SKIP {message}");
+    // Straight to stderr, past the test harness's capture, so the skip shows in every run.
+    let _ = writeln!(std::io::stderr(), "SKIP {message}");
     false
 }
 

@@ -9,6 +9,7 @@ use crate::deploy_kit::{
     Process,
 };
 use serde_json::Value;
+use std::io::Write;
 use std::os::fd::AsRawFd;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -88,7 +89,8 @@ impl Network {
         if netem(&ns, "eth0") && netem(&sw, role) {
             return "tc netem: 40 ms ± 10 ms delay and 3 % loss each way".into();
         }
-        eprintln!(
+        let _ = writeln!(
+            std::io::stderr(),
             "NOTE netns: this kernel has no tc netem (sch_netem); impairing the link with a \
              tbf rate limit and nftables random drops instead"
         );

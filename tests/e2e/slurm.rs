@@ -207,6 +207,19 @@ impl Drop for Cluster {
     }
 }
 
+/// Job states after which a job does not change (a job still `COMPLETING` has not finished).
+const FINAL_STATES: [&str; 9] = [
+    "COMPLETED",
+    "FAILED",
+    "CANCELLED",
+    "TIMEOUT",
+    "NODE_FAIL",
+    "OUT_OF_MEMORY",
+    "BOOT_FAIL",
+    "DEADLINE",
+    "PREEMPTED",
+];
+
 /// This machine's short host name, the one `slurmd` registers as.
 fn hostname() -> String {
     let name = std::fs::read_to_string("/proc/sys/kernel/hostname").expect("hostname");
@@ -322,7 +335,7 @@ fn a_slurm_job_array_of_workers_completes_a_study_and_leaves() {
             tasks.len() == 3
                 && tasks
                     .iter()
-                    .all(|(state, _)| state != "RUNNING" && state != "PENDING")
+                    .all(|(state, _)| FINAL_STATES.contains(&state.as_str()))
         },
     );
     let tasks = cluster.tasks(&job);
