@@ -2,18 +2,19 @@
 //! results document and stores it, marking the study succeeded (or failed, if the outputs do
 //! not combine). Also the partial results of a running study.
 
-use crate::app::AppState;
 use crate::queue::{self, QueueError};
+use crate::state::AppState;
 use crate::{time, views};
 use std::time::Duration;
 use uuid::Uuid;
-use vbi_shared::study::StudyResults;
+use vbi_shared::batch::BatchOutput;
+use vbi_shared::study::{AggregationError, SalibExport, StudyResults};
+use vbi_shared::validation::ValidationErrors;
 
 /// Aggregates complete studies as they are reported, and every few seconds in case a
-/// notification was lost (e.g. a study completed just before a restart).
-pub async fn run(state: AppState) {
-    loop {
-        let _ = tokio::time::timeout(Duration::from_secs(2), state.aggregate_now.notified()).await;
+/// notification was lost (e.g. a study completed just before a restart); returns at shutdown.
+pub(crate) async fn run(state: AppState) {
+    while state.events.wait_for_complete(Duration::from_secs(2)).await {
         let ids = match state.store.readers.read(queue::awaiting_aggregation).await {
             Ok(ids) => ids,
             Err(e) => {
@@ -53,19 +54,44 @@ async fn finish(state: &AppState, id: Uuid) -> Result<(), QueueError> {
         .writer
         .write(move |c| queue::finish(c, id, outcome, time::now_ms()))
         .await?;
-    state.forget(id);
+    state.studies.forget(id);
     tracing::info!(study = %id, succeeded = ok, "study finished");
     Ok(())
 }
 
+/// Why the results (or the export) of a stored study cannot be made: answered as 409, since
+/// the study's data do not allow it (yet).
+#[derive(Debug, thiserror::Error)]
+pub(crate) enum ResultsError {
+    /// The stored definition no longer parses (it was stored by another version).
+    #[error("{0}")]
+    Definition(ValidationErrors),
+    /// The stored outputs do not combine.
+    #[error(transparent)]
+    Aggregation(#[from] AggregationError),
+}
+
 /// Results of a study that has not succeeded (yet): the phase sets complete so far.
-pub fn partial(
+pub(crate) fn partial(
     state: &AppState,
     id: Uuid,
     source: &views::ResultsSource,
-) -> Result<StudyResults, String> {
+) -> Result<StudyResults, ResultsError> {
     let study = state
         .study(id, &source.definition)
-        .map_err(|e| e.to_string())?;
-    study.aggregate(&source.outputs).map_err(|e| e.to_string())
+        .map_err(ResultsError::Definition)?;
+    Ok(study.aggregate(&source.outputs)?)
+}
+
+/// The design's inputs and outputs in SALib's layout, over the complete phase sets.
+pub(crate) fn export(
+    state: &AppState,
+    id: Uuid,
+    definition: &str,
+    outputs: &[BatchOutput],
+) -> Result<SalibExport, ResultsError> {
+    let study = state
+        .study(id, definition)
+        .map_err(ResultsError::Definition)?;
+    Ok(study.salib_export(outputs)?)
 }

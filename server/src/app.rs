@@ -1,160 +1,128 @@
-//! The running server: shared state, the background tasks (reaper, aggregator, embedded
-//! workers) and the HTTP listener, with a graceful shutdown.
+//! The composition root: builds the state from the configuration, binds the listener, and runs
+//! the HTTP server with its background tasks (reaper, aggregator, embedded workers) until
+//! shutdown, joining every one of them before it returns.
 
 use crate::auth::Tokens;
 use crate::config::Config;
-use crate::metrics::Metrics;
 use crate::queue::{Leasing, QueueError};
-use crate::store::Store;
+use crate::state::AppState;
+use crate::store::{Store, StoreError};
 use crate::{aggregate, local_workers, queue, routes, time};
-use std::collections::HashMap;
+use std::future::Future;
 use std::net::SocketAddr;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex};
+use std::path::PathBuf;
 use std::time::Duration;
-use tokio::sync::Notify;
-use uuid::Uuid;
-use vbi_shared::study::Study;
-use vbi_shared::validation::ValidationErrors;
+use tokio::net::TcpListener;
 
-/// Everything a request handler or background task needs; cheap to clone.
-#[derive(Clone)]
-pub struct AppState {
-    /// The database.
-    pub store: Store,
-    /// Lease length and attempts.
-    pub leasing: Leasing,
-    /// Client and worker tokens.
-    pub tokens: Arc<Tokens>,
-    /// Base rows per batch, when the operator fixed it.
-    pub rows_per_batch: Option<u32>,
-    /// Body limit of client requests (bytes).
-    pub max_body_bytes: usize,
-    /// Body limit of worker results (bytes).
-    pub max_result_bytes: usize,
-    /// Parsed studies, by id, so a definition is validated once per process.
-    pub studies: Arc<Mutex<HashMap<Uuid, Arc<Study>>>>,
-    /// Rung when a study may be complete, so the aggregator looks now rather than later.
-    pub aggregate_now: Arc<Notify>,
-    /// Rung when work is submitted or released, to wake idle embedded workers.
-    pub work_available: Arc<local_workers::Doorbell>,
-    /// Counters for `/metrics`.
-    pub metrics: Arc<Metrics>,
-    /// Set once shutdown begins: embedded workers release their batches and stop.
-    pub stopping: Arc<AtomicBool>,
+/// A server ready to run: its database open and migrated, its port bound.
+pub struct Application {
+    state: AppState,
+    listener: TcpListener,
+    address: SocketAddr,
+    database: PathBuf,
+    local_workers: usize,
 }
 
-impl AppState {
-    /// The parsed study of a stored definition (cached).
-    pub fn study(&self, id: Uuid, definition: &str) -> Result<Arc<Study>, ValidationErrors> {
-        if let Some(s) = self.studies.lock().ok().and_then(|m| m.get(&id).cloned()) {
-            return Ok(s);
+impl Application {
+    /// Checks the tokens, opens the database and binds the listener of `config`.
+    pub async fn build(config: Config) -> anyhow::Result<Application> {
+        let tokens = Tokens {
+            client: crate::config::token(&config.client_token, &config.client_token_file)?,
+            worker: crate::config::token(&config.worker_token, &config.worker_token_file)?,
+        };
+        if !config.listen.ip().is_loopback() && !tokens.complete() {
+            anyhow::bail!(
+                "refusing to listen on {} without tokens: beyond loopback both --client-token \
+                 and --worker-token (or their files or VBI_CLIENT_TOKEN / VBI_WORKER_TOKEN) are \
+                 required",
+                config.listen
+            );
         }
-        let study = Arc::new(Study::from_json_str(definition)?);
-        if let Ok(mut m) = self.studies.lock() {
-            m.insert(id, study.clone());
-        }
-        Ok(study)
-    }
-
-    /// Forgets a deleted or finished study's parsed form.
-    pub fn forget(&self, id: Uuid) {
-        if let Ok(mut m) = self.studies.lock() {
-            m.remove(&id);
-        }
-    }
-}
-
-/// Runs the server until SIGTERM or SIGINT.
-pub async fn run(config: Config) -> anyhow::Result<()> {
-    let tokens = Tokens {
-        client: crate::config::token(&config.client_token, &config.client_token_file)?,
-        worker: crate::config::token(&config.worker_token, &config.worker_token_file)?,
-    };
-    if !config.listen.ip().is_loopback() && !tokens.complete() {
-        anyhow::bail!(
-            "refusing to listen on {} without tokens: beyond loopback both --client-token and \
-             --worker-token (or their files or VBI_CLIENT_TOKEN / VBI_WORKER_TOKEN) are required",
-            config.listen
-        );
-    }
-    let store = Store::open(&config.database, config.synchronous)?;
-    let state = AppState {
-        store,
-        leasing: Leasing {
+        let store = Store::open(&config.database, config.synchronous)?;
+        let leasing = Leasing {
             lease_ms: (config.lease_seconds * 1000.0).round() as i64,
             max_attempts: config.max_attempts,
-        },
-        tokens: Arc::new(tokens),
-        rows_per_batch: config.rows_per_batch,
-        max_body_bytes: config.max_body_bytes,
-        max_result_bytes: config.max_result_bytes,
-        studies: Arc::default(),
-        aggregate_now: Arc::new(Notify::new()),
-        work_available: Arc::default(),
-        metrics: Arc::default(),
-        stopping: Arc::default(),
-    };
-    let listener = tokio::net::TcpListener::bind(config.listen).await?;
-    let addr: SocketAddr = listener.local_addr()?;
-    tokio::spawn(reaper(state.clone()));
-    tokio::spawn(aggregate::run(state.clone()));
-    let workers = config.local_workers.unwrap_or_else(|| {
-        std::thread::available_parallelism()
-            .map(|n| n.get())
-            .unwrap_or(1)
-    });
-    let local = local_workers::start(state.clone(), workers);
-    tracing::info!(%addr, database = %config.database.display(), local_workers = workers,
-                   "vbi-server listening");
-    // The test harness and scripts read the bound address from this line.
-    println!("listening on http://{addr}");
-    // Small request/answer pairs: without TCP_NODELAY, Nagle's algorithm meets delayed ACKs
-    // and every round trip waits milliseconds for nothing.
-    let listener = axum::serve::ListenerExt::tap_io(listener, |tcp| {
-        let _ = tcp.set_nodelay(true);
-    });
-    axum::serve(listener, routes::router(state.clone()))
-        .with_graceful_shutdown(shutdown_signal())
-        .await?;
-    tracing::info!("shutting down: releasing local batches and checkpointing");
-    state.stopping.store(true, Ordering::SeqCst);
-    state.work_available.ring();
-    tokio::task::spawn_blocking(move || local.join()).await?;
-    state.store.writer.checkpoint().await?;
-    Ok(())
-}
+        };
+        let state = AppState::new(
+            store,
+            leasing,
+            tokens,
+            config.rows_per_batch,
+            config.max_body_bytes,
+            config.max_result_bytes,
+        );
+        let listener = TcpListener::bind(config.listen).await?;
+        let address = listener.local_addr()?;
+        let local_workers = config.local_workers.unwrap_or_else(|| {
+            std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(1)
+        });
+        Ok(Application {
+            state,
+            listener,
+            address,
+            database: config.database,
+            local_workers,
+        })
+    }
 
-/// Puts expired leases back in the queue, and looks for complete studies left unaggregated.
-async fn reaper(state: AppState) {
-    let period = Duration::from_millis((state.leasing.lease_ms / 4).clamp(50, 1_000) as u64);
-    let mut tick = tokio::time::interval(period);
-    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
-    loop {
-        tick.tick().await;
-        let leasing = state.leasing;
-        let reaped = state
-            .store
-            .writer
-            .write(move |c| queue::reap(c, time::now_ms(), leasing))
+    /// The bound address (the port is the one the OS chose for `:0`).
+    pub fn address(&self) -> SocketAddr {
+        self.address
+    }
+
+    /// The bound port.
+    pub fn port(&self) -> u16 {
+        self.address.port()
+    }
+
+    /// Serves until `shutdown` resolves; then stops claiming, lets in-flight requests finish,
+    /// has the embedded workers release their batches, joins every background task and
+    /// checkpoints the database.
+    pub async fn run_until(
+        self,
+        shutdown: impl Future<Output = ()> + Send + 'static,
+    ) -> anyhow::Result<()> {
+        let Application {
+            state,
+            listener,
+            address,
+            database,
+            local_workers,
+        } = self;
+        let reaper = tokio::spawn(reaper(state.clone()));
+        let aggregator = tokio::spawn(aggregate::run(state.clone()));
+        let local = local_workers::start(state.clone(), local_workers);
+        tracing::info!(%address, database = %database.display(), local_workers,
+                       "vbi-server listening");
+        // Small request/answer pairs: without TCP_NODELAY, Nagle's algorithm meets delayed ACKs
+        // and every round trip waits milliseconds for nothing.
+        let listener = axum::serve::ListenerExt::tap_io(listener, |tcp| {
+            let _ = tcp.set_nodelay(true);
+        });
+        let events = state.events.clone();
+        let served = axum::serve(listener, routes::router(state.clone()))
+            .with_graceful_shutdown(async move {
+                tokio::select! {
+                    _ = shutdown => {},
+                    _ = events.stopped() => {},
+                }
+            })
             .await;
-        match reaped {
-            Ok(ids) if !ids.is_empty() => {
-                tracing::warn!(batches = ?ids, "leases expired; batches requeued");
-                state
-                    .metrics
-                    .add(&state.metrics.leases_expired, ids.len() as u64);
-                state.work_available.ring();
-                state.aggregate_now.notify_one();
-            }
-            Ok(_) => {}
-            Err(QueueError::Store(crate::store::StoreError::Closed)) => return,
-            Err(e) => tracing::error!(error = %e, "reaper failed"),
-        }
+        tracing::info!("shutting down: releasing local batches and checkpointing");
+        state.events.shut_down();
+        tokio::task::spawn_blocking(move || local.join()).await?;
+        reaper.await?;
+        aggregator.await?;
+        state.store.writer.checkpoint().await?;
+        served?;
+        Ok(())
     }
 }
 
-async fn shutdown_signal() {
+/// Resolves on SIGTERM or SIGINT.
+pub async fn shutdown_signal() {
     let ctrl_c = async {
         let _ = tokio::signal::ctrl_c().await;
     };
@@ -172,5 +140,37 @@ async fn shutdown_signal() {
     tokio::select! {
         _ = ctrl_c => {},
         _ = term => {},
+    }
+}
+
+/// Puts expired leases back in the queue, until shutdown.
+async fn reaper(state: AppState) {
+    let period = Duration::from_millis((state.leasing.lease_ms / 4).clamp(50, 1_000) as u64);
+    let mut tick = tokio::time::interval(period);
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    loop {
+        tokio::select! {
+            _ = state.events.stopped() => return,
+            _ = tick.tick() => {},
+        }
+        let leasing = state.leasing;
+        let reaped = state
+            .store
+            .writer
+            .write(move |c| queue::reap(c, time::now_ms(), leasing))
+            .await;
+        match reaped {
+            Ok(ids) if !ids.is_empty() => {
+                tracing::warn!(batches = ?ids, "leases expired; batches requeued");
+                state
+                    .metrics
+                    .add(&state.metrics.leases_expired, ids.len() as u64);
+                state.events.work_available();
+                state.events.study_complete();
+            }
+            Ok(_) => {}
+            Err(QueueError::Store(StoreError::Closed)) => return,
+            Err(e) => tracing::error!(error = %e, "reaper failed"),
+        }
     }
 }

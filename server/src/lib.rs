@@ -1,22 +1,28 @@
 //! `vbi-server`: the study queue, REST API and aggregator of vbi, as a library so the binary
-//! stays a thin `main` and the parts are testable alone.
+//! stays a thin `main` and the application can be run in-process by tests.
 //!
-//! - [`store`]: SQLite, one writer thread with group commit, pooled readers, migrations.
-//! - [`queue`]: every state change of studies and batches (claims, fenced leases, results).
-//! - [`views`]: the read side (status, progress, outputs).
-//! - [`routes`]: the HTTP API; [`problem`]: its errors; [`auth`]: its tokens.
-//! - [`aggregate`], [`local_workers`], [`metrics`]: background work and observability.
-//! - [`app`]: wires them together and runs until SIGTERM.
+//! The public surface is the composition root ([`Application`]) and its configuration
+//! ([`config::Config`]); everything else is private to the crate:
+//!
+//! - `store`: SQLite, one writer thread with group commit, pooled readers, migrations.
+//! - `queue`: every state change of studies and batches (claims, fenced leases, results).
+//! - `views`: the read side (status, progress, outputs).
+//! - `routes`: the HTTP API; `problem`: its errors; `auth`: its tokens.
+//! - `aggregate`, `local_workers`, `metrics`: background work and observability.
+//! - `state`: what handlers and background tasks share; `app`: wires it all together.
 
-pub mod aggregate;
-pub mod app;
-pub mod auth;
+mod aggregate;
+mod app;
+mod auth;
 pub mod config;
-pub mod local_workers;
-pub mod metrics;
-pub mod problem;
-pub mod queue;
-pub mod routes;
-pub mod store;
-pub mod time;
-pub mod views;
+mod local_workers;
+mod metrics;
+mod problem;
+mod queue;
+mod routes;
+mod state;
+mod store;
+mod time;
+mod views;
+
+pub use app::{shutdown_signal, Application};

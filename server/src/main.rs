@@ -3,6 +3,7 @@
 use clap::Parser;
 use std::process::ExitCode;
 use vbi_server::config::{Config, LogFormat};
+use vbi_server::{shutdown_signal, Application};
 
 fn main() -> ExitCode {
     let config = Config::parse();
@@ -25,7 +26,13 @@ fn main() -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
-    match runtime.block_on(vbi_server::app::run(config)) {
+    let served = runtime.block_on(async {
+        let app = Application::build(config).await?;
+        // Scripts and the end-to-end tests read the bound address from this line.
+        println!("listening on http://{}", app.address());
+        app.run_until(shutdown_signal()).await
+    });
+    match served {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");

@@ -1,6 +1,7 @@
 //! Errors as RFC 9457 problem details (`application/problem+json`): a stable `type` per kind of
 //! problem, a `detail` naming the field and what is allowed, and every field error at once.
 
+use crate::aggregate::ResultsError;
 use crate::queue::QueueError;
 use axum::http::{header, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
@@ -113,10 +114,25 @@ impl ApiError {
             "the server failed; see its log",
         )
     }
+}
 
-    /// The HTTP status of this error.
-    pub fn status(&self) -> StatusCode {
+#[cfg(test)]
+impl ApiError {
+    /// The HTTP status of this error (for unit tests of the modules that build errors).
+    pub(crate) fn status(&self) -> StatusCode {
         self.status
+    }
+}
+
+impl From<ResultsError> for ApiError {
+    /// Results or an export the study's data do not allow (409).
+    fn from(e: ResultsError) -> Self {
+        ApiError::new(
+            StatusCode::CONFLICT,
+            "no-results",
+            "No results",
+            e.to_string(),
+        )
     }
 }
 
@@ -170,7 +186,7 @@ mod tests {
         errors.push("samples", "must be in [2, 1000000]");
         errors.push("model.bands[1].min_hz", "overlaps bands[0]");
         let e = ApiError::invalid("study definition", errors);
-        assert_eq!(e.status(), StatusCode::UNPROCESSABLE_ENTITY);
+        assert_eq!(e.status, StatusCode::UNPROCESSABLE_ENTITY);
         assert_eq!(e.problem.errors.len(), 2);
         assert!(e.problem.detail.contains("samples"), "{}", e.problem.detail);
         assert_eq!(e.problem.kind, "/problems/invalid-document");

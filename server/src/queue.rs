@@ -7,10 +7,77 @@
 //! result, a failure or a release is accepted only with the current attempt of a leased batch.
 
 use crate::store::StoreError;
+use rusqlite::types::{FromSql, FromSqlError, FromSqlResult, ToSql, ToSqlOutput, ValueRef};
 use rusqlite::{params, Connection, OptionalExtension};
 use uuid::Uuid;
 use vbi_shared::api::StudyState;
 use vbi_shared::batch::{BatchOutput, BatchSpec};
+
+/// Where a batch is in its life cycle; stored as its name in `batches.state` (the names the
+/// schema's `CHECK` allows).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BatchState {
+    /// Waiting to be claimed.
+    Queued,
+    /// Claimed by a worker; fenced by its attempt until the lease expires.
+    Leased,
+    /// Its result is committed.
+    Done,
+    /// Failed `max_attempts` times (its study failed with it).
+    Failed,
+    /// Dropped by a cancellation or by the failure of another batch of its study.
+    Cancelled,
+}
+
+impl BatchState {
+    /// Every state, in life-cycle order.
+    pub const ALL: [BatchState; 5] = [
+        BatchState::Queued,
+        BatchState::Leased,
+        BatchState::Done,
+        BatchState::Failed,
+        BatchState::Cancelled,
+    ];
+
+    /// The state's name in the database.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            BatchState::Queued => "queued",
+            BatchState::Leased => "leased",
+            BatchState::Done => "done",
+            BatchState::Failed => "failed",
+            BatchState::Cancelled => "cancelled",
+        }
+    }
+
+    /// The states of a batch not yet done: while any batch of a study is in one, the study is
+    /// not complete.
+    pub const OPEN: [BatchState; 4] = [
+        BatchState::Queued,
+        BatchState::Leased,
+        BatchState::Failed,
+        BatchState::Cancelled,
+    ];
+
+    /// Parses a name written by [`BatchState::as_str`].
+    pub fn parse(name: &str) -> Option<BatchState> {
+        BatchState::ALL.into_iter().find(|s| s.as_str() == name)
+    }
+}
+
+impl ToSql for BatchState {
+    fn to_sql(&self) -> rusqlite::Result<ToSqlOutput<'_>> {
+        Ok(self.as_str().into())
+    }
+}
+
+impl FromSql for BatchState {
+    fn column_result(value: ValueRef<'_>) -> FromSqlResult<Self> {
+        let name = value.as_str()?;
+        BatchState::parse(name)
+            .ok_or_else(|| FromSqlError::Other(format!("unknown batch state {name:?}").into()))
+    }
+}
 
 /// Why a queue request was refused (each maps to one HTTP status).
 #[derive(Debug, thiserror::Error)]
@@ -33,7 +100,7 @@ pub enum QueueError {
 
 impl From<rusqlite::Error> for QueueError {
     fn from(e: rusqlite::Error) -> Self {
-        QueueError::Store(StoreError::Sqlite(e))
+        QueueError::Store(StoreError::from(e))
     }
 }
 
@@ -145,7 +212,7 @@ pub fn submit(conn: &Connection, study: &NewStudy, now: i64) -> Result<Submitted
     conn.execute(
         "INSERT INTO studies (id, name, definition, state, runs_per_row, values_per_row,
                               runs_total, idempotency_key, created_at)
-         VALUES (?1, ?2, ?3, 'pending', ?4, ?5, ?6, ?7, ?8)",
+         VALUES (?1, ?2, ?3, ?9, ?4, ?5, ?6, ?7, ?8)",
         params![
             study.id.to_string(),
             study.name,
@@ -154,16 +221,24 @@ pub fn submit(conn: &Connection, study: &NewStudy, now: i64) -> Result<Submitted
             study.values_per_row as i64,
             study.runs_total as i64,
             study.idempotency_key,
-            now
+            now,
+            StudyState::Pending.as_str()
         ],
     )?;
     let mut insert = conn.prepare_cached(
         "INSERT INTO batches (study_id, seq, phase_set, row_start, row_end, state)
-         VALUES (?1, ?2, ?3, ?4, ?5, 'queued')",
+         VALUES (?1, ?2, ?3, ?4, ?5, ?6)",
     )?;
     let id = study.id.to_string();
     for (seq, b) in study.batches.iter().enumerate() {
-        insert.execute(params![id, seq as i64, b.phase_set, b.row_start, b.row_end])?;
+        insert.execute(params![
+            id,
+            seq as i64,
+            b.phase_set,
+            b.row_start,
+            b.row_end,
+            BatchState::Queued
+        ])?;
     }
     Ok(Submitted::Created(study.id))
 }
@@ -180,11 +255,18 @@ pub fn claim(
     let study: Option<(String, String)> = conn
         .prepare_cached(
             "SELECT s.id, s.definition FROM studies s
-             WHERE s.state IN ('pending', 'running')
-               AND EXISTS (SELECT 1 FROM batches b WHERE b.study_id = s.id AND b.state = 'queued')
+             WHERE s.state IN (?1, ?2)
+               AND EXISTS (SELECT 1 FROM batches b WHERE b.study_id = s.id AND b.state = ?3)
              ORDER BY s.claim_order, s.id LIMIT 1",
         )?
-        .query_row([], |r| Ok((r.get(0)?, r.get(1)?)))
+        .query_row(
+            params![
+                StudyState::Pending.as_str(),
+                StudyState::Running.as_str(),
+                BatchState::Queued
+            ],
+            |r| Ok((r.get(0)?, r.get(1)?)),
+        )
         .optional()?;
     let Some((study_id, definition)) = study else {
         return Ok(None);
@@ -192,9 +274,9 @@ pub fn claim(
     let (batch_id, spec, attempt): (i64, BatchSpec, u32) = conn
         .prepare_cached(
             "SELECT id, phase_set, row_start, row_end, attempt FROM batches
-             WHERE study_id = ?1 AND state = 'queued' ORDER BY seq LIMIT 1",
+             WHERE study_id = ?1 AND state = ?2 ORDER BY seq LIMIT 1",
         )?
-        .query_row([&study_id], |r| {
+        .query_row(params![study_id, BatchState::Queued], |r| {
             Ok((
                 r.get(0)?,
                 BatchSpec {
@@ -207,17 +289,23 @@ pub fn claim(
         })?;
     let attempt = attempt + 1;
     conn.prepare_cached(
-        "UPDATE batches SET state = 'leased', attempt = ?2, worker = ?3, lease_expires_at = ?4,
+        "UPDATE batches SET state = ?5, attempt = ?2, worker = ?3, lease_expires_at = ?4,
                             runs_done = 0
          WHERE id = ?1",
     )?
-    .execute(params![batch_id, attempt, worker, now + leasing.lease_ms])?;
+    .execute(params![
+        batch_id,
+        attempt,
+        worker,
+        now + leasing.lease_ms,
+        BatchState::Leased
+    ])?;
     conn.prepare_cached(
         "UPDATE studies SET claim_order = (SELECT MAX(claim_order) FROM studies) + 1,
-                            state = 'running', started_at = COALESCE(started_at, ?2)
+                            state = ?3, started_at = COALESCE(started_at, ?2)
          WHERE id = ?1",
     )?
-    .execute(params![study_id, now])?;
+    .execute(params![study_id, now, StudyState::Running.as_str()])?;
     Ok(Some(Claimed {
         batch_id,
         study_id: parse_id(&study_id)?,
@@ -232,7 +320,7 @@ struct LeaseRow {
     study_id: String,
     seq: i64,
     spec: BatchSpec,
-    state: String,
+    state: BatchState,
     attempt: u32,
     failures: u32,
     worker: Option<String>,
@@ -269,10 +357,10 @@ fn lease_row(conn: &Connection, batch_id: i64) -> Result<LeaseRow, QueueError> {
 
 /// Checks that `attempt` holds the live lease of the batch.
 fn check_fence(row: &LeaseRow, batch_id: i64, attempt: u32, now: i64) -> Result<(), QueueError> {
-    if row.state != "leased" {
+    if row.state != BatchState::Leased {
         return Err(QueueError::Conflict(format!(
             "batch {batch_id} is {}, not leased",
-            row.state
+            row.state.as_str()
         )));
     }
     if attempt != row.attempt {
@@ -293,8 +381,11 @@ fn study_state(conn: &Connection, study_id: &str) -> Result<StudyState, QueueErr
     let state: String = conn
         .prepare_cached("SELECT state FROM studies WHERE id = ?1")?
         .query_row([study_id], |r| r.get(0))?;
-    StudyState::parse(&state)
-        .ok_or_else(|| QueueError::Store(StoreError::Group(format!("bad state {state}"))))
+    StudyState::parse(&state).ok_or_else(|| {
+        QueueError::Store(StoreError::Corrupt(format!(
+            "unknown study state {state:?}"
+        )))
+    })
 }
 
 /// Extends the lease of the current attempt, and says whether the study wants it stopped.
@@ -336,7 +427,7 @@ pub fn commit_result(
         )));
     }
     let bytes = encode_values(&output.values);
-    if row.state == "done" && attempt == row.attempt {
+    if row.state == BatchState::Done && attempt == row.attempt {
         return if row.output.as_deref() == Some(&bytes[..]) {
             Ok(Committed {
                 duplicate: true,
@@ -367,11 +458,17 @@ pub fn commit_result(
         )));
     }
     conn.prepare_cached(
-        "UPDATE batches SET state = 'done', output = ?2, runs_done = ?3, finished_at = ?4,
+        "UPDATE batches SET state = ?5, output = ?2, runs_done = ?3, finished_at = ?4,
                             lease_expires_at = NULL
          WHERE id = ?1",
     )?
-    .execute(params![batch_id, bytes, rows * runs_per_row, now])?;
+    .execute(params![
+        batch_id,
+        bytes,
+        rows * runs_per_row,
+        now,
+        BatchState::Done
+    ])?;
     if let Some(worker) = &row.worker {
         conn.prepare_cached(
             "UPDATE workers SET batches_done = batches_done + 1, last_seen = ?2 WHERE id = ?1",
@@ -381,12 +478,13 @@ pub fn commit_result(
     let study_complete = match study_state(conn, &row.study_id)? {
         StudyState::Running | StudyState::Pending => {
             // `state IN (...)` rather than `!= 'done'`: index seeks, not a scan of the study.
+            let [q, l, f, c] = BatchState::OPEN;
             let open: bool = conn
                 .prepare_cached(
                     "SELECT EXISTS (SELECT 1 FROM batches WHERE study_id = ?1
-                                    AND state IN ('queued', 'leased', 'failed', 'cancelled'))",
+                                    AND state IN (?2, ?3, ?4, ?5))",
                 )?
-                .query_row([&row.study_id], |r| r.get(0))?;
+                .query_row(params![row.study_id, q, l, f, c], |r| r.get(0))?;
             !open
         }
         StudyState::Cancelling => {
@@ -428,11 +526,11 @@ fn fail_attempt(
     let failures = row.failures + 1;
     let state = study_state(conn, &row.study_id)?;
     let next = if !matches!(state, StudyState::Pending | StudyState::Running) {
-        "cancelled"
+        BatchState::Cancelled
     } else if failures >= leasing.max_attempts {
-        "failed"
+        BatchState::Failed
     } else {
-        "queued"
+        BatchState::Queued
     };
     conn.prepare_cached(
         "UPDATE batches SET state = ?2, failures = ?3, last_error = ?4, worker = NULL,
@@ -441,14 +539,14 @@ fn fail_attempt(
     )?
     .execute(params![batch_id, next, failures, message])?;
     match next {
-        "failed" => {
+        BatchState::Failed => {
             let error = format!(
                 "batch {} (phase set {}, rows {}..{}) failed {failures} times; last error: {message}",
                 row.seq, row.spec.phase_set, row.spec.row_start, row.spec.row_end
             );
             fail_study(conn, &row.study_id, &error, now)
         }
-        "cancelled" => settle_cancelling(conn, &row.study_id, now),
+        BatchState::Cancelled => settle_cancelling(conn, &row.study_id, now),
         _ => Ok(()),
     }
 }
@@ -467,7 +565,11 @@ pub fn release(conn: &Connection, batch_id: i64, attempt: u32, now: i64) -> Resu
     )?
     .execute(params![
         batch_id,
-        if active { "queued" } else { "cancelled" }
+        if active {
+            BatchState::Queued
+        } else {
+            BatchState::Cancelled
+        }
     ])?;
     if !active {
         settle_cancelling(conn, &row.study_id, now)?;
@@ -480,9 +582,9 @@ pub fn release(conn: &Connection, batch_id: i64, attempt: u32, now: i64) -> Resu
 pub fn reap(conn: &Connection, now: i64, leasing: Leasing) -> Result<Vec<i64>, QueueError> {
     let expired: Vec<i64> = conn
         .prepare_cached(
-            "SELECT id FROM batches WHERE state = 'leased' AND lease_expires_at < ?1 ORDER BY id",
+            "SELECT id FROM batches WHERE state = ?2 AND lease_expires_at < ?1 ORDER BY id",
         )?
-        .query_map([now], |r| r.get(0))?
+        .query_map(params![now, BatchState::Leased], |r| r.get(0))?
         .collect::<Result<_, _>>()?;
     for &batch_id in &expired {
         let row = lease_row(conn, batch_id)?;
@@ -509,13 +611,10 @@ pub fn cancel(conn: &Connection, study_id: Uuid, now: i64) -> Result<StudyState,
         }
         StudyState::Pending | StudyState::Running => {}
     }
+    drop_queued(conn, &id)?;
     conn.execute(
-        "UPDATE batches SET state = 'cancelled' WHERE study_id = ?1 AND state = 'queued'",
-        [&id],
-    )?;
-    conn.execute(
-        "UPDATE studies SET state = 'cancelling' WHERE id = ?1",
-        [&id],
+        "UPDATE studies SET state = ?2 WHERE id = ?1",
+        params![id, StudyState::Cancelling.as_str()],
     )?;
     settle_cancelling(conn, &id, now)?;
     study_state(conn, &id)
@@ -538,15 +637,18 @@ pub fn delete(conn: &Connection, study_id: Uuid) -> Result<(), QueueError> {
 /// Studies whose batches are all done but whose results are not yet stored (just completed,
 /// or completed before a restart).
 pub fn awaiting_aggregation(conn: &Connection) -> Result<Vec<Uuid>, QueueError> {
+    let [q, l, f, c] = BatchState::OPEN;
     let ids: Vec<String> = conn
         .prepare_cached(
             "SELECT s.id FROM studies s
-             WHERE s.state = 'running'
+             WHERE s.state = ?1
                AND NOT EXISTS (SELECT 1 FROM batches b WHERE b.study_id = s.id
-                               AND b.state IN ('queued', 'leased', 'failed', 'cancelled'))
+                               AND b.state IN (?2, ?3, ?4, ?5))
              ORDER BY s.id",
         )?
-        .query_map([], |r| r.get(0))?
+        .query_map(params![StudyState::Running.as_str(), q, l, f, c], |r| {
+            r.get(0)
+        })?
         .collect::<Result<_, _>>()?;
     ids.iter().map(|id| parse_id(id)).collect()
 }
@@ -562,9 +664,15 @@ pub fn finish(
     match outcome {
         Ok(results) => {
             conn.execute(
-                "UPDATE studies SET state = 'succeeded', results = ?2, finished_at = ?3
-                 WHERE id = ?1 AND state = 'running'",
-                params![id, results, now],
+                "UPDATE studies SET state = ?4, results = ?2, finished_at = ?3
+                 WHERE id = ?1 AND state = ?5",
+                params![
+                    id,
+                    results,
+                    now,
+                    StudyState::Succeeded.as_str(),
+                    StudyState::Running.as_str()
+                ],
             )?;
             Ok(())
         }
@@ -574,14 +682,27 @@ pub fn finish(
 
 /// Fails a study: its queued batches are dropped, leased ones told on their next heartbeat.
 fn fail_study(conn: &Connection, id: &str, error: &str, now: i64) -> Result<(), QueueError> {
+    drop_queued(conn, id)?;
     conn.execute(
-        "UPDATE batches SET state = 'cancelled' WHERE study_id = ?1 AND state = 'queued'",
-        [id],
+        "UPDATE studies SET state = ?4, error = ?2, finished_at = ?3
+         WHERE id = ?1 AND state IN (?5, ?6)",
+        params![
+            id,
+            error,
+            now,
+            StudyState::Failed.as_str(),
+            StudyState::Pending.as_str(),
+            StudyState::Running.as_str()
+        ],
     )?;
+    Ok(())
+}
+
+/// Cancels the queued batches of a study that will not run them.
+fn drop_queued(conn: &Connection, id: &str) -> Result<(), QueueError> {
     conn.execute(
-        "UPDATE studies SET state = 'failed', error = ?2, finished_at = ?3
-         WHERE id = ?1 AND state IN ('pending', 'running')",
-        params![id, error, now],
+        "UPDATE batches SET state = ?2 WHERE study_id = ?1 AND state = ?3",
+        params![id, BatchState::Cancelled, BatchState::Queued],
     )?;
     Ok(())
 }
@@ -589,10 +710,16 @@ fn fail_study(conn: &Connection, id: &str, error: &str, now: i64) -> Result<(), 
 /// A cancelling study with no lease left is cancelled.
 fn settle_cancelling(conn: &Connection, id: &str, now: i64) -> Result<(), QueueError> {
     conn.execute(
-        "UPDATE studies SET state = 'cancelled', finished_at = ?2
-         WHERE id = ?1 AND state = 'cancelling'
-           AND NOT EXISTS (SELECT 1 FROM batches WHERE study_id = ?1 AND state = 'leased')",
-        params![id, now],
+        "UPDATE studies SET state = ?3, finished_at = ?2
+         WHERE id = ?1 AND state = ?4
+           AND NOT EXISTS (SELECT 1 FROM batches WHERE study_id = ?1 AND state = ?5)",
+        params![
+            id,
+            now,
+            StudyState::Cancelled.as_str(),
+            StudyState::Cancelling.as_str(),
+            BatchState::Leased
+        ],
     )?;
     Ok(())
 }
@@ -619,7 +746,7 @@ fn touch_worker(conn: &Connection, worker: &str, now: i64) -> Result<(), QueueEr
 /// Parses an id the store wrote.
 pub fn parse_id(id: &str) -> Result<Uuid, QueueError> {
     Uuid::parse_str(id)
-        .map_err(|e| QueueError::Store(StoreError::Group(format!("bad study id {id}: {e}"))))
+        .map_err(|e| QueueError::Store(StoreError::Corrupt(format!("bad study id {id:?}: {e}"))))
 }
 
 #[cfg(test)]

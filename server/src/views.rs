@@ -1,7 +1,8 @@
 //! The read side: studies, their progress and their outputs as the API shows them, read on a
 //! reader connection (one snapshot per request).
 
-use crate::queue::{decode_values, parse_id, QueueError};
+use crate::queue::{decode_values, parse_id, BatchState, QueueError};
+use crate::store::StoreError;
 use crate::time::rfc3339;
 use rusqlite::{params, Connection, OptionalExtension, Row};
 use uuid::Uuid;
@@ -95,7 +96,7 @@ fn study_row(r: &Row<'_>) -> Result<Partial, QueueError> {
         status: StudyStatus {
             id: parse_id(&id)?,
             name: r.get(1)?,
-            state: StudyState::parse(&state).unwrap_or(StudyState::Failed),
+            state: study_state(&state)?,
             progress: Progress {
                 batches: BatchCounts::default(),
                 runs_done: 0,
@@ -116,6 +117,13 @@ fn study_row(r: &Row<'_>) -> Result<Partial, QueueError> {
     })
 }
 
+/// A study state read from the store.
+fn study_state(name: &str) -> Result<StudyState, QueueError> {
+    StudyState::parse(name).ok_or_else(|| {
+        QueueError::Store(StoreError::Corrupt(format!("unknown study state {name:?}")))
+    })
+}
+
 fn with_progress(conn: &Connection, mut p: Partial, now: i64) -> Result<Partial, QueueError> {
     let id = p.status.id.to_string();
     let progress = &mut p.status.progress;
@@ -124,31 +132,38 @@ fn with_progress(conn: &Connection, mut p: Partial, now: i64) -> Result<Partial,
     )?;
     let mut rows = counts.query([&id])?;
     while let Some(r) = rows.next()? {
-        let state: String = r.get(0)?;
+        let state: BatchState = r.get(0)?;
         let n: i64 = r.get(1)?;
         let runs: i64 = r.get::<_, Option<i64>>(2)?.unwrap_or(0);
         let n = n as u64;
-        match state.as_str() {
-            "queued" => progress.batches.queued = n,
-            "leased" => progress.batches.leased = n,
-            "done" => progress.batches.done = n,
-            "failed" => progress.batches.failed = n,
-            _ => progress.batches.cancelled = n,
+        let batches = &mut progress.batches;
+        match state {
+            BatchState::Queued => batches.queued = n,
+            BatchState::Leased => batches.leased = n,
+            BatchState::Done => batches.done = n,
+            BatchState::Failed => batches.failed = n,
+            BatchState::Cancelled => batches.cancelled = n,
         }
-        if state == "done" || state == "leased" {
+        if matches!(state, BatchState::Done | BatchState::Leased) {
             progress.runs_done += runs as u64;
         }
     }
     let (recent_rows, workers): (i64, i64) = conn
         .prepare_cached(
-            "SELECT COALESCE(SUM(CASE WHEN state = 'done' AND finished_at >= ?2
+            "SELECT COALESCE(SUM(CASE WHEN state = ?3 AND finished_at >= ?2
                                       THEN row_end - row_start ELSE 0 END), 0),
-                    COUNT(DISTINCT CASE WHEN state = 'leased' THEN worker END)
+                    COUNT(DISTINCT CASE WHEN state = ?4 THEN worker END)
              FROM batches WHERE study_id = ?1",
         )?
-        .query_row(params![id, now - RATE_WINDOW_MS], |r| {
-            Ok((r.get(0)?, r.get(1)?))
-        })?;
+        .query_row(
+            params![
+                id,
+                now - RATE_WINDOW_MS,
+                BatchState::Done,
+                BatchState::Leased
+            ],
+            |r| Ok((r.get(0)?, r.get(1)?)),
+        )?;
     progress.active_workers = workers as u64;
     if progress.runs_total > 0 {
         progress.percent = 100.0 * progress.runs_done as f64 / progress.runs_total as f64;
@@ -167,8 +182,6 @@ fn with_progress(conn: &Connection, mut p: Partial, now: i64) -> Result<Partial,
 
 /// What the results of a study are made from.
 pub struct ResultsSource {
-    /// The study's state.
-    pub state: StudyState,
     /// The definition (JSON text).
     pub definition: String,
     /// The stored final results (JSON text), once succeeded.
@@ -180,9 +193,9 @@ pub struct ResultsSource {
 /// Reads what the results of a study need: the final document if stored, else every done
 /// batch's outputs.
 pub fn results_source(conn: &Connection, id: Uuid) -> Result<ResultsSource, QueueError> {
-    let (state, definition, results): (String, String, Option<String>) = conn
-        .prepare_cached("SELECT state, definition, results FROM studies WHERE id = ?1")?
-        .query_row([id.to_string()], |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)))
+    let (definition, results): (String, Option<String>) = conn
+        .prepare_cached("SELECT definition, results FROM studies WHERE id = ?1")?
+        .query_row([id.to_string()], |r| Ok((r.get(0)?, r.get(1)?)))
         .optional()?
         .ok_or_else(|| QueueError::NotFound(format!("no study {id}")))?;
     let outputs = if results.is_some() {
@@ -191,7 +204,6 @@ pub fn results_source(conn: &Connection, id: Uuid) -> Result<ResultsSource, Queu
         outputs(conn, id)?
     };
     Ok(ResultsSource {
-        state: StudyState::parse(&state).unwrap_or(StudyState::Failed),
         definition,
         results,
         outputs,
@@ -203,9 +215,9 @@ pub fn outputs(conn: &Connection, id: Uuid) -> Result<Vec<BatchOutput>, QueueErr
     let outputs = conn
         .prepare_cached(
             "SELECT phase_set, row_start, row_end, output FROM batches
-             WHERE study_id = ?1 AND state = 'done' ORDER BY seq",
+             WHERE study_id = ?1 AND state = ?2 ORDER BY seq",
         )?
-        .query_map([id.to_string()], |r| {
+        .query_map(params![id.to_string(), BatchState::Done], |r| {
             let bytes: Vec<u8> = r.get(3)?;
             Ok(BatchOutput {
                 batch: BatchSpec {
@@ -227,10 +239,10 @@ pub fn workers(conn: &Connection, now: i64) -> Result<WorkerList, QueueError> {
             "SELECT w.id, w.last_seen, w.batches_done,
                     (SELECT COALESCE(SUM((b.row_end - b.row_start) * s.runs_per_row), 0)
                      FROM batches b JOIN studies s ON s.id = b.study_id
-                     WHERE b.worker = w.id AND b.state = 'done' AND b.finished_at >= ?1)
+                     WHERE b.worker = w.id AND b.state = ?2 AND b.finished_at >= ?1)
              FROM workers w ORDER BY w.last_seen DESC",
         )?
-        .query_map([now - RATE_WINDOW_MS], |r| {
+        .query_map(params![now - RATE_WINDOW_MS, BatchState::Done], |r| {
             let last_seen: i64 = r.get(1)?;
             let batches_done: i64 = r.get(2)?;
             let recent_runs: i64 = r.get(3)?;

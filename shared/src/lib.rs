@@ -11,6 +11,7 @@
 
 pub mod api;
 pub mod batch;
+pub mod lease;
 pub mod physics;
 pub mod scenario;
 pub mod sensitivity;

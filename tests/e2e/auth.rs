@@ -1,7 +1,7 @@
 //! Tokens: 401 without, 403 with the wrong kind; no listening beyond loopback without them.
 
 use std::process::{Command, Stdio};
-use vbi_tests::{binaries, ishigami, Server};
+use vbi_tests::{binaries, ishigami, Api, Server};
 
 #[test]
 fn client_and_worker_tokens_guard_their_routes() {

@@ -1,7 +1,7 @@
 //! A study run by separate worker processes gives the same results as `vbi-worker study`.
 
 use std::time::Duration;
-use vbi_tests::{ishigami, reference_results, Server, Worker};
+use vbi_tests::{ishigami, reference_results, Api, Server, Worker};
 
 #[test]
 fn two_workers_reproduce_the_local_study_bit_for_bit() {

@@ -2,7 +2,7 @@
 //! results.
 
 use std::time::Duration;
-use vbi_tests::{free_port, ishigami, reference_results, Server, Worker};
+use vbi_tests::{free_port, ishigami, reference_results, Api, Server, Worker};
 
 #[test]
 fn a_worker_killed_mid_batch_changes_nothing() {

@@ -2,7 +2,7 @@
 
 use serde_json::{json, Value};
 use std::time::Duration;
-use vbi_tests::{ishigami, Server};
+use vbi_tests::{ishigami, Api, Server};
 
 fn lease(server: &Server, worker: &str) -> Value {
     let reply = server.post("/v1/leases", &json!({ "worker": worker }).to_string(), None);

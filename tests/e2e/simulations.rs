@@ -2,7 +2,7 @@
 
 use serde_json::{json, Value};
 use std::process::Command;
-use vbi_tests::{binaries, Server};
+use vbi_tests::{binaries, Api, Server};
 
 const SCENARIO: &str = include_str!("../../examples/scenario-pirton-lane.json");
 

@@ -1,7 +1,7 @@
 //! Bad definitions get 4xx problem+json naming the field, and nothing is queued.
 
 use serde_json::{json, Value};
-use vbi_tests::{ishigami, Server};
+use vbi_tests::{ishigami, Api, Server};
 
 /// Posts `body`, checks the problem document, and returns it.
 fn refused(server: &Server, body: &str, status: u16) -> Value {

@@ -1,6 +1,7 @@
-//! Harness of the end-to-end tests: builds the real `vbi-server` and `vbi-worker` once, starts
-//! them on random loopback ports with a temporary database, talks HTTP to them, and kills them
-//! when dropped.
+//! Harness of the end-to-end tests: starts the real `vbi-server` and `vbi-worker` binaries (as
+//! cargo built them, beside the test executable) on random loopback ports with a temporary
+//! database, talks HTTP to them, and kills them when dropped. [`Api`] is the client side, shared
+//! with the in-process tests of the server's routes.
 
 use serde_json::Value;
 use std::io::{BufRead, BufReader};
@@ -18,35 +19,32 @@ pub struct Binaries {
     pub worker: PathBuf,
 }
 
-/// Builds the binaries (once per test process) with the cargo that runs the tests, in the same
-/// profile, and returns their paths.
+/// The binaries cargo built for this test run, found beside the test executable (in
+/// `<target>/<profile>/`, the test itself being in `<target>/<profile>/deps/`).
+///
+/// `cargo test --workspace` builds (or rebuilds) both before it runs any test: the package of
+/// each binary has integration tests, and cargo builds a package's binaries for those.
 pub fn binaries() -> &'static Binaries {
     static BINARIES: OnceLock<Binaries> = OnceLock::new();
     BINARIES.get_or_init(|| {
-        // The test executable lives in <target>/<profile>/deps/.
         let exe = std::env::current_exe().expect("test executable path");
         let profile_dir = exe
             .parent()
             .and_then(Path::parent)
             .expect("target/<profile> directory")
             .to_path_buf();
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let workspace = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-        let mut build = Command::new(cargo);
-        build
-            // The same targets as `cargo test --workspace`, so features unify alike and the
-            // binaries reuse what the test run already built.
-            .args(["build", "--workspace", "--bins", "--tests"])
-            .current_dir(&workspace);
-        if profile_dir.file_name().is_some_and(|n| n == "release") {
-            build.arg("--release");
+        let binaries = Binaries {
+            server: profile_dir.join(format!("vbi-server{}", std::env::consts::EXE_SUFFIX)),
+            worker: profile_dir.join(format!("vbi-worker{}", std::env::consts::EXE_SUFFIX)),
+        };
+        for bin in [&binaries.server, &binaries.worker] {
+            assert!(
+                bin.is_file(),
+                "{} is missing: run `cargo test --workspace` (or `cargo build --bins` first)",
+                bin.display()
+            );
         }
-        let status = build.status().expect("running cargo build");
-        assert!(status.success(), "cargo build of the binaries failed");
-        Binaries {
-            server: profile_dir.join("vbi-server"),
-            worker: profile_dir.join("vbi-worker"),
-        }
+        binaries
     })
 }
 
@@ -153,17 +151,44 @@ impl Server {
         self.kill();
         self.launch();
     }
+}
+
+impl Api for Server {
+    fn url(&self) -> &str {
+        &self.url
+    }
+
+    fn log(&self) -> String {
+        Server::log(self)
+    }
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        self.kill();
+    }
+}
+
+/// The client side of the API, for a server in a process of its own or in this one.
+pub trait Api {
+    /// The server's base URL, `http://127.0.0.1:PORT`.
+    fn url(&self) -> &str;
+
+    /// The server's log so far, shown when a test fails (empty if not captured).
+    fn log(&self) -> String {
+        String::new()
+    }
 
     /// `GET {url}{path}`.
-    pub fn get(&self, path: &str) -> Reply {
-        get(&format!("{}{path}", self.url))
+    fn get(&self, path: &str) -> Reply {
+        get(&format!("{}{path}", self.url()))
     }
 
     /// `POST {url}{path}` with a JSON (or any) body and optional bearer token.
-    pub fn post(&self, path: &str, body: &str, token: Option<&str>) -> Reply {
+    fn post(&self, path: &str, body: &str, token: Option<&str>) -> Reply {
         request(
             "POST",
-            &format!("{}{path}", self.url),
+            &format!("{}{path}", self.url()),
             Some(body),
             token,
             &[],
@@ -171,21 +196,21 @@ impl Server {
     }
 
     /// Submits a study definition; panics unless it is accepted. Returns the study's id.
-    pub fn submit(&self, definition: &Value) -> String {
+    fn submit(&self, definition: &Value) -> String {
         let reply = self.post("/v1/studies", &definition.to_string(), None);
         assert_eq!(reply.status, 201, "submission refused: {}", reply.body);
         reply.json()["id"].as_str().expect("study id").to_string()
     }
 
     /// The study's status document.
-    pub fn study(&self, id: &str) -> Value {
+    fn study(&self, id: &str) -> Value {
         let reply = self.get(&format!("/v1/studies/{id}"));
         assert_eq!(reply.status, 200, "{}", reply.body);
         reply.json()
     }
 
     /// Waits until the study has finished and returns its status.
-    pub fn wait_finished(&self, id: &str, timeout: Duration) -> Value {
+    fn wait_finished(&self, id: &str, timeout: Duration) -> Value {
         let start = Instant::now();
         loop {
             let status = self.study(id);
@@ -203,26 +228,20 @@ impl Server {
     }
 
     /// The study's results document.
-    pub fn results(&self, id: &str) -> Value {
+    fn results(&self, id: &str) -> Value {
         let reply = self.get(&format!("/v1/studies/{id}/results"));
         assert_eq!(reply.status, 200, "{}", reply.body);
         reply.json()
     }
 
     /// A counter or gauge of `/metrics` (0 when absent).
-    pub fn metric(&self, name: &str) -> f64 {
+    fn metric(&self, name: &str) -> f64 {
         let text = self.get("/metrics").body;
         text.lines()
             .filter_map(|l| l.strip_prefix(name)?.strip_prefix(' '))
             .filter_map(|v| v.trim().parse().ok())
             .next()
             .unwrap_or(0.0)
-    }
-}
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        self.kill();
     }
 }
 

@@ -5,9 +5,9 @@ mod simulations;
 mod studies;
 mod work;
 
-use crate::app::AppState;
 use crate::auth::Role;
 use crate::problem::ApiError;
+use crate::state::AppState;
 use axum::body::Bytes;
 use axum::extract::rejection::BytesRejection;
 use axum::extract::{DefaultBodyLimit, Request, State};

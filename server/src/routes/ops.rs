@@ -1,7 +1,7 @@
 //! Operations: the workers seen, health, metrics and the OpenAPI document.
 
-use crate::app::AppState;
 use crate::problem::ApiError;
+use crate::state::AppState;
 use crate::time::now_ms;
 use crate::views;
 use axum::extract::State;

@@ -2,8 +2,8 @@
 //! one `vbi-worker simulate` takes) and answers the run summary `vbi-worker simulate` prints.
 
 use super::body;
-use crate::app::AppState;
 use crate::problem::ApiError;
+use crate::state::AppState;
 use axum::body::Bytes;
 use axum::extract::rejection::{BytesRejection, QueryRejection};
 use axum::extract::{Query, State};

@@ -3,9 +3,9 @@
 
 use super::{body, path_id};
 use crate::aggregate;
-use crate::app::AppState;
 use crate::problem::ApiError;
 use crate::queue::{self, NewStudy, Submitted};
+use crate::state::AppState;
 use crate::time::now_ms;
 use crate::views;
 use axum::body::Bytes;
@@ -72,11 +72,9 @@ async fn accept(
         .await?;
     let id = match submitted {
         Submitted::Created(id) => {
-            if let Ok(mut m) = state.studies.lock() {
-                m.insert(id, study.into());
-            }
+            state.studies.insert(id, study.into());
             state.metrics.inc(&state.metrics.studies_submitted);
-            state.work_available.ring();
+            state.events.work_available();
             tracing::info!(study = %id, "study queued");
             id
         }
@@ -233,9 +231,7 @@ pub async fn results(
         None => {
             let st = state.clone();
             tokio::task::spawn_blocking(move || {
-                let partial = aggregate::partial(&st, id, &source).map_err(|e| {
-                    ApiError::new(StatusCode::CONFLICT, "no-results", "No results", e)
-                })?;
+                let partial = aggregate::partial(&st, id, &source)?;
                 serde_json::to_string(&partial).map_err(ApiError::internal)
             })
             .await
@@ -288,7 +284,7 @@ pub async fn delete(
         .writer
         .write(move |c| queue::delete(c, id))
         .await?;
-    state.forget(id);
+    state.studies.forget(id);
     Ok(StatusCode::NO_CONTENT)
 }
 
@@ -310,22 +306,7 @@ pub async fn export(
         .await?;
     let st = state.clone();
     let text = tokio::task::spawn_blocking(move || {
-        let study = st.study(id, &definition).map_err(|e| {
-            ApiError::new(
-                StatusCode::CONFLICT,
-                "no-results",
-                "No results",
-                e.to_string(),
-            )
-        })?;
-        let export = study.salib_export(&outputs).map_err(|e| {
-            ApiError::new(
-                StatusCode::CONFLICT,
-                "no-results",
-                "No results",
-                e.to_string(),
-            )
-        })?;
+        let export = aggregate::export(&st, id, &definition, &outputs)?;
         serde_json::to_string(&export).map_err(ApiError::internal)
     })
     .await

@@ -2,9 +2,9 @@
 //! it back. Every request after the lease is fenced by the lease's attempt.
 
 use super::{body, json, path_id};
-use crate::app::AppState;
 use crate::problem::ApiError;
 use crate::queue::{self, QueueError};
+use crate::state::AppState;
 use crate::time::now_ms;
 use axum::body::Bytes;
 use axum::extract::rejection::BytesRejection;
@@ -123,7 +123,7 @@ pub async fn result(
         state.metrics.inc(&state.metrics.results);
     }
     if committed.study_complete {
-        state.aggregate_now.notify_one();
+        state.events.study_complete();
     }
     Ok(Json(ResultAck {
         duplicate: committed.duplicate,
@@ -154,7 +154,7 @@ pub async fn failure(
         })
         .await?;
     state.metrics.inc(&state.metrics.failures);
-    state.work_available.ring();
+    state.events.work_available();
     Ok(StatusCode::NO_CONTENT)
 }
 
@@ -176,6 +176,6 @@ pub async fn release(
         .writer
         .write(move |c| queue::release(c, id, release.attempt, now_ms()))
         .await?;
-    state.work_available.ring();
+    state.events.work_available();
     Ok(StatusCode::NO_CONTENT)
 }

@@ -1,0 +1,168 @@
+//! The state every request handler and background task shares, and the server's events: work
+//! may be available, a study may be complete, shutdown has begun.
+
+use crate::auth::Tokens;
+use crate::metrics::Metrics;
+use crate::queue::Leasing;
+use crate::store::Store;
+use std::sync::{Arc, Condvar, Mutex, PoisonError};
+use std::time::Duration;
+use tokio::sync::Notify;
+use tokio_util::sync::CancellationToken;
+use uuid::Uuid;
+use vbi_shared::lease::StudyCache;
+use vbi_shared::study::Study;
+use vbi_shared::validation::ValidationErrors;
+
+/// Parsed studies kept per process (the least recently used is parsed again when needed).
+const CACHED_STUDIES: usize = 256;
+
+/// Everything a request handler or background task needs; cheap to clone.
+#[derive(Clone)]
+pub(crate) struct AppState {
+    /// The database.
+    pub(crate) store: Store,
+    /// Lease length and attempts.
+    pub(crate) leasing: Leasing,
+    /// Client and worker tokens.
+    pub(crate) tokens: Arc<Tokens>,
+    /// Base rows per batch, when the operator fixed it.
+    pub(crate) rows_per_batch: Option<u32>,
+    /// Body limit of client requests (bytes).
+    pub(crate) max_body_bytes: usize,
+    /// Body limit of worker results (bytes).
+    pub(crate) max_result_bytes: usize,
+    /// Parsed studies, by id, so a definition is validated once per process.
+    pub(crate) studies: Arc<StudyCache>,
+    /// What background tasks wait for.
+    pub(crate) events: Arc<Events>,
+    /// Counters for `/metrics`.
+    pub(crate) metrics: Arc<Metrics>,
+}
+
+impl AppState {
+    /// State over `store` with fresh caches, events and counters.
+    pub(crate) fn new(
+        store: Store,
+        leasing: Leasing,
+        tokens: Tokens,
+        rows_per_batch: Option<u32>,
+        max_body_bytes: usize,
+        max_result_bytes: usize,
+    ) -> AppState {
+        AppState {
+            store,
+            leasing,
+            tokens: Arc::new(tokens),
+            rows_per_batch,
+            max_body_bytes,
+            max_result_bytes,
+            studies: Arc::new(StudyCache::new(CACHED_STUDIES)),
+            events: Arc::default(),
+            metrics: Arc::default(),
+        }
+    }
+
+    /// The parsed study of a stored definition (cached).
+    pub(crate) fn study(&self, id: Uuid, definition: &str) -> Result<Arc<Study>, ValidationErrors> {
+        self.studies
+            .get_or_parse(id, || Study::from_json_str(definition))
+    }
+}
+
+/// The server's events, one place for everything a background task waits for: embedded
+/// workers wait for work (or shutdown), the aggregator for complete studies (or shutdown), and
+/// every task for shutdown.
+#[derive(Debug, Default)]
+pub(crate) struct Events {
+    /// Counts the times work may have appeared; embedded worker threads wait for it to change.
+    work: Mutex<u64>,
+    work_bell: Condvar,
+    /// Rung when a study may be complete.
+    complete: Notify,
+    /// Cancelled once shutdown begins.
+    shutdown: CancellationToken,
+}
+
+impl Events {
+    /// Work was submitted, released or requeued: wakes idle embedded workers.
+    pub(crate) fn work_available(&self) {
+        *self.work.lock().unwrap_or_else(PoisonError::into_inner) += 1;
+        self.work_bell.notify_all();
+    }
+
+    /// Waits (blocking the thread) until work may be available, shutdown begins, or `timeout`.
+    pub(crate) fn wait_for_work(&self, timeout: Duration) {
+        let rings = self.work.lock().unwrap_or_else(PoisonError::into_inner);
+        let seen = *rings;
+        let _ = self.work_bell.wait_timeout_while(rings, timeout, |n| {
+            *n == seen && !self.shutdown.is_cancelled()
+        });
+    }
+
+    /// A study may be complete: wakes the aggregator.
+    pub(crate) fn study_complete(&self) {
+        self.complete.notify_one();
+    }
+
+    /// Waits until a study may be complete, or `timeout`; `false` once shutdown has begun.
+    pub(crate) async fn wait_for_complete(&self, timeout: Duration) -> bool {
+        tokio::select! {
+            _ = self.shutdown.cancelled() => false,
+            _ = tokio::time::timeout(timeout, self.complete.notified()) => true,
+        }
+    }
+
+    /// Begins shutdown: every waiting task wakes and stops.
+    pub(crate) fn shut_down(&self) {
+        self.shutdown.cancel();
+        self.work_available();
+    }
+
+    /// Whether shutdown has begun.
+    pub(crate) fn stopping(&self) -> bool {
+        self.shutdown.is_cancelled()
+    }
+
+    /// Resolves once shutdown has begun.
+    pub(crate) async fn stopped(&self) {
+        self.shutdown.cancelled().await
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::time::Instant;
+
+    #[test]
+    fn waiting_for_work_ends_on_a_ring_or_on_shutdown() {
+        let events = Arc::new(Events::default());
+        let e = events.clone();
+        let waiter = std::thread::spawn(move || {
+            let start = Instant::now();
+            e.wait_for_work(Duration::from_secs(30));
+            start.elapsed()
+        });
+        std::thread::sleep(Duration::from_millis(50));
+        events.work_available();
+        assert!(waiter.join().unwrap() < Duration::from_secs(10));
+        events.shut_down();
+        let start = Instant::now();
+        events.wait_for_work(Duration::from_secs(30));
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "shutdown ends waits"
+        );
+        assert!(events.stopping());
+    }
+
+    #[tokio::test]
+    async fn the_aggregator_wait_ends_on_completion_or_shutdown() {
+        let events = Events::default();
+        events.study_complete();
+        assert!(events.wait_for_complete(Duration::from_secs(30)).await);
+        events.shut_down();
+        assert!(!events.wait_for_complete(Duration::from_secs(30)).await);
+    }
+}

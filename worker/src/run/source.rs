@@ -1,0 +1,179 @@
+//! The HTTP API as a work source for one worker thread: leases with backoff while the server is
+//! away and polling while it has no work; results handed in with retries while the lease may
+//! still be alive.
+
+use super::backoff::Backoff;
+use super::client::{Client, Refusal};
+use super::Args;
+use std::cell::{Cell, RefCell};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+use vbi_shared::api::{Heartbeat, Lease, ResultSubmission};
+use vbi_shared::batch::BatchOutput;
+use vbi_shared::lease::{Assignment, Beat, Definition, WorkSource};
+
+/// What the worker threads share.
+pub(super) struct Shared {
+    pub(super) client: Client,
+    pub(super) args: Args,
+    /// Set by SIGTERM/SIGINT (or a fatal error): stop claiming, give batches back.
+    pub(super) stop: Arc<AtomicBool>,
+}
+
+/// One worker thread's view of the server.
+pub(super) struct Remote {
+    shared: Arc<Shared>,
+    name: String,
+    backoff: RefCell<Backoff>,
+    away: Cell<bool>,
+}
+
+impl Remote {
+    /// The source of thread `name`; `seed` decorrelates its retry jitter from other threads'.
+    pub(super) fn new(shared: Arc<Shared>, name: String, seed: u64) -> Remote {
+        let backoff = Backoff::new(shared.args.max_backoff_seconds, seed);
+        Remote {
+            shared,
+            name,
+            backoff: RefCell::new(backoff),
+            away: Cell::new(false),
+        }
+    }
+
+    /// This thread's name (its worker name on the server).
+    pub(super) fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// Sleeps up to `d`, waking early when asked to stop.
+    fn sleep(&self, d: Duration) {
+        let end = Instant::now() + d;
+        while !self.stopping() {
+            let now = Instant::now();
+            if now >= end {
+                return;
+            }
+            std::thread::sleep((end - now).min(Duration::from_millis(50)));
+        }
+    }
+
+    fn reachable(&self) {
+        if self.away.replace(false) {
+            eprintln!("{}: server reachable again", self.name);
+        }
+        self.backoff.borrow_mut().reset();
+    }
+}
+
+impl WorkSource for Remote {
+    type Error = Refusal;
+
+    fn lease(&self) -> Result<Option<Assignment>, Refusal> {
+        let idle_since = Instant::now();
+        while !self.stopping() {
+            match self.shared.client.lease(&self.name) {
+                Ok(Some(lease)) => {
+                    self.reachable();
+                    return Ok(Some(assignment(lease)));
+                }
+                Ok(None) => {
+                    self.reachable();
+                    if let Some(limit) = self.shared.args.exit_when_idle_seconds {
+                        if idle_since.elapsed().as_secs_f64() >= limit {
+                            return Ok(None);
+                        }
+                    }
+                    let poll = self.shared.args.idle_poll_seconds;
+                    let jitter = 0.75 + 0.5 * self.backoff.borrow_mut().unit();
+                    self.sleep(Duration::from_secs_f64(poll * jitter));
+                }
+                Err(refusal @ Refusal::Auth(_)) => {
+                    self.shared.stop.store(true, Ordering::SeqCst);
+                    return Err(refusal);
+                }
+                Err(e) => {
+                    if !self.away.replace(true) {
+                        eprintln!(
+                            "{}: cannot lease from the server ({e}); retrying",
+                            self.name
+                        );
+                    }
+                    let delay = self.backoff.borrow_mut().next_delay();
+                    self.sleep(delay);
+                }
+            }
+        }
+        Ok(None)
+    }
+
+    fn heartbeat(&self, lease: &Assignment, runs_done: u64) -> Result<Beat, Refusal> {
+        let beat = Heartbeat {
+            attempt: lease.attempt,
+            runs_done,
+        };
+        match self.shared.client.heartbeat(lease.batch_id, &beat) {
+            Ok(answer) if answer.cancel_requested => Ok(Beat::Cancelled),
+            Ok(_) => Ok(Beat::Extended),
+            Err(Refusal::Conflict(_) | Refusal::NotFound(_)) => Ok(Beat::Lost),
+            Err(e) => Err(e),
+        }
+    }
+
+    /// Submits the outputs, retrying while the server is away and the lease may still be alive.
+    fn hand_in(&self, lease: &Assignment, output: BatchOutput) -> Result<(), Refusal> {
+        let id = lease.batch_id;
+        let submission = ResultSubmission {
+            attempt: lease.attempt,
+            output,
+        };
+        // Past the lease (plus slack for a server that was down), the result would be refused.
+        let give_up = Instant::now() + lease.lease * 2 + Duration::from_secs(5);
+        loop {
+            match self.shared.client.result(id, &submission) {
+                Ok(_) => return Ok(()),
+                Err(Refusal::Transport(e) | Refusal::Server(e)) if Instant::now() < give_up => {
+                    eprintln!(
+                        "{}: handing in batch {id} failed ({e}); retrying",
+                        self.name
+                    );
+                    let delay = self.backoff.borrow_mut().next_delay();
+                    std::thread::sleep(delay);
+                }
+                Err(e) => return Err(e),
+            }
+        }
+    }
+
+    fn fail(&self, lease: &Assignment, message: &str) -> Result<(), Refusal> {
+        eprintln!("{}: batch {} failed: {message}", self.name, lease.batch_id);
+        self.shared
+            .client
+            .failure(lease.batch_id, lease.attempt, message)
+    }
+
+    fn release(&self, lease: &Assignment) -> Result<(), Refusal> {
+        self.shared.client.release(lease.batch_id, lease.attempt)
+    }
+
+    fn stopping(&self) -> bool {
+        self.shared.stop.load(Ordering::SeqCst)
+    }
+
+    fn now(&self) -> Instant {
+        Instant::now()
+    }
+}
+
+/// A lease as the lease runner sees it; a lease length that is not a duration counts as zero
+/// (the runner then heartbeats as often as it may).
+fn assignment(lease: Lease) -> Assignment {
+    Assignment {
+        batch_id: lease.batch_id,
+        study_id: lease.study_id,
+        attempt: lease.attempt,
+        spec: lease.spec,
+        lease: Duration::try_from_secs_f64(lease.lease_seconds).unwrap_or(Duration::ZERO),
+        definition: Definition::Json(lease.definition),
+    }
+}
