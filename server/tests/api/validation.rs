@@ -1,10 +1,11 @@
 //! Bad definitions get 4xx problem+json naming the field, and nothing is queued.
 
+use crate::helpers::{spawn_app, TestApp};
 use serde_json::{json, Value};
-use vbi_tests::{ishigami, Api, Server};
+use vbi_tests::{ishigami, Api};
 
 /// Posts `body`, checks the problem document, and returns it.
-fn refused(server: &Server, body: &str, status: u16) -> Value {
+fn refused(server: &TestApp, body: &str, status: u16) -> Value {
     let reply = server.post("/v1/studies", body, None);
     assert_eq!(reply.status, status, "{}", reply.body);
     assert_eq!(reply.content_type, "application/problem+json");
@@ -27,7 +28,7 @@ fn fields(problem: &Value) -> Vec<String> {
 
 fn vbi_study(bands: Value) -> Value {
     let mut scenario: Value =
-        serde_json::from_str(include_str!("../../examples/scenario-pirton-lane.json")).unwrap();
+        serde_json::from_str(include_str!("../../../examples/scenario-pirton-lane.json")).unwrap();
     scenario.as_object_mut().unwrap().remove("speed");
     json!({"name": "bands", "model": {"kind": "vbi", "scenario": scenario,
            "speed": {"min": 10.0, "max": 36.0}, "bands": bands},
@@ -36,7 +37,7 @@ fn vbi_study(bands: Value) -> Value {
 
 #[test]
 fn bad_definitions_are_refused_naming_the_field() {
-    let server = Server::start(&["--max-body-bytes", "4096"]);
+    let server = spawn_app(&["--max-body-bytes", "4096"]);
     let malformed = refused(&server, r#"{"name": "x", "samples": "#, 400);
     assert!(
         malformed["detail"].as_str().unwrap().contains("line 1"),
@@ -94,7 +95,7 @@ fn bad_definitions_are_refused_naming_the_field() {
 
 #[test]
 fn worker_bodies_and_routes_are_checked_too() {
-    let server = Server::start(&[]);
+    let server = spawn_app(&[]);
     let bad = server.post("/v1/leases", r#"{"worker": 3}"#, None);
     assert_eq!(bad.status, 422);
     assert_eq!(bad.json()["errors"][0]["field"], "worker");
@@ -114,7 +115,7 @@ fn worker_bodies_and_routes_are_checked_too() {
 
 #[test]
 fn idempotency_key_replays_the_first_answer() {
-    let server = Server::start(&[]);
+    let server = spawn_app(&[]);
     let body = ishigami("once", 8, 1).to_string();
     let post = |body: &str| {
         vbi_tests::request(

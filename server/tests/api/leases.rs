@@ -1,10 +1,11 @@
-//! Fencing: late, duplicate and conflicting results; heartbeats that carry cancellation.
+//! Fencing (in process): late, duplicate and conflicting results; heartbeats that carry cancellation.
 
+use crate::helpers::{spawn_app, TestApp};
 use serde_json::{json, Value};
 use std::time::Duration;
-use vbi_tests::{ishigami, Api, Server};
+use vbi_tests::{ishigami, Api};
 
-fn lease(server: &Server, worker: &str) -> Value {
+fn lease(server: &TestApp, worker: &str) -> Value {
     let reply = server.post("/v1/leases", &json!({ "worker": worker }).to_string(), None);
     assert_eq!(reply.status, 200, "{}", reply.body);
     reply.json()
@@ -20,7 +21,7 @@ fn result(lease: &Value, attempt: &Value, fill: f64) -> String {
 
 #[test]
 fn late_duplicate_and_conflicting_results() {
-    let server = Server::start(&["--lease-seconds", "0.3", "--rows-per-batch", "8"]);
+    let server = spawn_app(&["--lease-seconds", "0.3", "--rows-per-batch", "8"]);
     server.submit(&ishigami("fencing", 16, 1));
     let first = lease(&server, "slow");
     let path = format!("/v1/batches/{}/result", first["batch_id"]);
@@ -63,7 +64,7 @@ fn late_duplicate_and_conflicting_results() {
 
 #[test]
 fn cancel_drops_queued_work_and_heartbeats_carry_it() {
-    let server = Server::start(&["--rows-per-batch", "4"]);
+    let server = spawn_app(&["--rows-per-batch", "4"]);
     let id = server.submit(&ishigami("cancel me", 16, 1));
     let held = lease(&server, "w");
     let beat_path = format!("/v1/batches/{}/heartbeat", held["batch_id"]);
@@ -107,7 +108,7 @@ fn cancel_drops_queued_work_and_heartbeats_carry_it() {
 
 #[test]
 fn a_batch_that_keeps_failing_fails_its_study_with_the_message() {
-    let server = Server::start(&["--rows-per-batch", "8", "--max-attempts", "2"]);
+    let server = spawn_app(&["--rows-per-batch", "8", "--max-attempts", "2"]);
     let id = server.submit(&ishigami("doomed", 16, 1));
     for _ in 0..2 {
         let l = lease(&server, "w");
@@ -123,7 +124,7 @@ fn a_batch_that_keeps_failing_fails_its_study_with_the_message() {
 
 #[test]
 fn listing_pages_through_studies_newest_first() {
-    let server = Server::start(&[]);
+    let server = spawn_app(&[]);
     let ids: Vec<String> = (0..3)
         .map(|i| server.submit(&ishigami(&format!("s{i}"), 8, 1)))
         .collect();

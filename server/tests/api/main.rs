@@ -1,0 +1,8 @@
+//! In-process tests of the HTTP API: each test starts the whole application in this process
+//! (`helpers::spawn_app`) and talks HTTP to it. The behaviour that needs real processes
+//! (kills, signals, remote workers) is tested end to end in `tests/e2e`.
+
+mod helpers;
+mod leases;
+mod lifecycle;
+mod validation;
