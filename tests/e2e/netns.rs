@@ -285,7 +285,10 @@ fn a_cut_link_and_a_lossy_link_still_give_the_local_results() {
         || api.metric("vbi_results_refused_total") >= 1.0,
     );
     let w1_log = std::fs::read_to_string(dir.path().join("w1.log")).unwrap_or_default();
-    assert!(w1_log.contains("not accepted"), "worker 1's log:\n{w1_log}");
+    assert!(
+        w1_log.contains("not handed back") && w1_log.contains("not leased"),
+        "worker 1's log:\n{w1_log}"
+    );
 
     // Each batch counted once, and the results are the local run's, bit for bit.
     assert_eq!(api.metric("vbi_results_total"), batches as f64);
