@@ -2,7 +2,7 @@
 
 use serde_json::{json, Value};
 use std::f64::consts::PI;
-use vbi_shared::physics::{RoadInput, RunSummary, Simulator};
+use vbi_shared::physics::{RoadInput, RunSummary, SimulationError, Simulator};
 use vbi_shared::scenario::Scenario;
 
 fn simulator(doc: Value, design_speed: f64) -> Simulator {
@@ -342,5 +342,10 @@ fn a_crossing_over_the_step_limit_is_an_error_not_a_hang() {
     assert!((steps as f64 - 62.8e6).abs() < 1e3, "{steps}");
     assert!(steps > vbi_shared::physics::MAX_STEPS);
     let err = sim.simulate(0.1, RoadInput::Scenario).unwrap_err();
-    assert!(err.0.contains("at most"), "{err}");
+    assert!(
+        matches!(err, SimulationError::TooManySteps { steps, max, .. } if steps == sim.steps_at(0.1) && max == vbi_shared::physics::MAX_STEPS),
+        "{err}"
+    );
+    assert_eq!(err.field(), Some("speed"));
+    assert!(err.to_string().contains("at most"), "{err}");
 }

@@ -8,7 +8,7 @@ use vbi_shared::sensitivity::bootstrap::BootstrapSettings;
 use vbi_shared::sensitivity::models::g_function::GFunction;
 use vbi_shared::sensitivity::models::ishigami::Ishigami;
 use vbi_shared::sensitivity::salib::analyze;
-use vbi_shared::study::{Study, StudyDefinition, StudyResults};
+use vbi_shared::study::{AggregationError, BatchRangeError, Study, StudyDefinition, StudyResults};
 
 fn study(def: serde_json::Value) -> Study {
     Study::from_value(&def).unwrap_or_else(|e| panic!("{e}"))
@@ -243,24 +243,46 @@ fn foreign_or_overlapping_batches_are_rejected() {
     let all = run_all(&s, 10);
     let mut twice = all.clone();
     twice.push(all[0].clone());
-    assert!(s.aggregate(&twice).unwrap_err().0.contains("overlaps"));
+    let overlap = s.aggregate(&twice).unwrap_err();
+    assert!(
+        matches!(overlap, AggregationError::Overlap { .. }),
+        "{overlap}"
+    );
+    assert!(overlap.to_string().contains("overlaps"));
     let mut short = all.clone();
     short[1].values.pop();
-    assert!(s
-        .aggregate(&short)
-        .unwrap_err()
-        .0
-        .contains("values, expected"));
+    let short = s.aggregate(&short).unwrap_err();
+    assert!(
+        matches!(
+            short,
+            AggregationError::WrongLength {
+                values: 49,
+                expected: 50,
+                ..
+            }
+        ),
+        "{short}"
+    );
+    assert!(short.to_string().contains("values, expected"));
     let mut outside = all.clone();
     outside[1].batch.phase_set = 4;
-    assert!(s.aggregate(&outside).unwrap_err().0.contains("phase set 4"));
+    let outside = s.aggregate(&outside).unwrap_err();
+    assert!(
+        matches!(
+            outside,
+            AggregationError::Batch(BatchRangeError::PhaseSet { phase_sets: 1, .. })
+        ),
+        "{outside}"
+    );
+    assert!(outside.to_string().contains("phase set 4"));
     let mut nan = all;
     nan[0].values[3] = f64::NAN;
-    assert!(s
-        .aggregate(&nan)
-        .unwrap_err()
-        .0
-        .contains("not a finite number"));
+    let nan = s.aggregate(&nan).unwrap_err();
+    assert!(
+        matches!(nan, AggregationError::NonFiniteValue { index: 3, .. }),
+        "{nan}"
+    );
+    assert!(nan.to_string().contains("not a finite number"));
 }
 
 #[test]

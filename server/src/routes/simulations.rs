@@ -69,7 +69,8 @@ fn run(bytes: &[u8], history: bool) -> Result<serde_json::Value, ApiError> {
     let simulator =
         Simulator::new(&scenario, speed).map_err(|e| ApiError::invalid("scenario", e))?;
     let refused = |e: SimulationError| {
-        ApiError::invalid("scenario", ValidationErrors::single("speed", e.to_string()))
+        let field = e.field().unwrap_or_default();
+        ApiError::invalid("scenario", ValidationErrors::single(field, e.to_string()))
     };
     if !history {
         let summary = simulator

@@ -168,16 +168,11 @@ impl Crossing<'_> {
                 force: &state.force,
                 road: &geo.road,
             });
+            // A diverging run stops where it diverges rather than integrating on in NaNs.
+            if (resync || n == self.steps) && !state.is_finite() {
+                return Err(SimulationError::Diverged { step: n, time: t });
+            }
         }
-        let finite = state.q.iter().chain(state.u.iter()).all(|v| v.is_finite());
-        if finite {
-            Ok(())
-        } else {
-            Err(SimulationError(
-                "the integration diverged (non-finite state); use a smaller solver.time_step or \
-                 the coupled scheme"
-                    .into(),
-            ))
-        }
+        Ok(())
     }
 }

@@ -11,6 +11,7 @@ pub mod bridge;
 pub mod coupling;
 pub mod crossing;
 pub mod eigen;
+mod error;
 pub mod newmark;
 pub mod recorder;
 pub mod road;
@@ -22,6 +23,7 @@ use crate::validation::ValidationErrors;
 use bridge::Bridge;
 use coupling::{Coupled, Loads, Staggered, System};
 use crossing::{step_count, Crossing};
+pub use error::SimulationError;
 use recorder::{HistoryRecorder, Recorder, SummaryRecorder, TimeHistory};
 use road::{Road, SampledProfile};
 use serde::Serialize;
@@ -110,12 +112,6 @@ pub struct RunSummary {
 /// could otherwise ask for billions of steps: this bounds the work (and a time history's memory)
 /// that one scenario or study can demand of a worker.
 pub const MAX_STEPS: usize = 2_000_000;
-
-/// Error of a run that could not produce finite results, or was asked something the prepared
-/// scenario cannot do.
-#[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct SimulationError(pub String);
 
 /// The paper's Fig. 2 decomposition of the mid-span deflection (m, positive downward), by
 /// linearity: total = moving weight + deck-motion source (I) + road source (II).
@@ -338,20 +334,19 @@ impl Simulator {
         rec: &mut R,
     ) -> Result<usize, SimulationError> {
         if !(speed.is_finite() && speed > 0.0 && speed <= self.design_speed * (1.0 + 1e-12)) {
-            return Err(SimulationError(format!(
-                "speed must be in (0, {}] m/s (the design speed this simulator was prepared for), \
-                 got {speed}",
-                self.design_speed
-            )));
+            return Err(SimulationError::SpeedOutOfRange {
+                speed,
+                max: self.design_speed,
+            });
         }
         let steps = self.steps_of(system, speed);
         if steps > MAX_STEPS {
-            return Err(SimulationError(format!(
-                "a crossing at {speed} m/s with a time step of {} s takes {steps} steps; at most \
-                 {MAX_STEPS} are allowed: raise the speed or solver.time_step, or shorten the \
-                 approach or the free-vibration tail",
-                self.time_step()
-            )));
+            return Err(SimulationError::TooManySteps {
+                speed,
+                time_step: self.time_step(),
+                steps,
+                max: MAX_STEPS,
+            });
         }
         let (lo, hi) = Crossing::road_range(system, speed, self.approach, steps);
         let profile = self.profile(speed, input, road, lo, hi)?;
@@ -396,18 +391,15 @@ impl Simulator {
             (RoadInput::Variates { rayleigh, phases }, Road::Harmonic { road, .. }) => {
                 let n = road.count();
                 if rayleigh.len() != n || phases.len() != n {
-                    return Err(SimulationError(format!(
-                        "the road has {n} harmonics; got {} Rayleigh variates and {} phases",
-                        rayleigh.len(),
-                        phases.len()
-                    )));
+                    return Err(SimulationError::VariatesMismatch {
+                        harmonics: n,
+                        rayleigh: rayleigh.len(),
+                        phases: phases.len(),
+                    });
                 }
                 Ok(Some(road.profile(speed, rayleigh, phases, x_ref, lo, hi)))
             }
-            (RoadInput::Variates { .. }, _) => Err(SimulationError(
-                "road variates were given but the scenario's road is not a random harmonic road"
-                    .into(),
-            )),
+            (RoadInput::Variates { .. }, _) => Err(SimulationError::NotHarmonicRoad),
         }
     }
 
@@ -443,10 +435,11 @@ impl Simulator {
         if scalars.iter().all(|v| v.is_finite()) {
             Ok(s)
         } else {
-            Err(SimulationError(format!(
-                "the run produced non-finite results (DIF_u {}, DIF_e {}, a/g {})",
-                s.dif_displacement, s.dif_strain, s.normalized_acceleration
-            )))
+            Err(SimulationError::NonFiniteOutput {
+                dif_displacement: s.dif_displacement,
+                dif_strain: s.dif_strain,
+                normalized_acceleration: s.normalized_acceleration,
+            })
         }
     }
 }

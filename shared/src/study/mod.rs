@@ -8,11 +8,13 @@
 //! and computes in one fixed order.
 
 mod definition;
+mod error;
 mod export;
 mod prepare;
 mod results;
 
 pub use definition::*;
+pub use error::{AggregationError, BatchLabel, BatchRangeError, EvaluationError, RunPlace};
 pub use export::{SalibExport, SalibPhaseSet};
 pub use results::*;
 
@@ -27,16 +29,6 @@ use crate::validation::ValidationErrors;
 use prepare::GroupInfo;
 use std::collections::BTreeMap;
 use std::ops::ControlFlow;
-
-/// A run of a batch failed (non-finite output, model error); the message is for a person.
-#[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct EvaluationError(pub String);
-
-/// Batch outputs that do not belong to the study (wrong range, wrong length, overlap).
-#[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct AggregationError(pub String);
 
 /// Estimated cost of one simulator run (s; about 2-3 ms measured on the paper's scenario), used
 /// only to size batches.
@@ -159,7 +151,7 @@ impl Study {
         batch: &BatchSpec,
         observer: &mut dyn FnMut(u64) -> ControlFlow<()>,
     ) -> Result<Option<BatchOutput>, EvaluationError> {
-        self.check_spec(batch).map_err(EvaluationError)?;
+        self.check_spec(batch)?;
         let ps = self.design.phase_set(batch.phase_set);
         let d = self.design.inputs();
         let runs = self.layout().runs_per_row();
@@ -175,23 +167,24 @@ impl Study {
             ps.to_inputs(&mut b);
             for t in 0..runs {
                 ps.mix(t, &a, &b, &mut x);
-                let place = || {
-                    format!(
-                        "phase set {}, row {row}, run {}",
-                        batch.phase_set,
-                        self.run_label(t)
-                    )
+                let place = || RunPlace {
+                    phase_set: batch.phase_set,
+                    row,
+                    run: self.run_label(t),
                 };
                 self.model
                     .evaluate(&x, ps.phases(), &mut out)
-                    .map_err(|e| EvaluationError(format!("{}: {e}", place())))?;
+                    .map_err(|source| EvaluationError::Model {
+                        place: place(),
+                        source,
+                    })?;
                 for (o, v) in out.iter().enumerate() {
                     if !v.is_finite() {
-                        return Err(EvaluationError(format!(
-                            "{}: output `{}` is {v}, not a finite number",
-                            place(),
-                            self.model.outputs()[o]
-                        )));
+                        return Err(EvaluationError::NonFiniteOutput {
+                            place: place(),
+                            output: self.model.outputs()[o].clone(),
+                            value: *v,
+                        });
                     }
                 }
                 values.extend_from_slice(&out);
@@ -316,23 +309,23 @@ impl Study {
         let per_row = self.layout().runs_per_row() * self.model.outputs().len();
         let mut sorted: Vec<&BatchOutput> = outputs.iter().collect();
         for b in &sorted {
-            self.check_spec(&b.batch).map_err(AggregationError)?;
+            self.check_spec(&b.batch)?;
             let rows = (b.batch.row_end - b.batch.row_start) as usize;
             if b.values.len() != rows * per_row {
-                return Err(AggregationError(format!(
-                    "batch {}: {} values, expected {} ({rows} rows x {} runs x {} outputs)",
-                    describe(&b.batch),
-                    b.values.len(),
-                    rows * per_row,
-                    self.runs_per_row(),
-                    self.model.outputs().len()
-                )));
+                return Err(AggregationError::WrongLength {
+                    batch: BatchLabel(b.batch),
+                    values: b.values.len(),
+                    expected: rows * per_row,
+                    rows,
+                    runs: self.runs_per_row(),
+                    outputs: self.model.outputs().len(),
+                });
             }
-            if let Some(i) = b.values.iter().position(|v| !v.is_finite()) {
-                return Err(AggregationError(format!(
-                    "batch {}: value {i} is not a finite number",
-                    describe(&b.batch)
-                )));
+            if let Some(index) = b.values.iter().position(|v| !v.is_finite()) {
+                return Err(AggregationError::NonFiniteValue {
+                    batch: BatchLabel(b.batch),
+                    index,
+                });
             }
         }
         sorted.sort_by_key(|b| (b.batch.phase_set, b.batch.row_start));
@@ -347,10 +340,9 @@ impl Study {
             while i < sorted.len() && sorted[i].batch.phase_set == r {
                 let b = sorted[i];
                 if b.batch.row_start < next_row {
-                    return Err(AggregationError(format!(
-                        "batch {} overlaps rows already given for phase set {r}",
-                        describe(&b.batch)
-                    )));
+                    return Err(AggregationError::Overlap {
+                        batch: BatchLabel(b.batch),
+                    });
                 }
                 if b.batch.row_start > next_row {
                     contiguous = false;
@@ -369,20 +361,19 @@ impl Study {
     }
 
     /// Checks that a batch lies within the study.
-    fn check_spec(&self, b: &BatchSpec) -> Result<(), String> {
+    fn check_spec(&self, b: &BatchSpec) -> Result<(), BatchRangeError> {
         let (r, n) = (self.definition.phase_sets, self.definition.samples);
         if b.phase_set >= r {
-            return Err(format!(
-                "batch {}: phase set {} outside 0..{r}",
-                describe(b),
-                b.phase_set
-            ));
+            return Err(BatchRangeError::PhaseSet {
+                batch: BatchLabel(*b),
+                phase_sets: r,
+            });
         }
         if b.row_start >= b.row_end || b.row_end > n {
-            return Err(format!(
-                "batch {}: rows must be a non-empty range within 0..{n}",
-                describe(b)
-            ));
+            return Err(BatchRangeError::Rows {
+                batch: BatchLabel(*b),
+                samples: n,
+            });
         }
         Ok(())
     }
@@ -431,12 +422,4 @@ impl Study {
         }
         notes
     }
-}
-
-/// `phase set r, rows a..b` for messages.
-fn describe(b: &BatchSpec) -> String {
-    format!(
-        "(phase set {}, rows {}..{})",
-        b.phase_set, b.row_start, b.row_end
-    )
 }

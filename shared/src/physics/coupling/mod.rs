@@ -245,6 +245,13 @@ pub struct State {
     pub tyre_force: [f64; MAX_TYRES],
 }
 
+impl State {
+    /// True when every vehicle and modal displacement is a finite number.
+    pub fn is_finite(&self) -> bool {
+        self.q.iter().chain(self.u.iter()).all(|v| v.is_finite())
+    }
+}
+
 /// Where the axles are at one instant, and what lies under them.
 #[derive(Debug, Clone)]
 pub struct Geometry {

@@ -1,7 +1,7 @@
 //! Sobol's G-function, `f = prod_i (|4 x_i - 2| + a_i) / (1 + a_i)` with `x_i ~ U(0, 1)`:
 //! a product model whose grouped indices have closed forms, for testing grouped designs.
 
-use super::{Input, Law, Model};
+use super::{Input, Law, Model, ModelError};
 
 /// The G-function with its coefficients `a_i >= 0` (small `a_i` = important input).
 #[derive(Debug, Clone)]
@@ -55,7 +55,7 @@ impl Model for GFunction {
         &self.outputs
     }
 
-    fn evaluate(&self, x: &[f64], _phases: &[f64], out: &mut [f64]) -> Result<(), String> {
+    fn evaluate(&self, x: &[f64], _phases: &[f64], out: &mut [f64]) -> Result<(), ModelError> {
         out[0] = x
             .iter()
             .zip(&self.a)

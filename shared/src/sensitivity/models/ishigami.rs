@@ -1,7 +1,7 @@
 //! The Ishigami function, `f = sin x1 + a sin^2 x2 + b x3^4 sin x1` with `x_i ~ U(-pi, pi)`:
 //! the standard test of Sobol' estimators (closed-form indices below).
 
-use super::{Input, Law, Model};
+use super::{Input, Law, Model, ModelError};
 use std::f64::consts::PI;
 
 /// The Ishigami model with its two coefficients.
@@ -50,7 +50,7 @@ impl Model for Ishigami {
         &self.outputs
     }
 
-    fn evaluate(&self, x: &[f64], _phases: &[f64], out: &mut [f64]) -> Result<(), String> {
+    fn evaluate(&self, x: &[f64], _phases: &[f64], out: &mut [f64]) -> Result<(), ModelError> {
         out[0] = x[0].sin() + self.a * x[1].sin().powi(2) + self.b * x[2].powi(4) * x[0].sin();
         Ok(())
     }

@@ -9,7 +9,32 @@ pub mod g_function;
 pub mod ishigami;
 pub mod vbi;
 
+use crate::physics::SimulationError;
 use std::fmt::Debug;
+
+/// Why one model run failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ModelError {
+    /// The simulator could not produce results for this run.
+    #[error(transparent)]
+    Simulation(#[from] SimulationError),
+}
+
+impl ModelError {
+    /// Path in the study document of the field a person would change (`model.speed.max`,
+    /// `model.scenario.solver.time_step`), when there is one.
+    pub fn field(&self) -> Option<String> {
+        match self {
+            ModelError::Simulation(SimulationError::SpeedOutOfRange { .. }) => {
+                Some("model.speed.max".to_string())
+            }
+            ModelError::Simulation(SimulationError::TooManySteps { .. }) => {
+                Some("model.speed.min".to_string())
+            }
+            ModelError::Simulation(e) => e.field().map(|f| format!("model.scenario.{f}")),
+        }
+    }
+}
 
 /// The probability law of one random input.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -57,7 +82,7 @@ pub trait Model: Send + Sync + Debug {
     fn outputs(&self) -> &[String];
     /// Runs the model on inputs `x` (one per [`Model::inputs`], in their units) with the phase
     /// set's fixed `phases` (rad), writing one value per output to `out`.
-    fn evaluate(&self, x: &[f64], phases: &[f64], out: &mut [f64]) -> Result<(), String>;
+    fn evaluate(&self, x: &[f64], phases: &[f64], out: &mut [f64]) -> Result<(), ModelError>;
 }
 
 #[cfg(test)]

@@ -5,7 +5,7 @@
 //! speed (sensitivity.md section 1): the design's inputs stay independent although the road's
 //! amplitudes depend on the speed.
 
-use super::{Input, Law, Model};
+use super::{Input, Law, Model, ModelError};
 use crate::physics::{HarmonicGrid, RoadInput, Simulator};
 use std::f64::consts::PI;
 
@@ -116,7 +116,7 @@ impl Model for VbiModel {
         &self.outputs
     }
 
-    fn evaluate(&self, x: &[f64], phases: &[f64], out: &mut [f64]) -> Result<(), String> {
+    fn evaluate(&self, x: &[f64], phases: &[f64], out: &mut [f64]) -> Result<(), ModelError> {
         let k = self.harmonics;
         let rayleigh = &x[1..1 + k];
         let phases = if self.phases_are_inputs {
@@ -126,8 +126,7 @@ impl Model for VbiModel {
         };
         let summary = self
             .simulator
-            .simulate(x[0], RoadInput::Variates { rayleigh, phases })
-            .map_err(|e| e.to_string())?;
+            .simulate(x[0], RoadInput::Variates { rayleigh, phases })?;
         for (o, which) in out.iter_mut().zip(&self.selected) {
             *o = match which {
                 Output::DifDisplacement => summary.dif_displacement,
