@@ -8,15 +8,15 @@ use std::hint::black_box;
 use vbi_shared::physics::road::seeded_variates;
 use vbi_shared::physics::{RoadInput, Simulator};
 use vbi_shared::scenario::Amplitudes;
-use vbi_shared::scenario::Scenario;
+use vbi_shared::scenario::SimulationScenario;
 
 fn simulator(road: serde_json::Value, scheme: &str) -> Simulator {
-    let scenario = Scenario::from_value(
+    let scenario = SimulationScenario::from_value(
         &json!({"road": road, "speed": 25.0, "solver": {"scheme": scheme}}),
         "",
     )
     .expect("benchmark scenario is valid");
-    Simulator::new(&scenario, 25.0).expect("benchmark scenario prepares")
+    Simulator::new(&scenario).expect("benchmark scenario prepares")
 }
 
 fn crossing(c: &mut Criterion) {

@@ -9,7 +9,7 @@ use std::f64::consts::PI;
 use vbi_shared::physics::road::envelope::harmonic_factor;
 use vbi_shared::physics::road::{seeded_variates, HarmonicRoad, RoadPsd};
 use vbi_shared::physics::{RoadInput, Simulator};
-use vbi_shared::scenario::{Amplitudes, Formulation, RoadClass, Scenario};
+use vbi_shared::scenario::{Amplitudes, Formulation, RoadClass, ScenarioDocument, Speed};
 
 const CLASSES: [RoadClass; 8] = [
     RoadClass::A,
@@ -152,8 +152,9 @@ proptest! {
                    "suspension_stiffness": ks, "suspension_damping": 2.0 * damping * (ks * body).sqrt(),
                    "tyre_stiffness": kt, "tyre_damping": 0.0})
         };
-        let s = Scenario::from_value(&json!({"vehicle": vehicle, "solver": {"time_step": 0.004}}), "").unwrap();
-        let r = Simulator::new(&s, 0.5).unwrap().simulate(0.5, RoadInput::Scenario).unwrap();
+        let s = ScenarioDocument::from_value(&json!({"vehicle": vehicle, "solver": {"time_step": 0.004}}), "").unwrap();
+        let speed = Speed::new(0.5, "speed").unwrap();
+        let r = Simulator::with_design_speed(&s.scenario, speed).unwrap().simulate(0.5, RoadInput::Scenario).unwrap();
         prop_assert!((r.dif_displacement - 1.0).abs() < 2e-3, "{}", r.dif_displacement);
         prop_assert!((r.dif_strain - 1.0).abs() < 2e-3, "{}", r.dif_strain);
     }

@@ -3,11 +3,12 @@
 use serde_json::{json, Value};
 use std::f64::consts::PI;
 use vbi_shared::physics::{RoadInput, RunSummary, SimulationError, Simulator};
-use vbi_shared::scenario::Scenario;
+use vbi_shared::scenario::{ScenarioDocument, Speed};
 
 fn simulator(doc: Value, design_speed: f64) -> Simulator {
-    let s = Scenario::from_value(&doc, "").expect("valid scenario");
-    Simulator::new(&s, design_speed).expect("prepares")
+    let s = ScenarioDocument::from_value(&doc, "").expect("valid scenario");
+    let speed = Speed::new(design_speed, "speed").expect("valid speed");
+    Simulator::with_design_speed(&s.scenario, speed).expect("prepares")
 }
 
 fn run(doc: Value, speed: f64) -> RunSummary {
@@ -295,9 +296,9 @@ fn variates_drive_the_road_and_bad_inputs_are_errors() {
             }
         )
         .is_err());
-    let s = Scenario::from_value(&json!({}), "").unwrap();
-    let e = Simulator::new(&s, -1.0).unwrap_err();
+    let e = Speed::new(-1.0, "speed").unwrap_err();
     assert_eq!(e.errors[0].field, "speed");
+    assert!(e.errors[0].message.contains("(0, 150] m/s"), "{e}");
 }
 
 #[test]

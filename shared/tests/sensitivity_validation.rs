@@ -38,11 +38,11 @@ fn every_bad_field_is_reported_at_once() {
 
 #[test]
 fn unknown_fields_and_wrong_types_name_their_path() {
-    // Inside the tagged `model` the path stops at `model`; the message names the field.
+    // Inside the tagged `model` the path goes on to the field itself.
     let e = Study::from_value(&json!({"name": "x", "model": {"kind": "ishigami", "c": 1},
         "samples": 8}))
     .unwrap_err();
-    assert_eq!(e.errors[0].field, "model");
+    assert_eq!(e.errors[0].field, "model.c");
     assert!(
         e.errors[0].message.contains("unknown field `c`"),
         "{}",

@@ -5,7 +5,7 @@ use anyhow::Context;
 use std::io::Write;
 use std::path::PathBuf;
 use vbi_shared::physics::eigen;
-use vbi_shared::scenario::Scenario;
+use vbi_shared::scenario::ScenarioDocument;
 
 /// Flags of `vbi-worker eigen`.
 #[derive(Debug, clap::Args)]
@@ -18,9 +18,9 @@ pub struct Args {
 pub fn execute(args: Args) -> anyhow::Result<()> {
     let text = std::fs::read_to_string(&args.file)
         .with_context(|| format!("cannot read scenario {}", args.file.display()))?;
-    let scenario = Scenario::from_json_str(&text)
+    let doc = ScenarioDocument::from_json_str(&text)
         .map_err(|e| anyhow::anyhow!("invalid scenario {}:\n{e}", args.file.display()))?;
-    let report = eigen::report(&scenario);
+    let report = eigen::report(&doc.scenario);
     writeln!(
         std::io::stdout().lock(),
         "{}",

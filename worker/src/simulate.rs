@@ -5,7 +5,7 @@ use anyhow::{bail, Context};
 use std::io::Write;
 use std::path::PathBuf;
 use vbi_shared::physics::{RoadInput, Simulator};
-use vbi_shared::scenario::Scenario;
+use vbi_shared::scenario::{bounds::SPEED, ScenarioDocument, SimulationScenario, Speed};
 
 /// Flags of `vbi-worker simulate`.
 #[derive(Debug, clap::Args)]
@@ -65,6 +65,9 @@ pub fn execute(args: Args) -> anyhow::Result<()> {
         .with_context(|| format!("cannot read scenario {}", args.file.display()))?;
     let mut value: serde_json::Value = serde_json::from_str(&text)
         .with_context(|| format!("{} is not valid JSON", args.file.display()))?;
+    // Refuses duplicate keys, which serde_json resolves silently to the last.
+    vbi_shared::validation::parse_json(&text)
+        .map_err(|e| anyhow::anyhow!("invalid scenario {}:\n{e}", args.file.display()))?;
     if let Some(path) = &args.profile {
         let (x, r) = read_profile(path)?;
         let Some(obj) = value.as_object_mut() else {
@@ -75,17 +78,23 @@ pub fn execute(args: Args) -> anyhow::Result<()> {
             serde_json::json!({"profile": {"x": x, "r": r}}),
         );
     }
-    let scenario = Scenario::from_value(&value, "")
-        .map_err(|e| anyhow::anyhow!("invalid scenario {}:\n{e}", args.file.display()))?;
-    let Some(speed) = args.speed.or(scenario.speed) else {
-        bail!(
-            "{}: speed: required for a single simulation (m/s, in (0, 150]); give it in the file \
-             or with --speed",
-            args.file.display()
-        );
+    let invalid = |e| anyhow::anyhow!("invalid scenario {}:\n{e}", args.file.display());
+    let doc = ScenarioDocument::from_value(&value, "").map_err(invalid)?;
+    let speed = match args.speed {
+        Some(v) => Speed::new(v, "speed").map_err(invalid)?,
+        None => match doc.speed {
+            Some(v) => v,
+            None => bail!(
+                "{}: speed: required for a single simulation ({}); give it in the file or with \
+                 --speed",
+                args.file.display(),
+                SPEED.describe()
+            ),
+        },
     };
-    let sim = Simulator::new(&scenario, speed)
-        .map_err(|e| anyhow::anyhow!("invalid scenario {}:\n{e}", args.file.display()))?;
+    let scenario = SimulationScenario::new(doc.scenario, speed);
+    let speed = speed.get();
+    let sim = Simulator::new(&scenario)?;
     let summary = if let Some(path) = &args.history {
         let (summary, history) = sim.simulate_with_history(speed, RoadInput::Scenario)?;
         std::fs::write(path, history.to_csv())
@@ -106,7 +115,7 @@ pub fn execute(args: Args) -> anyhow::Result<()> {
         std::fs::write(path, csv).with_context(|| format!("cannot write {}", path.display()))?;
     }
     let mut out = serde_json::to_value(&summary)?;
-    if let (Some(obj), Some(note)) = (out.as_object_mut(), scenario.vehicle.note()) {
+    if let (Some(obj), Some(note)) = (out.as_object_mut(), scenario.scenario().vehicle().note()) {
         obj.insert("note".into(), note.into());
     }
     // An error (e.g. a closed pipe), not a panic, when stdout goes away.

@@ -11,7 +11,7 @@ use axum::Json;
 use serde::Deserialize;
 use vbi_shared::api::Problem;
 use vbi_shared::physics::{RoadInput, SimulationError, Simulator};
-use vbi_shared::scenario::Scenario;
+use vbi_shared::scenario::SimulationScenario;
 use vbi_shared::validation::ValidationErrors;
 
 /// Most time steps of a run whose time history is returned: a history holds a dozen numbers per
@@ -58,20 +58,18 @@ pub async fn simulate(
 fn run(bytes: &[u8], history: bool) -> Result<serde_json::Value, ApiError> {
     let value: serde_json::Value = serde_json::from_slice(bytes)
         .map_err(|e| ApiError::malformed(format!("the body is not valid JSON: {e}")))?;
+    // The same text again, now refusing duplicate keys (serde_json keeps the last silently).
+    if let Err(e) = vbi_shared::validation::parse_json_slice(bytes) {
+        return Err(ApiError::invalid("scenario", e));
+    }
     let scenario =
-        Scenario::from_value(&value, "").map_err(|e| ApiError::invalid("scenario", e))?;
-    let speed = scenario.speed.ok_or_else(|| {
-        ApiError::invalid(
-            "scenario",
-            ValidationErrors::single("speed", "is required: the vehicle speed (m/s, in (0, 150])"),
-        )
-    })?;
-    let simulator =
-        Simulator::new(&scenario, speed).map_err(|e| ApiError::invalid("scenario", e))?;
+        SimulationScenario::from_value(&value, "").map_err(|e| ApiError::invalid("scenario", e))?;
+    let speed = scenario.speed().get();
     let refused = |e: SimulationError| {
         let field = e.field().unwrap_or_default();
         ApiError::invalid("scenario", ValidationErrors::single(field, e.to_string()))
     };
+    let simulator = Simulator::new(&scenario).map_err(refused)?;
     if !history {
         let summary = simulator
             .simulate(speed, RoadInput::Scenario)

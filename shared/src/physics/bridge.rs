@@ -27,20 +27,20 @@ pub struct Bridge {
 }
 
 impl Bridge {
-    /// The bridge of a validated scenario.
+    /// The bridge of a parsed scenario.
     pub fn new(spec: &BridgeSpec) -> Self {
-        let n = spec.modes;
-        let l = spec.span;
-        let c = (spec.flexural_rigidity / spec.mass_per_length).sqrt();
+        let n = spec.modes();
+        let l = spec.span();
+        let c = (spec.flexural_rigidity() / spec.mass_per_length()).sqrt();
         let wave = |j: usize| (j as f64 + 1.0) * PI / l;
         Self {
             span: l,
             omega: (0..n).map(|j| wave(j).powi(2) * c).collect(),
-            zeta: (0..n).map(|j| spec.damping_ratio.of_mode(j)).collect(),
-            force_factor: 2.0 / (spec.mass_per_length * l),
+            zeta: spec.damping_ratios().to_vec(),
+            force_factor: 2.0 / (spec.mass_per_length() * l),
             phi_mid: (0..n).map(mid_shape).collect(),
             strain_mid: (0..n)
-                .map(|j| -spec.extreme_fibre_distance * wave(j).powi(2) * mid_shape(j))
+                .map(|j| -spec.extreme_fibre_distance() * wave(j).powi(2) * mid_shape(j))
                 .collect(),
         }
     }
@@ -152,10 +152,7 @@ mod tests {
         // A point load P at mid-span: u = P L^3 / (48 EI), downward. The modal series sums
         // 1/j^4 over odd j; truncated after n modes its relative error is about 1/(6 n^3) / (pi^4/96)
         // = 1.7e-7 for n = 99.
-        let spec = BridgeSpec {
-            modes: 99,
-            ..BridgeSpec::default()
-        };
+        let spec = BridgeSpec::from_value(&serde_json::json!({"modes": 99}), "").unwrap();
         let b = Bridge::new(&spec);
         let p = 1e5;
         let (u, _) = b.static_midspan(&[20.0], &[p]);

@@ -26,14 +26,14 @@ pub fn vehicle_modes(model: &VehicleModel) -> Vec<VehicleMode> {
     if n == 0 {
         return Vec::new();
     }
-    // M = L L^T; L^-1 K L^-T is symmetric with the same eigenvalues.
-    let chol = model
-        .mass
-        .clone()
-        .cholesky()
-        .expect("a vehicle mass matrix is positive definite");
-    let l = chol.l();
-    let linv = l.clone().try_inverse().expect("Cholesky factor is regular");
+    // M = L L^T; L^-1 K L^-T is symmetric with the same eigenvalues. A model built by
+    // `VehicleModel::from_matrices` has a positive definite M; any other has no modes.
+    let Some(chol) = model.mass.clone().cholesky() else {
+        return Vec::new();
+    };
+    let Some(linv) = chol.l().try_inverse() else {
+        return Vec::new();
+    };
     let a = &linv * &model.stiffness * linv.transpose();
     let a = (&a + a.transpose()) * 0.5;
     let eig = SymmetricEigen::new(a);
@@ -102,15 +102,15 @@ pub struct BridgeEigen {
 
 /// The eigen-analysis of a scenario's vehicle and bridge.
 pub fn report(scenario: &Scenario) -> EigenReport {
-    let modes = vehicle_modes(&scenario.vehicle.model());
+    let modes = vehicle_modes(scenario.vehicle().model());
     EigenReport {
         vehicle: VehicleEigen {
             frequencies_hz: modes.iter().map(|m| m.frequency_hz).collect(),
             modes,
-            note: scenario.vehicle.note().map(str::to_string),
+            note: scenario.vehicle().note().map(str::to_string),
         },
         bridge: BridgeEigen {
-            frequencies_hz: Bridge::new(&scenario.bridge).frequencies_hz(),
+            frequencies_hz: Bridge::new(scenario.bridge()).frequencies_hz(),
         },
     }
 }
@@ -121,7 +121,7 @@ mod tests {
     use crate::physics::vehicle::{QuarterCar, SprungMass, TractorSemitrailer, Vehicle};
 
     fn freqs(t: TractorSemitrailer) -> Vec<f64> {
-        vehicle_modes(&t.model())
+        vehicle_modes(&t.model().unwrap())
             .iter()
             .map(|m| m.frequency_hz)
             .collect()
@@ -142,7 +142,7 @@ mod tests {
     #[test]
     fn paper_table2_reproduces_table_two() {
         // Paper Table II: 1.4, 1.6, 4.6, 8.9, 10.4, 12.0, 12.0, 12.1 Hz (within 0.05 Hz + rounding).
-        let modes = vehicle_modes(&TractorSemitrailer::paper_table2().model());
+        let modes = vehicle_modes(&TractorSemitrailer::paper_table2().model().unwrap());
         for (m, b) in modes
             .iter()
             .zip([1.4, 1.6, 4.6, 8.9, 10.4, 12.0, 12.0, 12.1])
@@ -167,7 +167,7 @@ mod tests {
             stiffness: 1_595e3,
             damping: 0.0,
         };
-        let f = vehicle_modes(&s.model())[0].frequency_hz;
+        let f = vehicle_modes(&s.model().unwrap())[0].frequency_hz;
         assert!((f - (1_595e3f64 / 5_750.0).sqrt() / (2.0 * PI)).abs() < 1e-12);
         // Quarter car: omega^2 roots of m_s m_u w^4 - (m_s (k_s + k_t) + m_u k_s) w^2 + k_s k_t = 0.
         let q = QuarterCar {
@@ -184,7 +184,7 @@ mod tests {
         let c = ks * kt;
         let disc = (b * b - 4.0 * a * c).sqrt();
         let exact = [(-b - disc) / (2.0 * a), (-b + disc) / (2.0 * a)];
-        let modes = vehicle_modes(&q.model());
+        let modes = vehicle_modes(&q.model().unwrap());
         for (m, w2) in modes.iter().zip(exact) {
             assert!((m.frequency_hz - w2.sqrt() / (2.0 * PI)).abs() < 1e-9);
         }

@@ -1,6 +1,8 @@
 //! Why a run could not produce results: each cause carries the values its message needs, and
 //! names the scenario field a person would change.
 
+use super::vehicle::VehicleError;
+
 /// Error of a run that could not produce finite results, or was asked something the prepared
 /// scenario cannot do.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -59,6 +61,9 @@ pub enum SimulationError {
         /// Its time (s).
         time: f64,
     },
+    /// The vehicle's matrices cannot be prepared for the time integration.
+    #[error("vehicle: {0}")]
+    Vehicle(#[from] VehicleError),
     /// The run finished but some result is not a finite number.
     #[error(
         "the run produced non-finite results (DIF_u {dif_displacement}, DIF_e {dif_strain}, \
@@ -85,6 +90,7 @@ impl SimulationError {
             SimulationError::Diverged { .. } | SimulationError::NonFiniteOutput { .. } => {
                 Some("solver.time_step")
             }
+            SimulationError::Vehicle(_) => Some("vehicle"),
             SimulationError::VariatesMismatch { .. } | SimulationError::NotHarmonicRoad => None,
         }
     }

@@ -18,8 +18,9 @@ pub mod road;
 pub mod time_step;
 pub mod vehicle;
 
-use crate::scenario::{Formulation, Scenario, Scheme as SchemeKind};
-use crate::validation::ValidationErrors;
+use crate::scenario::{
+    Formulation, Scenario, Scheme as SchemeKind, SimulationScenario, Speed, StudyScenario,
+};
 use bridge::Bridge;
 use coupling::{Coupled, Loads, Staggered, System};
 use crossing::{step_count, Crossing};
@@ -27,7 +28,7 @@ pub use error::SimulationError;
 use recorder::{HistoryRecorder, Recorder, SummaryRecorder, TimeHistory};
 use road::{Road, SampledProfile};
 use serde::Serialize;
-use vehicle::{MovingForces, Vehicle, VehicleModel, GRAVITY};
+use vehicle::{MovingForces, VehicleModel, GRAVITY};
 
 /// The temporal frequency grid of a harmonic road (paper eq. 15–16):
 /// `omega_k = omega_min + k (omega_max - omega_min) / count`, k = 0..count.
@@ -153,32 +154,39 @@ pub struct Simulator {
 }
 
 impl Simulator {
-    /// Prepares `scenario` for runs at speeds up to `design_speed` (m/s), which fixes the time step
-    /// shared by every run (physics.md §4).
-    pub fn new(scenario: &Scenario, design_speed: f64) -> Result<Self, ValidationErrors> {
-        let mut errors = ValidationErrors::new();
-        if !(design_speed.is_finite() && design_speed > 0.0 && design_speed <= 150.0) {
-            errors.push(
-                "speed",
-                format!("must be a finite number in (0, 150] m/s, got {design_speed}"),
-            );
-            return Err(errors);
-        }
-        let bridge = Bridge::new(&scenario.bridge);
-        let vehicle = scenario.vehicle.model();
-        let road = Road::new(&scenario.road);
-        let f_max = eigen::highest_frequency_hz(&vehicle)
-            .max(*bridge.frequencies_hz().last().expect("at least one mode"));
-        let dt = scenario.solver.time_step.unwrap_or_else(|| {
-            time_step::automatic(f_max, bridge.span, design_speed, road.n_max(design_speed))
-        });
-        let system = System::new(&bridge, &vehicle, dt);
-        let scheme = match scenario.solver.scheme {
+    /// Prepares a simulation's scenario for runs at its speed.
+    pub fn new(scenario: &SimulationScenario) -> Result<Self, SimulationError> {
+        Self::with_design_speed(scenario.scenario(), scenario.speed())
+    }
+
+    /// Prepares a study's scenario for runs at speeds up to `design_speed`.
+    pub fn for_study(
+        scenario: &StudyScenario,
+        design_speed: Speed,
+    ) -> Result<Self, SimulationError> {
+        Self::with_design_speed(scenario.scenario(), design_speed)
+    }
+
+    /// Prepares `scenario` for runs at speeds up to `design_speed`, which fixes the time step
+    /// shared by every run (docs/physics.md §4).
+    pub fn with_design_speed(
+        scenario: &Scenario,
+        design_speed: Speed,
+    ) -> Result<Self, SimulationError> {
+        let design_speed = design_speed.get();
+        let bridge = Bridge::new(scenario.bridge());
+        let vehicle = scenario.vehicle().model().clone();
+        let road = Road::new(scenario.road());
+        let dt = time_step(scenario, &bridge, &vehicle, &road, design_speed);
+        let system = System::new(&bridge, &vehicle, dt)?;
+        let scheme = match scenario.solver().scheme() {
             SchemeKind::Coupled => SchemeChoice::Coupled,
-            SchemeKind::Staggered => SchemeChoice::Staggered(Staggered {
-                iterations: scenario.solver.iterations,
-                tolerance: scenario.solver.tolerance
-                    * system.weights.iter().cloned().fold(0.0, f64::max),
+            SchemeKind::Staggered {
+                iterations,
+                tolerance,
+            } => SchemeChoice::Staggered(Staggered {
+                iterations,
+                tolerance: tolerance * system.weights.iter().cloned().fold(0.0, f64::max),
             }),
         };
         let (static_deflection, static_strain) =
@@ -189,8 +197,8 @@ impl Simulator {
             system,
             road,
             scheme,
-            approach: scenario.approach,
-            tail: scenario.solver.free_vibration,
+            approach: scenario.approach(),
+            tail: scenario.solver().free_vibration(),
             design_speed,
             static_deflection,
             static_strain,
@@ -233,16 +241,6 @@ impl Simulator {
             self.tail,
             self.time_step(),
         )
-    }
-
-    /// The prepared bridge.
-    pub fn bridge(&self) -> &Bridge {
-        &self.bridge
-    }
-
-    /// The prepared vehicle.
-    pub fn vehicle(&self) -> &VehicleModel {
-        &self.vehicle
     }
 
     /// One crossing at `speed` (m/s).
@@ -299,8 +297,8 @@ impl Simulator {
                 .map(|a| (a.static_load, a.offset))
                 .collect(),
         }
-        .model();
-        let mw_system = System::new(&self.bridge, &forces, self.time_step());
+        .forces_model();
+        let mw_system = System::new(&self.bridge, &forces, self.time_step())?;
         let moving = deflection(&mw_system, all, RoadInput::Scenario, &Road::Smooth)?;
         let zeros = vec![0.0; self.system.axles()];
         let road_only = deflection(&self.system, &zeros, road, own)?;
@@ -442,4 +440,57 @@ impl Simulator {
             })
         }
     }
+}
+
+/// The time step of runs of `scenario` up to `design_speed` (m/s): the solver's, or the automatic
+/// one (docs/physics.md §4) from the highest bridge or vehicle frequency and the road.
+fn time_step(
+    scenario: &Scenario,
+    bridge: &Bridge,
+    vehicle: &VehicleModel,
+    road: &Road,
+    design_speed: f64,
+) -> f64 {
+    scenario.solver().time_step().unwrap_or_else(|| {
+        // The bridge's frequencies increase with the mode number.
+        let f_max = eigen::highest_frequency_hz(vehicle)
+            .max(bridge.frequencies_hz().into_iter().fold(0.0, f64::max));
+        time_step::automatic(f_max, bridge.span, design_speed, road.n_max(design_speed))
+    })
+}
+
+/// The time step (s) of runs of `scenario` up to `design_speed` (m/s), as a [`Simulator`]
+/// prepared for it would use.
+pub fn time_step_of(scenario: &Scenario, design_speed: f64) -> f64 {
+    if let Some(dt) = scenario.solver().time_step() {
+        return dt;
+    }
+    let bridge = Bridge::new(scenario.bridge());
+    let road = Road::new(scenario.road());
+    time_step(
+        scenario,
+        &bridge,
+        scenario.vehicle().model(),
+        &road,
+        design_speed,
+    )
+}
+
+/// Time steps of a crossing of `scenario`'s vehicle at `speed` (m/s) with time step `dt` (s).
+pub fn steps_of(scenario: &Scenario, speed: f64, dt: f64) -> usize {
+    let length = scenario
+        .vehicle()
+        .model()
+        .axles
+        .iter()
+        .map(|a| a.offset)
+        .fold(0.0, f64::max);
+    step_count(
+        scenario.bridge().span(),
+        length,
+        scenario.approach(),
+        speed,
+        scenario.solver().free_vibration(),
+        dt,
+    )
 }

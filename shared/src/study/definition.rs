@@ -5,6 +5,7 @@
 //! (unknown fields are errors); the checks that follow report every bad field at once.
 
 use crate::sensitivity::design::SamplerKind;
+use crate::validation::{from_value, join_path, ValidationErrors};
 use serde::{Deserialize, Serialize};
 
 /// Fewest base rows N (the bootstrap needs two).
@@ -22,6 +23,10 @@ pub const MAX_HARMONICS: usize = 5000;
 pub const MAX_G_INPUTS: usize = 1000;
 /// Most groups (bands, G-function groups) of a study.
 pub const MAX_GROUPS: usize = 64;
+/// Most characters of a study's name.
+pub const MAX_NAME_CHARS: usize = 200;
+/// Most characters of a band's name.
+pub const MAX_BAND_NAME_CHARS: usize = 64;
 /// Bootstrap resamples allowed.
 pub const MIN_RESAMPLES: u32 = 2;
 /// Bootstrap resamples allowed.
@@ -58,6 +63,75 @@ pub struct StudyDefinition {
     /// Confidence level of the intervals, in (0, 1).
     #[serde(default = "default_conf_level")]
     pub conf_level: f64,
+}
+
+/// The top level as serde reads it, with the model kept as a value so that the model's own
+/// errors keep their full path (an internally tagged enum would buffer it and report `model`).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct DefinitionDoc {
+    name: String,
+    model: serde_json::Value,
+    samples: u32,
+    #[serde(default = "default_phase_sets")]
+    phase_sets: u32,
+    #[serde(default)]
+    outputs: Option<Vec<String>>,
+    #[serde(default)]
+    sampler: SamplerKind,
+    #[serde(default)]
+    second_order: bool,
+    #[serde(default)]
+    seed: u64,
+    #[serde(default = "default_resamples")]
+    resamples: u32,
+    #[serde(default = "default_conf_level")]
+    conf_level: f64,
+}
+
+impl StudyDefinition {
+    /// Reads a definition from JSON, naming the path of any unknown field, wrong type or missing
+    /// field (`model.speed.min`); ranges are checked when the study is prepared.
+    pub fn from_value(value: &serde_json::Value) -> Result<Self, ValidationErrors> {
+        let doc: DefinitionDoc = from_value(value, "")?;
+        let model = ModelDefinition::from_value(&doc.model, "model")?;
+        Ok(Self {
+            name: doc.name,
+            model,
+            samples: doc.samples,
+            phase_sets: doc.phase_sets,
+            outputs: doc.outputs,
+            sampler: doc.sampler,
+            second_order: doc.second_order,
+            seed: doc.seed,
+            resamples: doc.resamples,
+            conf_level: doc.conf_level,
+        })
+    }
+}
+
+impl ModelDefinition {
+    /// Reads a model by its `kind`, naming fields under `path`.
+    fn from_value(value: &serde_json::Value, path: &str) -> Result<Self, ValidationErrors> {
+        let Some(obj) = value.as_object() else {
+            return Err(ValidationErrors::single(
+                path,
+                "must be an object {\"kind\": \"vbi\" | \"ishigami\" | \"g_function\", ...}",
+            ));
+        };
+        let mut rest = obj.clone();
+        let kind = rest.remove("kind");
+        let rest = serde_json::Value::Object(rest);
+        match kind.as_ref().and_then(|k| k.as_str()) {
+            Some("vbi") => from_value(&rest, path).map(ModelDefinition::Vbi),
+            Some("ishigami") => from_value(&rest, path).map(ModelDefinition::Ishigami),
+            Some("g_function") => from_value(&rest, path).map(ModelDefinition::GFunction),
+            _ => Err(ValidationErrors::single(
+                join_path(path, "kind"),
+                "must be one of \"vbi\", \"ishigami\", \"g_function\"",
+            )),
+        }
+    }
 }
 
 fn default_phase_sets() -> u32 {

@@ -45,6 +45,7 @@ pub struct Study {
     definition: StudyDefinition,
     model: Box<dyn Model>,
     groups: Vec<GroupInfo>,
+    work_per_run: u64,
     design: Design,
     settings: BootstrapSettings,
 }
@@ -52,15 +53,17 @@ pub struct Study {
 impl Study {
     /// Parses and validates a study definition, reporting every bad field at once.
     pub fn from_value(value: &serde_json::Value) -> Result<Self, ValidationErrors> {
-        let definition: StudyDefinition = crate::validation::from_value(value, "")?;
-        Self::new(definition)
+        Self::new(StudyDefinition::from_value(value)?)
     }
 
-    /// Parses and validates a study definition from JSON text.
+    /// Parses and validates a study definition from JSON text, refusing duplicate keys.
     pub fn from_json_str(text: &str) -> Result<Self, ValidationErrors> {
-        let value: serde_json::Value = serde_json::from_str(text)
-            .map_err(|e| ValidationErrors::single("", format!("malformed JSON: {e}")))?;
-        Self::from_value(&value)
+        Self::from_value(&crate::validation::parse_json(text)?)
+    }
+
+    /// Parses and validates a study definition from JSON bytes, refusing duplicate keys.
+    pub fn from_json_slice(bytes: &[u8]) -> Result<Self, ValidationErrors> {
+        Self::from_value(&crate::validation::parse_json_slice(bytes)?)
     }
 
     /// Validates an already parsed definition and prepares the study.
@@ -85,6 +88,7 @@ impl Study {
             definition,
             model: prepared.model,
             groups: prepared.groups,
+            work_per_run: prepared.work_per_run,
             design,
             settings,
         })
@@ -115,6 +119,19 @@ impl Study {
         u64::from(self.definition.phase_sets)
             * u64::from(self.definition.samples)
             * u64::from(self.runs_per_row())
+    }
+
+    /// Work units of one run, at most: for the simulator `steps × modes × harmonics` of a
+    /// crossing at the lowest speed (the longest) with the study's time step (see
+    /// [`crate::scenario::SimulationScenario::work`]); for an analytic model its number of inputs.
+    pub fn work_per_run(&self) -> u64 {
+        self.work_per_run
+    }
+
+    /// Work units of the whole design, at most: [`Study::work_per_run`] × [`Study::total_runs`],
+    /// saturating.
+    pub fn work(&self) -> u64 {
+        self.work_per_run.saturating_mul(self.total_runs())
     }
 
     /// Base rows per batch that make a batch seconds to a minute of work on one core.

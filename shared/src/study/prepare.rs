@@ -3,7 +3,8 @@
 use super::definition::*;
 use super::results::GroupDescription;
 use crate::physics::Simulator;
-use crate::scenario::Scenario;
+use crate::scenario::bounds::SPEED;
+use crate::scenario::{Speed, StudyScenario};
 use crate::sensitivity::design::{Group, SamplerKind};
 use crate::sensitivity::models::g_function::GFunction;
 use crate::sensitivity::models::ishigami::Ishigami;
@@ -27,15 +28,18 @@ pub struct Prepared {
     pub model: Box<dyn Model>,
     /// Its groups, a partition of its inputs, in report order.
     pub groups: Vec<GroupInfo>,
+    /// Work units of one run, at most (see [`crate::scenario::SimulationScenario::work`]); the
+    /// number of inputs for an analytic model.
+    pub work_per_run: u64,
 }
 
 /// Checks every field of `def` and builds its model; all problems are reported at once.
 pub fn prepare(def: &StudyDefinition) -> Result<Prepared, ValidationErrors> {
     let mut errors = ValidationErrors::new();
     errors.check(
-        !def.name.trim().is_empty() && def.name.len() <= 200,
+        !def.name.trim().is_empty() && def.name.chars().count() <= MAX_NAME_CHARS,
         "name",
-        "must be a non-empty name of at most 200 characters",
+        format!("must be a non-empty name of at most {MAX_NAME_CHARS} characters"),
     );
     errors.check(
         (MIN_SAMPLES..=MAX_SAMPLES).contains(&def.samples),
@@ -140,27 +144,32 @@ fn ishigami(m: &IshigamiDefinition, errors: &mut ValidationErrors) -> Option<Pre
     Some(Prepared {
         model: Box::new(Ishigami::new(m.a, m.b)),
         groups: singletons(3),
+        work_per_run: 3,
     })
 }
 
 fn g_function(m: &GFunctionDefinition, errors: &mut ValidationErrors) -> Option<Prepared> {
     let n = m.a.len();
-    errors.check(
-        (1..=MAX_G_INPUTS).contains(&n),
-        "model.a",
-        format!("must hold between 1 and {MAX_G_INPUTS} coefficients, got {n}"),
-    );
+    if !(1..=MAX_G_INPUTS).contains(&n) {
+        errors.push(
+            "model.a",
+            format!("must hold between 1 and {MAX_G_INPUTS} coefficients, got {n}"),
+        );
+        return None;
+    }
     for (i, a) in m.a.iter().enumerate() {
         errors.range(format!("model.a[{i}]"), *a, 0.0, 1e12);
     }
     let groups = match &m.groups {
         None => singletons(n),
         Some(groups) => {
-            errors.check(
-                groups.len() <= MAX_GROUPS,
-                "model.groups",
-                format!("at most {MAX_GROUPS} groups"),
-            );
+            if groups.len() > MAX_GROUPS {
+                errors.push(
+                    "model.groups",
+                    format!("at most {MAX_GROUPS} groups, got {}", groups.len()),
+                );
+                return None;
+            }
             let mut owner = vec![None; n];
             let mut out = Vec::new();
             for (g, members) in groups.iter().enumerate() {
@@ -194,6 +203,7 @@ fn g_function(m: &GFunctionDefinition, errors: &mut ValidationErrors) -> Option<
     Some(Prepared {
         model: Box::new(GFunction::new(m.a.clone())),
         groups,
+        work_per_run: n as u64,
     })
 }
 
@@ -225,11 +235,11 @@ fn vbi(
             }
         }
     }
-    // Speed.
-    errors.range("model.speed.min", m.speed.min, 0.1, 200.0);
-    errors.range("model.speed.max", m.speed.max, 0.1, 200.0);
-    let speed_ok = m.speed.min.is_finite() && m.speed.max.is_finite();
-    if speed_ok && m.speed.min >= m.speed.max {
+    // Speed: the simulator's own bound.
+    let speed_min = SPEED.check_at(errors, "model.speed.min".into(), m.speed.min);
+    let speed_max = SPEED.check_at(errors, "model.speed.max".into(), m.speed.max);
+    let speed_ok = SPEED.contains(speed_min) && SPEED.contains(speed_max);
+    if speed_ok && speed_min >= speed_max {
         errors.push(
             "model.speed.max",
             format!(
@@ -238,79 +248,35 @@ fn vbi(
             ),
         );
     }
-    // Bands on their own.
-    errors.check(
-        m.bands.len() <= MAX_GROUPS,
-        "model.bands",
-        format!("at most {MAX_GROUPS} bands"),
-    );
-    let reserved = ["speed", "rest", "phases"];
-    for (i, b) in m.bands.iter().enumerate() {
-        let field = format!("model.bands[{i}]");
-        if b.name.trim().is_empty() || reserved.contains(&b.name.as_str()) {
-            errors.push(
-                format!("{field}.name"),
-                "must be a non-empty name other than speed, rest and phases",
-            );
-        } else if m.bands[..i].iter().any(|o| o.name == b.name) {
-            errors.push(
-                format!("{field}.name"),
-                format!("`{}` names two bands", b.name),
-            );
-        }
-        errors.range(format!("{field}.min_hz"), b.min_hz, 0.0, 1e4);
-        errors.range(format!("{field}.max_hz"), b.max_hz, 0.0, 1e4);
-        if b.min_hz.is_finite() && b.max_hz.is_finite() && b.min_hz >= b.max_hz {
-            errors.push(
-                format!("{field}.max_hz"),
-                format!("must exceed min_hz = {} Hz, got {} Hz", b.min_hz, b.max_hz),
-            );
-        }
-        for (j, o) in m.bands[..i].iter().enumerate() {
-            if b.min_hz < o.max_hz && o.min_hz < b.max_hz {
-                errors.push(
-                    field.clone(),
-                    format!(
-                        "[{}, {}) Hz overlaps model.bands[{j}] `{}` [{}, {}) Hz",
-                        b.min_hz, b.max_hz, o.name, o.min_hz, o.max_hz
-                    ),
-                );
-            }
-        }
-    }
+    let bands_ok = check_bands(&m.bands, errors);
     // Scenario, then the road's grid.
-    let scenario = match Scenario::from_value(&m.scenario, "model.scenario") {
+    let scenario = match StudyScenario::from_value(&m.scenario, "model.scenario") {
         Ok(s) => s,
         Err(e) => {
-            errors.errors.extend(e.errors);
+            errors.extend_prefixed("", e);
             return None;
         }
     };
-    if scenario.speed.is_some() {
-        errors.push(
-            "model.scenario.speed",
-            "must be absent in a study: the speed is an input, drawn from model.speed",
-        );
+    let (Ok(min), Ok(max)) = (
+        Speed::new(speed_min, "model.speed.min"),
+        Speed::new(speed_max, "model.speed.max"),
+    ) else {
+        return None;
+    };
+    if min >= max {
         return None;
     }
-    if !speed_ok || m.speed.min >= m.speed.max || m.speed.min < 0.1 || m.speed.max > 200.0 {
-        return None;
-    }
-    let simulator = match Simulator::new(&scenario, m.speed.max) {
+    let simulator = match Simulator::for_study(&scenario, max) {
         Ok(s) => s,
         Err(e) => {
-            for err in e.errors {
-                let field = if err.field.starts_with("model.") {
-                    err.field
-                } else {
-                    crate::validation::join_path("model.scenario", &err.field)
-                };
-                errors.push(field, err.message);
-            }
+            let field = e.field().map_or("model.scenario".to_string(), |f| {
+                crate::validation::join_path("model.scenario", f)
+            });
+            errors.push(field, e.to_string());
             return None;
         }
     };
-    let steps = simulator.steps_at(m.speed.min);
+    let steps = simulator.steps_at(min.get());
     if steps > crate::physics::MAX_STEPS {
         errors.push(
             "model.speed.min",
@@ -325,6 +291,7 @@ fn vbi(
         return None;
     }
     let Some(grid) = simulator.road_grid() else {
+        // StudyScenario holds a random temporal road, whose grid the simulator always has.
         errors.push(
             "model.scenario.road",
             "a study needs a random temporal road (a class or gd_n0 with its frequency grid), \
@@ -332,6 +299,10 @@ fn vbi(
         );
         return None;
     };
+    if !bands_ok {
+        // Which harmonics a band holds means nothing while the bands themselves are wrong.
+        return None;
+    }
     if grid.count > MAX_HARMONICS {
         errors.push(
             "model.scenario.road.frequencies",
@@ -384,16 +355,90 @@ fn vbi(
             None,
         ));
     }
+    let work_per_run = scenario.work_at(min, simulator.time_step());
     let model = VbiModel::new(
         simulator,
         grid,
-        m.speed.min,
-        m.speed.max,
+        min.get(),
+        max.get(),
         m.phases_as_group,
         selected,
     );
     Some(Prepared {
         model: Box::new(model),
         groups,
+        work_per_run,
     })
+}
+
+/// The bands on their own: their count first (a longer list is not examined), then names and
+/// edges, then overlaps by one sort on the lower edge; linear in the bands apart from the sort.
+/// True when the bands are fine.
+fn check_bands(bands: &[Band], errors: &mut ValidationErrors) -> bool {
+    let before = errors.errors.len();
+    if bands.len() > MAX_GROUPS {
+        errors.push(
+            "model.bands",
+            format!("at most {MAX_GROUPS} bands, got {}", bands.len()),
+        );
+        return false;
+    }
+    let reserved = ["speed", "rest", "phases"];
+    let mut names = std::collections::HashMap::new();
+    for (i, b) in bands.iter().enumerate() {
+        let field = format!("model.bands[{i}]");
+        let chars = b.name.chars().count();
+        if b.name.trim().is_empty() || reserved.contains(&b.name.as_str()) {
+            errors.push(
+                format!("{field}.name"),
+                "must be a non-empty name other than speed, rest and phases",
+            );
+        } else if chars > MAX_BAND_NAME_CHARS {
+            errors.push(
+                format!("{field}.name"),
+                format!("must be at most {MAX_BAND_NAME_CHARS} characters, got {chars}"),
+            );
+        } else if let Some(j) = names.insert(b.name.as_str(), i) {
+            errors.push(
+                format!("{field}.name"),
+                format!("`{}` names two bands (model.bands[{j}] too)", b.name),
+            );
+        }
+        errors.range(format!("{field}.min_hz"), b.min_hz, 0.0, 1e4);
+        errors.range(format!("{field}.max_hz"), b.max_hz, 0.0, 1e4);
+        if b.min_hz.is_finite() && b.max_hz.is_finite() && b.min_hz >= b.max_hz {
+            errors.push(
+                format!("{field}.max_hz"),
+                format!("must exceed min_hz = {} Hz, got {} Hz", b.min_hz, b.max_hz),
+            );
+        }
+    }
+    // Sorted by lower edge, a band overlaps an earlier one exactly when it starts below the
+    // largest upper edge so far; each is reported against the band that reaches furthest.
+    let mut order: Vec<usize> = (0..bands.len())
+        .filter(|&i| bands[i].min_hz < bands[i].max_hz)
+        .collect();
+    order.sort_by(|&a, &b| bands[a].min_hz.total_cmp(&bands[b].min_hz).then(a.cmp(&b)));
+    let mut reach: Option<usize> = None;
+    for &i in &order {
+        let b = &bands[i];
+        if let Some(j) = reach {
+            let o = &bands[j];
+            if b.min_hz < o.max_hz {
+                let (first, later) = if j < i { (j, i) } else { (i, j) };
+                let (f, l) = (&bands[first], &bands[later]);
+                errors.push(
+                    format!("model.bands[{later}]"),
+                    format!(
+                        "[{}, {}) Hz overlaps model.bands[{first}] `{}` [{}, {}) Hz",
+                        l.min_hz, l.max_hz, f.name, f.min_hz, f.max_hz
+                    ),
+                );
+            }
+        }
+        if reach.is_none_or(|j| b.max_hz > bands[j].max_hz) {
+            reach = Some(i);
+        }
+    }
+    errors.errors.len() == before
 }

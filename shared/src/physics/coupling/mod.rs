@@ -13,7 +13,7 @@ pub mod staggered;
 
 use super::bridge::Bridge;
 use super::newmark::Newmark;
-use super::vehicle::VehicleModel;
+use super::vehicle::{VehicleError, VehicleModel};
 use nalgebra::{DMatrix, SMatrix, SVector};
 
 pub use coupled::Coupled;
@@ -87,18 +87,15 @@ pub struct System {
     pub(crate) stiffness_free: Square,
 }
 
-/// Pads the inverse of an n x n matrix into an 8 x 8 one.
-fn padded_inverse(a: &DMatrix<f64>) -> Square {
+/// Pads the inverse of an n x n matrix into an 8 x 8 one; `None` when it is singular.
+fn padded_inverse(a: &DMatrix<f64>) -> Option<Square> {
     let n = a.nrows();
     let mut out = Square::zeros();
     if n > 0 {
-        let inv = a
-            .clone()
-            .try_inverse()
-            .expect("effective vehicle matrices are positive definite");
+        let inv = a.clone().try_inverse()?;
         out.view_mut((0, 0), (n, n)).copy_from(&inv);
     }
-    out
+    Some(out)
 }
 
 fn padded(a: &DMatrix<f64>) -> Square {
@@ -109,8 +106,9 @@ fn padded(a: &DMatrix<f64>) -> Square {
 }
 
 impl System {
-    /// Prepares `vehicle` on `bridge` for time step `dt` (s).
-    pub fn new(bridge: &Bridge, vehicle: &VehicleModel, dt: f64) -> Self {
+    /// Prepares `vehicle` on `bridge` for time step `dt` (s); a vehicle whose matrices cannot be
+    /// inverted (never one built by `VehicleModel::from_matrices`) is refused.
+    pub fn new(bridge: &Bridge, vehicle: &VehicleModel, dt: f64) -> Result<Self, VehicleError> {
         let nm = Newmark::new(dt);
         let modal_damping: Vec<f64> = bridge
             .omega
@@ -130,7 +128,13 @@ impl System {
             .map(|c| bridge.force_factor * c)
             .collect();
         let n = vehicle.dofs();
-        assert!(n <= MAX_DOFS, "vehicle models have at most {MAX_DOFS} DOFs");
+        let size = VehicleError::Size {
+            dofs: n,
+            tyres: vehicle.axles.iter().filter(|a| a.tyre.is_some()).count(),
+        };
+        if n > MAX_DOFS {
+            return Err(size);
+        }
         let mut tyres = 0;
         let mut tyre_axle = [0; MAX_TYRES];
         let mut tyre_dof = [0; MAX_TYRES];
@@ -138,10 +142,9 @@ impl System {
         let mut ct = [0.0; MAX_TYRES];
         for (i, a) in vehicle.axles.iter().enumerate() {
             if let Some(t) = a.tyre {
-                assert!(
-                    tyres < MAX_TYRES,
-                    "vehicle models have at most {MAX_TYRES} tyres"
-                );
+                if tyres == MAX_TYRES || t.dof >= n {
+                    return Err(size);
+                }
                 (tyre_axle[tyres], tyre_dof[tyres]) = (i, t.dof);
                 (kt[tyres], ct[tyres]) = (t.stiffness, t.damping);
                 tyres += 1;
@@ -154,9 +157,15 @@ impl System {
             c_free[(tyre_dof[t], tyre_dof[t])] -= ct[t];
             k_free[(tyre_dof[t], tyre_dof[t])] -= kt[t];
         }
-        let a_free = padded_inverse(&(&k_free + nm.a1 * &c_free + nm.a0 * m));
-        let a_full = padded_inverse(&(k + nm.a1 * c + nm.a0 * m));
-        let k_inv = padded_inverse(k);
+        let singular = || VehicleError::Singular {
+            smallest: 0.0,
+            largest: 0.0,
+        };
+        let a_free =
+            padded_inverse(&(&k_free + nm.a1 * &c_free + nm.a0 * m)).ok_or_else(singular)?;
+        let a_full = padded_inverse(&(k + nm.a1 * c + nm.a0 * m)).ok_or_else(singular)?;
+        let k_inv = padded_inverse(k).ok_or_else(singular)?;
+        let mass_inv = padded_inverse(m).ok_or(VehicleError::Mass)?;
         let select = |a: &Square, scale: &[f64; MAX_TYRES]| {
             let mut z = ByTyre::zeros();
             for t in 0..tyres {
@@ -181,7 +190,7 @@ impl System {
             }
             contact_base[t][t] += 1.0;
         }
-        Self {
+        Ok(Self {
             newmark: nm,
             bridge: bridge.clone(),
             modal_damping,
@@ -208,9 +217,9 @@ impl System {
             full_y: a_full * padded(c),
             full_z: select(&a_full, &ones),
             static_road: select(&k_inv, &kt),
-            mass_inv: padded_inverse(m),
+            mass_inv,
             stiffness_free: padded(&k_free),
-        }
+        })
     }
 
     /// Number of bridge modes.

@@ -42,34 +42,35 @@ pub enum Road {
 }
 
 impl Road {
-    /// The road of a validated scenario.
+    /// The road of a parsed scenario.
     pub fn new(spec: &RoadSpec) -> Self {
         match spec {
             RoadSpec::Smooth => Road::Smooth,
             RoadSpec::Random(r) => {
                 let psd = RoadPsd {
                     gd_n0: r.gd_n0(),
-                    waviness: r.waviness,
+                    waviness: r.waviness(),
                 };
-                let (lo, hi) = match r.formulation {
-                    crate::scenario::Formulation::Temporal => (r.omega_min, r.omega_max),
-                    crate::scenario::Formulation::Spatial => {
-                        (r.spatial_frequency_min, r.spatial_frequency_max)
-                    }
-                };
-                let road =
-                    HarmonicRoad::new(r.formulation, lo, hi, r.frequencies, psd, r.envelope_length);
-                let (rayleigh, phases) = seeded_variates(r.seed, r.frequencies, r.amplitudes);
+                let (lo, hi) = r.grid();
+                let road = HarmonicRoad::new(
+                    r.formulation(),
+                    lo,
+                    hi,
+                    r.frequencies(),
+                    psd,
+                    r.envelope_length(),
+                );
+                let (rayleigh, phases) = seeded_variates(r.seed(), r.frequencies(), r.amplitudes());
                 Road::Harmonic {
                     road,
                     rayleigh,
                     phases,
                 }
             }
-            RoadSpec::Profile(p) => Road::Measured {
-                x: p.profile.x.clone(),
-                r: p.profile.r.clone(),
-                envelope: p.envelope_length,
+            RoadSpec::Measured(p) => Road::Measured {
+                x: p.x().to_vec(),
+                r: p.r().to_vec(),
+                envelope: p.envelope_length(),
             },
         }
     }

@@ -12,7 +12,6 @@ pub use quarter_car::QuarterCar;
 pub use sprung_mass::SprungMass;
 pub use tractor_semitrailer::TractorSemitrailer;
 
-use crate::scenario::{CustomVehicle, VehiclePreset, VehicleSpec};
 use nalgebra::{DMatrix, DVector};
 
 /// Gravitational acceleration (m/s²), as in the paper's reference codes (40 t gives 392.4 kN).
@@ -20,9 +19,51 @@ pub const GRAVITY: f64 = 9.81;
 
 /// A vehicle kind that can describe itself as a [`VehicleModel`].
 pub trait Vehicle {
-    /// The constant matrices, axles and static loads of this vehicle.
-    fn model(&self) -> VehicleModel;
+    /// The constant matrices, axles and static loads of this vehicle, or why its parameters do
+    /// not make a vehicle that stands on its tyres.
+    fn model(&self) -> Result<VehicleModel, VehicleError>;
 }
+
+/// Parameters that do not make a vehicle standing on its tyres.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum VehicleError {
+    /// The mass matrix is not positive definite.
+    #[error("the mass matrix is not positive definite: every mass and inertia must be positive")]
+    Mass,
+    /// The stiffness matrix is (numerically) singular: some motion of the bodies meets no
+    /// spring, so the static position under gravity is undetermined.
+    #[error(
+        "the stiffness matrix is singular (smallest eigenvalue {smallest:e} against {largest:e}):          some motion of the bodies meets no spring; place the axles of each body apart and give          every spring a stiffness"
+    )]
+    Singular {
+        /// Smallest eigenvalue of `K` (SI per DOF).
+        smallest: f64,
+        /// Largest eigenvalue of `K`.
+        largest: f64,
+    },
+    /// More DOFs or tyres than the coupling's fixed-size storage holds.
+    #[error("the vehicle has {dofs} DOFs and {tyres} tyres; at most 8 and 5 are supported")]
+    Size {
+        /// Its DOFs.
+        dofs: usize,
+        /// Its tyres.
+        tyres: usize,
+    },
+    /// Some axle would not carry a positive static load.
+    #[error(
+        "axle {axle} would carry a static load of {load} N; every axle must carry a positive          load: place the axles around the centres of gravity"
+    )]
+    Unloaded {
+        /// The axle (0-based, front first).
+        axle: usize,
+        /// Its static load (N).
+        load: f64,
+    },
+}
+
+/// Smallest eigenvalue of a regular stiffness matrix relative to its largest: below it, the
+/// static solution is dominated by round-off.
+const REGULAR: f64 = 1e-12;
 
 /// The tyre under one axle: a spring and a damper between a vehicle DOF and the road surface.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -76,14 +117,20 @@ impl VehicleModel {
         stiffness: DMatrix<f64>,
         gravity_masses: &[f64],
         axles: &[(f64, Tyre)],
-    ) -> Self {
+    ) -> Result<Self, VehicleError> {
+        if mass.clone().cholesky().is_none() {
+            return Err(VehicleError::Mass);
+        }
+        let eigen = stiffness.clone().symmetric_eigenvalues();
+        let smallest = eigen.iter().cloned().fold(f64::INFINITY, f64::min);
+        let largest = eigen.iter().cloned().fold(0.0, f64::max);
+        let singular = VehicleError::Singular { smallest, largest };
+        if smallest.is_nan() || smallest <= REGULAR * largest {
+            return Err(singular);
+        }
         let g = -GRAVITY * DVector::from_column_slice(gravity_masses);
-        let qs = stiffness
-            .clone()
-            .lu()
-            .solve(&g)
-            .expect("a vehicle on its tyres has a regular stiffness matrix");
-        Self {
+        let qs = stiffness.clone().lu().solve(&g).ok_or(singular)?;
+        let model = Self {
             dof_names: dof_names.iter().map(|s| s.to_string()).collect(),
             mass,
             damping,
@@ -96,46 +143,20 @@ impl VehicleModel {
                     tyre: Some(tyre),
                 })
                 .collect(),
+        };
+        for (axle, a) in model.axles.iter().enumerate() {
+            if !(a.static_load > 0.0 && a.static_load.is_finite()) {
+                return Err(VehicleError::Unloaded {
+                    axle,
+                    load: a.static_load,
+                });
+            }
         }
-    }
-
-    /// Length from the front axle to the last (m).
-    pub fn length(&self) -> f64 {
-        self.axles.iter().map(|a| a.offset).fold(0.0, f64::max)
+        Ok(model)
     }
 
     /// Total static load (N).
     pub fn weight(&self) -> f64 {
         self.axles.iter().map(|a| a.static_load).sum()
-    }
-}
-
-impl VehicleSpec {
-    /// The model of this scenario vehicle.
-    pub fn model(&self) -> VehicleModel {
-        match self {
-            VehicleSpec::Preset(p) => match p.preset {
-                VehiclePreset::PaperTable2 => TractorSemitrailer::paper_table2().model(),
-                VehiclePreset::TractorSemitrailer5axle => TractorSemitrailer::published().model(),
-            },
-            VehicleSpec::Custom(c) => match c {
-                CustomVehicle::MovingForces(m) => MovingForces::from(m).model(),
-                CustomVehicle::SprungMass(s) => SprungMass::from(s).model(),
-                CustomVehicle::QuarterCar(q) => QuarterCar::from(q).model(),
-                CustomVehicle::TractorSemitrailer(t) => TractorSemitrailer::from(t).model(),
-            },
-        }
-    }
-
-    /// A caveat to show with this vehicle's results, if any.
-    pub fn note(&self) -> Option<&'static str> {
-        match self {
-            VehicleSpec::Preset(p) if p.preset == VehiclePreset::PaperTable2 => Some(
-                "paper_table2: the trailer pitch inertia 31 730 kg m^2 is a fit that reproduces \
-                 the paper's Table II eigenfrequencies, not a published number (the published set \
-                 tractor_semitrailer_5axle has 16 302 kg m^2)",
-            ),
-            _ => None,
-        }
     }
 }

@@ -1,7 +1,6 @@
 //! Constant axle loads with no dynamics: the paper's "moving weight solution".
 
-use super::{Axle, Vehicle, VehicleModel};
-use crate::scenario::MovingForcesSpec;
+use super::{Axle, Vehicle, VehicleError, VehicleModel};
 use nalgebra::DMatrix;
 
 /// A set of constant downward forces travelling together.
@@ -11,16 +10,15 @@ pub struct MovingForces {
     pub axles: Vec<(f64, f64)>,
 }
 
-impl From<&MovingForcesSpec> for MovingForces {
-    fn from(s: &MovingForcesSpec) -> Self {
-        Self {
-            axles: s.axles.iter().map(|a| (a.load, a.offset)).collect(),
-        }
+impl Vehicle for MovingForces {
+    fn model(&self) -> Result<VehicleModel, VehicleError> {
+        Ok(self.forces_model())
     }
 }
 
-impl Vehicle for MovingForces {
-    fn model(&self) -> VehicleModel {
+impl MovingForces {
+    /// The model of constant moving forces: no DOF, so nothing can be singular.
+    pub fn forces_model(&self) -> VehicleModel {
         VehicleModel {
             dof_names: Vec::new(),
             mass: DMatrix::zeros(0, 0),

@@ -1,8 +1,7 @@
 //! Quarter car: sprung mass on a suspension over an unsprung mass on a tyre (the paper's 2-DOF
 //! vehicle of Fig. 3). DOFs `[y_s, y_u]`, upward from static equilibrium.
 
-use super::{Tyre, Vehicle, VehicleModel};
-use crate::scenario::QuarterCarSpec;
+use super::{Tyre, Vehicle, VehicleError, VehicleModel};
 use nalgebra::DMatrix;
 
 /// A 2-DOF quarter car.
@@ -22,21 +21,8 @@ pub struct QuarterCar {
     pub tyre_damping: f64,
 }
 
-impl From<&QuarterCarSpec> for QuarterCar {
-    fn from(s: &QuarterCarSpec) -> Self {
-        Self {
-            sprung_mass: s.sprung_mass,
-            unsprung_mass: s.unsprung_mass,
-            suspension_stiffness: s.suspension_stiffness,
-            suspension_damping: s.suspension_damping,
-            tyre_stiffness: s.tyre_stiffness,
-            tyre_damping: s.tyre_damping,
-        }
-    }
-}
-
 impl Vehicle for QuarterCar {
-    fn model(&self) -> VehicleModel {
+    fn model(&self) -> Result<VehicleModel, VehicleError> {
         let pair = |s: f64, t: f64| DMatrix::from_row_slice(2, 2, &[s, -s, -s, s + t]);
         let tyre = Tyre {
             stiffness: self.tyre_stiffness,

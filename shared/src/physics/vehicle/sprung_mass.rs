@@ -1,7 +1,6 @@
 //! One mass on a spring and damper that touch the deck: the classic benchmark vehicle.
 
-use super::{Tyre, Vehicle, VehicleModel};
-use crate::scenario::SprungMassSpec;
+use super::{Tyre, Vehicle, VehicleError, VehicleModel};
 use nalgebra::DMatrix;
 
 /// A single-DOF sprung mass.
@@ -15,18 +14,8 @@ pub struct SprungMass {
     pub damping: f64,
 }
 
-impl From<&SprungMassSpec> for SprungMass {
-    fn from(s: &SprungMassSpec) -> Self {
-        Self {
-            mass: s.mass,
-            stiffness: s.stiffness,
-            damping: s.damping,
-        }
-    }
-}
-
 impl Vehicle for SprungMass {
-    fn model(&self) -> VehicleModel {
+    fn model(&self) -> Result<VehicleModel, VehicleError> {
         let tyre = Tyre {
             stiffness: self.stiffness,
             damping: self.damping,

@@ -8,8 +8,7 @@
 //! `[1, b_T, a_S + d_j]` (trailer). Lagrange's equations with the kinetic energy of both bodies
 //! and the axles, and the suspension and tyre springs and dampers, give `M`, `C` and `K` below.
 
-use super::{Tyre, Vehicle, VehicleModel};
-use crate::scenario::TractorSemitrailerSpec;
+use super::{Tyre, Vehicle, VehicleError, VehicleModel};
 use nalgebra::{DMatrix, Vector3};
 
 /// Every parameter of the tractor–semitrailer (SI units; arrays over axles 1–5).
@@ -86,7 +85,7 @@ impl TractorSemitrailer {
     }
 
     /// Axle positions behind the tractor CG (m).
-    fn positions_behind_tractor_cg(&self) -> [f64; 5] {
+    pub fn positions_behind_tractor_cg(&self) -> [f64; 5] {
         let d = self.axle_positions;
         let t = self.fifth_wheel_behind_tractor + self.fifth_wheel_ahead_of_trailer;
         [d[0], d[1], t + d[2], t + d[3], t + d[4]]
@@ -111,27 +110,8 @@ impl TractorSemitrailer {
     }
 }
 
-impl From<&TractorSemitrailerSpec> for TractorSemitrailer {
-    fn from(s: &TractorSemitrailerSpec) -> Self {
-        Self {
-            tractor_mass: s.tractor_mass,
-            trailer_mass: s.trailer_mass,
-            tractor_pitch_inertia: s.tractor_pitch_inertia,
-            trailer_pitch_inertia: s.trailer_pitch_inertia,
-            axle_masses: s.axle_masses,
-            suspension_stiffness: s.suspension_stiffness,
-            suspension_damping: s.suspension_damping,
-            tyre_stiffness: s.tyre_stiffness,
-            tyre_damping: s.tyre_damping,
-            axle_positions: s.axle_positions,
-            fifth_wheel_behind_tractor: s.fifth_wheel_behind_tractor,
-            fifth_wheel_ahead_of_trailer: s.fifth_wheel_ahead_of_trailer,
-        }
-    }
-}
-
 impl Vehicle for TractorSemitrailer {
-    fn model(&self) -> VehicleModel {
+    fn model(&self) -> Result<VehicleModel, VehicleError> {
         let (bt, a_s, ms) = (
             self.fifth_wheel_behind_tractor,
             self.fifth_wheel_ahead_of_trailer,
@@ -191,7 +171,7 @@ mod tests {
     fn mass_matrix_entries_derived_by_hand() {
         // T = 1/2 m_T y_T'^2 + 1/2 I_T th_T'^2 + 1/2 m_S (y_T' + b_T th_T' + a_S th_S')^2
         //   + 1/2 I_S th_S'^2 + sum 1/2 m_j y_j'^2.
-        let m = TractorSemitrailer::published().model().mass;
+        let m = TractorSemitrailer::published().model().unwrap().mass;
         assert!(close(m[(0, 0)], 4_500.0 + 31_450.0, 1e-12));
         assert!(close(m[(0, 1)], 31_450.0 * 2.15, 1e-12));
         assert!(close(m[(0, 2)], 31_450.0 * 6.15, 1e-12));
@@ -206,7 +186,7 @@ mod tests {
     #[test]
     fn stiffness_matrix_entries_derived_by_hand() {
         // V = sum 1/2 k_sj (y_j - z_j)^2 + 1/2 k_tj y_j^2.
-        let k = TractorSemitrailer::published().model().stiffness;
+        let k = TractorSemitrailer::published().model().unwrap().stiffness;
         assert!(close(k[(0, 0)], 3_650e3, 1e-12));
         // 400e3 (-0.5) + 1000e3 (2.5) + 3 * 750e3 * 2.15
         assert!(close(k[(0, 1)], 7_137.5e3, 1e-12));
@@ -220,7 +200,7 @@ mod tests {
         assert!(close(k[(3, 3)], 400e3 + 1750e3, 1e-12));
         assert_eq!(k[(3, 4)], 0.0);
         assert_eq!(k, k.transpose());
-        let c = TractorSemitrailer::published().model().damping;
+        let c = TractorSemitrailer::published().model().unwrap().damping;
         assert!(close(c[(0, 0)], 5e3, 1e-12) && close(c[(5, 5)], 11e3, 1e-12));
     }
 
@@ -230,7 +210,7 @@ mod tests {
             TractorSemitrailer::published(),
             TractorSemitrailer::paper_table2(),
         ] {
-            let model = truck.model();
+            let model = truck.model().unwrap();
             let offsets: Vec<f64> = model.axles.iter().map(|a| a.offset).collect();
             for (o, e) in offsets.iter().zip([0.0, 3.0, 10.6, 11.7, 12.8]) {
                 assert!((o - e).abs() < 1e-12, "{offsets:?}");

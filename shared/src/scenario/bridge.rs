@@ -1,0 +1,119 @@
+//! The bridge of a scenario: a simply supported Euler–Bernoulli beam (docs/physics.md §1),
+//! parsed from the document's `bridge` member; every field defaults to the Pirton Lane bridge.
+
+use super::bounds::{
+    DAMPING_RATIO, EXTREME_FIBRE_DISTANCE, FLEXURAL_RIGIDITY, MASS_PER_LENGTH, MODES, SPAN,
+};
+use crate::validation::{join_path, ValidationErrors};
+use serde::Deserialize;
+
+/// `bridge` as written (bounds and defaults in [`super::bounds`]).
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct BridgeDoc {
+    span: Option<f64>,
+    mass_per_length: Option<f64>,
+    flexural_rigidity: Option<f64>,
+    damping_ratio: Option<DampingDoc>,
+    modes: Option<usize>,
+    extreme_fibre_distance: Option<f64>,
+}
+
+/// Modal damping ratios as written: one for all modes, or one per mode.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(untagged)]
+enum DampingDoc {
+    Uniform(f64),
+    PerMode(Vec<f64>),
+}
+
+/// A parsed bridge (SI units): every value within [`super::bounds`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct BridgeSpec {
+    span: f64,
+    mass_per_length: f64,
+    flexural_rigidity: f64,
+    damping: Vec<f64>,
+    extreme_fibre_distance: f64,
+}
+
+impl BridgeSpec {
+    /// Parses `bridge` (already structurally read) under `prefix`, recording every range error.
+    pub(super) fn parse(doc: BridgeDoc, prefix: &str, e: &mut ValidationErrors) -> Self {
+        // An out-of-range count is reported; the cap keeps the per-mode list small regardless.
+        let modes = MODES.parse(e, prefix, doc.modes).min(MODES.max);
+        let damping = match doc.damping_ratio {
+            None => vec![DAMPING_RATIO.parse(e, prefix, None); modes],
+            Some(DampingDoc::Uniform(z)) => vec![DAMPING_RATIO.parse(e, prefix, Some(z)); modes],
+            Some(DampingDoc::PerMode(z)) => {
+                e.check(
+                    z.len() == modes,
+                    join_path(prefix, DAMPING_RATIO.field),
+                    format!(
+                        "must list one ratio per mode ({modes} modes), got {}",
+                        z.len()
+                    ),
+                );
+                for (i, z) in z.iter().enumerate() {
+                    DAMPING_RATIO.check_element(e, prefix, i, *z);
+                }
+                z
+            }
+        };
+        Self {
+            span: SPAN.parse(e, prefix, doc.span),
+            mass_per_length: MASS_PER_LENGTH.parse(e, prefix, doc.mass_per_length),
+            flexural_rigidity: FLEXURAL_RIGIDITY.parse(e, prefix, doc.flexural_rigidity),
+            damping,
+            extreme_fibre_distance: EXTREME_FIBRE_DISTANCE.parse(
+                e,
+                prefix,
+                doc.extreme_fibre_distance,
+            ),
+        }
+    }
+
+    /// Parses a `bridge` member on its own (fields named under `prefix`).
+    pub fn from_value(value: &serde_json::Value, prefix: &str) -> Result<Self, ValidationErrors> {
+        let doc: BridgeDoc = crate::validation::from_value(value, &join_path(prefix, "bridge"))?;
+        let mut errors = ValidationErrors::new();
+        let bridge = Self::parse(doc, prefix, &mut errors);
+        errors.into_result(bridge)
+    }
+
+    /// Span `L` (m).
+    pub fn span(&self) -> f64 {
+        self.span
+    }
+    /// Mass per unit length `mu` (kg/m).
+    pub fn mass_per_length(&self) -> f64 {
+        self.mass_per_length
+    }
+    /// Bending stiffness `EI` (N m²).
+    pub fn flexural_rigidity(&self) -> f64 {
+        self.flexural_rigidity
+    }
+    /// Number of modes `n`.
+    pub fn modes(&self) -> usize {
+        self.damping.len()
+    }
+    /// Damping ratio of each mode, first mode first (-).
+    pub fn damping_ratios(&self) -> &[f64] {
+        &self.damping
+    }
+    /// Distance from the neutral axis to the extreme (bottom) fibre `c` (m): scales the absolute
+    /// strain only, not its DIF.
+    pub fn extreme_fibre_distance(&self) -> f64 {
+        self.extreme_fibre_distance
+    }
+}
+
+impl Default for BridgeSpec {
+    /// The Pirton Lane bridge: every default of [`super::bounds`].
+    fn default() -> Self {
+        let mut errors = ValidationErrors::new();
+        let bridge = Self::parse(BridgeDoc::default(), "", &mut errors);
+        debug_assert!(errors.is_empty(), "{errors}");
+        bridge
+    }
+}

@@ -1,0 +1,269 @@
+//! The scenario document: one simulation's bridge, vehicle, road, speed, approach and solver
+//! (docs/physics.md). Its fields are a contract.
+//!
+//! Parse, don't validate: the JSON is read into private document types (serde, with
+//! `deny_unknown_fields`, catches unknown fields and wrong types and names their path), then
+//! parsed into domain types whose values are known to be in range. Every bound and default comes
+//! from the one table in [`bounds`]. The `vehicle` and `road` members are sum types whose
+//! variant is picked by a key (`preset`, `kind`, `profile`, or neither), so they are dispatched
+//! by hand rather than through serde's buffered enums, which would lose the field path.
+//!
+//! A simulation's document carries its speed ([`SimulationScenario`]); a study's does not, its
+//! speed being an input ([`StudyScenario`]).
+
+pub mod bounds;
+mod bridge;
+mod road;
+mod solver;
+mod vehicle;
+
+pub use bridge::BridgeSpec;
+pub use road::{Amplitudes, Formulation, MeasuredRoad, RandomRoad, RoadClass, RoadSpec};
+pub use solver::{Scheme, SolverSpec};
+pub use vehicle::{VehiclePreset, VehicleSpec};
+
+use crate::validation::{from_value, join_path, parse_json, ValidationErrors};
+use bounds::{APPROACH, SPEED};
+use serde::Deserialize;
+
+/// A vehicle speed within [`bounds::SPEED`] (m/s).
+#[derive(Debug, Clone, Copy, PartialEq, PartialOrd)]
+pub struct Speed(f64);
+
+impl Speed {
+    /// `value` (m/s), or the error naming `field` and the allowed range.
+    pub fn new(value: f64, field: &str) -> Result<Self, ValidationErrors> {
+        let mut errors = ValidationErrors::new();
+        SPEED.check_at(&mut errors, field.to_string(), value);
+        errors.into_result(Self(value))
+    }
+
+    /// The speed (m/s).
+    pub fn get(self) -> f64 {
+        self.0
+    }
+}
+
+/// The document as serde sees it, before dispatching the sum-typed members.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ScenarioDoc {
+    #[serde(default)]
+    bridge: Option<bridge::BridgeDoc>,
+    #[serde(default)]
+    vehicle: Option<serde_json::Value>,
+    #[serde(default)]
+    road: Option<serde_json::Value>,
+    #[serde(default)]
+    speed: Option<f64>,
+    #[serde(default)]
+    approach: Option<f64>,
+    #[serde(default)]
+    solver: Option<solver::SolverDoc>,
+}
+
+/// What a simulation and a study share: bridge, vehicle, road, approach and solver, all parsed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scenario {
+    bridge: BridgeSpec,
+    vehicle: VehicleSpec,
+    road: RoadSpec,
+    approach: f64,
+    solver: SolverSpec,
+}
+
+impl Scenario {
+    /// The bridge; the Pirton Lane bridge when omitted.
+    pub fn bridge(&self) -> &BridgeSpec {
+        &self.bridge
+    }
+    /// The vehicle; the `paper_table2` truck when omitted.
+    pub fn vehicle(&self) -> &VehicleSpec {
+        &self.vehicle
+    }
+    /// The road surface; smooth when omitted or `null`.
+    pub fn road(&self) -> &RoadSpec {
+        &self.road
+    }
+    /// Distance of the front axle before the bridge at t = 0 (m); the approach road is rigid.
+    pub fn approach(&self) -> f64 {
+        self.approach
+    }
+    /// Integration scheme and time step.
+    pub fn solver(&self) -> &SolverSpec {
+        &self.solver
+    }
+}
+
+/// A parsed scenario document: the scenario, and the speed it gives if any.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScenarioDocument {
+    /// Bridge, vehicle, road, approach and solver.
+    pub scenario: Scenario,
+    /// The document's `speed`, when given.
+    pub speed: Option<Speed>,
+}
+
+impl ScenarioDocument {
+    /// Parses a scenario document, naming bad fields under `prefix` (`model.scenario` inside a
+    /// study) and reporting every problem at once.
+    pub fn from_value(value: &serde_json::Value, prefix: &str) -> Result<Self, ValidationErrors> {
+        let doc: ScenarioDoc = from_value(value, prefix)?;
+        let mut errors = ValidationErrors::new();
+        let bridge = BridgeSpec::parse(doc.bridge.unwrap_or_default(), prefix, &mut errors);
+        let speed = doc
+            .speed
+            .map(|v| SPEED.check_at(&mut errors, join_path(prefix, SPEED.field), v));
+        let approach = APPROACH.parse(&mut errors, prefix, doc.approach);
+        let solver = solver::SolverSpec::parse(doc.solver.unwrap_or_default(), prefix, &mut errors);
+        let vehicle_path = join_path(prefix, "vehicle");
+        let vehicle = match &doc.vehicle {
+            None | Some(serde_json::Value::Null) => VehicleSpec::preset(VehiclePreset::PaperTable2)
+                .map_err(|e| errors.push(&vehicle_path, e.to_string()))
+                .ok(),
+            Some(v) => VehicleSpec::parse(v, &vehicle_path, &mut errors),
+        };
+        let road = match &doc.road {
+            None | Some(serde_json::Value::Null) => Some(RoadSpec::Smooth),
+            Some(v) => RoadSpec::parse(v, prefix, &mut errors),
+        };
+        match (vehicle, road) {
+            (Some(vehicle), Some(road)) if errors.is_empty() => Ok(Self {
+                scenario: Scenario {
+                    bridge,
+                    vehicle,
+                    road,
+                    approach,
+                    solver,
+                },
+                speed: speed.map(Speed),
+            }),
+            _ => Err(errors),
+        }
+    }
+
+    /// Parses a scenario document from JSON text, refusing duplicate keys.
+    pub fn from_json_str(text: &str) -> Result<Self, ValidationErrors> {
+        Self::from_value(&parse_json(text)?, "")
+    }
+}
+
+/// The scenario of one simulation, with its speed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimulationScenario {
+    scenario: Scenario,
+    speed: Speed,
+}
+
+impl SimulationScenario {
+    /// A simulation of `scenario` at `speed`.
+    pub fn new(scenario: Scenario, speed: Speed) -> Self {
+        Self { scenario, speed }
+    }
+
+    /// Parses a simulation's scenario document, whose `speed` is required.
+    pub fn from_value(value: &serde_json::Value, prefix: &str) -> Result<Self, ValidationErrors> {
+        let doc = ScenarioDocument::from_value(value, prefix)?;
+        match doc.speed {
+            Some(speed) => Ok(Self::new(doc.scenario, speed)),
+            None => Err(ValidationErrors::single(
+                join_path(prefix, SPEED.field),
+                format!("is required: the vehicle speed, {}", SPEED.describe()),
+            )),
+        }
+    }
+
+    /// Parses a simulation's scenario document from JSON text, refusing duplicate keys.
+    pub fn from_json_str(text: &str) -> Result<Self, ValidationErrors> {
+        Self::from_value(&parse_json(text)?, "")
+    }
+
+    /// Bridge, vehicle, road, approach and solver.
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
+    /// The vehicle speed.
+    pub fn speed(&self) -> Speed {
+        self.speed
+    }
+
+    /// The time step of the run (s): the solver's, or the automatic one for this speed
+    /// (docs/physics.md §4).
+    pub fn time_step(&self) -> f64 {
+        crate::physics::time_step_of(&self.scenario, self.speed.get())
+    }
+
+    /// Time steps of the crossing (approach, span, vehicle length and free-vibration tail).
+    pub fn steps(&self) -> usize {
+        crate::physics::steps_of(&self.scenario, self.speed.get(), self.time_step())
+    }
+
+    /// Work units of the run: `steps × modes × max(harmonics, 1)`, saturating. A step costs a
+    /// few operations per mode for the bridge and, on a random road, the road realisation is
+    /// generated over the crossing once per run from its harmonics; their product bounds both,
+    /// and is what a server limits. Smooth and measured roads count one harmonic.
+    pub fn work(&self) -> u64 {
+        work(self.steps(), &self.scenario)
+    }
+}
+
+/// `steps × modes × max(harmonics, 1)`, saturating.
+fn work(steps: usize, scenario: &Scenario) -> u64 {
+    let modes = scenario.bridge.modes() as u64;
+    let harmonics = scenario.road.harmonics().max(1) as u64;
+    (steps as u64)
+        .saturating_mul(modes)
+        .saturating_mul(harmonics)
+}
+
+/// The scenario of a study: no speed (the speed is an input) and a random road whose harmonics
+/// are the study's inputs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StudyScenario {
+    scenario: Scenario,
+}
+
+impl StudyScenario {
+    /// Parses a study's scenario, naming fields under `prefix` (`model.scenario`).
+    pub fn from_value(value: &serde_json::Value, prefix: &str) -> Result<Self, ValidationErrors> {
+        let doc = ScenarioDocument::from_value(value, prefix)?;
+        if doc.speed.is_some() {
+            return Err(ValidationErrors::single(
+                join_path(prefix, SPEED.field),
+                "must be absent in a study: the speed is an input, drawn from model.speed",
+            ));
+        }
+        let temporal = matches!(
+            doc.scenario.road(),
+            RoadSpec::Random(r) if r.formulation() == Formulation::Temporal
+        );
+        if !temporal {
+            return Err(ValidationErrors::single(
+                join_path(prefix, "road"),
+                "a study needs a random temporal road (a class or gd_n0 with its frequency grid), \
+                 whose harmonics are the inputs",
+            ));
+        }
+        Ok(Self {
+            scenario: doc.scenario,
+        })
+    }
+
+    /// Bridge, vehicle, road, approach and solver.
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
+    /// Work units of one run at `speed` with time step `dt` (s), as
+    /// [`SimulationScenario::work`] counts them.
+    pub fn work_at(&self, speed: Speed, dt: f64) -> u64 {
+        work(
+            crate::physics::steps_of(&self.scenario, speed.get(), dt),
+            &self.scenario,
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests;
