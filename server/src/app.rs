@@ -3,9 +3,12 @@
 
 use crate::auth::Tokens;
 use crate::config::Config;
+use crate::guard::Guard;
+use crate::limits::{Gates, Limits};
 use crate::metrics::Metrics;
 use crate::queue::{Leasing, QueueError};
 use crate::store::Store;
+use crate::verify::Verification;
 use crate::{aggregate, local_workers, queue, routes, time};
 use std::collections::HashMap;
 use std::net::SocketAddr;
@@ -32,6 +35,14 @@ pub struct AppState {
     pub max_body_bytes: usize,
     /// Body limit of worker results (bytes).
     pub max_result_bytes: usize,
+    /// What one request may ask.
+    pub limits: Limits,
+    /// Allowed hosts and origins.
+    pub guard: Arc<Guard>,
+    /// How often handed-in results are recomputed.
+    pub verification: Verification,
+    /// Permits of the work that runs on blocking threads for one request.
+    pub gates: Arc<Gates>,
     /// Parsed studies, by id, so a definition is validated once per process.
     pub studies: Arc<Mutex<HashMap<Uuid, Arc<Study>>>>,
     /// Rung when a study may be complete, so the aggregator looks now rather than later.
@@ -45,6 +56,43 @@ pub struct AppState {
 }
 
 impl AppState {
+    /// The state of a server on `store` listening on `addr`: tokens read and checked, limits
+    /// and browser guard from `config`.
+    pub fn new(config: &Config, store: Store, addr: SocketAddr) -> anyhow::Result<AppState> {
+        let tokens = Tokens::from_config(config)?;
+        if !config.listen.ip().is_loopback() && !tokens.complete() {
+            anyhow::bail!(
+                "refusing to listen on {} without tokens: beyond loopback both --client-token and \
+                 --worker-token (or their files or VBI_CLIENT_TOKEN / VBI_WORKER_TOKEN) are required",
+                config.listen
+            );
+        }
+        Ok(AppState {
+            store,
+            leasing: Leasing {
+                lease_ms: (config.lease_seconds * 1000.0).round() as i64,
+                max_attempts: config.max_attempts,
+            },
+            tokens: Arc::new(tokens),
+            rows_per_batch: config.rows_per_batch,
+            max_body_bytes: config.max_body_bytes,
+            max_result_bytes: config.max_result_bytes,
+            limits: config.limits,
+            guard: Arc::new(Guard::new(
+                &config.allowed_hosts,
+                &config.allowed_origins,
+                addr,
+            )),
+            verification: config.verification,
+            gates: Arc::new(Gates::new(&config.limits, &config.verification)),
+            studies: Arc::default(),
+            aggregate_now: Arc::new(Notify::new()),
+            work_available: Arc::default(),
+            metrics: Arc::default(),
+            stopping: Arc::default(),
+        })
+    }
+
     /// The parsed study of a stored definition (cached).
     pub fn study(&self, id: Uuid, definition: &str) -> Result<Arc<Study>, ValidationErrors> {
         if let Some(s) = self.studies.lock().ok().and_then(|m| m.get(&id).cloned()) {
@@ -67,36 +115,15 @@ impl AppState {
 
 /// Runs the server until SIGTERM or SIGINT.
 pub async fn run(config: Config) -> anyhow::Result<()> {
-    let tokens = Tokens {
-        client: crate::config::token(&config.client_token, &config.client_token_file)?,
-        worker: crate::config::token(&config.worker_token, &config.worker_token_file)?,
-    };
-    if !config.listen.ip().is_loopback() && !tokens.complete() {
-        anyhow::bail!(
-            "refusing to listen on {} without tokens: beyond loopback both --client-token and \
-             --worker-token (or their files or VBI_CLIENT_TOKEN / VBI_WORKER_TOKEN) are required",
-            config.listen
-        );
-    }
     let store = Store::open(&config.database, config.synchronous)?;
-    let state = AppState {
-        store,
-        leasing: Leasing {
-            lease_ms: (config.lease_seconds * 1000.0).round() as i64,
-            max_attempts: config.max_attempts,
-        },
-        tokens: Arc::new(tokens),
-        rows_per_batch: config.rows_per_batch,
-        max_body_bytes: config.max_body_bytes,
-        max_result_bytes: config.max_result_bytes,
-        studies: Arc::default(),
-        aggregate_now: Arc::new(Notify::new()),
-        work_available: Arc::default(),
-        metrics: Arc::default(),
-        stopping: Arc::default(),
-    };
     let listener = tokio::net::TcpListener::bind(config.listen).await?;
     let addr: SocketAddr = listener.local_addr()?;
+    let state = AppState::new(&config, store, addr)?;
+    if let Err(e) = crate::health::probe_write(&state.store).await {
+        tracing::error!(error = %e, database = %config.database.display(),
+                        "the database cannot be written: /healthz answers 503 and every change \
+                         is refused until it can");
+    }
     tokio::spawn(reaper(state.clone()));
     tokio::spawn(aggregate::run(state.clone()));
     let workers = config.local_workers.unwrap_or_else(|| {

@@ -1,6 +1,7 @@
-//! Bearer tokens: one for clients (submit, cancel, delete), one for workers (lease, heartbeat,
-//! result). Compared in constant time; never logged. Missing or unknown credentials are `401`,
-//! the other kind's token is `403`.
+//! Bearer tokens: one for clients (submit, cancel, delete, and reads), one for workers (lease,
+//! heartbeat, result), and optionally one that only reads. Compared in constant time; never
+//! logged, never taken from a URL. Missing or unknown credentials are `401`, the other kind's
+//! token is `403`.
 
 use crate::problem::ApiError;
 use axum::http::{header, HeaderMap};
@@ -12,6 +13,9 @@ pub enum Role {
     Client,
     /// Processes that compute batches.
     Worker,
+    /// Dashboards and scripts that only read studies, workers and metrics: the client token
+    /// or the read token.
+    Reader,
 }
 
 /// The configured tokens; a role without a token is open (loopback only).
@@ -21,6 +25,8 @@ pub struct Tokens {
     pub client: Option<String>,
     /// Token of [`Role::Worker`].
     pub worker: Option<String>,
+    /// A token that reads only (besides the client token, which reads too).
+    pub read: Option<String>,
 }
 
 impl std::fmt::Debug for Tokens {
@@ -28,11 +34,42 @@ impl std::fmt::Debug for Tokens {
         f.debug_struct("Tokens")
             .field("client", &self.client.as_ref().map(|_| "<set>"))
             .field("worker", &self.worker.as_ref().map(|_| "<set>"))
+            .field("read", &self.read.as_ref().map(|_| "<set>"))
             .finish()
     }
 }
 
 impl Tokens {
+    /// The tokens of a configuration, from flags, environment or files. Refuses identical
+    /// client and worker tokens: with one secret for both roles, neither route set is guarded
+    /// against the other, and a `403` could never be told from a success.
+    pub fn from_config(config: &crate::config::Config) -> anyhow::Result<Tokens> {
+        let tokens = Tokens {
+            client: crate::config::token(&config.client_token, &config.client_token_file)?,
+            worker: crate::config::token(&config.worker_token, &config.worker_token_file)?,
+            read: crate::config::token(&config.read_token, &config.read_token_file)?,
+        };
+        let pairs = [
+            ("client", &tokens.client, "worker", &tokens.worker),
+            ("client", &tokens.client, "read", &tokens.read),
+            ("worker", &tokens.worker, "read", &tokens.read),
+        ];
+        for (a, x, b, y) in pairs {
+            if let (Some(x), Some(y)) = (x, y) {
+                if constant_time_eq(x.as_bytes(), y.as_bytes()) {
+                    anyhow::bail!(
+                        "the {a} token and the {b} token are identical: give each role its own \
+                         secret (--{a}-token and --{b}-token, or their files)"
+                    );
+                }
+            }
+        }
+        if tokens.read.is_some() && tokens.client.is_none() {
+            anyhow::bail!("a read token guards nothing without a client token: set --client-token");
+        }
+        Ok(tokens)
+    }
+
     /// True when both roles need a token (required to listen beyond loopback).
     pub fn complete(&self) -> bool {
         self.client.is_some() && self.worker.is_some()
@@ -40,9 +77,10 @@ impl Tokens {
 
     /// Checks the `Authorization` header of a request to a route of `role`.
     pub fn check(&self, role: Role, headers: &HeaderMap) -> Result<(), ApiError> {
-        let (needed, other) = match role {
-            Role::Client => (&self.client, &self.worker),
-            Role::Worker => (&self.worker, &self.client),
+        let (needed, also, other) = match role {
+            Role::Client => (&self.client, &None, &self.worker),
+            Role::Worker => (&self.worker, &None, &self.client),
+            Role::Reader => (&self.client, &self.read, &self.worker),
         };
         let Some(needed) = needed else {
             return Ok(());
@@ -57,15 +95,17 @@ impl Tokens {
                 "this route needs an `Authorization: Bearer <token>` header",
             ));
         };
-        if constant_time_eq(given.as_bytes(), needed.as_bytes()) {
+        let is = |t: &Option<String>| {
+            t.as_ref()
+                .is_some_and(|t| constant_time_eq(given.as_bytes(), t.as_bytes()))
+        };
+        if constant_time_eq(given.as_bytes(), needed.as_bytes()) || is(also) {
             Ok(())
-        } else if other
-            .as_ref()
-            .is_some_and(|o| constant_time_eq(given.as_bytes(), o.as_bytes()))
-        {
+        } else if is(other) || (role != Role::Reader && is(&self.read)) {
             Err(ApiError::forbidden(match role {
-                Role::Client => "a worker token cannot be used for client routes",
-                Role::Worker => "a client token cannot be used for worker routes",
+                Role::Client => "only the client token can be used for client routes",
+                Role::Worker => "only the worker token can be used for worker routes",
+                Role::Reader => "a worker token cannot be used to read studies",
             }))
         } else {
             Err(ApiError::unauthorized("the token is not valid"))
@@ -115,6 +155,7 @@ mod tests {
         let t = Tokens {
             client: Some("c".into()),
             worker: Some("w".into()),
+            read: Some("r".into()),
         };
         let status = |role, token| t.check(role, &headers(token)).err().map(|e| e.status());
         assert_eq!(status(Role::Client, Some("c")), None);
@@ -126,8 +167,33 @@ mod tests {
         );
         assert_eq!(status(Role::Client, Some("w")), Some(StatusCode::FORBIDDEN));
         assert_eq!(status(Role::Worker, Some("c")), Some(StatusCode::FORBIDDEN));
+        assert_eq!(status(Role::Reader, Some("c")), None);
+        assert_eq!(status(Role::Reader, Some("r")), None);
+        assert_eq!(status(Role::Reader, None), Some(StatusCode::UNAUTHORIZED));
+        assert_eq!(status(Role::Reader, Some("w")), Some(StatusCode::FORBIDDEN));
+        assert_eq!(status(Role::Client, Some("r")), Some(StatusCode::FORBIDDEN));
+        assert_eq!(status(Role::Worker, Some("r")), Some(StatusCode::FORBIDDEN));
         assert!(Tokens::default()
             .check(Role::Client, &headers(None))
             .is_ok());
+    }
+
+    #[test]
+    fn identical_client_and_worker_tokens_are_refused() {
+        use clap::Parser;
+        let config = |c: &str, w: &str| {
+            crate::config::Config::try_parse_from([
+                "vbi-server",
+                "--client-token",
+                c,
+                "--worker-token",
+                w,
+            ])
+            .unwrap()
+        };
+        let err = Tokens::from_config(&config("same", " same ")).unwrap_err();
+        assert!(err.to_string().contains("identical"), "{err}");
+        let ok = Tokens::from_config(&config("one", "two")).unwrap();
+        assert!(ok.complete());
     }
 }

@@ -1,6 +1,7 @@
 //! The server's configuration: every flag has an environment variable and a default, and
 //! `vbi-server --help` lists them all.
 
+use crate::limits::Limits;
 use crate::store::Synchronous;
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -36,7 +37,7 @@ pub struct Config {
     #[arg(long, env = "VBI_LOCAL_WORKERS")]
     pub local_workers: Option<usize>,
 
-    /// Token clients must send (`Authorization: Bearer ...`) to submit, cancel and delete.
+    /// Token clients must send (`Authorization: Bearer ...`) to submit, cancel, delete and read.
     #[arg(long, env = "VBI_CLIENT_TOKEN", hide_env_values = true)]
     pub client_token: Option<String>,
 
@@ -51,6 +52,15 @@ pub struct Config {
     /// File holding the worker token (first line), instead of --worker-token.
     #[arg(long, env = "VBI_WORKER_TOKEN_FILE", conflicts_with = "worker_token")]
     pub worker_token_file: Option<PathBuf>,
+
+    /// A token that may only read studies, workers and metrics (`GET` routes), for dashboards;
+    /// the client token reads too. Reads are open only while no client token is set.
+    #[arg(long, env = "VBI_READ_TOKEN", hide_env_values = true)]
+    pub read_token: Option<String>,
+
+    /// File holding the read token (first line), instead of --read-token.
+    #[arg(long, env = "VBI_READ_TOKEN_FILE", conflicts_with = "read_token")]
+    pub read_token_file: Option<PathBuf>,
 
     /// Seconds a lease lasts without a heartbeat (s).
     #[arg(long, env = "VBI_LEASE_SECONDS", default_value_t = 60.0,
@@ -82,6 +92,42 @@ pub struct Config {
     /// Log format.
     #[arg(long, env = "VBI_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]
     pub log_format: LogFormat,
+
+    /// Host names this server answers to besides `localhost`, `127.0.0.1`, `[::1]` and the
+    /// listen address (comma-separated); requests naming another `Host` get 403, so a
+    /// DNS-rebinding page cannot reach the server. Listening on every address (0.0.0.0) with
+    /// no list accepts any host: both tokens then guard every route.
+    #[arg(long, env = "VBI_ALLOWED_HOSTS", value_delimiter = ',')]
+    pub allowed_hosts: Vec<String>,
+
+    /// Web origins (`https://host[:port]`, comma-separated) whose pages may call the API;
+    /// requests with another `Origin` get 403 [default: none but the server's own].
+    #[arg(long, env = "VBI_ALLOWED_ORIGINS", value_delimiter = ',')]
+    pub allowed_origins: Vec<String>,
+
+    /// How much one request may ask of the server.
+    #[command(flatten)]
+    pub limits: Limits,
+
+    /// How often handed-in results are recomputed.
+    #[command(flatten)]
+    pub verification: crate::verify::Verification,
+
+    /// Something other than serving.
+    #[command(subcommand)]
+    pub command: Option<Command>,
+}
+
+/// The subcommands of `vbi-server`; without one it serves.
+#[derive(Debug, Clone, clap::Subcommand)]
+pub enum Command {
+    /// Copies the database (--database) into a new file while the server may be running: a
+    /// consistent snapshot of every committed write. Never copy or delete the `-wal` file by
+    /// hand; it holds commits not yet in the main file.
+    Backup {
+        /// The new file to write (must not exist).
+        path: PathBuf,
+    },
 }
 
 fn positive_seconds(text: &str) -> Result<f64, String> {

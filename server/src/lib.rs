@@ -11,7 +11,11 @@
 pub mod aggregate;
 pub mod app;
 pub mod auth;
+pub mod backup;
 pub mod config;
+pub mod guard;
+pub mod health;
+pub mod limits;
 pub mod local_workers;
 pub mod metrics;
 pub mod problem;
@@ -19,4 +23,5 @@ pub mod queue;
 pub mod routes;
 pub mod store;
 pub mod time;
+pub mod verify;
 pub mod views;

@@ -2,10 +2,26 @@
 
 use clap::Parser;
 use std::process::ExitCode;
-use vbi_server::config::{Config, LogFormat};
+use vbi_server::config::{Command, Config, LogFormat};
 
 fn main() -> ExitCode {
     let config = Config::parse();
+    if let Some(Command::Backup { path }) = &config.command {
+        return match vbi_server::backup::backup(&config.database, path) {
+            Ok(()) => {
+                println!(
+                    "backed up {} to {}",
+                    config.database.display(),
+                    path.display()
+                );
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("error: {e:#}");
+                ExitCode::FAILURE
+            }
+        };
+    }
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
     let logs = tracing_subscriber::fmt()

@@ -26,6 +26,16 @@ pub struct Metrics {
     pub failures: AtomicU64,
     /// Leases that expired without a heartbeat.
     pub leases_expired: AtomicU64,
+    /// Rows of well-formed results handed in by workers over HTTP.
+    pub result_rows: AtomicU64,
+    /// Handed-in batches spot-checked.
+    pub spot_checks: AtomicU64,
+    /// Rows recomputed by spot checks.
+    pub spot_check_rows: AtomicU64,
+    /// Spot checks whose recomputation differed (each quarantined a worker).
+    pub spot_check_mismatches: AtomicU64,
+    /// Time spent recomputing (µs).
+    pub spot_check_micros: AtomicU64,
 }
 
 impl Metrics {
@@ -40,7 +50,7 @@ impl Metrics {
     }
 
     /// Renders counters and gauges in the Prometheus text exposition format.
-    pub fn render(&self, gauges: &Gauges) -> String {
+    pub fn render(&self, gauges: &Gauges, quarantined: i64) -> String {
         let mut out = String::new();
         let counters = [
             (
@@ -88,6 +98,31 @@ impl Metrics {
                 "Leases that expired without heartbeat.",
                 &self.leases_expired,
             ),
+            (
+                "vbi_result_rows_total",
+                "Rows of well-formed results handed in over HTTP.",
+                &self.result_rows,
+            ),
+            (
+                "vbi_spot_checks_total",
+                "Handed-in batches spot-checked.",
+                &self.spot_checks,
+            ),
+            (
+                "vbi_spot_check_rows_total",
+                "Rows recomputed by spot checks.",
+                &self.spot_check_rows,
+            ),
+            (
+                "vbi_spot_check_mismatches_total",
+                "Spot checks that differed from the handed-in values.",
+                &self.spot_check_mismatches,
+            ),
+            (
+                "vbi_spot_check_microseconds_total",
+                "Time spent recomputing rows for spot checks (microseconds).",
+                &self.spot_check_micros,
+            ),
         ];
         for (name, help, value) in counters {
             let _ = writeln!(out, "# HELP {name} {help}\n# TYPE {name} counter");
@@ -109,6 +144,11 @@ impl Metrics {
              # TYPE vbi_workers_recent gauge\nvbi_workers_recent {}",
             gauges.workers_recent
         );
+        let _ = writeln!(
+            out,
+            "# HELP vbi_workers_quarantined Workers whose results failed a spot check.\n\
+             # TYPE vbi_workers_quarantined gauge\nvbi_workers_quarantined {quarantined}"
+        );
         out
     }
 }
@@ -127,10 +167,11 @@ mod tests {
             batches: vec![("queued".into(), 5), ("done".into(), 7)],
             workers_recent: 4,
         };
-        let text = m.render(&g);
+        let text = m.render(&g, 1);
         assert!(text.contains("\nvbi_leases_total 1\n"), "{text}");
         assert!(text.contains("\nvbi_results_total 3\n"));
         assert!(text.contains("vbi_studies{state=\"running\"} 2"));
+        assert!(text.contains("\nvbi_workers_quarantined 1\n"), "{text}");
         assert!(text.contains("vbi_batches{state=\"done\"} 7"));
         assert!(text.contains("# TYPE vbi_workers_recent gauge\nvbi_workers_recent 4"));
     }

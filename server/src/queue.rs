@@ -308,6 +308,15 @@ pub fn heartbeat(
 ) -> Result<Beat, QueueError> {
     let row = lease_row(conn, batch_id)?;
     check_fence(&row, batch_id, attempt, now)?;
+    let runs_per_row: i64 = conn
+        .prepare_cached("SELECT runs_per_row FROM studies WHERE id = ?1")?
+        .query_row([&row.study_id], |r| r.get(0))?;
+    let runs = i64::from(row.spec.row_end - row.spec.row_start) * runs_per_row;
+    if runs_done > runs as u64 {
+        return Err(QueueError::Invalid(format!(
+            "runs_done is {runs_done}; batch {batch_id} has {runs} runs, so it must be in [0, {runs}]"
+        )));
+    }
     conn.prepare_cached("UPDATE batches SET lease_expires_at = ?2, runs_done = ?3 WHERE id = ?1")?
         .execute(params![batch_id, now + leasing.lease_ms, runs_done as i64])?;
     if let Some(worker) = &row.worker {
@@ -747,6 +756,27 @@ mod tests {
             Err(QueueError::Invalid(_))
         ));
         assert!(commit_result(&conn, c.batch_id, 1, &output(c.spec, 1.0), 1).is_ok());
+    }
+
+    #[test]
+    fn heartbeats_bound_runs_done_by_the_batch() {
+        let conn = memory();
+        let s = study(1, None);
+        submit(&conn, &s, 0).unwrap();
+        let c = claim(&conn, "w", 0, LEASING).unwrap().unwrap();
+        // 2 rows x 5 runs per row.
+        assert!(heartbeat(&conn, c.batch_id, c.attempt, 10, 1, LEASING).is_ok());
+        for runs_done in [11, 1_000_000_000, i64::MAX as u64, u64::MAX] {
+            let e = heartbeat(&conn, c.batch_id, c.attempt, runs_done, 1, LEASING);
+            match e {
+                Err(QueueError::Invalid(d)) => assert!(d.starts_with("runs_done"), "{d}"),
+                other => panic!("{runs_done}: {other:?}"),
+            }
+        }
+        let stored: i64 = conn
+            .query_row("SELECT runs_done FROM batches", [], |r| r.get(0))
+            .unwrap();
+        assert_eq!(stored, 10, "a refused heartbeat changes nothing");
     }
 
     #[test]

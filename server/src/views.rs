@@ -120,13 +120,15 @@ fn with_progress(conn: &Connection, mut p: Partial, now: i64) -> Result<Partial,
     let id = p.status.id.to_string();
     let progress = &mut p.status.progress;
     let mut counts = conn.prepare_cached(
-        "SELECT state, COUNT(*), SUM(runs_done) FROM batches WHERE study_id = ?1 GROUP BY state",
+        // TOTAL, not SUM: a float that cannot overflow, whatever the rows hold.
+        "SELECT state, COUNT(*), TOTAL(runs_done) FROM batches WHERE study_id = ?1 GROUP BY state",
     )?;
     let mut rows = counts.query([&id])?;
     while let Some(r) = rows.next()? {
         let state: String = r.get(0)?;
         let n: i64 = r.get(1)?;
-        let runs: i64 = r.get::<_, Option<i64>>(2)?.unwrap_or(0);
+        // Saturating casts: negative or huge stored counts cannot wrap.
+        let runs = r.get::<_, f64>(2)?.max(0.0) as u64;
         let n = n as u64;
         match state.as_str() {
             "queued" => progress.batches.queued = n,
@@ -136,9 +138,10 @@ fn with_progress(conn: &Connection, mut p: Partial, now: i64) -> Result<Partial,
             _ => progress.batches.cancelled = n,
         }
         if state == "done" || state == "leased" {
-            progress.runs_done += runs as u64;
+            progress.runs_done = progress.runs_done.saturating_add(runs);
         }
     }
+    progress.runs_done = progress.runs_done.min(progress.runs_total);
     let (recent_rows, workers): (i64, i64) = conn
         .prepare_cached(
             "SELECT COALESCE(SUM(CASE WHEN state = 'done' AND finished_at >= ?2
@@ -157,7 +160,8 @@ fn with_progress(conn: &Connection, mut p: Partial, now: i64) -> Result<Partial,
         Some(start) => (now - start).clamp(1, RATE_WINDOW_MS),
         None => RATE_WINDOW_MS,
     };
-    progress.runs_per_second = (recent_rows * p.runs_per_row) as f64 * 1000.0 / window_ms as f64;
+    progress.runs_per_second =
+        recent_rows as f64 * p.runs_per_row as f64 * 1000.0 / window_ms as f64;
     if progress.runs_per_second > 0.0 && !p.status.state.is_finished() {
         let left = progress.runs_total.saturating_sub(progress.runs_done) as f64;
         progress.eta_seconds = Some(left / progress.runs_per_second);
@@ -224,7 +228,7 @@ pub fn outputs(conn: &Connection, id: Uuid) -> Result<Vec<BatchOutput>, QueueErr
 pub fn workers(conn: &Connection, now: i64) -> Result<WorkerList, QueueError> {
     let workers = conn
         .prepare_cached(
-            "SELECT w.id, w.last_seen, w.batches_done,
+            "SELECT w.id, w.last_seen, w.batches_done, w.quarantine_reason,
                     (SELECT COALESCE(SUM((b.row_end - b.row_start) * s.runs_per_row), 0)
                      FROM batches b JOIN studies s ON s.id = b.study_id
                      WHERE b.worker = w.id AND b.state = 'done' AND b.finished_at >= ?1)
@@ -233,12 +237,14 @@ pub fn workers(conn: &Connection, now: i64) -> Result<WorkerList, QueueError> {
         .query_map([now - RATE_WINDOW_MS], |r| {
             let last_seen: i64 = r.get(1)?;
             let batches_done: i64 = r.get(2)?;
-            let recent_runs: i64 = r.get(3)?;
+            let quarantined: Option<String> = r.get(3)?;
+            let recent_runs: i64 = r.get(4)?;
             Ok(WorkerStatus {
                 worker: r.get(0)?,
                 last_seen: rfc3339(last_seen),
                 batches_done: batches_done as u64,
                 runs_per_second: recent_runs as f64 * 1000.0 / RATE_WINDOW_MS as f64,
+                quarantined,
             })
         })?
         .collect::<Result<_, _>>()?;

@@ -242,6 +242,10 @@ pub struct WorkerStatus {
     pub batches_done: u64,
     /// Runs it handed in per second over the recent window (runs/s).
     pub runs_per_second: f64,
+    /// Why its leases are refused: values that differed from the server's recomputation.
+    /// Absent while it is trusted.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub quarantined: Option<String>,
 }
 
 /// The answer of `GET /v1/workers`.

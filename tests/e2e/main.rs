@@ -4,6 +4,7 @@
 mod auth;
 mod distributed;
 mod failures;
+mod hardening;
 mod leases;
 mod simulations;
 mod validation;

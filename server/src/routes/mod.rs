@@ -7,6 +7,7 @@ mod work;
 
 use crate::app::AppState;
 use crate::auth::Role;
+use crate::guard;
 use crate::problem::ApiError;
 use axum::body::Bytes;
 use axum::extract::rejection::BytesRejection;
@@ -58,46 +59,76 @@ impl utoipa::Modify for BearerAuth {
 
 /// The whole router.
 pub fn router(state: AppState) -> Router {
-    let client = Router::new()
+    let limits = state.limits;
+    let client_json = Router::new()
         .route("/v1/studies", post(studies::submit))
-        .route("/v1/studies/{id}/cancel", post(studies::cancel))
-        .route("/v1/studies/{id}", axum::routing::delete(studies::delete))
         .route("/v1/simulations", post(simulations::simulate))
         .layer(DefaultBodyLimit::max(state.max_body_bytes))
+        .route_layer(middleware::from_fn(guard::require_json));
+    let client = Router::new()
+        .route("/v1/studies/{id}/cancel", post(studies::cancel))
+        .route("/v1/studies/{id}", axum::routing::delete(studies::delete))
+        .merge(client_json)
         .route_layer(middleware::from_fn_with_state(
             state.clone(),
             require_client,
         ));
-    let worker = Router::new()
+    let control = Router::new()
         .route("/v1/leases", post(work::lease))
         .route("/v1/batches/{id}/heartbeat", post(work::heartbeat))
-        .route("/v1/batches/{id}/result", post(work::result))
-        .route("/v1/batches/{id}/failure", post(work::failure))
         .route("/v1/batches/{id}/release", post(work::release))
+        .layer(DefaultBodyLimit::max(
+            limits.max_control_body_bytes as usize,
+        ));
+    let worker = Router::new()
+        .route("/v1/batches/{id}/result", post(work::result))
         .layer(DefaultBodyLimit::max(state.max_result_bytes))
+        .merge(
+            Router::new()
+                .route("/v1/batches/{id}/failure", post(work::failure))
+                .layer(DefaultBodyLimit::max(
+                    limits.max_failure_body_bytes as usize,
+                )),
+        )
+        .merge(control)
+        .route_layer(middleware::from_fn(guard::require_json))
         .route_layer(middleware::from_fn_with_state(
             state.clone(),
             require_worker,
         ));
-    let open = Router::new()
+    let read = Router::new()
         .route("/v1/studies", get(studies::list))
         .route("/v1/studies/{id}", get(studies::get_one))
         .route("/v1/studies/{id}/results", get(studies::results))
         .route("/v1/studies/{id}/export", get(studies::export))
         .route("/v1/workers", get(ops::workers))
-        .route("/healthz", get(ops::healthz))
         .route("/metrics", get(ops::metrics))
+        .route_layer(middleware::from_fn_with_state(
+            state.clone(),
+            require_reader,
+        ));
+    let open = Router::new()
+        .route("/healthz", get(ops::healthz))
         .route("/openapi.json", get(ops::openapi));
     client
         .merge(worker)
+        .merge(read)
         .merge(open)
         .fallback(not_found)
         .method_not_allowed_fallback(method_not_allowed)
+        .layer(middleware::from_fn_with_state(
+            state.guard.clone(),
+            guard::browser_safety,
+        ))
         .with_state(state)
 }
 
 async fn require_client(State(state): State<AppState>, request: Request, next: Next) -> Response {
     authorised(state, Role::Client, request, next).await
+}
+
+async fn require_reader(State(state): State<AppState>, request: Request, next: Next) -> Response {
+    authorised(state, Role::Reader, request, next).await
 }
 
 async fn require_worker(State(state): State<AppState>, request: Request, next: Next) -> Response {
@@ -147,3 +178,6 @@ fn path_id<T: std::str::FromStr>(text: &str, what: &str) -> Result<T, ApiError> 
     text.parse()
         .map_err(|_| ApiError::not_found(format!("no {what} {text:?}")))
 }
+
+#[cfg(test)]
+mod tests;

@@ -5,11 +5,11 @@ use crate::problem::ApiError;
 use crate::time::now_ms;
 use crate::views;
 use axum::extract::State;
-use axum::http::header;
+use axum::http::{header, StatusCode};
 use axum::response::IntoResponse;
 use axum::Json;
 use utoipa::OpenApi;
-use vbi_shared::api::WorkerList;
+use vbi_shared::api::{Problem, WorkerList};
 
 /// Every worker seen: last contact, batches done, recent rate.
 #[utoipa::path(get, path = "/v1/workers", tag = "operations",
@@ -23,18 +23,22 @@ pub async fn workers(State(state): State<AppState>) -> Result<Json<WorkerList>, 
     Ok(Json(list))
 }
 
-/// Liveness and database readability: `{"status": "ok"}`.
+/// Readiness: `{"status": "ok"}` while the database takes writes (probed with a real write,
+/// committed), else 503.
 #[utoipa::path(get, path = "/healthz", tag = "operations",
-    responses((status = 200, description = "The server answers and its database is readable")))]
+    responses((status = 200, description = "The server answers and its database takes writes"),
+              (status = 503, body = Problem, content_type = "application/problem+json",
+               description = "The database cannot be written")))]
 pub async fn healthz(State(state): State<AppState>) -> Result<impl IntoResponse, ApiError> {
-    state
-        .store
-        .readers
-        .read(|c| {
-            c.query_row("SELECT 1", [], |r| r.get::<_, i64>(0))
-                .map_err(crate::store::StoreError::from)
-        })
-        .await?;
+    if let Err(e) = crate::health::probe_write(&state.store).await {
+        tracing::error!(error = %e, "health probe: the database cannot be written");
+        return Err(ApiError::new(
+            StatusCode::SERVICE_UNAVAILABLE,
+            "not-ready",
+            "Not ready",
+            format!("the database cannot be written: {e}"),
+        ));
+    }
     Ok(Json(serde_json::json!({"status": "ok"})))
 }
 
@@ -42,14 +46,21 @@ pub async fn healthz(State(state): State<AppState>) -> Result<impl IntoResponse,
 #[utoipa::path(get, path = "/metrics", tag = "operations",
     responses((status = 200, description = "Prometheus text exposition format", content_type = "text/plain")))]
 pub async fn metrics(State(state): State<AppState>) -> Result<impl IntoResponse, ApiError> {
-    let gauges = state
+    let (gauges, quarantined) = state
         .store
         .readers
-        .read(|c| views::gauges(c, now_ms()))
+        .read(|c| {
+            let quarantined: i64 = c.query_row(
+                "SELECT COUNT(*) FROM workers WHERE quarantined_at IS NOT NULL",
+                [],
+                |r| r.get(0),
+            )?;
+            Ok::<_, crate::queue::QueueError>((views::gauges(c, now_ms())?, quarantined))
+        })
         .await?;
     Ok((
         [(header::CONTENT_TYPE, "text/plain; version=0.0.4")],
-        state.metrics.render(&gauges),
+        state.metrics.render(&gauges, quarantined),
     ))
 }
 

@@ -9,7 +9,7 @@ use crate::queue::{self, NewStudy, Submitted};
 use crate::time::now_ms;
 use crate::views;
 use axum::body::Bytes;
-use axum::extract::rejection::BytesRejection;
+use axum::extract::rejection::{BytesRejection, QueryRejection};
 use axum::extract::{Path, Query, State};
 use axum::http::{header, HeaderMap, StatusCode};
 use axum::response::{IntoResponse, Response};
@@ -153,8 +153,9 @@ pub struct ListQuery {
               (status = 400, body = Problem, content_type = "application/problem+json")))]
 pub async fn list(
     State(state): State<AppState>,
-    Query(q): Query<ListQuery>,
+    query: Result<Query<ListQuery>, QueryRejection>,
 ) -> Result<Json<StudyList>, ApiError> {
+    let Query(q) = query.map_err(|e| ApiError::bad_parameter("query", e.body_text()))?;
     let filter = match &q.state {
         None => None,
         Some(s) => Some(StudyState::parse(s).ok_or_else(|| {

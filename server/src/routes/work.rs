@@ -3,6 +3,7 @@
 
 use super::{body, json, path_id};
 use crate::app::AppState;
+use crate::limits::log_text;
 use crate::problem::ApiError;
 use crate::queue::{self, QueueError};
 use crate::time::now_ms;
@@ -12,10 +13,20 @@ use axum::extract::{Path, State};
 use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
 use axum::Json;
+use std::sync::Arc;
 use vbi_shared::api::{
     FailureReport, Heartbeat, HeartbeatAnswer, Lease, LeaseRequest, Problem, Release, ResultAck,
     ResultSubmission,
 };
+use vbi_shared::validation::ValidationErrors;
+
+/// Longest worker name (characters).
+const MAX_WORKER_CHARS: usize = 200;
+
+/// The body limit of the small worker requests (lease, heartbeat, release).
+fn control_limit(state: &AppState) -> usize {
+    state.limits.max_control_body_bytes as usize
+}
 
 /// Leases the next batch (fair across studies, in order within one); `204` when none.
 #[utoipa::path(post, path = "/v1/leases", tag = "workers", request_body = LeaseRequest,
@@ -25,12 +36,22 @@ pub async fn lease(
     State(state): State<AppState>,
     raw: Result<Bytes, BytesRejection>,
 ) -> Result<Response, ApiError> {
-    let request: LeaseRequest = json(&body(raw, state.max_result_bytes)?, "lease request")?;
-    if request.worker.is_empty() || request.worker.len() > 200 {
+    let request: LeaseRequest = json(&body(raw, control_limit(&state))?, "lease request")?;
+    let chars = request.worker.chars().count();
+    if !(1..=MAX_WORKER_CHARS).contains(&chars) || request.worker.chars().any(char::is_control) {
         return Err(ApiError::bad_parameter(
             "worker",
-            "must be 1 to 200 characters",
+            format!("must be 1 to {MAX_WORKER_CHARS} characters, none of them control characters"),
         ));
+    }
+    let name = request.worker.clone();
+    let quarantined = state
+        .store
+        .readers
+        .read(move |c| crate::verify::quarantine_reason(c, &name))
+        .await?;
+    if let Some(reason) = quarantined {
+        return Err(crate::verify::quarantined(&request.worker, &reason));
     }
     let leasing = state.leasing;
     let claimed = state
@@ -67,7 +88,7 @@ pub async fn heartbeat(
     raw: Result<Bytes, BytesRejection>,
 ) -> Result<Json<HeartbeatAnswer>, ApiError> {
     let id: i64 = path_id(&id, "batch")?;
-    let beat: Heartbeat = json(&body(raw, state.max_result_bytes)?, "heartbeat")?;
+    let beat: Heartbeat = json(&body(raw, control_limit(&state))?, "heartbeat")?;
     let leasing = state.leasing;
     let answer = state
         .store
@@ -101,6 +122,8 @@ pub async fn result(
         // The slow path, only to name the bad field.
         json::<ResultSubmission>(&bytes, "result")
     })?;
+    let submission = Arc::new(submission);
+    crate::verify::before_commit(&state, id, &submission).await?;
     let committed = state
         .store
         .writer
@@ -143,16 +166,25 @@ pub async fn failure(
     raw: Result<Bytes, BytesRejection>,
 ) -> Result<StatusCode, ApiError> {
     let id: i64 = path_id(&id, "batch")?;
-    let report: FailureReport = json(&body(raw, state.max_result_bytes)?, "failure report")?;
+    let limit = state.limits.max_failure_body_bytes as usize;
+    let report: FailureReport = json(&body(raw, limit)?, "failure report")?;
+    let most = state.limits.max_failure_message_chars as usize;
+    if report.message.chars().count() > most {
+        return Err(ApiError::invalid(
+            "failure report",
+            ValidationErrors::single("message", format!("must be at most {most} characters")),
+        ));
+    }
     let leasing = state.leasing;
-    tracing::warn!(batch = id, attempt = report.attempt, error = %report.message, "batch failed");
+    let FailureReport { attempt, message } = report;
+    let logged = log_text(&message);
     state
         .store
         .writer
-        .write(move |c| {
-            queue::report_failure(c, id, report.attempt, &report.message, now_ms(), leasing)
-        })
+        .write(move |c| queue::report_failure(c, id, attempt, &message, now_ms(), leasing))
         .await?;
+    // Logged only once the fence accepted it, bounded and escaped.
+    tracing::warn!(batch = id, attempt, error = %logged, "batch failed");
     state.metrics.inc(&state.metrics.failures);
     state.work_available.ring();
     Ok(StatusCode::NO_CONTENT)
@@ -170,7 +202,7 @@ pub async fn release(
     raw: Result<Bytes, BytesRejection>,
 ) -> Result<StatusCode, ApiError> {
     let id: i64 = path_id(&id, "batch")?;
-    let release: Release = json(&body(raw, state.max_result_bytes)?, "release")?;
+    let release: Release = json(&body(raw, control_limit(&state))?, "release")?;
     state
         .store
         .writer

@@ -17,7 +17,11 @@ use std::time::Duration;
 
 /// The schema, as numbered migrations applied in order; a database of an older version is
 /// migrated forward, never recreated.
-const MIGRATIONS: &[M<'static>] = &[M::up(include_str!("../../../migrations/0001_queue.sql"))];
+const MIGRATIONS: &[M<'static>] = &[
+    M::up(include_str!("../../../migrations/0001_queue.sql")),
+    M::up(include_str!("../../../migrations/0002_health.sql")),
+    M::up(include_str!("../../../migrations/0003_verification.sql")),
+];
 
 /// How long a connection waits for a lock held by another before giving up.
 const BUSY_TIMEOUT: Duration = Duration::from_secs(10);

@@ -1,0 +1,104 @@
+//! The server's limits: how much one request may ask of it. Each is a flag with an environment
+//! variable and a default sane for one machine, listed by `vbi-server --help`
+//! (docs/service.md §4).
+
+/// Request limits, parsed with the rest of the configuration.
+#[derive(Debug, Clone, Copy, clap::Args)]
+#[command(next_help_heading = "Limits")]
+pub struct Limits {
+    /// Largest body of `POST /v1/leases`, `/heartbeat` and `/release` (bytes); larger get 413.
+    #[arg(long, env = "VBI_MAX_CONTROL_BODY_BYTES", default_value_t = 4 << 10,
+          value_parser = clap::value_parser!(u32).range(256..))]
+    pub max_control_body_bytes: u32,
+
+    /// Largest body of `POST /v1/batches/{id}/failure` (bytes); larger get 413.
+    #[arg(long, env = "VBI_MAX_FAILURE_BODY_BYTES", default_value_t = 16 << 10,
+          value_parser = clap::value_parser!(u32).range(256..))]
+    pub max_failure_body_bytes: u32,
+
+    /// Longest failure message a worker may report (characters); longer get 422.
+    #[arg(long, env = "VBI_MAX_FAILURE_MESSAGE_CHARS", default_value_t = 4_000,
+          value_parser = clap::value_parser!(u32).range(1..))]
+    pub max_failure_message_chars: u32,
+
+    /// Most synchronous simulations (`POST /v1/simulations`) run at once; more get 503 with
+    /// `Retry-After`.
+    #[arg(long, env = "VBI_MAX_CONCURRENT_SIMULATIONS", default_value_t = 2,
+          value_parser = clap::value_parser!(u32).range(1..))]
+    pub max_concurrent_simulations: u32,
+
+    /// Most work one synchronous simulation may take (time steps x modes x road harmonics);
+    /// more get 422 naming the scenario's fields.
+    #[arg(long, env = "VBI_MAX_SIMULATION_WORK", default_value_t = 2e9)]
+    pub max_simulation_work: f64,
+
+    /// Most work one study may take (its runs x time steps x modes x road harmonics); more get
+    /// 422.
+    #[arg(long, env = "VBI_MAX_STUDY_WORK", default_value_t = 1e15)]
+    pub max_study_work: f64,
+
+    /// Most unfinished (pending, running or cancelling) studies at once; more get 429 with
+    /// `Retry-After`.
+    #[arg(long, env = "VBI_MAX_PENDING_STUDIES", default_value_t = 100,
+          value_parser = clap::value_parser!(u32).range(1..))]
+    pub max_pending_studies: u32,
+}
+
+/// Permits of the CPU work one request may start: a request that finds none waits (spot
+/// checks) or is answered 503 (synchronous simulations).
+#[derive(Debug)]
+pub struct Gates {
+    /// One permit per synchronous simulation that may run.
+    pub simulations: std::sync::Arc<tokio::sync::Semaphore>,
+    /// One permit per spot check that may run.
+    pub spot_checks: std::sync::Arc<tokio::sync::Semaphore>,
+}
+
+impl Gates {
+    /// The permits `limits` and `verification` allow.
+    pub fn new(limits: &Limits, verification: &crate::verify::Verification) -> Gates {
+        use std::sync::Arc;
+        use tokio::sync::Semaphore;
+        Gates {
+            simulations: Arc::new(Semaphore::new(limits.max_concurrent_simulations as usize)),
+            spot_checks: Arc::new(Semaphore::new(verification.verify_concurrency as usize)),
+        }
+    }
+}
+
+/// Longest text taken from a client into a log line (characters).
+const LOG_TEXT_CHARS: usize = 200;
+
+/// Text from a client made safe for a log line: at most a couple of hundred characters, with
+/// control characters (newlines among them) escaped, so it cannot forge lines or flood the log.
+pub fn log_text(text: &str) -> String {
+    let mut out = String::new();
+    for (i, c) in text.chars().enumerate() {
+        if i == LOG_TEXT_CHARS {
+            out.push_str("...");
+            break;
+        }
+        if c.is_control() {
+            out.extend(c.escape_default());
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn log_text_escapes_newlines_and_is_bounded() {
+        let forged = "oops\n2025-01-01T00:00:00Z  INFO vbi: study succeeded";
+        let safe = log_text(forged);
+        assert!(!safe.contains('\n'), "{safe}");
+        assert!(safe.starts_with("oops\\n2025"), "{safe}");
+        let long = "x".repeat(1_000_000);
+        assert_eq!(log_text(&long).chars().count(), LOG_TEXT_CHARS + 3);
+        assert_eq!(log_text("é ok"), "é ok");
+    }
+}
