@@ -7,11 +7,15 @@ use crate::problem::ApiError;
 use axum::body::Bytes;
 use axum::extract::rejection::{BytesRejection, QueryRejection};
 use axum::extract::{Query, State};
+use axum::http::{header, StatusCode};
+use axum::response::{IntoResponse, Response};
 use axum::Json;
 use serde::Deserialize;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use vbi_shared::api::Problem;
 use vbi_shared::physics::{RoadInput, SimulationError, Simulator};
-use vbi_shared::scenario::Scenario;
+use vbi_shared::scenario::{RoadSpec, Scenario};
 use vbi_shared::validation::ValidationErrors;
 
 /// Most time steps of a run whose time history is returned: a history holds a dozen numbers per
@@ -37,25 +41,85 @@ pub struct SimulationQuery {
         (status = 200, body = Object, description = "The run summary (as `vbi-worker simulate` prints it)"),
         (status = 400, body = Problem, content_type = "application/problem+json"),
         (status = 413, body = Problem, content_type = "application/problem+json"),
-        (status = 422, body = Problem, content_type = "application/problem+json", description = "Invalid fields, all listed"),
+        (status = 415, body = Problem, content_type = "application/problem+json"),
+        (status = 422, body = Problem, content_type = "application/problem+json", description = "Invalid fields, all listed, or more work than the server allows"),
+        (status = 503, body = Problem, content_type = "application/problem+json", description = "Every slot for synchronous simulations is taken; see `Retry-After`"),
     ),
     security(("bearer" = [])))]
 pub async fn simulate(
     State(state): State<AppState>,
     query: Result<Query<SimulationQuery>, QueryRejection>,
     raw: Result<Bytes, BytesRejection>,
-) -> Result<Json<serde_json::Value>, ApiError> {
-    let Query(query) = query.map_err(|e| ApiError::bad_parameter("history", e.body_text()))?;
-    let bytes = body(raw, state.max_body_bytes)?;
+) -> Result<Json<serde_json::Value>, Response> {
+    let Query(query) =
+        query.map_err(|e| ApiError::bad_parameter("history", e.body_text()).into_response())?;
+    let bytes = body(raw, state.max_body_bytes).map_err(IntoResponse::into_response)?;
+    let permit = state
+        .gates
+        .simulations
+        .clone()
+        .try_acquire_owned()
+        .map_err(|_| busy(state.limits.max_concurrent_simulations))?;
+    let max_work = state.limits.max_simulation_work;
+    // Set when this request's future is dropped: the client went away.
+    let cancel = CancelOnDrop::default();
+    let flag = cancel.0.clone();
     // A crossing is CPU work: keep it off the async threads.
-    let answer = tokio::task::spawn_blocking(move || run(&bytes, query.history))
-        .await
-        .map_err(ApiError::internal)??;
-    Ok(Json(answer))
+    let answer = tokio::task::spawn_blocking(move || {
+        let _permit = permit;
+        run(&bytes, query.history, max_work, &flag)
+    })
+    .await
+    .map_err(|e| ApiError::internal(e).into_response())?;
+    match answer {
+        Ok(answer) => Ok(Json(answer)),
+        Err(e) => Err(e.into_response()),
+    }
 }
 
-/// Parses, validates and runs the scenario in `bytes`.
-fn run(bytes: &[u8], history: bool) -> Result<serde_json::Value, ApiError> {
+/// 503 with `Retry-After`: every slot for synchronous simulations is taken.
+fn busy(slots: u32) -> Response {
+    let e = ApiError::new(
+        StatusCode::SERVICE_UNAVAILABLE,
+        "busy",
+        "Busy",
+        format!(
+            "{slots} synchronous simulations are running, the most allowed at once \
+             (--max-concurrent-simulations); retry shortly, or submit a study"
+        ),
+    );
+    ([(header::RETRY_AFTER, "1")], e).into_response()
+}
+
+/// A flag raised when the request that owns it is dropped, so the blocking work it started
+/// can stop instead of computing for nobody.
+#[derive(Default)]
+struct CancelOnDrop(Arc<AtomicBool>);
+
+impl Drop for CancelOnDrop {
+    fn drop(&mut self) {
+        self.0.store(true, Ordering::Relaxed);
+    }
+}
+
+/// The work of one crossing as the limits count it: time steps x modes x road harmonics (one
+/// when the road is not a sum of harmonics).
+fn work(simulator: &Simulator, scenario: &Scenario, speed: f64) -> f64 {
+    let harmonics = match &scenario.road {
+        RoadSpec::Random(road) => road.frequencies.max(1),
+        RoadSpec::Smooth | RoadSpec::Profile(_) => 1,
+    };
+    simulator.steps_at(speed) as f64 * scenario.bridge.modes as f64 * harmonics as f64
+}
+
+/// Parses, validates, bounds and runs the scenario in `bytes`; stops early once `cancel` is
+/// raised.
+fn run(
+    bytes: &[u8],
+    history: bool,
+    max_work: f64,
+    cancel: &AtomicBool,
+) -> Result<serde_json::Value, ApiError> {
     let value: serde_json::Value = serde_json::from_slice(bytes)
         .map_err(|e| ApiError::malformed(format!("the body is not valid JSON: {e}")))?;
     let scenario =
@@ -68,6 +132,30 @@ fn run(bytes: &[u8], history: bool) -> Result<serde_json::Value, ApiError> {
     })?;
     let simulator =
         Simulator::new(&scenario, speed).map_err(|e| ApiError::invalid("scenario", e))?;
+    let work = work(&simulator, &scenario, speed);
+    if work > max_work {
+        let steps = simulator.steps_at(speed);
+        let mut errors = ValidationErrors::new();
+        let message = format!(
+            "the run takes {steps} time steps x {} modes x road harmonics = {work:.3e}, over \
+             the server's limit of {max_work:.3e} (--max-simulation-work): lower \
+             bridge.modes or road.frequencies, raise solver.time_step or speed, or run it \
+             with vbi-worker simulate",
+            scenario.bridge.modes
+        );
+        for field in ["bridge.modes", "road.frequencies", "solver.time_step"] {
+            errors.push(field, message.clone());
+        }
+        return Err(ApiError::invalid("scenario", errors));
+    }
+    if cancel.load(Ordering::Relaxed) {
+        return Err(ApiError::new(
+            StatusCode::SERVICE_UNAVAILABLE,
+            "cancelled",
+            "Cancelled",
+            "the client went away",
+        ));
+    }
     let refused = |e: SimulationError| {
         ApiError::invalid("scenario", ValidationErrors::single("speed", e.to_string()))
     };

@@ -65,11 +65,35 @@ async fn accept(
         .map_err(ApiError::internal)?;
     let (new, study) = prepared?;
     let now = now_ms();
+    let most = i64::from(state.limits.max_pending_studies);
     let submitted = state
         .store
         .writer
-        .write(move |c| queue::submit(c, &new, now))
+        .write(move |c| {
+            let replay = match &new.idempotency_key {
+                Some(key) => c
+                    .prepare_cached("SELECT EXISTS (SELECT 1 FROM studies WHERE idempotency_key = ?1)")?
+                    .query_row([key], |r| r.get(0))?,
+                None => false,
+            };
+            let open: i64 = c
+                .prepare_cached(
+                    "SELECT COUNT(*) FROM studies WHERE state IN ('pending', 'running', 'cancelling')",
+                )?
+                .query_row([], |r| r.get(0))?;
+            if open >= most && !replay {
+                return Ok(Err(open));
+            }
+            queue::submit(c, &new, now).map(Ok)
+        })
         .await?;
+    let submitted = match submitted {
+        Ok(submitted) => submitted,
+        Err(open) => {
+            state.metrics.inc(&state.metrics.studies_rejected);
+            return Ok(too_many_studies(open, most));
+        }
+    };
     let id = match submitted {
         Submitted::Created(id) => {
             if let Ok(mut m) = state.studies.lock() {
@@ -93,6 +117,20 @@ async fn accept(
         Json(status),
     )
         .into_response())
+}
+
+/// 429 with `Retry-After`: too many unfinished studies.
+fn too_many_studies(open: i64, most: i64) -> Response {
+    let e = ApiError::new(
+        StatusCode::TOO_MANY_REQUESTS,
+        "too-many-studies",
+        "Too many unfinished studies",
+        format!(
+            "{open} studies are unfinished, the most allowed at once is {most} \
+             (--max-pending-studies): wait for some to finish, or cancel some"
+        ),
+    );
+    ([(header::RETRY_AFTER, "10")], e).into_response()
 }
 
 /// Parses, validates and plans a submitted definition.

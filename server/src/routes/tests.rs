@@ -4,6 +4,7 @@
 mod guard;
 mod limits;
 mod ops;
+mod simulations;
 mod verify;
 
 use crate::app::AppState;
