@@ -157,7 +157,8 @@ fn run(
         ));
     }
     let refused = |e: SimulationError| {
-        ApiError::invalid("scenario", ValidationErrors::single("speed", e.to_string()))
+        let field = e.field().unwrap_or_default();
+        ApiError::invalid("scenario", ValidationErrors::single(field, e.to_string()))
     };
     if !history {
         let summary = simulator
