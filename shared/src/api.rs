@@ -124,8 +124,9 @@ pub struct StudyStatus {
     pub finished_at: Option<String>,
     /// Why it failed, for a person.
     pub error: Option<String>,
-    /// The definition as submitted.
-    #[cfg_attr(feature = "openapi", schema(value_type = Object))]
+    /// The definition as submitted; left out of list pages unless `view=full` is asked.
+    #[cfg_attr(feature = "openapi", schema(value_type = Option<Object>))]
+    #[serde(default, skip_serializing_if = "serde_json::Value::is_null")]
     pub definition: serde_json::Value,
 }
 

@@ -4,6 +4,7 @@
 mod auth;
 mod distributed;
 mod failures;
+mod fuzz;
 mod hardening;
 mod leases;
 mod simulations;

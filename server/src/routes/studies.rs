@@ -183,6 +183,8 @@ pub struct ListQuery {
     page_size: Option<String>,
     /// The `next_page_token` of the previous page.
     page_token: Option<String>,
+    /// `summary` (default: without definitions) or `full` (with each study's definition).
+    view: Option<String>,
 }
 
 /// Lists studies, newest first, optionally of one state, a page at a time.
@@ -225,11 +227,21 @@ pub async fn list(
             )
         })?),
     };
-    let page = state
+    let full = match q.view.as_deref() {
+        None | Some("summary") => false,
+        Some("full") => true,
+        Some(_) => return Err(ApiError::bad_parameter("view", "must be summary or full")),
+    };
+    let mut page = state
         .store
         .readers
         .read(move |c| views::list(c, filter, after, limit, now_ms()))
         .await?;
+    if !full {
+        for study in &mut page.studies {
+            study.definition = serde_json::Value::Null;
+        }
+    }
     Ok(Json(page))
 }
 

@@ -30,7 +30,12 @@ fn control_limit(state: &AppState) -> usize {
 
 /// Leases the next batch (fair across studies, in order within one); `204` when none.
 #[utoipa::path(post, path = "/v1/leases", tag = "workers", request_body = LeaseRequest,
-    responses((status = 200, body = Lease), (status = 204, description = "No work now")),
+    responses((status = 200, body = Lease), (status = 204, description = "No work now"),
+              (status = 400, body = Problem, content_type = "application/problem+json", description = "Malformed JSON or a bad parameter"),
+              (status = 403, body = Problem, content_type = "application/problem+json", description = "Quarantined worker, or the wrong token"),
+              (status = 413, body = Problem, content_type = "application/problem+json", description = "Body over the route's limit"),
+              (status = 415, body = Problem, content_type = "application/problem+json", description = "Not `Content-Type: application/json`"),
+              (status = 422, body = Problem, content_type = "application/problem+json", description = "A field out of range, named")),
     security(("bearer" = [])))]
 pub async fn lease(
     State(state): State<AppState>,
@@ -80,7 +85,12 @@ pub async fn lease(
 #[utoipa::path(post, path = "/v1/batches/{id}/heartbeat", tag = "workers", request_body = Heartbeat,
     params(("id" = i64, Path, description = "Batch id")),
     responses((status = 200, body = HeartbeatAnswer),
-              (status = 409, body = Problem, content_type = "application/problem+json", description = "Stale attempt or expired lease")),
+              (status = 400, body = Problem, content_type = "application/problem+json", description = "Malformed JSON or a bad parameter"),
+              (status = 404, body = Problem, content_type = "application/problem+json", description = "No such batch"),
+              (status = 409, body = Problem, content_type = "application/problem+json", description = "Stale attempt or expired lease"),
+              (status = 413, body = Problem, content_type = "application/problem+json", description = "Body over the route's limit"),
+              (status = 415, body = Problem, content_type = "application/problem+json", description = "Not `Content-Type: application/json`"),
+              (status = 422, body = Problem, content_type = "application/problem+json", description = "A field out of range, named")),
     security(("bearer" = [])))]
 pub async fn heartbeat(
     State(state): State<AppState>,
@@ -108,8 +118,13 @@ pub async fn heartbeat(
 #[utoipa::path(post, path = "/v1/batches/{id}/result", tag = "workers", request_body = ResultSubmission,
     params(("id" = i64, Path, description = "Batch id")),
     responses((status = 200, body = ResultAck),
+              (status = 400, body = Problem, content_type = "application/problem+json", description = "Malformed JSON or a bad parameter"),
+              (status = 403, body = Problem, content_type = "application/problem+json", description = "Quarantined worker, or the wrong token"),
+              (status = 404, body = Problem, content_type = "application/problem+json", description = "No such batch"),
               (status = 409, body = Problem, content_type = "application/problem+json", description = "Stale attempt or expired lease"),
-              (status = 422, body = Problem, content_type = "application/problem+json", description = "Wrong shape, or a different result for a committed attempt")),
+              (status = 413, body = Problem, content_type = "application/problem+json", description = "Body over the route's limit"),
+              (status = 415, body = Problem, content_type = "application/problem+json", description = "Not `Content-Type: application/json`"),
+              (status = 422, body = Problem, content_type = "application/problem+json", description = "Wrong shape, a different result for a committed attempt, or values that differ from the server's recomputation")),
     security(("bearer" = [])))]
 pub async fn result(
     State(state): State<AppState>,
@@ -158,7 +173,12 @@ pub async fn result(
 #[utoipa::path(post, path = "/v1/batches/{id}/failure", tag = "workers", request_body = FailureReport,
     params(("id" = i64, Path, description = "Batch id")),
     responses((status = 204, description = "Recorded"),
-              (status = 409, body = Problem, content_type = "application/problem+json")),
+              (status = 400, body = Problem, content_type = "application/problem+json", description = "Malformed JSON or a bad parameter"),
+              (status = 404, body = Problem, content_type = "application/problem+json", description = "No such batch"),
+              (status = 409, body = Problem, content_type = "application/problem+json", description = "Stale attempt or expired lease"),
+              (status = 413, body = Problem, content_type = "application/problem+json", description = "Body over the route's limit"),
+              (status = 415, body = Problem, content_type = "application/problem+json", description = "Not `Content-Type: application/json`"),
+              (status = 422, body = Problem, content_type = "application/problem+json", description = "A field out of range, named")),
     security(("bearer" = [])))]
 pub async fn failure(
     State(state): State<AppState>,
@@ -194,7 +214,12 @@ pub async fn failure(
 #[utoipa::path(post, path = "/v1/batches/{id}/release", tag = "workers", request_body = Release,
     params(("id" = i64, Path, description = "Batch id")),
     responses((status = 204, description = "Released"),
-              (status = 409, body = Problem, content_type = "application/problem+json")),
+              (status = 400, body = Problem, content_type = "application/problem+json", description = "Malformed JSON or a bad parameter"),
+              (status = 404, body = Problem, content_type = "application/problem+json", description = "No such batch"),
+              (status = 409, body = Problem, content_type = "application/problem+json", description = "Stale attempt or expired lease"),
+              (status = 413, body = Problem, content_type = "application/problem+json", description = "Body over the route's limit"),
+              (status = 415, body = Problem, content_type = "application/problem+json", description = "Not `Content-Type: application/json`"),
+              (status = 422, body = Problem, content_type = "application/problem+json", description = "A field out of range, named")),
     security(("bearer" = [])))]
 pub async fn release(
     State(state): State<AppState>,

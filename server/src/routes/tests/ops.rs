@@ -70,3 +70,25 @@ async fn reads_need_the_client_or_read_token_once_tokens_are_set() {
         .await;
     a.problem(StatusCode::FORBIDDEN);
 }
+
+#[tokio::test]
+async fn list_pages_leave_definitions_out_unless_asked() {
+    let app = TestApp::new(&[]);
+    let id = app.submit_ishigami(8).await;
+    let summary = app.get("/v1/studies").await.json();
+    assert_eq!(summary["studies"][0]["id"], id.as_str());
+    assert!(
+        summary["studies"][0].get("definition").is_none(),
+        "{summary}"
+    );
+    let full = app.get("/v1/studies?view=full").await.json();
+    assert_eq!(full["studies"][0]["definition"]["samples"], 8);
+    let one = app.get(&format!("/v1/studies/{id}")).await.json();
+    assert_eq!(
+        one["definition"]["samples"], 8,
+        "a single study keeps its definition"
+    );
+    app.get("/v1/studies?view=all")
+        .await
+        .problem(StatusCode::BAD_REQUEST);
+}
