@@ -2,9 +2,8 @@
 //! the HTTP server with its background tasks (reaper, aggregator, embedded workers) until
 //! shutdown, joining every one of them before it returns.
 
-use crate::auth::Tokens;
 use crate::config::Config;
-use crate::queue::{Leasing, QueueError};
+use crate::queue::QueueError;
 use crate::state::AppState;
 use crate::store::{Store, StoreError};
 use crate::{aggregate, local_workers, queue, routes, time};
@@ -26,33 +25,15 @@ pub struct Application {
 impl Application {
     /// Checks the tokens, opens the database and binds the listener of `config`.
     pub async fn build(config: Config) -> anyhow::Result<Application> {
-        let tokens = Tokens {
-            client: crate::config::token(&config.client_token, &config.client_token_file)?,
-            worker: crate::config::token(&config.worker_token, &config.worker_token_file)?,
-        };
-        if !config.listen.ip().is_loopback() && !tokens.complete() {
-            anyhow::bail!(
-                "refusing to listen on {} without tokens: beyond loopback both --client-token \
-                 and --worker-token (or their files or VBI_CLIENT_TOKEN / VBI_WORKER_TOKEN) are \
-                 required",
-                config.listen
-            );
-        }
         let store = Store::open(&config.database, config.synchronous)?;
-        let leasing = Leasing {
-            lease_ms: (config.lease_seconds * 1000.0).round() as i64,
-            max_attempts: config.max_attempts,
-        };
-        let state = AppState::new(
-            store,
-            leasing,
-            tokens,
-            config.rows_per_batch,
-            config.max_body_bytes,
-            config.max_result_bytes,
-        );
         let listener = TcpListener::bind(config.listen).await?;
         let address = listener.local_addr()?;
+        let state = AppState::new(&config, store, address)?;
+        if let Err(e) = crate::health::probe_write(&state.store).await {
+            tracing::error!(error = %e, database = %config.database.display(),
+                            "the database cannot be written: /healthz answers 503 and every \
+                             change is refused until it can");
+        }
         let local_workers = config.local_workers.unwrap_or_else(|| {
             std::thread::available_parallelism()
                 .map(|n| n.get())

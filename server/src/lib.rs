@@ -14,7 +14,11 @@
 mod aggregate;
 mod app;
 mod auth;
+pub mod backup;
 pub mod config;
+mod guard;
+mod health;
+mod limits;
 mod local_workers;
 mod metrics;
 mod problem;
@@ -23,6 +27,7 @@ mod routes;
 mod state;
 mod store;
 mod time;
+mod verify;
 mod views;
 
 pub use app::{shutdown_signal, Application};

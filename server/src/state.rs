@@ -2,9 +2,14 @@
 //! may be available, a study may be complete, shutdown has begun.
 
 use crate::auth::Tokens;
+use crate::config::Config;
+use crate::guard::Guard;
+use crate::limits::{Gates, Limits};
 use crate::metrics::Metrics;
 use crate::queue::Leasing;
 use crate::store::Store;
+use crate::verify::Verification;
+use std::net::SocketAddr;
 use std::sync::{Arc, Condvar, Mutex, PoisonError};
 use std::time::Duration;
 use tokio::sync::Notify;
@@ -24,7 +29,7 @@ pub(crate) struct AppState {
     pub(crate) store: Store,
     /// Lease length and attempts.
     pub(crate) leasing: Leasing,
-    /// Client and worker tokens.
+    /// Client, worker and read tokens.
     pub(crate) tokens: Arc<Tokens>,
     /// Base rows per batch, when the operator fixed it.
     pub(crate) rows_per_batch: Option<u32>,
@@ -32,6 +37,14 @@ pub(crate) struct AppState {
     pub(crate) max_body_bytes: usize,
     /// Body limit of worker results (bytes).
     pub(crate) max_result_bytes: usize,
+    /// What one request may ask.
+    pub(crate) limits: Limits,
+    /// Allowed hosts and origins.
+    pub(crate) guard: Arc<Guard>,
+    /// How often handed-in results are recomputed.
+    pub(crate) verification: Verification,
+    /// Permits of the work that runs on blocking threads for one request.
+    pub(crate) gates: Arc<Gates>,
     /// Parsed studies, by id, so a definition is validated once per process.
     pub(crate) studies: Arc<StudyCache>,
     /// What background tasks wait for.
@@ -41,26 +54,44 @@ pub(crate) struct AppState {
 }
 
 impl AppState {
-    /// State over `store` with fresh caches, events and counters.
+    /// The state of a server on `store` listening on `address`: tokens read and checked, limits
+    /// and browser guard from `config`, fresh caches, events and counters.
     pub(crate) fn new(
+        config: &Config,
         store: Store,
-        leasing: Leasing,
-        tokens: Tokens,
-        rows_per_batch: Option<u32>,
-        max_body_bytes: usize,
-        max_result_bytes: usize,
-    ) -> AppState {
-        AppState {
+        address: SocketAddr,
+    ) -> anyhow::Result<AppState> {
+        let tokens = Tokens::from_config(config)?;
+        if !config.listen.ip().is_loopback() && !tokens.complete() {
+            anyhow::bail!(
+                "refusing to listen on {} without tokens: beyond loopback both --client-token \
+                 and --worker-token (or their files or VBI_CLIENT_TOKEN / VBI_WORKER_TOKEN) are \
+                 required",
+                config.listen
+            );
+        }
+        Ok(AppState {
             store,
-            leasing,
+            leasing: Leasing {
+                lease_ms: (config.lease_seconds * 1000.0).round() as i64,
+                max_attempts: config.max_attempts,
+            },
             tokens: Arc::new(tokens),
-            rows_per_batch,
-            max_body_bytes,
-            max_result_bytes,
+            rows_per_batch: config.rows_per_batch,
+            max_body_bytes: config.max_body_bytes,
+            max_result_bytes: config.max_result_bytes,
+            limits: config.limits,
+            guard: Arc::new(Guard::new(
+                &config.allowed_hosts,
+                &config.allowed_origins,
+                address,
+            )),
+            verification: config.verification,
+            gates: Arc::new(Gates::new(&config.limits, &config.verification)),
             studies: Arc::new(StudyCache::new(CACHED_STUDIES)),
             events: Arc::default(),
             metrics: Arc::default(),
-        }
+        })
     }
 
     /// The parsed study of a stored definition (cached).

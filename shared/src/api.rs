@@ -124,8 +124,9 @@ pub struct StudyStatus {
     pub finished_at: Option<String>,
     /// Why it failed, for a person.
     pub error: Option<String>,
-    /// The definition as submitted.
-    #[cfg_attr(feature = "openapi", schema(value_type = Object))]
+    /// The definition as submitted; left out of list pages unless `view=full` is asked.
+    #[cfg_attr(feature = "openapi", schema(value_type = Option<Object>))]
+    #[serde(default, skip_serializing_if = "serde_json::Value::is_null")]
     pub definition: serde_json::Value,
 }
 
@@ -242,6 +243,10 @@ pub struct WorkerStatus {
     pub batches_done: u64,
     /// Runs it handed in per second over the recent window (runs/s).
     pub runs_per_second: f64,
+    /// Why its leases are refused: values that differed from the server's recomputation.
+    /// Absent while it is trusted.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub quarantined: Option<String>,
 }
 
 /// The answer of `GET /v1/workers`.

@@ -9,6 +9,8 @@ mod container;
 mod deploy_kit;
 mod distributed;
 mod failures;
+mod fuzz;
+mod hardening;
 mod manifests;
 mod netns;
 mod simulations;

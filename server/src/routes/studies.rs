@@ -9,7 +9,7 @@ use crate::state::AppState;
 use crate::time::now_ms;
 use crate::views;
 use axum::body::Bytes;
-use axum::extract::rejection::BytesRejection;
+use axum::extract::rejection::{BytesRejection, QueryRejection};
 use axum::extract::{Path, Query, State};
 use axum::http::{header, HeaderMap, StatusCode};
 use axum::response::{IntoResponse, Response};
@@ -65,11 +65,35 @@ async fn accept(
         .map_err(ApiError::internal)?;
     let (new, study) = prepared?;
     let now = now_ms();
+    let most = i64::from(state.limits.max_pending_studies);
     let submitted = state
         .store
         .writer
-        .write(move |c| queue::submit(c, &new, now))
+        .write(move |c| {
+            let replay = match &new.idempotency_key {
+                Some(key) => c
+                    .prepare_cached("SELECT EXISTS (SELECT 1 FROM studies WHERE idempotency_key = ?1)")?
+                    .query_row([key], |r| r.get(0))?,
+                None => false,
+            };
+            let open: i64 = c
+                .prepare_cached(
+                    "SELECT COUNT(*) FROM studies WHERE state IN ('pending', 'running', 'cancelling')",
+                )?
+                .query_row([], |r| r.get(0))?;
+            if open >= most && !replay {
+                return Ok(Err(open));
+            }
+            queue::submit(c, &new, now).map(Ok)
+        })
         .await?;
+    let submitted = match submitted {
+        Ok(submitted) => submitted,
+        Err(open) => {
+            state.metrics.inc(&state.metrics.studies_rejected);
+            return Ok(too_many_studies(open, most));
+        }
+    };
     let id = match submitted {
         Submitted::Created(id) => {
             state.studies.insert(id, study.into());
@@ -91,6 +115,20 @@ async fn accept(
         Json(status),
     )
         .into_response())
+}
+
+/// 429 with `Retry-After`: too many unfinished studies.
+fn too_many_studies(open: i64, most: i64) -> Response {
+    let e = ApiError::new(
+        StatusCode::TOO_MANY_REQUESTS,
+        "too-many-studies",
+        "Too many unfinished studies",
+        format!(
+            "{open} studies are unfinished, the most allowed at once is {most} \
+             (--max-pending-studies): wait for some to finish, or cancel some"
+        ),
+    );
+    ([(header::RETRY_AFTER, "10")], e).into_response()
 }
 
 /// Parses, validates and plans a submitted definition.
@@ -143,6 +181,8 @@ pub struct ListQuery {
     page_size: Option<String>,
     /// The `next_page_token` of the previous page.
     page_token: Option<String>,
+    /// `summary` (default: without definitions) or `full` (with each study's definition).
+    view: Option<String>,
 }
 
 /// Lists studies, newest first, optionally of one state, a page at a time.
@@ -151,8 +191,9 @@ pub struct ListQuery {
               (status = 400, body = Problem, content_type = "application/problem+json")))]
 pub async fn list(
     State(state): State<AppState>,
-    Query(q): Query<ListQuery>,
+    query: Result<Query<ListQuery>, QueryRejection>,
 ) -> Result<Json<StudyList>, ApiError> {
+    let Query(q) = query.map_err(|e| ApiError::bad_parameter("query", e.body_text()))?;
     let filter = match &q.state {
         None => None,
         Some(s) => Some(StudyState::parse(s).ok_or_else(|| {
@@ -184,11 +225,21 @@ pub async fn list(
             )
         })?),
     };
-    let page = state
+    let full = match q.view.as_deref() {
+        None | Some("summary") => false,
+        Some("full") => true,
+        Some(_) => return Err(ApiError::bad_parameter("view", "must be summary or full")),
+    };
+    let mut page = state
         .store
         .readers
         .read(move |c| views::list(c, filter, after, limit, now_ms()))
         .await?;
+    if !full {
+        for study in &mut page.studies {
+            study.definition = serde_json::Value::Null;
+        }
+    }
     Ok(Json(page))
 }
 

@@ -2,6 +2,7 @@
 //! it back. Every request after the lease is fenced by the lease's attempt.
 
 use super::{body, json, path_id};
+use crate::limits::log_text;
 use crate::problem::ApiError;
 use crate::queue::{self, QueueError};
 use crate::state::AppState;
@@ -12,25 +13,50 @@ use axum::extract::{Path, State};
 use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
 use axum::Json;
+use std::sync::Arc;
 use vbi_shared::api::{
     FailureReport, Heartbeat, HeartbeatAnswer, Lease, LeaseRequest, Problem, Release, ResultAck,
     ResultSubmission,
 };
+use vbi_shared::validation::ValidationErrors;
+
+/// Longest worker name (characters).
+const MAX_WORKER_CHARS: usize = 200;
+
+/// The body limit of the small worker requests (lease, heartbeat, release).
+fn control_limit(state: &AppState) -> usize {
+    state.limits.max_control_body_bytes as usize
+}
 
 /// Leases the next batch (fair across studies, in order within one); `204` when none.
 #[utoipa::path(post, path = "/v1/leases", tag = "workers", request_body = LeaseRequest,
-    responses((status = 200, body = Lease), (status = 204, description = "No work now")),
+    responses((status = 200, body = Lease), (status = 204, description = "No work now"),
+              (status = 400, body = Problem, content_type = "application/problem+json", description = "Malformed JSON or a bad parameter"),
+              (status = 403, body = Problem, content_type = "application/problem+json", description = "Quarantined worker, or the wrong token"),
+              (status = 413, body = Problem, content_type = "application/problem+json", description = "Body over the route's limit"),
+              (status = 415, body = Problem, content_type = "application/problem+json", description = "Not `Content-Type: application/json`"),
+              (status = 422, body = Problem, content_type = "application/problem+json", description = "A field out of range, named")),
     security(("bearer" = [])))]
 pub async fn lease(
     State(state): State<AppState>,
     raw: Result<Bytes, BytesRejection>,
 ) -> Result<Response, ApiError> {
-    let request: LeaseRequest = json(&body(raw, state.max_result_bytes)?, "lease request")?;
-    if request.worker.is_empty() || request.worker.len() > 200 {
+    let request: LeaseRequest = json(&body(raw, control_limit(&state))?, "lease request")?;
+    let chars = request.worker.chars().count();
+    if !(1..=MAX_WORKER_CHARS).contains(&chars) || request.worker.chars().any(char::is_control) {
         return Err(ApiError::bad_parameter(
             "worker",
-            "must be 1 to 200 characters",
+            format!("must be 1 to {MAX_WORKER_CHARS} characters, none of them control characters"),
         ));
+    }
+    let name = request.worker.clone();
+    let quarantined = state
+        .store
+        .readers
+        .read(move |c| crate::verify::quarantine_reason(c, &name))
+        .await?;
+    if let Some(reason) = quarantined {
+        return Err(crate::verify::quarantined(&request.worker, &reason));
     }
     let leasing = state.leasing;
     let claimed = state
@@ -59,7 +85,12 @@ pub async fn lease(
 #[utoipa::path(post, path = "/v1/batches/{id}/heartbeat", tag = "workers", request_body = Heartbeat,
     params(("id" = i64, Path, description = "Batch id")),
     responses((status = 200, body = HeartbeatAnswer),
-              (status = 409, body = Problem, content_type = "application/problem+json", description = "Stale attempt or expired lease")),
+              (status = 400, body = Problem, content_type = "application/problem+json", description = "Malformed JSON or a bad parameter"),
+              (status = 404, body = Problem, content_type = "application/problem+json", description = "No such batch"),
+              (status = 409, body = Problem, content_type = "application/problem+json", description = "Stale attempt or expired lease"),
+              (status = 413, body = Problem, content_type = "application/problem+json", description = "Body over the route's limit"),
+              (status = 415, body = Problem, content_type = "application/problem+json", description = "Not `Content-Type: application/json`"),
+              (status = 422, body = Problem, content_type = "application/problem+json", description = "A field out of range, named")),
     security(("bearer" = [])))]
 pub async fn heartbeat(
     State(state): State<AppState>,
@@ -67,7 +98,7 @@ pub async fn heartbeat(
     raw: Result<Bytes, BytesRejection>,
 ) -> Result<Json<HeartbeatAnswer>, ApiError> {
     let id: i64 = path_id(&id, "batch")?;
-    let beat: Heartbeat = json(&body(raw, state.max_result_bytes)?, "heartbeat")?;
+    let beat: Heartbeat = json(&body(raw, control_limit(&state))?, "heartbeat")?;
     let leasing = state.leasing;
     let answer = state
         .store
@@ -87,8 +118,13 @@ pub async fn heartbeat(
 #[utoipa::path(post, path = "/v1/batches/{id}/result", tag = "workers", request_body = ResultSubmission,
     params(("id" = i64, Path, description = "Batch id")),
     responses((status = 200, body = ResultAck),
+              (status = 400, body = Problem, content_type = "application/problem+json", description = "Malformed JSON or a bad parameter"),
+              (status = 403, body = Problem, content_type = "application/problem+json", description = "Quarantined worker, or the wrong token"),
+              (status = 404, body = Problem, content_type = "application/problem+json", description = "No such batch"),
               (status = 409, body = Problem, content_type = "application/problem+json", description = "Stale attempt or expired lease"),
-              (status = 422, body = Problem, content_type = "application/problem+json", description = "Wrong shape, or a different result for a committed attempt")),
+              (status = 413, body = Problem, content_type = "application/problem+json", description = "Body over the route's limit"),
+              (status = 415, body = Problem, content_type = "application/problem+json", description = "Not `Content-Type: application/json`"),
+              (status = 422, body = Problem, content_type = "application/problem+json", description = "Wrong shape, a different result for a committed attempt, or values that differ from the server's recomputation")),
     security(("bearer" = [])))]
 pub async fn result(
     State(state): State<AppState>,
@@ -101,6 +137,8 @@ pub async fn result(
         // The slow path, only to name the bad field.
         json::<ResultSubmission>(&bytes, "result")
     })?;
+    let submission = Arc::new(submission);
+    crate::verify::before_commit(&state, id, &submission).await?;
     let committed = state
         .store
         .writer
@@ -135,7 +173,12 @@ pub async fn result(
 #[utoipa::path(post, path = "/v1/batches/{id}/failure", tag = "workers", request_body = FailureReport,
     params(("id" = i64, Path, description = "Batch id")),
     responses((status = 204, description = "Recorded"),
-              (status = 409, body = Problem, content_type = "application/problem+json")),
+              (status = 400, body = Problem, content_type = "application/problem+json", description = "Malformed JSON or a bad parameter"),
+              (status = 404, body = Problem, content_type = "application/problem+json", description = "No such batch"),
+              (status = 409, body = Problem, content_type = "application/problem+json", description = "Stale attempt or expired lease"),
+              (status = 413, body = Problem, content_type = "application/problem+json", description = "Body over the route's limit"),
+              (status = 415, body = Problem, content_type = "application/problem+json", description = "Not `Content-Type: application/json`"),
+              (status = 422, body = Problem, content_type = "application/problem+json", description = "A field out of range, named")),
     security(("bearer" = [])))]
 pub async fn failure(
     State(state): State<AppState>,
@@ -143,16 +186,25 @@ pub async fn failure(
     raw: Result<Bytes, BytesRejection>,
 ) -> Result<StatusCode, ApiError> {
     let id: i64 = path_id(&id, "batch")?;
-    let report: FailureReport = json(&body(raw, state.max_result_bytes)?, "failure report")?;
+    let limit = state.limits.max_failure_body_bytes as usize;
+    let report: FailureReport = json(&body(raw, limit)?, "failure report")?;
+    let most = state.limits.max_failure_message_chars as usize;
+    if report.message.chars().count() > most {
+        return Err(ApiError::invalid(
+            "failure report",
+            ValidationErrors::single("message", format!("must be at most {most} characters")),
+        ));
+    }
     let leasing = state.leasing;
-    tracing::warn!(batch = id, attempt = report.attempt, error = %report.message, "batch failed");
+    let FailureReport { attempt, message } = report;
+    let logged = log_text(&message);
     state
         .store
         .writer
-        .write(move |c| {
-            queue::report_failure(c, id, report.attempt, &report.message, now_ms(), leasing)
-        })
+        .write(move |c| queue::report_failure(c, id, attempt, &message, now_ms(), leasing))
         .await?;
+    // Logged only once the fence accepted it, bounded and escaped.
+    tracing::warn!(batch = id, attempt, error = %logged, "batch failed");
     state.metrics.inc(&state.metrics.failures);
     state.events.work_available();
     Ok(StatusCode::NO_CONTENT)
@@ -162,7 +214,12 @@ pub async fn failure(
 #[utoipa::path(post, path = "/v1/batches/{id}/release", tag = "workers", request_body = Release,
     params(("id" = i64, Path, description = "Batch id")),
     responses((status = 204, description = "Released"),
-              (status = 409, body = Problem, content_type = "application/problem+json")),
+              (status = 400, body = Problem, content_type = "application/problem+json", description = "Malformed JSON or a bad parameter"),
+              (status = 404, body = Problem, content_type = "application/problem+json", description = "No such batch"),
+              (status = 409, body = Problem, content_type = "application/problem+json", description = "Stale attempt or expired lease"),
+              (status = 413, body = Problem, content_type = "application/problem+json", description = "Body over the route's limit"),
+              (status = 415, body = Problem, content_type = "application/problem+json", description = "Not `Content-Type: application/json`"),
+              (status = 422, body = Problem, content_type = "application/problem+json", description = "A field out of range, named")),
     security(("bearer" = [])))]
 pub async fn release(
     State(state): State<AppState>,
@@ -170,7 +227,7 @@ pub async fn release(
     raw: Result<Bytes, BytesRejection>,
 ) -> Result<StatusCode, ApiError> {
     let id: i64 = path_id(&id, "batch")?;
-    let release: Release = json(&body(raw, state.max_result_bytes)?, "release")?;
+    let release: Release = json(&body(raw, control_limit(&state))?, "release")?;
     state
         .store
         .writer
