@@ -58,8 +58,6 @@ pub struct SummaryRecorder {
     count: Vec<usize>,
     /// Least axle force over the whole run, approach included (N).
     pub min_force_overall: f64,
-    /// Samples taken.
-    pub samples: usize,
 }
 
 impl SummaryRecorder {
@@ -76,7 +74,6 @@ impl SummaryRecorder {
             sum_sq: vec![0.0; axles],
             count: vec![0; axles],
             min_force_overall: f64::INFINITY,
-            samples: 0,
         }
     }
 
@@ -100,7 +97,6 @@ impl SummaryRecorder {
 impl Recorder for SummaryRecorder {
     #[inline]
     fn record(&mut self, s: &Sample<'_>) {
-        self.samples += 1;
         if s.deflection > self.max_deflection {
             self.max_deflection = s.deflection;
             self.max_deflection_time = s.time;

@@ -102,12 +102,7 @@ impl ScrambledSobol {
         Self { directions, shifts }
     }
 
-    /// Number of dimensions.
-    pub fn dims(&self) -> usize {
-        self.directions.len()
-    }
-
-    /// Point `index` as uniforms in (0, 1), written to `out` (length [`Self::dims`]). Each
+    /// Point `index` as uniforms in (0, 1), written to `out` (one per dimension). Each
     /// coordinate is the centre of its 2^-32 cell, so 0 and 1 never occur.
     pub fn point(&self, index: u32, out: &mut [f64]) {
         let gray = index ^ (index >> 1);
