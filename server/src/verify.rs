@@ -7,10 +7,10 @@
 //! worker: its leases are refused, its leased batches requeued, and its accepted batches of
 //! unfinished studies requeued too, so no invented value reaches an index.
 
-use crate::state::AppState;
 use crate::limits::log_text;
 use crate::problem::ApiError;
 use crate::queue::{self, QueueError};
+use crate::state::AppState;
 use crate::time::now_ms;
 use axum::http::StatusCode;
 use rand::Rng;

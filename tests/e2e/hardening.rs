@@ -2,7 +2,7 @@
 
 use std::process::{Command, Stdio};
 use std::time::Duration;
-use vbi_tests::{binaries, ishigami, request, Server};
+use vbi_tests::{binaries, ishigami, request, Api, Server};
 
 #[test]
 fn identical_client_and_worker_tokens_are_refused_at_start() {

@@ -7,8 +7,8 @@ mod ops;
 mod simulations;
 mod verify;
 
-use crate::state::AppState;
 use crate::config::Config;
+use crate::state::AppState;
 use crate::store::Store;
 use axum::body::Body;
 use axum::http::{header, HeaderMap, Method, Request, StatusCode};
