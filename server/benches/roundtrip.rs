@@ -1,4 +1,4 @@
-//! Lease + result round trips per second on loopback (issue 4 section 7): the real
+//! Lease + result round trips per second on loopback (docs/service.md §5): the real
 //! `vbi-server` (no embedded workers) and client threads that lease small Ishigami batches,
 //! evaluate them and hand them in, as `vbi-worker` does. Also reports the server's peak
 //! resident memory. Not run in CI: `cargo bench -p vbi-server --bench roundtrip`.

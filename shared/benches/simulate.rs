@@ -1,4 +1,4 @@
-//! One crossing of the issue-2 benchmark case: Pirton Lane, `paper_table2`, 5 modes, class A
+//! One crossing of the README's benchmark case: Pirton Lane, `paper_table2`, 5 modes, class A
 //! road on the paper's 710-frequency grid, 25 m/s; coupled, staggered, and on a smooth road.
 //! Run with `cargo bench -p vbi-shared --bench simulate -- --warm-up-time 1 --measurement-time 3`.
 

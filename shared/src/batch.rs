@@ -1,5 +1,5 @@
 //! Batches: the unit of distributed work. A batch is described by its phase set and row range
-//! alone; a worker regenerates its inputs from the study definition (sensitivity.md section 2).
+//! alone; a worker regenerates its inputs from the study definition (docs/statistics.md §2).
 
 use serde::{Deserialize, Serialize};
 

@@ -1,10 +1,10 @@
 //! The pure core of vbi, shared by `vbi-server` and `vbi-worker`.
 //!
 //! - [`physics`]: a simply supported bridge (modal superposition) crossed by vehicle models over a
-//!   random road, integrated with Newmark-beta (physics.md).
+//!   random road, integrated with Newmark-beta (docs/physics.md).
 //! - [`scenario`]: the scenario document that describes one simulation.
 //! - [`study`], [`batch`]: the study definition, grouped Sobol' indices by the Saltelli design, and
-//!   batches as the unit of distributed work (sensitivity.md).
+//!   batches as the unit of distributed work (docs/statistics.md).
 //! - [`validation`]: field-level errors that every document reports.
 //!
 //! No I/O lives here: no threads, no sockets, no database. The binaries are the edges.

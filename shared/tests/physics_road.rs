@@ -1,4 +1,4 @@
-//! Road generator (physics.md §3, §7): variance against the PSD integral, periodogram against the
+//! Road generator (docs/physics.md §3, §7): variance against the PSD integral, periodogram against the
 //! PSD, and DIF -> 1 at crawling speed for random vehicles.
 
 use proptest::prelude::*;

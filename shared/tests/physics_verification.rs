@@ -1,4 +1,4 @@
-//! physics.md §7: each public verification case against its independent reference.
+//! docs/physics.md §7: each public verification case against its independent reference.
 
 use serde_json::{json, Value};
 use std::f64::consts::PI;
@@ -17,7 +17,7 @@ fn run(doc: Value, speed: f64) -> RunSummary {
         .expect("runs")
 }
 
-/// Frýba's closed-form modal response to a constant moving force (physics.md §7), deflection at
+/// Frýba's closed-form modal response to a constant moving force (docs/physics.md §7), deflection at
 /// mid-span positive downward, summed over `modes`.
 /// A simply supported beam: span (m), mass per length (kg/m), EI (N m²), damping ratio.
 #[derive(Clone, Copy)]

@@ -193,7 +193,7 @@ fn results_round_trip_through_json_exactly() {
     let def: StudyDefinition =
         serde_json::from_str(&serde_json::to_string(s.definition()).unwrap()).unwrap();
     assert_eq!(&def, s.definition());
-    // The document's shape (issue 3 section 5).
+    // The document's shape (docs/statistics.md §5).
     let v: serde_json::Value = serde_json::from_str(&text).unwrap();
     let g0 = &v["outputs"]["y"]["groups"][0];
     for key in ["name", "S1", "S1_conf", "ST", "ST_conf"] {

@@ -27,7 +27,7 @@ fn study(def: Value) -> Study {
 
 #[test]
 fn the_papers_bands_hold_262_356_and_92_harmonics() {
-    // sensitivity.md section 1: on the paper's grid (1.74-75.54 rad/s, 710 harmonics).
+    // docs/statistics.md §1: on the paper's grid (1.74-75.54 rad/s, 710 harmonics).
     let s = study(paper(710, paper_bands()));
     assert_eq!(s.group_names(), ["speed", "low", "mid", "high"]);
     let problem = s.salib_problem();

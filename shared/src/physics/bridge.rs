@@ -1,4 +1,4 @@
-//! Simply supported Euler–Bernoulli beam by modal superposition (physics.md §1).
+//! Simply supported Euler–Bernoulli beam by modal superposition (docs/physics.md §1).
 //!
 //! Mode j has shape `sin(j pi x / L)`, circular frequency `(j pi / L)^2 sqrt(EI / mu)` and modal
 //! mass `mu L / 2`. Displacements are positive upward; a downward axle load `P` at `x` drives
@@ -139,7 +139,7 @@ mod tests {
     #[test]
     fn pirton_lane_matches_table_one() {
         let b = Bridge::new(&BridgeSpec::default());
-        // Paper Table I: 20, 80, 180 rad/s; physics.md: 20.0, 80.0, 179.9 and f_1 = 3.18 Hz.
+        // Paper Table I: 20, 80, 180 rad/s; docs/physics.md §1: 20.0, 80.0, 179.9 and f_1 = 3.18 Hz.
         for (w, table) in b.omega.iter().zip([20.0, 80.0, 180.0]) {
             assert!((w - table).abs() / table < 0.002, "{w} vs {table}");
         }

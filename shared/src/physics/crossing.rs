@@ -1,5 +1,5 @@
 //! The crossing driver: moves the axles over the bridge at constant speed, looks up deck modes
-//! and road under them, advances a [`Scheme`] and feeds a [`Recorder`] (physics.md §4).
+//! and road under them, advances a [`Scheme`] and feeds a [`Recorder`] (docs/physics.md §4).
 //!
 //! The front axle starts `approach` before the left support; the run ends when the last axle has
 //! left the deck (plus any free-vibration time). Mode shapes under each axle come from a phasor

@@ -129,7 +129,7 @@ mod tests {
 
     #[test]
     fn published_truck_eigenfrequencies() {
-        // physics.md §2.1: 1.41, 1.59, 5.24, 8.85, 10.54, 11.98, 11.98, 12.13 Hz.
+        // docs/physics.md §2.1: 1.41, 1.59, 5.24, 8.85, 10.54, 11.98, 11.98, 12.13 Hz.
         let f = freqs(TractorSemitrailer::published());
         for (a, b) in f
             .iter()

@@ -1,4 +1,4 @@
-//! Vehicle–bridge interaction over a random road (physics.md): a simply supported modal bridge,
+//! Vehicle–bridge interaction over a random road (docs/physics.md): a simply supported modal bridge,
 //! vehicle models, roads, Newmark time integration with coupled or staggered coupling, a crossing
 //! driver and its recorders.
 //!
@@ -59,7 +59,7 @@ pub enum RoadInput<'a> {
     /// The scenario's own road: smooth, a seeded random realisation, or a measured profile.
     Scenario,
     /// A harmonic road on the scenario's grid from standard Rayleigh variates `U_k` and phases
-    /// `Phi_k` (rad); the simulator scales `C_k = beta_k(v) U_k` itself (sensitivity.md §1).
+    /// `Phi_k` (rad); the simulator scales `C_k = beta_k(v) U_k` itself (docs/statistics.md §1).
     Variates {
         /// One standard Rayleigh variate per harmonic.
         rayleigh: &'a [f64],
@@ -68,7 +68,7 @@ pub enum RoadInput<'a> {
     },
 }
 
-/// Scalar results of one crossing (physics.md §5; issue 2 §3).
+/// Scalar results of one crossing (docs/physics.md §5).
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct RunSummary {
     /// Dynamic increment factor of mid-span deflection: max deflection / max quasi-static

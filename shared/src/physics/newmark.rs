@@ -1,5 +1,5 @@
 //! Newmark-beta constants, average acceleration (`gamma = 1/2`, `beta = 1/4`): unconditionally
-//! stable and without numerical damping (physics.md §4).
+//! stable and without numerical damping (docs/physics.md §4).
 //!
 //! With `u` the displacement, the step reads `u_{n+1}` from the effective equation
 //! `(K + a1 C + a0 M) u_{n+1} = f_{n+1} + M (a0 u_n + a2 u'_n + u''_n) + C (a1 u_n + u'_n)`, then

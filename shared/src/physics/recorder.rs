@@ -116,7 +116,7 @@ impl Recorder for SummaryRecorder {
     }
 }
 
-/// Time histories of one crossing (physics.md §5).
+/// Time histories of one crossing (docs/physics.md §5).
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct TimeHistory {
     /// Time (s).

@@ -1,5 +1,5 @@
 //! The automatic time step (paper eq. 12 with its road term made dimensionally right;
-//! physics.md §4): `dt = 0.1 min(1 / f_max, L / v, 1 / (v n_max))`.
+//! docs/physics.md §4): `dt = 0.1 min(1 / f_max, L / v, 1 / (v n_max))`.
 
 /// Automatic time step (s) for highest model frequency `f_max` (Hz), span `span` (m), speed `v`
 /// (m/s) and highest road spatial frequency `n_max` (cycles/m; `None` for a smooth road).

@@ -1,4 +1,4 @@
-//! Averaging the indices of several phase sets (sensitivity.md section 4), and the sanity checks
+//! Averaging the indices of several phase sets (docs/statistics.md §4), and the sanity checks
 //! reported with every result.
 //!
 //! - **Mean of ratios** (the paper's): the average over sets of each set's index. Its bootstrap

@@ -1,4 +1,4 @@
-//! The Saltelli design of one phase set (sensitivity.md section 2), regenerated row by row.
+//! The Saltelli design of one phase set (docs/statistics.md §2), regenerated row by row.
 //!
 //! Base row `j` of phase set `r` is point `j` of a `2D`-dimensional sequence: A takes the first
 //! `D` coordinates, B the next `D` (speed first in each). For each group `g`, `AB_g` is A with

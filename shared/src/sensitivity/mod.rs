@@ -1,5 +1,5 @@
 //! The sensitivity engine: grouped Sobol' indices by the Saltelli design, with SALib's
-//! estimators, averaged over phase sets (sensitivity.md).
+//! estimators, averaged over phase sets (docs/statistics.md).
 //!
 //! - [`counter_rng`], [`sobol_sequence`]: random and quasi-random numbers addressed by
 //!   `(seed, phase set, row)`, so any batch is regenerated from its description alone.

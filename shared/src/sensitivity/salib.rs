@@ -1,4 +1,4 @@
-//! Interchange with SALib (sensitivity.md section 7): its problem dictionary, its row layout,
+//! Interchange with SALib (docs/statistics.md §7): its problem dictionary, its row layout,
 //! and the analysis of outputs given in that layout (SALib's `sobol.analyze`).
 
 use super::averaging::Sanity;

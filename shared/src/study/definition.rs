@@ -1,4 +1,4 @@
-//! The study definition document (issue 3) and its validation.
+//! The study definition document (docs/statistics.md §2.1) and its validation.
 //!
 //! `{"name", "model": {"kind": "vbi" | "ishigami" | "g_function", ...}, "samples", "phase_sets",
 //! "outputs", "sampler", "second_order", "seed", "resamples", "conf_level"}`. Parsing is strict
@@ -32,7 +32,7 @@ pub const MIN_RESAMPLES: u32 = 2;
 /// Bootstrap resamples allowed.
 pub const MAX_RESAMPLES: u32 = 10_000;
 
-/// The study definition document, as submitted (sensitivity.md; issue 3 lists its fields).
+/// The study definition document, as submitted (docs/statistics.md §2.1).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StudyDefinition {
@@ -160,7 +160,7 @@ pub enum ModelDefinition {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct VbiDefinition {
-    /// A scenario document without `speed` (physics.md), whose road is a random temporal road.
+    /// A scenario document without `speed` (docs/physics.md), whose road is a random temporal road.
     pub scenario: serde_json::Value,
     /// The speed's range; the speed is uniform on it.
     pub speed: SpeedRange,

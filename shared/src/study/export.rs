@@ -1,4 +1,4 @@
-//! A finished design in SALib's layout (sensitivity.md section 7): a problem dictionary and,
+//! A finished design in SALib's layout (docs/statistics.md §7): a problem dictionary and,
 //! per complete phase set, the input matrix X and each output's Y in SALib's row order
 //! (per base row `A_j, AB_1j .. AB_Gj, [BA_1j .. BA_Gj,] B_j`), so SALib re-analyses it.
 

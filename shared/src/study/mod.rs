@@ -1,5 +1,5 @@
 //! Studies: a validated study definition prepared to evaluate batches and aggregate their
-//! outputs into grouped Sobol' indices (sensitivity.md, issue 3).
+//! outputs into grouped Sobol' indices (docs/statistics.md §2, §4).
 //!
 //! The flow: [`Study::from_value`] validates a definition and builds its model, groups and
 //! design; [`Study::plan`] cuts it into batches; [`Study::evaluate`] runs one batch anywhere

@@ -293,7 +293,7 @@ impl System {
     }
 
     /// The state at t = 0: the vehicle at rest in static equilibrium on the road under its
-    /// tyres, the deck at rest (physics.md §4).
+    /// tyres, the deck at rest (docs/physics.md §4).
     pub fn initial_state(&self, loads: Loads<'_>, geo: &Geometry) -> State {
         let nb = self.modes();
         let mut u = VehicleVector::zeros();

@@ -1,4 +1,4 @@
-//! Tyre envelopment: a moving average of the road over a window of length `a` (physics.md §3).
+//! Tyre envelopment: a moving average of the road over a window of length `a` (docs/physics.md §3).
 //!
 //! On a harmonic `cos(kappa x + phi)` the centred moving average is exact in the spectral domain:
 //! it multiplies the amplitude by `sinc(kappa a / 2) = sin(kappa a / 2) / (kappa a / 2)`. On

@@ -1,4 +1,4 @@
-//! Road unevenness (physics.md §3): ISO 8608 PSDs, harmonic realisations on a temporal or
+//! Road unevenness (docs/physics.md §3): ISO 8608 PSDs, harmonic realisations on a temporal or
 //! spatial grid, the tyre envelope, and measured profiles. Every road is reduced once per run to
 //! a [`SampledProfile`] over the stretch the axles travel.
 

@@ -1,4 +1,4 @@
-//! Vehicle models (physics.md §2): each supplies constant `M, C, K` (tyres included, as
+//! Vehicle models (docs/physics.md §2): each supplies constant `M, C, K` (tyres included, as
 //! Lagrange's equations give them on a rigid flat road), its axles, and its generalised gravity
 //! loads. The coupling code is generic over [`VehicleModel`]; no solver knows a vehicle by name.
 

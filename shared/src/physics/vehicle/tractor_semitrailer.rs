@@ -1,4 +1,4 @@
-//! The 8-DOF, 5-axle tractor–semitrailer of the paper (Fig. 1, eqs. 5–6; physics.md §2.1).
+//! The 8-DOF, 5-axle tractor–semitrailer of the paper (Fig. 1, eqs. 5–6; docs/physics.md §2.1).
 //!
 //! DOFs `q = [y_T, theta_T, theta_S, y_1..y_5]` (m, rad), from static equilibrium, heave upward.
 //! Each body's coordinate `xi` runs rearward from its CG and a body point at `xi` moves `y + theta xi`. The fifth wheel
@@ -41,7 +41,7 @@ pub struct TractorSemitrailer {
 }
 
 impl TractorSemitrailer {
-    /// The published parameter set (preset `tractor_semitrailer_5axle`, physics.md §2.1): trailer
+    /// The published parameter set (preset `tractor_semitrailer_5axle`, docs/physics.md §2.1): trailer
     /// pitch inertia 16 302 kg m². Its third mode (5.24 Hz) is off the paper's Table II (4.6 Hz).
     pub fn published() -> Self {
         Self {

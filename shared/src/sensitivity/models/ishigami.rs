@@ -62,7 +62,7 @@ mod tests {
 
     #[test]
     fn exact_indices_are_the_published_ones() {
-        // Published values for a = 7, b = 0.1 (sensitivity.md section 6; Saltelli et al. 2008).
+        // Published values for a = 7, b = 0.1 (docs/statistics.md §6; Saltelli et al. 2008).
         let (s1, st) = Ishigami::new(7.0, 0.1).exact_indices();
         for (x, e) in s1.iter().zip([0.3139, 0.4424, 0.0]) {
             assert!((x - e).abs() < 5e-5, "{s1:?}");

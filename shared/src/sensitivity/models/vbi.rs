@@ -2,7 +2,7 @@
 //! Rayleigh variate `U_k` per road harmonic (and, optionally, the phases `Phi_k`).
 //!
 //! The model passes `U_k` to the simulator, which scales `C_k = beta_k(v) U_k` with the run's own
-//! speed (sensitivity.md section 1): the design's inputs stay independent although the road's
+//! speed (docs/statistics.md §1): the design's inputs stay independent although the road's
 //! amplitudes depend on the speed.
 
 use super::{Input, Law, Model, ModelError};
@@ -21,7 +21,7 @@ pub enum Output {
 }
 
 impl Output {
-    /// Every output, in the order of physics.md section 5.
+    /// Every output, in the order of docs/physics.md §5.
     pub const ALL: [Output; 3] = [
         Output::DifDisplacement,
         Output::DifStrain,
