@@ -20,7 +20,17 @@ fn result(lease: &Value, attempt: &Value, fill: f64) -> String {
 
 #[test]
 fn late_duplicate_and_conflicting_results() {
-    let server = Server::start(&["--lease-seconds", "0.3", "--rows-per-batch", "8"]);
+    // Invented values of the right shape: spot checks (tested on their own) are off here.
+    let server = Server::start(&[
+        "--lease-seconds",
+        "0.3",
+        "--rows-per-batch",
+        "8",
+        "--verify-first-batches",
+        "0",
+        "--verify-fraction",
+        "0",
+    ]);
     server.submit(&ishigami("fencing", 16, 1));
     let first = lease(&server, "slow");
     let path = format!("/v1/batches/{}/result", first["batch_id"]);
