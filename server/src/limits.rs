@@ -32,11 +32,6 @@ pub struct Limits {
     #[arg(long, env = "VBI_MAX_SIMULATION_WORK", default_value_t = 2e9)]
     pub max_simulation_work: f64,
 
-    /// Most work one study may take (its runs x time steps x modes x road harmonics); more get
-    /// 422.
-    #[arg(long, env = "VBI_MAX_STUDY_WORK", default_value_t = 1e15)]
-    pub max_study_work: f64,
-
     /// Most unfinished (pending, running or cancelling) studies at once; more get 429 with
     /// `Retry-After`.
     #[arg(long, env = "VBI_MAX_PENDING_STUDIES", default_value_t = 100,
