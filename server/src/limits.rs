@@ -32,6 +32,12 @@ pub struct Limits {
     #[arg(long, env = "VBI_MAX_SIMULATION_WORK", default_value_t = 2e9)]
     pub max_simulation_work: f64,
 
+    /// Most work one study may take (runs x time steps x modes x road harmonics, the run at the
+    /// slowest speed counted for every run); more get 422 naming `samples`. The paper's Table IV
+    /// study is about 1e12.
+    #[arg(long, env = "VBI_MAX_STUDY_WORK", default_value_t = 1e14)]
+    pub max_study_work: f64,
+
     /// Most unfinished (pending, running or cancelling) studies at once; more get 429 with
     /// `Retry-After`.
     #[arg(long, env = "VBI_MAX_PENDING_STUDIES", default_value_t = 100,

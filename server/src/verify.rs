@@ -9,7 +9,7 @@
 
 use crate::limits::log_text;
 use crate::problem::ApiError;
-use crate::queue::{self, QueueError};
+use crate::queue::{self, BatchState, QueueError};
 use crate::state::AppState;
 use crate::time::now_ms;
 use axum::http::StatusCode;
@@ -18,7 +18,7 @@ use rusqlite::{params, Connection, OptionalExtension};
 use std::ops::ControlFlow;
 use std::sync::Arc;
 use std::time::Instant;
-use vbi_shared::api::ResultSubmission;
+use vbi_shared::api::{ResultSubmission, StudyState};
 use vbi_shared::batch::{BatchOutput, BatchSpec};
 use vbi_shared::study::Study;
 
@@ -84,10 +84,10 @@ pub fn holder(
                     COALESCE(w.batches_done, 0), w.quarantine_reason
              FROM batches b JOIN studies s ON s.id = b.study_id
              LEFT JOIN workers w ON w.id = b.worker
-             WHERE b.id = ?1 AND b.state = 'leased' AND b.attempt = ?2
+             WHERE b.id = ?1 AND b.state = ?4 AND b.attempt = ?2
                AND b.lease_expires_at >= ?3 AND b.worker IS NOT NULL",
         )?
-        .query_row(params![batch_id, attempt, now], |r| {
+        .query_row(params![batch_id, attempt, now, BatchState::Leased], |r| {
             Ok(Holder {
                 study_id: r.get(0)?,
                 definition: r.get(1)?,
@@ -284,12 +284,19 @@ pub fn quarantine(
     .execute(params![worker, now, reason])?;
     let requeued = conn
         .prepare_cached(
-            "UPDATE batches SET state = 'queued', worker = NULL, lease_expires_at = NULL,
+            "UPDATE batches SET state = ?2, worker = NULL, lease_expires_at = NULL,
                                 runs_done = 0, output = NULL, finished_at = NULL
-             WHERE worker = ?1 AND state IN ('leased', 'done')
-               AND study_id IN (SELECT id FROM studies WHERE state IN ('pending', 'running'))",
+             WHERE worker = ?1 AND state IN (?3, ?4)
+               AND study_id IN (SELECT id FROM studies WHERE state IN (?5, ?6))",
         )?
-        .execute([worker])?;
+        .execute(params![
+            worker,
+            BatchState::Queued,
+            BatchState::Leased,
+            BatchState::Done,
+            StudyState::Pending.as_str(),
+            StudyState::Running.as_str()
+        ])?;
     Ok(requeued)
 }
 

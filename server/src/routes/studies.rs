@@ -18,6 +18,7 @@ use serde::Deserialize;
 use uuid::Uuid;
 use vbi_shared::api::{Problem, StudyList, StudyState, StudyStatus};
 use vbi_shared::study::Study;
+use vbi_shared::validation::ValidationErrors;
 
 /// Longest `Idempotency-Key` accepted (characters).
 const MAX_KEY_LEN: usize = 255;
@@ -59,10 +60,12 @@ async fn accept(
         .map_err(|e| ApiError::malformed(format!("the body is not UTF-8: {e}")))?
         .to_string();
     let rows_per_batch = state.rows_per_batch;
+    let max_work = state.limits.max_study_work;
     // Validation and planning are CPU work: keep them off the async threads.
-    let prepared = tokio::task::spawn_blocking(move || prepare(&text, key, rows_per_batch))
-        .await
-        .map_err(ApiError::internal)?;
+    let prepared =
+        tokio::task::spawn_blocking(move || prepare(&text, key, rows_per_batch, max_work))
+            .await
+            .map_err(ApiError::internal)?;
     let (new, study) = prepared?;
     let now = now_ms();
     let most = i64::from(state.limits.max_pending_studies);
@@ -131,15 +134,35 @@ fn too_many_studies(open: i64, most: i64) -> Response {
     ([(header::RETRY_AFTER, "10")], e).into_response()
 }
 
-/// Parses, validates and plans a submitted definition.
+/// Parses, validates, bounds and plans a submitted definition.
 fn prepare(
     text: &str,
     idempotency_key: Option<String>,
     rows_per_batch: Option<u32>,
+    max_work: f64,
 ) -> Result<(NewStudy, Study), ApiError> {
-    let value: serde_json::Value = serde_json::from_str(text)
+    // Malformed JSON is a 400; valid JSON with a duplicate key or a bad field is a 422.
+    serde_json::from_str::<serde::de::IgnoredAny>(text)
         .map_err(|e| ApiError::malformed(format!("the body is not valid JSON: {e}")))?;
-    let study = Study::from_value(&value).map_err(|e| ApiError::invalid("study definition", e))?;
+    let study = Study::from_json_slice(text.as_bytes())
+        .map_err(|e| ApiError::invalid("study definition", e))?;
+    let work = study.work() as f64;
+    if work > max_work {
+        return Err(ApiError::invalid(
+            "study definition",
+            ValidationErrors::single(
+                "samples",
+                format!(
+                    "the study takes {} runs x {:.3e} work units per run = {work:.3e}, over the \
+                     server's limit of {max_work:.3e} (--max-study-work: runs x time steps x \
+                     modes x road harmonics): lower samples or phase_sets, bridge.modes or \
+                     road.frequencies, or split it into several studies",
+                    study.total_runs(),
+                    study.work_per_run() as f64
+                ),
+            ),
+        ));
+    }
     let rows = rows_per_batch.unwrap_or_else(|| study.default_rows_per_batch());
     let batches = study.plan(rows);
     let new = NewStudy {

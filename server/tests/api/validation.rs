@@ -140,3 +140,29 @@ fn idempotency_key_replays_the_first_answer() {
         1
     );
 }
+
+#[test]
+fn duplicate_keys_and_studies_over_the_work_limit_are_refused() {
+    let server = spawn_app(&["--max-study-work", "1e8"]);
+    // serde_json would keep the last `samples` silently; the server names the key instead.
+    let duplicate = r#"{"name": "d", "model": {"kind": "ishigami"}, "samples": 8, "samples": 16}"#;
+    let problem = refused(&server, duplicate, 422);
+    assert_eq!(fields(&problem), ["samples"], "{problem}");
+    // 8 rows x 6 runs, each about 5 000 steps (at 10 m/s) x 5 modes x 710 harmonics: 8.5e8.
+    let bands = json!([{"name": "low", "min_hz": 0.2, "max_hz": 4.6},
+                       {"name": "mid", "min_hz": 4.6, "max_hz": 10.5}]);
+    let study = vbi_study(bands).to_string();
+    let problem = refused(&server, &study, 422);
+    assert_eq!(fields(&problem), ["samples"], "{problem}");
+    assert!(
+        problem["errors"][0]["message"]
+            .as_str()
+            .unwrap()
+            .contains("--max-study-work"),
+        "{problem}"
+    );
+    // The same study is within the default limit.
+    let default = spawn_app(&[]);
+    let reply = default.post("/v1/studies", &study, None);
+    assert_eq!(reply.status, 201, "{}", reply.body);
+}
