@@ -619,14 +619,19 @@ fn the_image_runs_as_its_dockerfile_and_compose_file_say() {
     assert_eq!(submitted.status, 201, "{}", submitted.body);
     let id = submitted.json()["id"].as_str().unwrap().to_string();
     wait_for("the study finishes", Duration::from_secs(60), || {
-        let status = sandbox.http("GET", &format!("{base}/v1/studies/{id}"), None, None);
+        let status = sandbox.http(
+            "GET",
+            &format!("{base}/v1/studies/{id}"),
+            None,
+            Some(client_token),
+        );
         status.json()["state"] == "succeeded"
     });
     let results = sandbox.http(
         "GET",
         &format!("{base}/v1/studies/{id}/results"),
         None,
-        None,
+        Some(client_token),
     );
     assert_eq!(results.json(), reference(&definition));
     // The database is on the volume, written by the image's user.

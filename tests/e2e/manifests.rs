@@ -291,7 +291,12 @@ fn the_pods_run_a_study_as_the_kubelet_would_start_them() {
     let id = submitted.json()["id"].as_str().unwrap().to_string();
     wait_for("the study finishes", Duration::from_secs(60), || {
         sandbox
-            .http("GET", &format!("{base}/v1/studies/{id}"), None, None)
+            .http(
+                "GET",
+                &format!("{base}/v1/studies/{id}"),
+                None,
+                Some(client_token),
+            )
             .json()["state"]
             == "succeeded"
     });
@@ -299,7 +304,7 @@ fn the_pods_run_a_study_as_the_kubelet_would_start_them() {
         "GET",
         &format!("{base}/v1/studies/{id}/results"),
         None,
-        None,
+        Some(client_token),
     );
     assert_eq!(results.json(), reference(&definition));
 }

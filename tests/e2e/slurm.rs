@@ -322,7 +322,7 @@ fn a_slurm_job_array_of_workers_completes_a_study_and_leaves() {
 
     let status_url = format!("{url}/v1/studies/{id}");
     wait_for("the study finishes", Duration::from_secs(90), || {
-        let state = http("GET", &status_url, None, None).json()["state"].clone();
+        let state = http("GET", &status_url, None, Some(client_token)).json()["state"].clone();
         assert!(state != "failed" && state != "cancelled", "{state}");
         state == "succeeded"
     });
@@ -359,11 +359,22 @@ fn a_slurm_job_array_of_workers_completes_a_study_and_leaves() {
             logs()
         );
     }
-    let results = http("GET", &format!("{url}/v1/studies/{id}/results"), None, None);
+    let results = http(
+        "GET",
+        &format!("{url}/v1/studies/{id}/results"),
+        None,
+        Some(client_token),
+    );
     assert_eq!(results.status, 200, "{}", results.body);
     // serde_json compares numbers as f64 exactly: equality here is bit-for-bit.
     assert_eq!(results.json(), reference(&definition));
-    let workers = http("GET", &format!("{url}/v1/workers"), None, None).json();
+    let workers = http(
+        "GET",
+        &format!("{url}/v1/workers"),
+        None,
+        Some(client_token),
+    )
+    .json();
     let names: Vec<String> = workers["workers"]
         .as_array()
         .expect("workers")
