@@ -243,22 +243,7 @@ pub fn wait_for(what: &str, timeout: Duration, mut condition: impl FnMut() -> bo
 /// The results `vbi-worker study` prints for `definition` on one thread: the reference a
 /// distributed run must reproduce bit for bit.
 pub fn reference(definition: &Value) -> Value {
-    let dir = tempfile::tempdir().expect("temporary directory");
-    let file = dir.path().join("study.json");
-    std::fs::write(&file, definition.to_string()).expect("writing the study file");
-    let out = Command::new(bin("vbi-worker"))
-        .arg("study")
-        .arg(&file)
-        .args(["--threads", "1"])
-        .stdin(Stdio::null())
-        .output()
-        .expect("running vbi-worker study");
-    assert!(
-        out.status.success(),
-        "vbi-worker study failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("vbi-worker study prints JSON")
+    vbi_tests::reference_results(definition)
 }
 
 /// A small bridge study: the paper's Table IV scenario (`examples/paper-table-iv.json`) with
