@@ -70,9 +70,16 @@ impl Client {
         read(response).map(Some)
     }
 
-    /// Extends a lease.
-    pub fn heartbeat(&self, batch: i64, beat: &Heartbeat) -> Result<HeartbeatAnswer, Refusal> {
-        read(self.post(&format!("/v1/batches/{batch}/heartbeat"), beat)?)
+    /// Extends a lease, waiting at most `timeout` for the answer: a heartbeat stuck on a dead
+    /// connection must not hold up the batch past its lease (the next one may get through).
+    pub fn heartbeat(
+        &self,
+        batch: i64,
+        beat: &Heartbeat,
+        timeout: Duration,
+    ) -> Result<HeartbeatAnswer, Refusal> {
+        let path = format!("/v1/batches/{batch}/heartbeat");
+        read(self.send(self.request(&path).timeout(timeout), beat)?)
     }
 
     /// Hands in a result.
@@ -100,10 +107,24 @@ impl Client {
     }
 
     fn post(&self, path: &str, body: &impl Serialize) -> Result<ureq::Response, Refusal> {
-        let mut request = self.agent.post(&format!("{}{path}", self.base));
-        if let Some(auth) = &self.authorization {
-            request = request.set("Authorization", auth);
+        self.send(self.request(path), body)
+    }
+
+    /// A POST to `path` with the token.
+    fn request(&self, path: &str) -> ureq::Request {
+        let request = self.agent.post(&format!("{}{path}", self.base));
+        match &self.authorization {
+            Some(auth) => request.set("Authorization", auth),
+            None => request,
         }
+    }
+
+    /// Sends `body` as JSON and sorts the answer into a response or a refusal.
+    fn send(
+        &self,
+        request: ureq::Request,
+        body: &impl Serialize,
+    ) -> Result<ureq::Response, Refusal> {
         let text = serde_json::to_string(body).map_err(|e| Refusal::Rejected(e.to_string()))?;
         match request
             .set("Content-Type", "application/json")

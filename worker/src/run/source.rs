@@ -112,7 +112,10 @@ impl WorkSource for Remote {
             attempt: lease.attempt,
             runs_done,
         };
-        match self.shared.client.heartbeat(lease.batch_id, &beat) {
+        // Heartbeats go every lease/3: wait for an answer no longer than that, so a dead
+        // connection costs one missed beat, not the lease.
+        let timeout = (lease.lease / 3).clamp(Duration::from_millis(500), Duration::from_secs(60));
+        match self.shared.client.heartbeat(lease.batch_id, &beat, timeout) {
             Ok(answer) if answer.cancel_requested => Ok(Beat::Cancelled),
             Ok(_) => Ok(Beat::Extended),
             Err(Refusal::Conflict(_) | Refusal::NotFound(_)) => Ok(Beat::Lost),
