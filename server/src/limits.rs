@@ -34,7 +34,7 @@ pub struct Limits {
 
     /// Most work one study may take (runs x time steps x modes x road harmonics, the run at the
     /// slowest speed counted for every run); more get 422 naming `samples`. The paper's Table IV
-    /// study is about 1e12.
+    /// study is 1.09e12.
     #[arg(long, env = "VBI_MAX_STUDY_WORK", default_value_t = 1e14)]
     pub max_study_work: f64,
 

@@ -508,6 +508,32 @@ impl Sandbox {
         command
     }
 
+    /// Submits `definition` to the server at `base` from inside the namespace, waits for it to
+    /// succeed and returns its results.
+    pub fn run_study(&self, base: &str, definition: &Value, client_token: &str) -> Value {
+        let submitted = self.http(
+            "POST",
+            &format!("{base}/v1/studies"),
+            Some(&definition.to_string()),
+            Some(client_token),
+        );
+        assert_eq!(submitted.status, 201, "{}", submitted.body);
+        let id = submitted.json()["id"].as_str().unwrap().to_string();
+        let status_url = format!("{base}/v1/studies/{id}");
+        wait_for("the study finishes", Duration::from_secs(60), || {
+            self.http("GET", &status_url, None, Some(client_token))
+                .json()["state"]
+                == "succeeded"
+        });
+        self.http(
+            "GET",
+            &format!("{status_url}/results"),
+            None,
+            Some(client_token),
+        )
+        .json()
+    }
+
     /// An HTTP request from inside the namespace.
     pub fn http(&self, method: &str, url: &str, body: Option<&str>, token: Option<&str>) -> Answer {
         let path = format!("/run/netns/{}", self.name);
@@ -610,30 +636,8 @@ fn the_image_runs_as_its_dockerfile_and_compose_file_say() {
 
     let base = format!("http://127.0.0.1:{}", image.expose[0]);
     let definition = bridge_study("compose", 16, 2);
-    let submitted = sandbox.http(
-        "POST",
-        &format!("{base}/v1/studies"),
-        Some(&definition.to_string()),
-        Some(client_token),
-    );
-    assert_eq!(submitted.status, 201, "{}", submitted.body);
-    let id = submitted.json()["id"].as_str().unwrap().to_string();
-    wait_for("the study finishes", Duration::from_secs(60), || {
-        let status = sandbox.http(
-            "GET",
-            &format!("{base}/v1/studies/{id}"),
-            None,
-            Some(client_token),
-        );
-        status.json()["state"] == "succeeded"
-    });
-    let results = sandbox.http(
-        "GET",
-        &format!("{base}/v1/studies/{id}/results"),
-        None,
-        Some(client_token),
-    );
-    assert_eq!(results.json(), reference(&definition));
+    let results = sandbox.run_study(&base, &definition, client_token);
+    assert_eq!(results, reference(&definition));
     // The database is on the volume, written by the image's user.
     let database = PathBuf::from(&server_env["VBI_DATABASE"]);
     assert!(database.starts_with(rootfs.path(&image.volumes[0])));

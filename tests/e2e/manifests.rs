@@ -281,30 +281,6 @@ fn the_pods_run_a_study_as_the_kubelet_would_start_them() {
 
     let client_token = &server_env["VBI_CLIENT_TOKEN"];
     let definition = bridge_study("k8s", 16, 2);
-    let submitted = sandbox.http(
-        "POST",
-        &format!("{base}/v1/studies"),
-        Some(&definition.to_string()),
-        Some(client_token),
-    );
-    assert_eq!(submitted.status, 201, "{}", submitted.body);
-    let id = submitted.json()["id"].as_str().unwrap().to_string();
-    wait_for("the study finishes", Duration::from_secs(60), || {
-        sandbox
-            .http(
-                "GET",
-                &format!("{base}/v1/studies/{id}"),
-                None,
-                Some(client_token),
-            )
-            .json()["state"]
-            == "succeeded"
-    });
-    let results = sandbox.http(
-        "GET",
-        &format!("{base}/v1/studies/{id}/results"),
-        None,
-        Some(client_token),
-    );
-    assert_eq!(results.json(), reference(&definition));
+    let results = sandbox.run_study(&base, &definition, client_token);
+    assert_eq!(results, reference(&definition));
 }
