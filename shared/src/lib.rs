@@ -5,12 +5,15 @@
 //! - [`scenario`]: the scenario document that describes one simulation.
 //! - [`study`], [`batch`]: the study definition, grouped Sobol' indices by the Saltelli design, and
 //!   batches as the unit of distributed work (docs/statistics.md).
+//! - [`convergence`]: each output recomputed with finer modes, time step and road grid, and
+//!   warnings where it moved (docs/physics.md §8).
 //! - [`validation`]: field-level errors that every document reports.
 //!
 //! No I/O lives here: no threads, no sockets, no database. The binaries are the edges.
 
 pub mod api;
 pub mod batch;
+pub mod convergence;
 pub mod lease;
 pub mod physics;
 pub mod scenario;

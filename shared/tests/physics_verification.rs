@@ -29,9 +29,29 @@ struct Beam {
 }
 
 fn fryba_midspan(t: f64, p: f64, v: f64, beam: &Beam, modes: usize) -> f64 {
+    fryba_modes(t, p, v, beam, modes)
+        .map(|(j, q)| q * (j as f64 * PI / 2.0).sin())
+        .sum()
+}
+
+/// The bottom-fibre strain at mid-span (c = 1 m, tension positive) of Frýba's solution:
+/// `sum_j c (j pi / L)^2 sin(j pi / 2) q_j`.
+fn fryba_midspan_strain(t: f64, p: f64, v: f64, beam: &Beam, modes: usize) -> f64 {
+    fryba_modes(t, p, v, beam, modes)
+        .map(|(j, q)| (j as f64 * PI / beam.l).powi(2) * (j as f64 * PI / 2.0).sin() * q)
+        .sum()
+}
+
+/// Frýba's modal amplitudes `(j, q_j(t))` (m at an antinode, downward) for modes 1..=`modes`.
+fn fryba_modes(
+    t: f64,
+    p: f64,
+    v: f64,
+    beam: &Beam,
+    modes: usize,
+) -> impl Iterator<Item = (usize, f64)> {
     let Beam { l, mu, ei, zeta } = *beam;
-    let mut u = 0.0;
-    for j in 1..=modes {
+    (1..=modes).map(move |j| {
         let w = (j as f64 * PI / l).powi(2) * (ei / mu).sqrt();
         let om = j as f64 * PI * v / l;
         let f = 2.0 * p / (mu * l);
@@ -43,9 +63,8 @@ fn fryba_midspan(t: f64, p: f64, v: f64, beam: &Beam, modes: usize) -> f64 {
                 + (-c * t).exp()
                     * (2.0 * c * om * (wd * t).cos()
                         + (om / wd) * (2.0 * c * c - (w * w - om * om)) * (wd * t).sin()));
-        u += q * (j as f64 * PI / 2.0).sin();
-    }
-    u
+        (j, q)
+    })
 }
 
 #[test]
@@ -60,6 +79,7 @@ fn moving_force_matches_frybas_closed_form_to_a_tenth_of_a_percent() {
     for v in [15.0, 35.0] {
         let r = run(
             json!({
+                "bridge": {"modes": 5, "static_correction": false},
                 "vehicle": {"kind": "moving_forces", "axles": [{"load": p, "offset": 0.0}]},
                 "approach": 0.0,
                 "speed": v
@@ -77,6 +97,50 @@ fn moving_force_matches_frybas_closed_form_to_a_tenth_of_a_percent() {
             r.max_deflection
         );
     }
+}
+
+#[test]
+fn static_correction_converges_the_strain_to_frybas_series_with_five_modes() {
+    // A moving force on Pirton Lane at 25 m/s. Frýba's series with 200 terms is the converged
+    // strain (its tail beyond 200 modes is below 1e-5 of the total); the simulator with 5 modes
+    // and the static correction must match it, the plain 5-mode sum must not.
+    let (p, v) = (100e3, 25.0);
+    let beam = Beam {
+        l: 40.0,
+        mu: 12_000.0,
+        ei: 1.26e11,
+        zeta: 0.02,
+    };
+    let doc = |correction: bool| {
+        json!({
+            "bridge": {"modes": 5, "static_correction": correction},
+            "vehicle": {"kind": "moving_forces", "axles": [{"load": p, "offset": 0.0}]},
+            "approach": 0.0,
+            "speed": v
+        })
+    };
+    let (corrected, plain) = (run(doc(true), v), run(doc(false), v));
+    let t_end = beam.l / v;
+    let points = 40_000;
+    let exact = (0..=points)
+        .map(|i| fryba_midspan_strain(t_end * i as f64 / points as f64, p, v, &beam, 200))
+        .fold(f64::NEG_INFINITY, f64::max);
+    let err = |s: f64| (s - exact).abs() / exact;
+    assert!(
+        err(corrected.max_strain) < 2e-3,
+        "corrected {:e} vs {exact:e} ({:e})",
+        corrected.max_strain,
+        err(corrected.max_strain)
+    );
+    assert!(
+        err(plain.max_strain) > 3e-2,
+        "the plain 5-mode strain {:e} should be visibly off {exact:e}",
+        plain.max_strain
+    );
+    // The corrected DIF's reference is the beam formula P L c / (4 EI).
+    let static_strain = p * beam.l / (4.0 * beam.ei);
+    assert!((corrected.static_strain - static_strain).abs() / static_strain < 1e-6);
+    assert!((corrected.dif_strain - exact / static_strain).abs() < 2e-3);
 }
 
 #[test]

@@ -2,6 +2,7 @@
 //! physics and the sensitivity engine locally without a server.
 
 mod analyze;
+mod check;
 mod eigen;
 mod run;
 mod simulate;
@@ -39,6 +40,8 @@ enum Command {
     Study(study::Args),
     /// Compute Sobol' indices from outputs in SALib's layout.
     Analyze(analyze::Args),
+    /// Check that a scenario's or a study's outputs converge in modes, time step and harmonics.
+    Check(check::Args),
 }
 
 fn main() -> ExitCode {
@@ -49,6 +52,11 @@ fn main() -> ExitCode {
         Some(Command::Eigen(args)) => eigen::execute(args),
         Some(Command::Study(args)) => study::execute(args),
         Some(Command::Analyze(args)) => analyze::execute(args),
+        Some(Command::Check(args)) => match check::execute(args) {
+            Ok(true) => Ok(()),
+            Ok(false) => return ExitCode::from(2),
+            Err(e) => Err(e),
+        },
         None => run::execute(cli.run),
     };
     match result {

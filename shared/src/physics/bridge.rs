@@ -24,6 +24,79 @@ pub struct Bridge {
     /// Bottom-fibre strain at mid-span per unit modal coordinate, `-c (j pi / L)^2 phi_j(L/2)`
     /// (1/m): positive in tension under sagging.
     pub strain_mid: Vec<f64>,
+    /// The static correction of the mid-span outputs, when the scenario asks for it.
+    pub residual: Option<StaticResidual>,
+}
+
+/// The quasi-static mid-span response that the truncated modes miss (the mode-acceleration
+/// method, docs/physics.md §5): per newton of downward load at `x`, the closed-form influence
+/// line of the Euler–Bernoulli beam minus the truncated modal sum, tabulated on a uniform grid
+/// over the span (with a node at mid-span, where the strain's influence line has its kink) and
+/// interpolated linearly, so that a step pays a table lookup per axle instead of a sine per mode.
+///
+/// Interpolation error: the residual's second derivative is at most `n c / (L EI)` for the
+/// strain, so linear interpolation on `G` intervals errs by at most `n / (2 G^2)` of the
+/// mid-span static strain (1.5e-7 for 5 modes, 6e-6 for 200).
+#[derive(Debug, Clone, PartialEq)]
+pub struct StaticResidual {
+    /// Grid spacing (m).
+    step: f64,
+    /// Per node: residual mid-span deflection per newton (m/N, positive downward).
+    deflection: Vec<f64>,
+    /// Per node: residual mid-span bottom-fibre strain per newton (1/N).
+    strain: Vec<f64>,
+}
+
+/// Intervals of the residual's grid (even, so that mid-span is a node).
+const RESIDUAL_INTERVALS: usize = 4096;
+
+impl StaticResidual {
+    fn new(bridge: &Bridge, flexural_rigidity: f64, fibre: f64) -> Self {
+        let l = bridge.span;
+        let step = l / RESIDUAL_INTERVALS as f64;
+        let (deflection, strain) = (0..=RESIDUAL_INTERVALS)
+            .map(|g| {
+                let x = g as f64 * step;
+                let (u, e) = bridge.truncated_midspan(&[x], &[1.0]);
+                let (exact_u, exact_e) = exact_midspan(l, flexural_rigidity, fibre, x);
+                (exact_u + u, exact_e - e)
+            })
+            .unzip();
+        Self {
+            step,
+            deflection,
+            strain,
+        }
+    }
+
+    /// Residual mid-span deflection (m/N, positive downward) and strain (1/N) per newton of
+    /// downward load at `x` (m from the left support; zero off the deck).
+    #[inline]
+    pub fn at(&self, x: f64) -> (f64, f64) {
+        let s = x / self.step;
+        if !(0.0..=RESIDUAL_INTERVALS as f64).contains(&s) {
+            return (0.0, 0.0);
+        }
+        let g = (s as usize).min(RESIDUAL_INTERVALS - 1);
+        let f = s - g as f64;
+        let lerp = |v: &[f64]| v[g] + f * (v[g + 1] - v[g]);
+        (lerp(&self.deflection), lerp(&self.strain))
+    }
+}
+
+/// Closed-form quasi-static mid-span deflection (m, positive downward) and bottom-fibre strain
+/// (-) of a simply supported beam of span `l` (m) and stiffness `ei` (N m²) under a unit
+/// downward load at `x` (m), with `fibre` the extreme-fibre distance (m): with `a = min(x, L-x)`,
+/// `a (3 L^2 - 4 a^2) / (48 EI)` and `c a / (2 EI)` (the mid-span moment `a / 2`).
+pub fn exact_midspan(l: f64, ei: f64, fibre: f64, x: f64) -> (f64, f64) {
+    if !(0.0..=l).contains(&x) {
+        return (0.0, 0.0);
+    }
+    let a = x.min(l - x);
+    (
+        a * (3.0 * l * l - 4.0 * a * a) / (48.0 * ei),
+        fibre * a / (2.0 * ei),
+    )
 }
 
 impl Bridge {
@@ -33,7 +106,7 @@ impl Bridge {
         let l = spec.span();
         let c = (spec.flexural_rigidity() / spec.mass_per_length()).sqrt();
         let wave = |j: usize| (j as f64 + 1.0) * PI / l;
-        Self {
+        let mut bridge = Self {
             span: l,
             omega: (0..n).map(|j| wave(j).powi(2) * c).collect(),
             zeta: spec.damping_ratios().to_vec(),
@@ -42,7 +115,16 @@ impl Bridge {
             strain_mid: (0..n)
                 .map(|j| -spec.extreme_fibre_distance() * wave(j).powi(2) * mid_shape(j))
                 .collect(),
+            residual: None,
+        };
+        if spec.static_correction() {
+            bridge.residual = Some(StaticResidual::new(
+                &bridge,
+                spec.flexural_rigidity(),
+                spec.extreme_fibre_distance(),
+            ));
         }
+        bridge
     }
 
     /// Number of modes.
@@ -56,8 +138,22 @@ impl Bridge {
     }
 
     /// Quasi-static mid-span deflection (m, positive upward) and bottom-fibre strain (-) under
-    /// downward `loads` (N) at `positions` (m), with the same modes as the dynamic model.
+    /// downward `loads` (N) at `positions` (m), as the dynamic model computes it: the modal sum,
+    /// plus the static residual when the bridge has one.
     pub fn static_midspan(&self, positions: &[f64], loads: &[f64]) -> (f64, f64) {
+        let (mut u, mut e) = self.truncated_midspan(positions, loads);
+        if let Some(r) = &self.residual {
+            for (x, p) in positions.iter().zip(loads) {
+                let (du, de) = r.at(*x);
+                u -= p * du;
+                e += p * de;
+            }
+        }
+        (u, e)
+    }
+
+    /// Quasi-static mid-span deflection (m, positive upward) and strain (-) of the modes alone.
+    fn truncated_midspan(&self, positions: &[f64], loads: &[f64]) -> (f64, f64) {
         let mut u = 0.0;
         let mut e = 0.0;
         for (j, w) in self.omega.iter().enumerate() {
@@ -148,11 +244,41 @@ mod tests {
     }
 
     #[test]
+    fn static_correction_restores_the_beam_formulas_at_every_position() {
+        // With the residual, the 5-mode static response is the closed-form influence line
+        // (within the table's interpolation error, n / (2 G^2) of the mid-span value); without
+        // it, the strain under a mid-span load is the truncated series, 7 % short.
+        let b = Bridge::new(&BridgeSpec::default());
+        assert!(b.residual.is_some());
+        let (l, ei) = (40.0, 1.26e11);
+        let (_, mid_strain) = exact_midspan(l, ei, 1.0, 20.0);
+        for x in [0.0, 0.37, 5.0, 13.3, 19.99, 20.0, 27.123, 39.9, 40.0] {
+            let (u, e) = b.static_midspan(&[x], &[1.0]);
+            let (exact_u, exact_e) = exact_midspan(l, ei, 1.0, x);
+            assert!((-u - exact_u).abs() < 1e-6 * l.powi(3) / (48.0 * ei), "u at {x}");
+            assert!((e - exact_e).abs() < 1e-6 * mid_strain, "e at {x}: {e} vs {exact_e}");
+        }
+        assert_eq!(b.residual.as_ref().unwrap().at(-0.1), (0.0, 0.0));
+        assert_eq!(b.residual.as_ref().unwrap().at(40.1), (0.0, 0.0));
+        let plain = BridgeSpec::from_value(&serde_json::json!({"static_correction": false}), "");
+        let plain = Bridge::new(&plain.unwrap());
+        assert!(plain.residual.is_none());
+        let (_, e) = plain.static_midspan(&[20.0], &[1.0]);
+        // sum over odd j <= 5 of 1/j^2, over pi^2 / 8.
+        let truncated = (1.0 + 1.0 / 9.0 + 1.0 / 25.0) / (PI * PI / 8.0);
+        assert!((e / mid_strain - truncated).abs() < 1e-12);
+    }
+
+    #[test]
     fn static_deflection_converges_to_the_beam_formula() {
         // A point load P at mid-span: u = P L^3 / (48 EI), downward. The modal series sums
         // 1/j^4 over odd j; truncated after n modes its relative error is about 1/(6 n^3) / (pi^4/96)
         // = 1.7e-7 for n = 99.
-        let spec = BridgeSpec::from_value(&serde_json::json!({"modes": 99}), "").unwrap();
+        let spec = BridgeSpec::from_value(
+            &serde_json::json!({"modes": 99, "static_correction": false}),
+            "",
+        )
+        .unwrap();
         let b = Bridge::new(&spec);
         let p = 1e5;
         let (u, _) = b.static_midspan(&[20.0], &[p]);

@@ -25,7 +25,7 @@ use bridge::Bridge;
 use coupling::{Coupled, Loads, Staggered, System};
 use crossing::{step_count, Crossing};
 pub use error::SimulationError;
-use recorder::{HistoryRecorder, Recorder, SummaryRecorder, TimeHistory};
+use recorder::{Corrected, HistoryRecorder, Recorder, SummaryRecorder, TimeHistory};
 use road::{Road, SampledProfile};
 use serde::Serialize;
 use vehicle::{MovingForces, VehicleModel, GRAVITY};
@@ -356,11 +356,23 @@ impl Simulator {
             steps,
             road: profile.as_ref(),
         };
-        match self.scheme {
-            SchemeChoice::Coupled => crossing.run(&Coupled, rec)?,
-            SchemeChoice::Staggered(s) => crossing.run(&s, rec)?,
+        match &self.bridge.residual {
+            Some(residual) => self.drive(&crossing, &mut Corrected::new(residual, rec))?,
+            None => self.drive(&crossing, rec)?,
         }
         Ok(steps)
+    }
+
+    /// Runs `crossing` with the scenario's scheme.
+    fn drive<R: Recorder>(
+        &self,
+        crossing: &Crossing<'_>,
+        rec: &mut R,
+    ) -> Result<(), SimulationError> {
+        match self.scheme {
+            SchemeChoice::Coupled => crossing.run(&Coupled, rec),
+            SchemeChoice::Staggered(s) => crossing.run(&s, rec),
+        }
     }
 
     /// The road of one run, sampled over `[lo, hi]` (m).

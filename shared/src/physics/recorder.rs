@@ -1,6 +1,6 @@
 //! Observers of a crossing: the summary maxima (always) and the full time history (on request).
 
-use super::bridge::Bridge;
+use super::bridge::{Bridge, StaticResidual};
 use super::coupling::MAX_TYRES;
 use serde::Serialize;
 
@@ -35,6 +35,40 @@ impl<A: Recorder, B: Recorder> Recorder for (A, B) {
     fn record(&mut self, sample: &Sample<'_>) {
         self.0.record(sample);
         self.1.record(sample);
+    }
+}
+
+/// Adds the static residual of the axle forces on the deck (docs/physics.md §5) to each
+/// sample's deflection and strain before passing it on: the static correction as an observer,
+/// so that neither the schemes nor the other recorders know of it.
+pub struct Corrected<'a, R> {
+    residual: &'a StaticResidual,
+    inner: &'a mut R,
+}
+
+impl<'a, R: Recorder> Corrected<'a, R> {
+    /// Feeds `inner` the samples corrected by `residual`.
+    pub fn new(residual: &'a StaticResidual, inner: &'a mut R) -> Self {
+        Self { residual, inner }
+    }
+}
+
+impl<R: Recorder> Recorder for Corrected<'_, R> {
+    #[inline]
+    fn record(&mut self, s: &Sample<'_>) {
+        let (mut du, mut de) = (0.0, 0.0);
+        for ((x, on), p) in s.x.iter().zip(s.on).zip(s.force) {
+            if *on {
+                let (u, e) = self.residual.at(*x);
+                du += p * u;
+                de += p * e;
+            }
+        }
+        self.inner.record(&Sample {
+            deflection: s.deflection + du,
+            strain: s.strain + de,
+            ..*s
+        });
     }
 }
 

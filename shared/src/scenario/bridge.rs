@@ -17,6 +17,7 @@ pub(super) struct BridgeDoc {
     damping_ratio: Option<DampingDoc>,
     modes: Option<usize>,
     extreme_fibre_distance: Option<f64>,
+    static_correction: Option<bool>,
 }
 
 /// Modal damping ratios as written: one for all modes, or one per mode.
@@ -35,6 +36,7 @@ pub struct BridgeSpec {
     flexural_rigidity: f64,
     damping: Vec<f64>,
     extreme_fibre_distance: f64,
+    static_correction: bool,
 }
 
 impl BridgeSpec {
@@ -70,6 +72,7 @@ impl BridgeSpec {
                 prefix,
                 doc.extreme_fibre_distance,
             ),
+            static_correction: doc.static_correction.unwrap_or(true),
         }
     }
 
@@ -105,6 +108,13 @@ impl BridgeSpec {
     /// strain only, not its DIF.
     pub fn extreme_fibre_distance(&self) -> f64 {
         self.extreme_fibre_distance
+    }
+    /// Whether mid-span deflection and strain get the static correction (mode-acceleration
+    /// method, docs/physics.md §5): the quasi-static response of the modes above `modes`, added
+    /// in closed form, so that strain converges with few modes. On unless the document says
+    /// `"static_correction": false` (the plain truncated modal sum).
+    pub fn static_correction(&self) -> bool {
+        self.static_correction
     }
 }
 

@@ -48,6 +48,8 @@ fn wrong_type_is_named() {
     assert_eq!(e.errors[0].field, "vehicle.axles[0].offset");
     let e = parse(json!({"road": {"class": "Z"}}), "").unwrap_err();
     assert_eq!(e.errors[0].field, "road.class");
+    let e = parse(json!({"bridge": {"static_correction": "yes"}}), "").unwrap_err();
+    assert_eq!(e.errors[0].field, "bridge.static_correction");
 }
 
 #[test]

@@ -1,0 +1,459 @@
+//! Convergence checks (docs/physics.md §8): each output of a scenario, or of a few pilot runs of
+//! a study, recomputed with twice the modes, half the time step and (for random roads) twice the
+//! harmonics, and the relative change of each. A change above the threshold is a warning that
+//! names the output, the setting that moved it and the setting that would converge it.
+//!
+//! Modes and time step are checked on the very same road, run for run. Doubling the harmonics
+//! draws a different road (a harmonic road's realisation depends on its grid), so that check
+//! compares the *mean* of each output over the pilot realisations, and warns only when the
+//! change exceeds both the threshold and three standard errors of the difference: a shift that
+//! sampling noise cannot explain.
+
+use crate::batch::BatchSpec;
+use crate::physics::road::seeded_variates;
+use crate::physics::{time_step_of, RoadInput, RunSummary, SimulationError, Simulator};
+use crate::scenario::{RoadSpec, SimulationScenario, StudyScenario};
+use crate::study::{EvaluationError, Study};
+use crate::validation::ValidationErrors;
+use serde::Serialize;
+use serde_json::Value;
+use std::ops::ControlFlow;
+
+/// Relative change above which an output counts as not converged, unless a check says otherwise.
+pub const DEFAULT_THRESHOLD: f64 = 0.01;
+/// Base rows of a study's first phase set run as pilots, unless a check says otherwise.
+pub const DEFAULT_PILOT_ROWS: u32 = 2;
+/// Road realisations of a scenario's harmonics check.
+pub const SCENARIO_REALISATIONS: u64 = 16;
+/// Most modes a refinement asks for (the scenario's bound).
+const MAX_MODES: usize = crate::scenario::bounds::MODES.max;
+
+/// How far and where a check looks.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CheckSettings {
+    /// Relative change above which an output is flagged (-), in (0, 1).
+    pub threshold: f64,
+    /// Base rows of phase set 0 a study check runs (each row is one run per design matrix).
+    pub pilot_rows: u32,
+}
+
+impl Default for CheckSettings {
+    fn default() -> Self {
+        Self {
+            threshold: DEFAULT_THRESHOLD,
+            pilot_rows: DEFAULT_PILOT_ROWS,
+        }
+    }
+}
+
+/// A refinement of the discretisation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Refinement {
+    /// Twice the bridge modes (`bridge.modes`), capped at the scenario's bound.
+    Modes,
+    /// Half the time step (`solver.time_step`).
+    TimeStep,
+    /// Twice the road harmonics (`road.frequencies`); random harmonic roads only.
+    Harmonics,
+}
+
+/// How one output moved under one refinement.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Change {
+    /// The output's name (`dif_strain`).
+    pub output: String,
+    /// The refinement.
+    pub refinement: Refinement,
+    /// The setting before and after (modes, time step in s, or harmonics).
+    pub from: f64,
+    /// The refined setting.
+    pub to: f64,
+    /// Largest relative change over the pilot runs (modes, time step), or relative change of the
+    /// mean over the realisations (harmonics) (-).
+    pub relative_change: f64,
+    /// For the harmonics: standard error of that change of the mean (-); absent otherwise.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub standard_error: Option<f64>,
+    /// Whether the change stays within the threshold (or, for the harmonics, within noise).
+    pub converged: bool,
+}
+
+/// A flagged change, in words.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Warning {
+    /// The output's name.
+    pub output: String,
+    /// The setting that moved it.
+    pub refinement: Refinement,
+    /// The relative change (-).
+    pub relative_change: f64,
+    /// What to set to converge it.
+    pub advice: String,
+}
+
+/// The outcome of a check.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ConvergenceReport {
+    /// The threshold applied (-).
+    pub threshold: f64,
+    /// True when no change was flagged.
+    pub converged: bool,
+    /// Runs the check made (its cost).
+    pub runs: u64,
+    /// Every output under every refinement that applies.
+    pub changes: Vec<Change>,
+    /// The flagged changes.
+    pub warnings: Vec<Warning>,
+}
+
+/// Why a check could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum CheckError {
+    /// The document, or a refined copy of it, is not valid.
+    #[error("{0}")]
+    Invalid(#[from] ValidationErrors),
+    /// A run failed.
+    #[error("{0}")]
+    Simulation(#[from] SimulationError),
+    /// A pilot batch failed.
+    #[error("{0}")]
+    Evaluation(#[from] EvaluationError),
+}
+
+/// The outputs a check compares, by name, from a run's summary.
+fn scenario_outputs(s: &RunSummary) -> [(&'static str, f64); 3] {
+    [
+        ("dif_displacement", s.dif_displacement),
+        ("dif_strain", s.dif_strain),
+        ("normalized_acceleration", s.normalized_acceleration),
+    ]
+}
+
+/// The scenario document's settings a refinement changes.
+#[derive(Debug, Clone, Copy)]
+struct Setting {
+    modes: usize,
+    time_step: f64,
+    harmonics: Option<usize>,
+}
+
+/// Reads the settings of a scenario document at `scenario` (the document or a study's
+/// `model.scenario`), with the time step its simulator uses.
+fn settings_of(scenario: &Value, time_step: f64, harmonic_road: bool) -> Setting {
+    let modes = scenario
+        .pointer("/bridge/modes")
+        .and_then(Value::as_u64)
+        .map_or(crate::scenario::bounds::MODES.default, |m| m as usize);
+    let harmonics = harmonic_road.then(|| {
+        scenario
+            .pointer("/road/frequencies")
+            .and_then(Value::as_u64)
+            .map_or(crate::scenario::bounds::FREQUENCIES.default, |n| n as usize)
+    });
+    Setting {
+        modes,
+        time_step,
+        harmonics,
+    }
+}
+
+/// The member `key` of a scenario document, made an object if it is absent or `null`.
+fn member<'a>(doc: &'a mut Value, key: &str) -> &'a mut serde_json::Map<String, Value> {
+    let map = doc.as_object_mut().expect("a parsed scenario document is an object");
+    let entry = map
+        .entry(key)
+        .or_insert_with(|| Value::Object(Default::default()));
+    if !entry.is_object() {
+        *entry = Value::Object(Default::default());
+    }
+    entry.as_object_mut().expect("just made an object")
+}
+
+/// A copy of the scenario document refined by `r` (`None` when the refinement does not apply).
+fn refined(scenario: &Value, setting: Setting, r: Refinement) -> Option<(Value, f64, f64)> {
+    let mut doc = scenario.clone();
+    match r {
+        Refinement::Modes => {
+            let to = (2 * setting.modes).min(MAX_MODES);
+            if to == setting.modes {
+                return None;
+            }
+            let bridge = member(&mut doc, "bridge");
+            bridge.insert("modes".into(), to.into());
+            // A per-mode damping list grows with its last ratio.
+            if let Some(Value::Array(z)) = bridge.get_mut("damping_ratio") {
+                let last = z.last().cloned().unwrap_or(Value::from(0.02));
+                z.resize(to, last);
+            }
+            Some((doc, setting.modes as f64, to as f64))
+        }
+        Refinement::TimeStep => {
+            let to = setting.time_step / 2.0;
+            member(&mut doc, "solver").insert("time_step".into(), to.into());
+            Some((doc, setting.time_step, to))
+        }
+        Refinement::Harmonics => {
+            let n = setting.harmonics?;
+            let to = (2 * n).min(crate::scenario::bounds::FREQUENCIES.max);
+            if to == n {
+                return None;
+            }
+            member(&mut doc, "road").insert("frequencies".into(), to.into());
+            Some((doc, n as f64, to as f64))
+        }
+    }
+}
+
+/// Relative change of `to` against `from` (-), 0 when both are 0.
+fn relative(from: f64, to: f64) -> f64 {
+    let scale = from.abs().max(f64::MIN_POSITIVE);
+    if from == to {
+        0.0
+    } else {
+        (to - from).abs() / scale
+    }
+}
+
+/// Mean and standard error of the mean of `v`.
+fn mean_se(v: &[f64]) -> (f64, f64) {
+    let n = v.len() as f64;
+    let mean = v.iter().sum::<f64>() / n;
+    if v.len() < 2 {
+        return (mean, 0.0);
+    }
+    let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    (mean, (var / n).sqrt())
+}
+
+/// Builds the change of one output from its base and refined values over the same runs.
+fn paired_change(
+    output: &str,
+    r: Refinement,
+    (from, to): (f64, f64),
+    base: &[f64],
+    fine: &[f64],
+    threshold: f64,
+) -> Change {
+    let relative_change = base
+        .iter()
+        .zip(fine)
+        .map(|(a, b)| relative(*a, *b))
+        .fold(0.0, f64::max);
+    Change {
+        output: output.to_string(),
+        refinement: r,
+        from,
+        to,
+        relative_change,
+        standard_error: None,
+        converged: relative_change <= threshold,
+    }
+}
+
+/// Builds the change of one output's mean between two independent sets of realisations.
+fn mean_change(
+    output: &str,
+    (from, to): (f64, f64),
+    base: &[f64],
+    fine: &[f64],
+    threshold: f64,
+) -> Change {
+    let (m0, se0) = mean_se(base);
+    let (m1, se1) = mean_se(fine);
+    let scale = m0.abs().max(f64::MIN_POSITIVE);
+    let relative_change = relative(m0, m1);
+    let standard_error = (se0 * se0 + se1 * se1).sqrt() / scale;
+    Change {
+        output: output.to_string(),
+        refinement: Refinement::Harmonics,
+        from,
+        to,
+        relative_change,
+        standard_error: Some(standard_error),
+        converged: relative_change <= threshold || relative_change <= 3.0 * standard_error,
+    }
+}
+
+impl ConvergenceReport {
+    fn new(threshold: f64, runs: u64, changes: Vec<Change>, scenario_path: &str) -> Self {
+        let warnings: Vec<Warning> = changes
+            .iter()
+            .filter(|c| !c.converged)
+            .map(|c| Warning {
+                output: c.output.clone(),
+                refinement: c.refinement,
+                relative_change: c.relative_change,
+                advice: advice(c, scenario_path),
+            })
+            .collect();
+        Self {
+            threshold,
+            converged: warnings.is_empty(),
+            runs,
+            changes,
+            warnings,
+        }
+    }
+}
+
+/// The setting that would converge a flagged change, in words.
+fn advice(c: &Change, path: &str) -> String {
+    let field = |f: &str| crate::validation::join_path(path, f);
+    match c.refinement {
+        Refinement::Modes => format!(
+            "{} moved {:.2} % from {} to {} modes: set {} to {} or more (and keep {} true)",
+            c.output,
+            100.0 * c.relative_change,
+            c.from,
+            c.to,
+            field("bridge.modes"),
+            c.to,
+            field("bridge.static_correction"),
+        ),
+        Refinement::TimeStep => format!(
+            "{} moved {:.2} % when the time step was halved to {:.3e} s: set {} to {:.3e} or less",
+            c.output,
+            100.0 * c.relative_change,
+            c.to,
+            field("solver.time_step"),
+            c.to,
+        ),
+        Refinement::Harmonics => format!(
+            "the mean of {} moved {:.2} % (standard error {:.2} %) from {} to {} harmonics: set {} to {} or more",
+            c.output,
+            100.0 * c.relative_change,
+            100.0 * c.standard_error.unwrap_or(0.0),
+            c.from,
+            c.to,
+            field("road.frequencies"),
+            c.to,
+        ),
+    }
+}
+
+/// Checks a simulation scenario document: its outputs at its speed under each refinement, the
+/// harmonics over [`SCENARIO_REALISATIONS`] seeded roads.
+pub fn check_scenario(
+    document: &Value,
+    settings: CheckSettings,
+) -> Result<ConvergenceReport, CheckError> {
+    let scenario = SimulationScenario::from_value(document, "")?;
+    let speed = scenario.speed().get();
+    let base = Simulator::new(&scenario)?;
+    let random = match scenario.scenario().road() {
+        RoadSpec::Random(r) => Some(r.clone()),
+        _ => None,
+    };
+    let setting = settings_of(document, base.time_step(), random.is_some());
+    let mut runs = 0u64;
+    let mut run = |sim: &Simulator, input: RoadInput<'_>| {
+        runs += 1;
+        sim.simulate(speed, input)
+    };
+    let reference = run(&base, RoadInput::Scenario)?;
+    let mut changes = Vec::new();
+    for r in [Refinement::Modes, Refinement::TimeStep] {
+        let Some((doc, from, to)) = refined(document, setting, r) else {
+            continue;
+        };
+        let fine = Simulator::new(&SimulationScenario::from_value(&doc, "")?)?;
+        let out = run(&fine, RoadInput::Scenario)?;
+        for ((name, a), (_, b)) in scenario_outputs(&reference).iter().zip(scenario_outputs(&out))
+        {
+            changes.push(paired_change(
+                name,
+                r,
+                (from, to),
+                &[*a],
+                &[b],
+                settings.threshold,
+            ));
+        }
+    }
+    if let Some((doc, from, to)) = refined(document, setting, Refinement::Harmonics) {
+        let fine = Simulator::new(&SimulationScenario::from_value(&doc, "")?)?;
+        let amplitudes = random.as_ref().map(|r| r.amplitudes()).expect("harmonic road");
+        let mut sample = |sim: &Simulator, n: usize| -> Result<Vec<[f64; 3]>, SimulationError> {
+            (0..SCENARIO_REALISATIONS)
+                .map(|seed| {
+                    let (rayleigh, phases) = seeded_variates(seed, n, amplitudes);
+                    let s = run(
+                        sim,
+                        RoadInput::Variates {
+                            rayleigh: &rayleigh,
+                            phases: &phases,
+                        },
+                    )?;
+                    Ok(scenario_outputs(&s).map(|(_, v)| v))
+                })
+                .collect()
+        };
+        let (coarse, refined) = (sample(&base, from as usize)?, sample(&fine, to as usize)?);
+        for (o, (name, _)) in scenario_outputs(&reference).iter().enumerate() {
+            let a: Vec<f64> = coarse.iter().map(|v| v[o]).collect();
+            let b: Vec<f64> = refined.iter().map(|v| v[o]).collect();
+            changes.push(mean_change(name, (from, to), &a, &b, settings.threshold));
+        }
+    }
+    Ok(ConvergenceReport::new(settings.threshold, runs, changes, ""))
+}
+
+/// Checks a study document on its pilot runs: the first `pilot_rows` base rows of phase set 0,
+/// every run of each row, with the study's own design; refined studies run the same batch, so
+/// the modes and time-step checks compare the very same runs.
+pub fn check_study(
+    document: &Value,
+    settings: CheckSettings,
+) -> Result<ConvergenceReport, CheckError> {
+    let study = Study::from_value(document)?;
+    let pilot = BatchSpec {
+        phase_set: 0,
+        row_start: 0,
+        row_end: settings.pilot_rows.clamp(1, study.definition().samples),
+    };
+    let outputs = study.output_names().to_vec();
+    let mut runs = 0u64;
+    let mut evaluate = |s: &Study| -> Result<Vec<f64>, CheckError> {
+        let out = s
+            .evaluate(&pilot, &mut |_| ControlFlow::Continue(()))?
+            .expect("an unobserved batch runs to its end");
+        runs += (out.values.len() / outputs.len()) as u64;
+        Ok(out.values)
+    };
+    let column = |values: &[f64], o: usize| -> Vec<f64> {
+        values.iter().skip(o).step_by(outputs.len()).copied().collect()
+    };
+    let base = evaluate(&study)?;
+    let Some(scenario) = document.pointer("/model/scenario") else {
+        // Analytic models have no discretisation to refine.
+        return Ok(ConvergenceReport::new(settings.threshold, runs, vec![], ""));
+    };
+    let path = "model.scenario";
+    let parsed = StudyScenario::from_value(scenario, path)?;
+    let design_speed = document
+        .pointer("/model/speed/max")
+        .and_then(Value::as_f64)
+        .unwrap_or(f64::NAN);
+    let random = matches!(parsed.scenario().road(), RoadSpec::Random(_));
+    let time_step = time_step_of(parsed.scenario(), design_speed);
+    let setting = settings_of(scenario, time_step, random);
+    let mut changes = Vec::new();
+    for r in [Refinement::Modes, Refinement::TimeStep, Refinement::Harmonics] {
+        let Some((refined_scenario, from, to)) = refined(scenario, setting, r) else {
+            continue;
+        };
+        let mut doc = document.clone();
+        *doc.pointer_mut("/model/scenario").expect("checked above") = refined_scenario;
+        let fine = evaluate(&Study::from_value(&doc)?)?;
+        for (o, name) in outputs.iter().enumerate() {
+            let (a, b) = (column(&base, o), column(&fine, o));
+            changes.push(if r == Refinement::Harmonics {
+                mean_change(name, (from, to), &a, &b, settings.threshold)
+            } else {
+                paired_change(name, r, (from, to), &a, &b, settings.threshold)
+            });
+        }
+    }
+    Ok(ConvergenceReport::new(settings.threshold, runs, changes, path))
+}
