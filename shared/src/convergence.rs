@@ -160,7 +160,9 @@ fn settings_of(scenario: &Value, time_step: f64, harmonic_road: bool) -> Setting
 
 /// The member `key` of a scenario document, made an object if it is absent or `null`.
 fn member<'a>(doc: &'a mut Value, key: &str) -> &'a mut serde_json::Map<String, Value> {
-    let map = doc.as_object_mut().expect("a parsed scenario document is an object");
+    let map = doc
+        .as_object_mut()
+        .expect("a parsed scenario document is an object");
     let entry = map
         .entry(key)
         .or_insert_with(|| Value::Object(Default::default()));
@@ -359,7 +361,9 @@ pub fn check_scenario(
         };
         let fine = Simulator::new(&SimulationScenario::from_value(&doc, "")?)?;
         let out = run(&fine, RoadInput::Scenario)?;
-        for ((name, a), (_, b)) in scenario_outputs(&reference).iter().zip(scenario_outputs(&out))
+        for ((name, a), (_, b)) in scenario_outputs(&reference)
+            .iter()
+            .zip(scenario_outputs(&out))
         {
             changes.push(paired_change(
                 name,
@@ -373,7 +377,10 @@ pub fn check_scenario(
     }
     if let Some((doc, from, to)) = refined(document, setting, Refinement::Harmonics) {
         let fine = Simulator::new(&SimulationScenario::from_value(&doc, "")?)?;
-        let amplitudes = random.as_ref().map(|r| r.amplitudes()).expect("harmonic road");
+        let amplitudes = random
+            .as_ref()
+            .map(|r| r.amplitudes())
+            .expect("harmonic road");
         let mut sample = |sim: &Simulator, n: usize| -> Result<Vec<[f64; 3]>, SimulationError> {
             (0..SCENARIO_REALISATIONS)
                 .map(|seed| {
@@ -396,7 +403,12 @@ pub fn check_scenario(
             changes.push(mean_change(name, (from, to), &a, &b, settings.threshold));
         }
     }
-    Ok(ConvergenceReport::new(settings.threshold, runs, changes, ""))
+    Ok(ConvergenceReport::new(
+        settings.threshold,
+        runs,
+        changes,
+        "",
+    ))
 }
 
 /// Checks a study document on its pilot runs: the first `pilot_rows` base rows of phase set 0,
@@ -422,7 +434,12 @@ pub fn check_study(
         Ok(out.values)
     };
     let column = |values: &[f64], o: usize| -> Vec<f64> {
-        values.iter().skip(o).step_by(outputs.len()).copied().collect()
+        values
+            .iter()
+            .skip(o)
+            .step_by(outputs.len())
+            .copied()
+            .collect()
     };
     let base = evaluate(&study)?;
     let Some(scenario) = document.pointer("/model/scenario") else {
@@ -439,7 +456,11 @@ pub fn check_study(
     let time_step = time_step_of(parsed.scenario(), design_speed);
     let setting = settings_of(scenario, time_step, random);
     let mut changes = Vec::new();
-    for r in [Refinement::Modes, Refinement::TimeStep, Refinement::Harmonics] {
+    for r in [
+        Refinement::Modes,
+        Refinement::TimeStep,
+        Refinement::Harmonics,
+    ] {
         let Some((refined_scenario, from, to)) = refined(scenario, setting, r) else {
             continue;
         };
@@ -455,5 +476,10 @@ pub fn check_study(
             });
         }
     }
-    Ok(ConvergenceReport::new(settings.threshold, runs, changes, path))
+    Ok(ConvergenceReport::new(
+        settings.threshold,
+        runs,
+        changes,
+        path,
+    ))
 }

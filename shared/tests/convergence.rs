@@ -35,7 +35,10 @@ fn the_check_flags_the_plain_five_mode_strain_and_passes_the_corrected_one() {
     assert!(strain.relative_change > 0.01, "{strain:?}");
     assert!(plain.warnings[0].advice.contains("bridge.modes"));
     let corrected = check_scenario(&sprung_mass(true), CheckSettings::default()).unwrap();
-    assert!(flagged(&corrected, "dif_strain").is_empty(), "{corrected:?}");
+    assert!(
+        flagged(&corrected, "dif_strain").is_empty(),
+        "{corrected:?}"
+    );
     assert!(flagged(&corrected, "dif_displacement").is_empty());
 }
 
@@ -89,7 +92,11 @@ fn a_study_check_runs_its_pilot_rows_under_every_refinement() {
     let refinements: Vec<_> = report.changes.iter().map(|c| c.refinement).collect();
     assert_eq!(
         refinements,
-        [Refinement::Modes, Refinement::TimeStep, Refinement::Harmonics]
+        [
+            Refinement::Modes,
+            Refinement::TimeStep,
+            Refinement::Harmonics
+        ]
     );
     // A row of a two-band study is A, B and one mix per group (speed, low, high): 5 runs, at
     // the base and under each of the three refinements.

@@ -240,12 +240,12 @@ mod tests {
             assert!((w - table).abs() / table < 0.002, "{w} vs {table}");
         }
         assert!((b.frequencies_hz()[0] - 3.18).abs() < 0.005);
-        assert_eq!(b.modes(), 5);
+        assert_eq!(b.modes(), 10);
     }
 
     #[test]
     fn static_correction_restores_the_beam_formulas_at_every_position() {
-        // With the residual, the 5-mode static response is the closed-form influence line
+        // With the residual, the 10-mode static response is the closed-form influence line
         // (within the table's interpolation error, n / (2 G^2) of the mid-span value); without
         // it, the strain under a mid-span load is the truncated series, 7 % short.
         let b = Bridge::new(&BridgeSpec::default());
@@ -255,12 +255,19 @@ mod tests {
         for x in [0.0, 0.37, 5.0, 13.3, 19.99, 20.0, 27.123, 39.9, 40.0] {
             let (u, e) = b.static_midspan(&[x], &[1.0]);
             let (exact_u, exact_e) = exact_midspan(l, ei, 1.0, x);
-            assert!((-u - exact_u).abs() < 1e-6 * l.powi(3) / (48.0 * ei), "u at {x}");
-            assert!((e - exact_e).abs() < 1e-6 * mid_strain, "e at {x}: {e} vs {exact_e}");
+            assert!(
+                (-u - exact_u).abs() < 1e-6 * l.powi(3) / (48.0 * ei),
+                "u at {x}"
+            );
+            assert!(
+                (e - exact_e).abs() < 1e-6 * mid_strain,
+                "e at {x}: {e} vs {exact_e}"
+            );
         }
         assert_eq!(b.residual.as_ref().unwrap().at(-0.1), (0.0, 0.0));
         assert_eq!(b.residual.as_ref().unwrap().at(40.1), (0.0, 0.0));
-        let plain = BridgeSpec::from_value(&serde_json::json!({"static_correction": false}), "");
+        let plain = serde_json::json!({"modes": 5, "static_correction": false});
+        let plain = BridgeSpec::from_value(&plain, "");
         let plain = Bridge::new(&plain.unwrap());
         assert!(plain.residual.is_none());
         let (_, e) = plain.static_midspan(&[20.0], &[1.0]);

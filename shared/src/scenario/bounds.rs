@@ -190,12 +190,14 @@ pub const FLEXURAL_RIGIDITY: Bound =
     Bound::closed("bridge.flexural_rigidity", 1e6, 1e14, "N m^2").or(1.26e11);
 /// Modal damping ratio, one for every mode or one per mode (-).
 pub const DAMPING_RATIO: Bound = Bound::closed("bridge.damping_ratio", 0.0, 0.5, "").or(0.02);
-/// Number of modes `n`.
+/// Number of modes `n`. The default, 10, converges every output of the default scenario (the
+/// paper's truck on Pirton Lane, 10-36 m/s) within 1 %: with the static correction deflection
+/// and strain converge from 5 modes, the acceleration needs 10 (docs/physics.md §5.1).
 pub const MODES: Count = Count {
     field: "bridge.modes",
     min: 1,
     max: 200,
-    default: 5,
+    default: 10,
 };
 /// Distance from the neutral axis to the extreme (bottom) fibre `c` (m).
 pub const EXTREME_FIBRE_DISTANCE: Bound =

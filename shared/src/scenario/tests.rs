@@ -6,12 +6,14 @@ fn parse(v: serde_json::Value, prefix: &str) -> Result<ScenarioDocument, Validat
 }
 
 #[test]
-fn empty_document_is_the_papers_example() {
+fn empty_document_is_the_papers_example_with_converged_modes() {
     let d = ScenarioDocument::from_json_str("{}").unwrap();
     let s = &d.scenario;
     assert_eq!(s.bridge(), &BridgeSpec::default());
     assert_eq!(s.bridge().span(), 40.0);
-    assert_eq!(s.bridge().damping_ratios(), [0.02; 5]);
+    // The paper's bridge, with the 10 modes that converge every output (docs/physics.md §5.1).
+    assert_eq!(s.bridge().damping_ratios(), [0.02; 10]);
+    assert!(s.bridge().static_correction());
     assert_eq!(
         s.vehicle(),
         &VehicleSpec::preset(VehiclePreset::PaperTable2).unwrap()
