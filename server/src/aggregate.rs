@@ -8,7 +8,7 @@ use crate::{time, views};
 use std::time::Duration;
 use uuid::Uuid;
 use vbi_shared::batch::BatchOutput;
-use vbi_shared::study::{AggregationError, SalibExport, StudyResults};
+use vbi_shared::study::{AggregationError, ResultsDocument, SalibExport};
 use vbi_shared::validation::ValidationErrors;
 
 /// Aggregates complete studies as they are reported, and every few seconds in case a
@@ -42,7 +42,7 @@ async fn finish(state: &AppState, id: Uuid) -> Result<(), QueueError> {
             .study(id, &source.definition)
             .map_err(|e| e.to_string())?;
         let results = study
-            .aggregate(&source.outputs)
+            .aggregate_document(&source.outputs)
             .map_err(|e| format!("aggregation failed: {e}"))?;
         serde_json::to_string(&results).map_err(|e| e.to_string())
     })
@@ -76,11 +76,11 @@ pub(crate) fn partial(
     state: &AppState,
     id: Uuid,
     source: &views::ResultsSource,
-) -> Result<StudyResults, ResultsError> {
+) -> Result<ResultsDocument, ResultsError> {
     let study = state
         .study(id, &source.definition)
         .map_err(ResultsError::Definition)?;
-    Ok(study.aggregate(&source.outputs)?)
+    Ok(study.aggregate_document(&source.outputs)?)
 }
 
 /// The design's inputs and outputs in SALib's layout, over the complete phase sets.

@@ -5,6 +5,8 @@
 //! - [`scenario`]: the scenario document that describes one simulation.
 //! - [`study`], [`batch`]: the study definition, grouped Sobol' indices by the Saltelli design, and
 //!   batches as the unit of distributed work (docs/statistics.md).
+//! - [`sweep`]: speed studies over speeds and bridge frequencies, their local maxima and critical
+//!   frequency ratios (docs/physics.md §6.1); [`plot`]: their Fig. 5 picture as SVG.
 //! - [`validation`]: field-level errors that every document reports.
 //!
 //! No I/O lives here: no threads, no sockets, no database. The binaries are the edges.
@@ -13,7 +15,9 @@ pub mod api;
 pub mod batch;
 pub mod lease;
 pub mod physics;
+pub mod plot;
 pub mod scenario;
 pub mod sensitivity;
 pub mod study;
+pub mod sweep;
 pub mod validation;

@@ -35,7 +35,8 @@ enum Command {
     Simulate(simulate::Args),
     /// Print the eigenfrequencies and modes of a scenario's vehicle and bridge as JSON.
     Eigen(eigen::Args),
-    /// Run a whole sensitivity study on this machine and print its results as JSON.
+    /// Run a whole study (sensitivity or speed sweep) on this machine and print its results as
+    /// JSON.
     Study(study::Args),
     /// Compute Sobol' indices from outputs in SALib's layout.
     Analyze(analyze::Args),

@@ -1,6 +1,6 @@
-//! `vbi-worker study FILE [--threads N]`: runs a whole sensitivity study on this machine and
-//! prints its results JSON — the same document the server returns. Batches are spread over
-//! threads; the results do not depend on how many.
+//! `vbi-worker study FILE [--threads N] [--plot DIR]`: runs a whole study (sensitivity or speed
+//! sweep) on this machine and prints its results JSON — the same document the server returns.
+//! Batches are spread over threads; the results do not depend on how many.
 
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -11,13 +11,16 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 use vbi_shared::batch::BatchOutput;
+use vbi_shared::plot;
 use vbi_shared::sensitivity::salib::{column_text, matrix_text};
-use vbi_shared::study::{Study, StudyResults};
+use vbi_shared::study::{ResultsDocument, Study};
+use vbi_shared::sweep::results::SweepResults;
 
 /// Flags of `vbi-worker study`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Study definition (JSON; see examples/ishigami.json, examples/paper-table-iv.json).
+    /// Study definition (JSON; see examples/ishigami.json, examples/paper-table-iv.json,
+    /// examples/paper-speed-sweep.json).
     pub file: PathBuf,
     /// Worker threads (default: the available cores).
     #[arg(long)]
@@ -29,6 +32,10 @@ pub struct Args {
     /// set `phase_set_<r>/X.txt`, `Y_<output>.txt` (and `phases.txt`, rad).
     #[arg(long, value_name = "DIR")]
     pub salib_dir: Option<PathBuf>,
+    /// For a speed sweep: also write the paper's Fig. 5 picture of each output to this
+    /// directory, `<output>.svg` (docs/physics.md §6.1).
+    #[arg(long, value_name = "DIR")]
+    pub plot: Option<PathBuf>,
 }
 
 /// Runs `vbi-worker study`.
@@ -37,6 +44,12 @@ pub fn execute(args: Args) -> anyhow::Result<()> {
         .with_context(|| format!("cannot read study file {}", args.file.display()))?;
     let study = Study::from_json_str(&text)
         .map_err(|e| anyhow::anyhow!("{} is not a valid study:\n{e}", args.file.display()))?;
+    if args.plot.is_some() && study.speed_sweep().is_none() {
+        anyhow::bail!("--plot draws a speed_sweep study's Fig. 5; this is a sensitivity study");
+    }
+    if args.salib_dir.is_some() && study.speed_sweep().is_some() {
+        anyhow::bail!("--salib-dir exports a sensitivity design; a speed_sweep study has none");
+    }
     let threads = args
         .threads
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
@@ -47,7 +60,7 @@ pub fn execute(args: Args) -> anyhow::Result<()> {
     let started = Instant::now();
     let outputs = run_batches(&study, rows, threads)?;
     let seconds = started.elapsed().as_secs_f64();
-    let results = study.aggregate(&outputs)?;
+    let results = study.aggregate_document(&outputs)?;
     eprintln!(
         "{} runs in {seconds:.2} s on {threads} thread(s): {:.0} runs/s ({:.0} runs/s per thread)",
         study.total_runs(),
@@ -57,11 +70,28 @@ pub fn execute(args: Args) -> anyhow::Result<()> {
     if let Some(dir) = &args.salib_dir {
         write_salib(&study, &outputs, dir)?;
     }
+    if let (Some(dir), ResultsDocument::SpeedSweep(sweep)) = (&args.plot, &results) {
+        write_plots(sweep, dir)?;
+    }
     print(&results)
 }
 
+/// Writes the Fig. 5 picture of every output of a sweep under `dir`, `<output>.svg`.
+fn write_plots(results: &SweepResults, dir: &Path) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    for name in plot::names(results) {
+        let Some(svg) = plot::fig5_svg(results, &name) else {
+            continue;
+        };
+        let path = dir.join(format!("{name}.svg"));
+        std::fs::write(&path, svg?).with_context(|| format!("cannot write {}", path.display()))?;
+        eprintln!("wrote {}", path.display());
+    }
+    Ok(())
+}
+
 /// Prints the results document.
-fn print(results: &StudyResults) -> anyhow::Result<()> {
+fn print(results: &ResultsDocument) -> anyhow::Result<()> {
     print_json(&serde_json::to_string_pretty(results)?)
 }
 

@@ -1,6 +1,7 @@
 //! The HTTP API under `/v1`, plus `/healthz`, `/metrics` and `/openapi.json`.
 
 mod ops;
+mod plots;
 mod simulations;
 mod studies;
 mod work;
@@ -28,6 +29,7 @@ use utoipa::OpenApi;
     paths(
         studies::submit, studies::list, studies::get_one, studies::results, studies::export,
         studies::cancel, simulations::simulate,
+        plots::list, plots::svg,
         studies::delete, work::lease, work::heartbeat, work::result, work::failure,
         work::release, ops::workers, ops::healthz, ops::metrics
     ),
@@ -101,6 +103,8 @@ pub fn router(state: AppState) -> Router {
         .route("/v1/studies/{id}", get(studies::get_one))
         .route("/v1/studies/{id}/results", get(studies::results))
         .route("/v1/studies/{id}/export", get(studies::export))
+        .route("/v1/studies/{id}/plots", get(plots::list))
+        .route("/v1/studies/{id}/plots/{file}", get(plots::svg))
         .route("/v1/workers", get(ops::workers))
         .route("/metrics", get(ops::metrics))
         .route_layer(middleware::from_fn_with_state(

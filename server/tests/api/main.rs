@@ -5,4 +5,5 @@
 mod helpers;
 mod leases;
 mod lifecycle;
+mod sweep;
 mod validation;

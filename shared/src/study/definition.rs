@@ -1,8 +1,10 @@
 //! The study definition document (docs/statistics.md §2.1) and its validation.
 //!
 //! `{"name", "model": {"kind": "vbi" | "ishigami" | "g_function", ...}, "samples", "phase_sets",
-//! "outputs", "sampler", "second_order", "seed", "resamples", "conf_level"}`. Parsing is strict
-//! (unknown fields are errors); the checks that follow report every bad field at once.
+//! "outputs", "sampler", "second_order", "seed", "resamples", "conf_level"}`, or a speed study
+//! `{"name", "model": {"kind": "speed_sweep", ...}, "outputs", "seed"}` (docs/physics.md §6.1),
+//! which has no sampling fields. Parsing is strict (unknown fields are errors); the checks that
+//! follow report every bad field at once.
 
 use crate::sensitivity::design::SamplerKind;
 use crate::validation::{from_value, join_path, ValidationErrors};
@@ -40,7 +42,9 @@ pub struct StudyDefinition {
     pub name: String,
     /// What is run: the simulator or an analytic benchmark.
     pub model: ModelDefinition,
-    /// Base rows N per phase set.
+    /// Base rows N per phase set; 0 (and absent from the document) for a speed sweep, whose
+    /// rows are its grid points.
+    #[serde(default, skip_serializing_if = "is_zero")]
     pub samples: u32,
     /// Number of phase sets R (independent replicates for the analytic models).
     #[serde(default = "default_phase_sets")]
@@ -72,21 +76,39 @@ pub struct StudyDefinition {
 struct DefinitionDoc {
     name: String,
     model: serde_json::Value,
-    samples: u32,
-    #[serde(default = "default_phase_sets")]
-    phase_sets: u32,
+    #[serde(default)]
+    samples: Option<u32>,
+    #[serde(default)]
+    phase_sets: Option<u32>,
     #[serde(default)]
     outputs: Option<Vec<String>>,
     #[serde(default)]
-    sampler: SamplerKind,
+    sampler: Option<SamplerKind>,
     #[serde(default)]
-    second_order: bool,
+    second_order: Option<bool>,
     #[serde(default)]
     seed: u64,
-    #[serde(default = "default_resamples")]
-    resamples: u32,
-    #[serde(default = "default_conf_level")]
-    conf_level: f64,
+    #[serde(default)]
+    resamples: Option<u32>,
+    #[serde(default)]
+    conf_level: Option<f64>,
+}
+
+impl DefinitionDoc {
+    /// The sampling fields a speed sweep does not have, by name, when given.
+    fn sampling_fields(&self) -> Vec<&'static str> {
+        [
+            ("samples", self.samples.is_some()),
+            ("phase_sets", self.phase_sets.is_some()),
+            ("sampler", self.sampler.is_some()),
+            ("second_order", self.second_order.is_some()),
+            ("resamples", self.resamples.is_some()),
+            ("conf_level", self.conf_level.is_some()),
+        ]
+        .into_iter()
+        .filter_map(|(name, given)| given.then_some(name))
+        .collect()
+    }
 }
 
 impl StudyDefinition {
@@ -95,17 +117,35 @@ impl StudyDefinition {
     pub fn from_value(value: &serde_json::Value) -> Result<Self, ValidationErrors> {
         let doc: DefinitionDoc = from_value(value, "")?;
         let model = ModelDefinition::from_value(&doc.model, "model")?;
+        let samples = if matches!(model, ModelDefinition::SpeedSweep(_)) {
+            let given = doc.sampling_fields();
+            if !given.is_empty() {
+                let mut errors = ValidationErrors::new();
+                for field in given {
+                    errors.push(
+                        field,
+                        "is not a field of a speed_sweep study: its runs are the grid of \
+                         model.speed x model.bridge_frequency (x model.realisations)",
+                    );
+                }
+                return Err(errors);
+            }
+            0
+        } else {
+            doc.samples
+                .ok_or_else(|| ValidationErrors::single("samples", "missing field `samples`"))?
+        };
         Ok(Self {
             name: doc.name,
             model,
-            samples: doc.samples,
-            phase_sets: doc.phase_sets,
+            samples,
+            phase_sets: doc.phase_sets.unwrap_or_else(default_phase_sets),
             outputs: doc.outputs,
-            sampler: doc.sampler,
-            second_order: doc.second_order,
+            sampler: doc.sampler.unwrap_or_default(),
+            second_order: doc.second_order.unwrap_or_default(),
             seed: doc.seed,
-            resamples: doc.resamples,
-            conf_level: doc.conf_level,
+            resamples: doc.resamples.unwrap_or_else(default_resamples),
+            conf_level: doc.conf_level.unwrap_or_else(default_conf_level),
         })
     }
 }
@@ -116,7 +156,8 @@ impl ModelDefinition {
         let Some(obj) = value.as_object() else {
             return Err(ValidationErrors::single(
                 path,
-                "must be an object {\"kind\": \"vbi\" | \"ishigami\" | \"g_function\", ...}",
+                "must be an object {\"kind\": \"vbi\" | \"speed_sweep\" | \"ishigami\" | \
+                 \"g_function\", ...}",
             ));
         };
         let mut rest = obj.clone();
@@ -126,14 +167,18 @@ impl ModelDefinition {
             Some("vbi") => from_value(&rest, path).map(ModelDefinition::Vbi),
             Some("ishigami") => from_value(&rest, path).map(ModelDefinition::Ishigami),
             Some("g_function") => from_value(&rest, path).map(ModelDefinition::GFunction),
+            Some("speed_sweep") => from_value(&rest, path).map(ModelDefinition::SpeedSweep),
             _ => Err(ValidationErrors::single(
                 join_path(path, "kind"),
-                "must be one of \"vbi\", \"ishigami\", \"g_function\"",
+                "must be one of \"vbi\", \"speed_sweep\", \"ishigami\", \"g_function\"",
             )),
         }
     }
 }
 
+fn is_zero(n: &u32) -> bool {
+    *n == 0
+}
 fn default_phase_sets() -> u32 {
     1
 }
@@ -154,6 +199,52 @@ pub enum ModelDefinition {
     Ishigami(IshigamiDefinition),
     /// Sobol's G-function.
     GFunction(GFunctionDefinition),
+    /// A speed study: the simulator over a grid of speeds and bridge frequencies
+    /// (docs/physics.md §6.1).
+    SpeedSweep(SpeedSweepDefinition),
+}
+
+/// A speed study (docs/physics.md §6.1): every speed of `speed` on every bridge of
+/// `bridge_frequency`, the bridge's first frequency set through its `flexural_rigidity` at the
+/// scenario's mass and span.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SpeedSweepDefinition {
+    /// A scenario document without `speed` and without `bridge.flexural_rigidity`
+    /// (docs/physics.md); its road is the road of every run when `realisations` is 0.
+    pub scenario: serde_json::Value,
+    /// The speeds, evenly spaced.
+    pub speed: SpeedGrid,
+    /// The bridges' first natural frequencies, evenly spaced.
+    pub bridge_frequency: FrequencyGrid,
+    /// Random roads per grid point, drawn from the scenario's road spectrum; 0 runs each point
+    /// once on the scenario's road as given.
+    #[serde(default)]
+    pub realisations: u32,
+}
+
+/// Evenly spaced speeds `min, ..., max` (m/s).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SpeedGrid {
+    /// Lowest speed (m/s).
+    pub min: f64,
+    /// Highest speed (m/s); also the design speed that fixes each bridge's time step.
+    pub max: f64,
+    /// Number of speeds (`min` alone when 1).
+    pub count: u32,
+}
+
+/// Evenly spaced first bridge frequencies `min_hz, ..., max_hz` (Hz).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FrequencyGrid {
+    /// Lowest first frequency (Hz).
+    pub min_hz: f64,
+    /// Highest first frequency (Hz).
+    pub max_hz: f64,
+    /// Number of bridges (`min_hz` alone when 1).
+    pub count: u32,
 }
 
 /// The simulator as a study model.

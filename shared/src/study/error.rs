@@ -130,6 +130,12 @@ pub enum AggregationError {
         /// Index of the value in the batch.
         index: usize,
     },
+    /// A speed sweep's outputs were asked for as sensitivity indices (or a SALib export).
+    #[error(
+        "a speed_sweep study has no Sobol' indices nor SALib design: its results are the grid, \
+         maxima and critical ratios (Study::aggregate_document)"
+    )]
+    NotSensitivity,
     /// Two batches give the same rows.
     #[error("batch {batch} overlaps rows already given for phase set {}", batch.0.phase_set)]
     Overlap {

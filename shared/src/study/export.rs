@@ -2,6 +2,7 @@
 //! per complete phase set, the input matrix X and each output's Y in SALib's row order
 //! (per base row `A_j, AB_1j .. AB_Gj, [BA_1j .. BA_Gj,] B_j`), so SALib re-analyses it.
 
+use super::sensitivity::SensitivityStudy;
 use super::{AggregationError, Study};
 use crate::batch::BatchOutput;
 use crate::sensitivity::models::Law;
@@ -36,6 +37,30 @@ pub struct SalibPhaseSet {
 }
 
 impl Study {
+    /// The problem dictionary of a sensitivity study's inputs (see
+    /// [`Study::salib_export`]); a speed sweep has no random inputs, and an empty problem.
+    pub fn salib_problem(&self) -> SalibProblem {
+        match self.sensitivity() {
+            Ok(s) => s.salib_problem(),
+            Err(_) => SalibProblem {
+                num_vars: 0,
+                names: Vec::new(),
+                bounds: Vec::new(),
+                groups: None,
+                dists: None,
+                notes: Some("a speed sweep has no random inputs".to_string()),
+            },
+        }
+    }
+
+    /// A sensitivity study's design and outputs in SALib's layout, for every complete phase set
+    /// among `outputs` (any order, as for [`Study::aggregate`]); a speed sweep has none.
+    pub fn salib_export(&self, outputs: &[BatchOutput]) -> Result<SalibExport, AggregationError> {
+        self.sensitivity()?.salib_export(outputs)
+    }
+}
+
+impl SensitivityStudy {
     /// The problem dictionary of this study's inputs. Uniform inputs are given in their units
     /// with their bounds; a Rayleigh input `U_k` is given as its probability `u_k` in [0, 1]
     /// (`U_k = sqrt(-2 ln(1 - u_k))`), so that every column is SALib's `unif`.
@@ -70,7 +95,7 @@ impl Study {
     }
 
     /// The design's inputs and outputs in SALib's layout, for every complete phase set among
-    /// `outputs` (any order, as for [`Study::aggregate`]).
+    /// `outputs` (any order).
     pub fn salib_export(&self, outputs: &[BatchOutput]) -> Result<SalibExport, AggregationError> {
         let complete = self.complete_phase_sets(outputs)?;
         let d = self.design.inputs();

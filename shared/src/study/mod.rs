@@ -1,17 +1,21 @@
 //! Studies: a validated study definition prepared to evaluate batches and aggregate their
-//! outputs into grouped Sobol' indices (docs/statistics.md §2, §4).
+//! outputs — into grouped Sobol' indices for a sensitivity study (docs/statistics.md §2, §4), or
+//! into the grid, maxima and critical ratios of a speed sweep (docs/physics.md §6.1).
 //!
 //! The flow: [`Study::from_value`] validates a definition and builds its model, groups and
-//! design; [`Study::plan`] cuts it into batches; [`Study::evaluate`] runs one batch anywhere
-//! from its [`BatchSpec`] alone; [`Study::aggregate`] turns batch outputs, in any order, into
-//! the [`StudyResults`] document — bit-identical whatever the split, because it sorts the rows
-//! and computes in one fixed order.
+//! design (or its sweep's bridges); [`Study::plan`] cuts it into batches; [`Study::evaluate`]
+//! runs one batch anywhere from its [`BatchSpec`] alone; [`Study::aggregate_document`] turns
+//! batch outputs, in any order, into the results document — bit-identical whatever the split,
+//! because it sorts the rows and computes in one fixed order.
 
+mod batches;
 mod definition;
 mod error;
 mod export;
 mod prepare;
 mod results;
+mod sensitivity;
+mod speed_sweep;
 
 pub use definition::*;
 pub use error::{AggregationError, BatchLabel, BatchRangeError, EvaluationError, RunPlace};
@@ -19,15 +23,12 @@ pub use export::{SalibExport, SalibPhaseSet};
 pub use results::*;
 
 use crate::batch::{BatchOutput, BatchSpec};
-use crate::sensitivity::averaging::{between_set_se, mean_of_ratios, pooled, Sanity};
-use crate::sensitivity::bootstrap::{BootstrapSettings, DesignAnalysis, Estimate};
-use crate::sensitivity::design::{Design, Run};
-use crate::sensitivity::estimators::RowLayout;
-use crate::sensitivity::models::Model;
-use crate::sensitivity::report::{pair_matrix, IndexTable};
+use crate::sweep::results::SweepResults;
+use crate::sweep::SpeedSweep;
 use crate::validation::ValidationErrors;
-use prepare::GroupInfo;
-use std::collections::BTreeMap;
+use sensitivity::SensitivityStudy;
+use serde::Serialize;
+use speed_sweep::SweepStudy;
 use std::ops::ControlFlow;
 
 /// Estimated cost of one simulator run (s; about 2-3 ms measured on the paper's scenario), used
@@ -42,12 +43,26 @@ const ANALYTIC_BATCH_VALUES: u64 = 50_000;
 /// A validated study, prepared to evaluate batches.
 #[derive(Debug)]
 pub struct Study {
-    definition: StudyDefinition,
-    model: Box<dyn Model>,
-    groups: Vec<GroupInfo>,
-    work_per_run: u64,
-    design: Design,
-    settings: BootstrapSettings,
+    kind: Kind,
+}
+
+/// What a study computes.
+#[derive(Debug)]
+enum Kind {
+    /// Grouped Sobol' indices.
+    Sensitivity(Box<SensitivityStudy>),
+    /// A speed sweep.
+    SpeedSweep(Box<SweepStudy>),
+}
+
+/// The results document of either kind of study, as it is printed and served.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum ResultsDocument {
+    /// A sensitivity study's indices.
+    Sensitivity(Box<StudyResults>),
+    /// A speed sweep's grid, maxima and critical ratios.
+    SpeedSweep(Box<SweepResults>),
 }
 
 impl Study {
@@ -68,375 +83,144 @@ impl Study {
 
     /// Validates an already parsed definition and prepares the study.
     pub fn new(definition: StudyDefinition) -> Result<Self, ValidationErrors> {
-        let prepared = prepare::prepare(&definition)?;
-        let laws = prepared.model.inputs().iter().map(|i| i.law).collect();
-        let groups: Vec<_> = prepared.groups.iter().map(|g| g.group.clone()).collect();
-        let design = Design::new(
-            laws,
-            &groups,
-            definition.second_order,
-            definition.sampler,
-            definition.seed,
-            prepared.model.fixed_phase_count(),
-        );
-        let settings = BootstrapSettings {
-            resamples: definition.resamples as usize,
-            conf_level: definition.conf_level,
-            seed: definition.seed,
+        let kind = match definition.model {
+            ModelDefinition::SpeedSweep(_) => {
+                Kind::SpeedSweep(Box::new(SweepStudy::new(definition)?))
+            }
+            _ => Kind::Sensitivity(Box::new(SensitivityStudy::new(definition)?)),
         };
-        Ok(Self {
-            definition,
-            model: prepared.model,
-            groups: prepared.groups,
-            work_per_run: prepared.work_per_run,
-            design,
-            settings,
-        })
+        Ok(Self { kind })
     }
 
     /// The definition this study was built from.
     pub fn definition(&self) -> &StudyDefinition {
-        &self.definition
+        match &self.kind {
+            Kind::Sensitivity(s) => s.definition(),
+            Kind::SpeedSweep(s) => &s.definition,
+        }
     }
 
-    /// Names of the groups, in the order of every index table (`speed`, bands, `rest`, ...).
+    /// The prepared sweep of a speed study; `None` for a sensitivity study.
+    pub fn speed_sweep(&self) -> Option<&SpeedSweep> {
+        match &self.kind {
+            Kind::Sensitivity(_) => None,
+            Kind::SpeedSweep(s) => Some(&s.sweep),
+        }
+    }
+
+    /// Names of the groups, in the order of every index table (`speed`, bands, `rest`, ...);
+    /// none for a speed sweep.
     pub fn group_names(&self) -> Vec<String> {
-        self.groups.iter().map(|g| g.group.name.clone()).collect()
+        match &self.kind {
+            Kind::Sensitivity(s) => s.group_names(),
+            Kind::SpeedSweep(_) => Vec::new(),
+        }
     }
 
     /// Names of the analysed outputs, in the order of a batch's values.
     pub fn output_names(&self) -> &[String] {
-        self.model.outputs()
+        match &self.kind {
+            Kind::Sensitivity(s) => s.output_names(),
+            Kind::SpeedSweep(s) => s.sweep.output_names(),
+        }
     }
 
-    /// Model runs per base row (G + 2, or 2G + 2 with second-order indices).
+    /// Model runs per row: G + 2, or 2G + 2 with second-order indices, per base row; a speed
+    /// sweep's realisations (at least 1) per grid point.
     pub fn runs_per_row(&self) -> u32 {
-        self.layout().runs_per_row() as u32
+        match &self.kind {
+            Kind::Sensitivity(s) => s.runs_per_row(),
+            Kind::SpeedSweep(s) => s.shape().runs_per_row,
+        }
     }
 
     /// Total model runs of the study.
     pub fn total_runs(&self) -> u64 {
-        u64::from(self.definition.phase_sets)
-            * u64::from(self.definition.samples)
-            * u64::from(self.runs_per_row())
+        match &self.kind {
+            Kind::Sensitivity(s) => s.total_runs(),
+            Kind::SpeedSweep(s) => {
+                let shape = s.shape();
+                u64::from(shape.rows) * u64::from(shape.runs_per_row)
+            }
+        }
     }
 
     /// Work units of one run, at most: for the simulator `steps × modes × harmonics` of a
     /// crossing at the lowest speed (the longest) with the study's time step (see
-    /// [`crate::scenario::SimulationScenario::work`]); for an analytic model its number of inputs.
+    /// [`crate::scenario::SimulationScenario::work`]; a sweep takes its stiffest bridge, whose
+    /// step is the shortest); for an analytic model its number of inputs.
     pub fn work_per_run(&self) -> u64 {
-        self.work_per_run
+        match &self.kind {
+            Kind::Sensitivity(s) => s.work_per_run(),
+            Kind::SpeedSweep(s) => s.sweep.work_per_run(),
+        }
     }
 
-    /// Work units of the whole design, at most: [`Study::work_per_run`] × [`Study::total_runs`],
+    /// Work units of the whole study, at most: [`Study::work_per_run`] × [`Study::total_runs`],
     /// saturating.
     pub fn work(&self) -> u64 {
-        self.work_per_run.saturating_mul(self.total_runs())
+        self.work_per_run().saturating_mul(self.total_runs())
     }
 
-    /// Base rows per batch that make a batch seconds to a minute of work on one core.
+    /// Rows per batch that make a batch seconds to a minute of work on one core.
     pub fn default_rows_per_batch(&self) -> u32 {
-        let runs = f64::from(self.runs_per_row());
-        let rows = match self.definition.model {
-            ModelDefinition::Vbi(_) => VBI_BATCH_SECONDS / (VBI_RUN_SECONDS * runs),
-            _ => ANALYTIC_BATCH_VALUES as f64 / (runs * self.model.outputs().len() as f64),
-        };
-        (rows.floor() as u32).clamp(1, self.definition.samples)
+        match &self.kind {
+            Kind::Sensitivity(s) => s.default_rows_per_batch(),
+            Kind::SpeedSweep(s) => {
+                let shape = s.shape();
+                let rows = VBI_BATCH_SECONDS / (VBI_RUN_SECONDS * f64::from(shape.runs_per_row));
+                (rows.floor() as u32).clamp(1, shape.rows)
+            }
+        }
     }
 
     /// Every batch of the study, in order (phase set, then rows).
     pub fn plan(&self, rows_per_batch: u32) -> Vec<BatchSpec> {
-        let n = self.definition.samples;
-        let step = rows_per_batch.max(1);
-        (0..self.definition.phase_sets)
-            .flat_map(|phase_set| {
-                (0..n)
-                    .step_by(step as usize)
-                    .map(move |row_start| BatchSpec {
-                        phase_set,
-                        row_start,
-                        row_end: (row_start + step).min(n),
-                    })
-            })
-            .collect()
+        match &self.kind {
+            Kind::Sensitivity(s) => s.plan(rows_per_batch),
+            Kind::SpeedSweep(s) => batches::plan(s.shape(), rows_per_batch),
+        }
     }
 
-    /// Runs one batch. `observer` is called after each base row with the runs done so far in
-    /// this batch; `ControlFlow::Break` stops early and returns `Ok(None)`.
+    /// Runs one batch. `observer` is called after each row with the runs done so far in this
+    /// batch; `ControlFlow::Break` stops early and returns `Ok(None)`.
     pub fn evaluate(
         &self,
         batch: &BatchSpec,
         observer: &mut dyn FnMut(u64) -> ControlFlow<()>,
     ) -> Result<Option<BatchOutput>, EvaluationError> {
-        self.check_spec(batch)?;
-        let ps = self.design.phase_set(batch.phase_set);
-        let d = self.design.inputs();
-        let runs = self.layout().runs_per_row();
-        let n_out = self.model.outputs().len();
-        let rows = (batch.row_end - batch.row_start) as usize;
-        let mut values = Vec::with_capacity(rows * runs * n_out);
-        let (mut a, mut b, mut x) = (vec![0.0; d], vec![0.0; d], vec![0.0; d]);
-        let mut out = vec![0.0; n_out];
-        let mut done = 0u64;
-        for row in batch.row_start..batch.row_end {
-            ps.base_row(row, &mut a, &mut b);
-            ps.to_inputs(&mut a);
-            ps.to_inputs(&mut b);
-            for t in 0..runs {
-                ps.mix(t, &a, &b, &mut x);
-                let place = || RunPlace {
-                    phase_set: batch.phase_set,
-                    row,
-                    run: self.run_label(t),
-                };
-                self.model
-                    .evaluate(&x, ps.phases(), &mut out)
-                    .map_err(|source| EvaluationError::Model {
-                        place: place(),
-                        source,
-                    })?;
-                for (o, v) in out.iter().enumerate() {
-                    if !v.is_finite() {
-                        return Err(EvaluationError::NonFiniteOutput {
-                            place: place(),
-                            output: self.model.outputs()[o].clone(),
-                            value: *v,
-                        });
-                    }
-                }
-                values.extend_from_slice(&out);
-                done += 1;
-            }
-            if observer(done).is_break() {
-                return Ok(None);
-            }
+        match &self.kind {
+            Kind::Sensitivity(s) => s.evaluate(batch, observer),
+            Kind::SpeedSweep(s) => s.evaluate(batch, observer),
         }
-        Ok(Some(BatchOutput {
-            batch: *batch,
-            values,
-        }))
     }
 
-    /// Combines batch outputs given in any order into the results document; phase sets whose
-    /// batches are not all present are left out and the results marked partial.
+    /// A sensitivity study's results from batch outputs given in any order; phase sets whose
+    /// batches are not all present are left out and the results marked partial. A speed sweep
+    /// has another document: see [`Study::aggregate_document`].
     pub fn aggregate(&self, outputs: &[BatchOutput]) -> Result<StudyResults, AggregationError> {
-        let complete = self.complete_phase_sets(outputs)?;
-        let layout = self.layout();
-        let names = self.group_names();
-        let z = self.settings.z();
-        let n_out = self.model.outputs().len();
-        let mut per_output = BTreeMap::new();
-        if !complete.is_empty() {
-            for (o, output) in self.model.outputs().iter().enumerate() {
-                let analyses: Vec<(u32, DesignAnalysis)> = complete
-                    .iter()
-                    .map(|(&r, values)| {
-                        let y: Vec<f64> = values.iter().skip(o).step_by(n_out).copied().collect();
-                        (r, DesignAnalysis::new(&y, layout, &self.settings, r))
-                    })
-                    .collect();
-                per_output.insert(output.clone(), self.output_results(&analyses, &names, z));
-            }
+        match &self.kind {
+            Kind::Sensitivity(s) => s.aggregate(outputs),
+            Kind::SpeedSweep(_) => Err(AggregationError::NotSensitivity),
         }
-        let runs_completed = outputs
-            .iter()
-            .map(|b| (b.values.len() / n_out) as u64)
-            .sum();
-        Ok(StudyResults {
-            name: self.definition.name.clone(),
-            partial: complete.len() < self.definition.phase_sets as usize,
-            phase_sets: self.definition.phase_sets,
-            phase_sets_complete: complete.keys().copied().collect(),
-            samples: self.definition.samples,
-            runs_per_row: self.runs_per_row(),
-            runs_completed,
-            total_runs: self.total_runs(),
-            conf_level: self.definition.conf_level,
-            resamples: self.definition.resamples,
-            groups: self.groups.iter().map(|g| g.description.clone()).collect(),
-            notes: self.notes(),
-            outputs: per_output,
-            definition: self.definition.clone(),
+    }
+
+    /// The results document of either kind from batch outputs given in any order.
+    pub fn aggregate_document(
+        &self,
+        outputs: &[BatchOutput],
+    ) -> Result<ResultsDocument, AggregationError> {
+        Ok(match &self.kind {
+            Kind::Sensitivity(s) => ResultsDocument::Sensitivity(Box::new(s.aggregate(outputs)?)),
+            Kind::SpeedSweep(s) => ResultsDocument::SpeedSweep(Box::new(s.aggregate(outputs)?)),
         })
     }
 
-    /// The indices of one output from the analyses of its complete phase sets.
-    fn output_results(
-        &self,
-        analyses: &[(u32, DesignAnalysis)],
-        names: &[String],
-        z: f64,
-    ) -> OutputResults {
-        let layout = self.layout();
-        let sets: Vec<&DesignAnalysis> = analyses.iter().map(|(_, a)| a).collect();
-        let constant = sets.iter().all(|s| s.std == 0.0);
-        let (mor_point, mor_resamples) = mean_of_ratios(&sets, layout);
-        let sanity = Sanity::check(&mor_point, &mor_resamples, z, names, constant);
-        let mean_of_ratios =
-            IndexTable::new(names, &Estimate::new(mor_point, &mor_resamples, z), layout);
-        let (pool_point, pool_resamples) = pooled(&sets, layout);
-        let pooled = IndexTable::new(
-            names,
-            &Estimate::new(pool_point, &pool_resamples, z),
-            layout,
-        );
-        let between_set = between_set_se(&sets, layout).map(|se| BetweenSet {
-            groups: names
-                .iter()
-                .enumerate()
-                .map(|(g, name)| GroupSpread {
-                    name: name.clone(),
-                    S1_se: se.s1[g],
-                    ST_se: se.st[g],
-                })
-                .collect(),
-            S2_se: layout
-                .second_order
-                .then(|| pair_matrix(layout.groups, &se.s2)),
-        });
-        let per_phase_set = analyses
-            .iter()
-            .map(|(r, a)| {
-                let point = a.indices(layout);
-                let resamples = a.resampled_indices(layout);
-                let sanity = Sanity::check(&point, &resamples, z, names, a.std == 0.0);
-                PhaseSetIndices {
-                    phase_set: *r,
-                    mean: a.mean,
-                    std: a.std,
-                    indices: IndexTable::new(names, &Estimate::new(point, &resamples, z), layout),
-                    sanity,
-                }
-            })
-            .collect();
-        OutputResults {
-            mean_of_ratios,
-            pooled,
-            between_set,
-            sanity,
-            per_phase_set,
+    /// The sensitivity study behind this study, or the error for a sweep.
+    fn sensitivity(&self) -> Result<&SensitivityStudy, AggregationError> {
+        match &self.kind {
+            Kind::Sensitivity(s) => Ok(s),
+            Kind::SpeedSweep(_) => Err(AggregationError::NotSensitivity),
         }
-    }
-
-    /// The values of every complete phase set, rows in order; checks every batch output.
-    fn complete_phase_sets(
-        &self,
-        outputs: &[BatchOutput],
-    ) -> Result<BTreeMap<u32, Vec<f64>>, AggregationError> {
-        let per_row = self.layout().runs_per_row() * self.model.outputs().len();
-        let mut sorted: Vec<&BatchOutput> = outputs.iter().collect();
-        for b in &sorted {
-            self.check_spec(&b.batch)?;
-            let rows = (b.batch.row_end - b.batch.row_start) as usize;
-            if b.values.len() != rows * per_row {
-                return Err(AggregationError::WrongLength {
-                    batch: BatchLabel(b.batch),
-                    values: b.values.len(),
-                    expected: rows * per_row,
-                    rows,
-                    runs: self.runs_per_row(),
-                    outputs: self.model.outputs().len(),
-                });
-            }
-            if let Some(index) = b.values.iter().position(|v| !v.is_finite()) {
-                return Err(AggregationError::NonFiniteValue {
-                    batch: BatchLabel(b.batch),
-                    index,
-                });
-            }
-        }
-        sorted.sort_by_key(|b| (b.batch.phase_set, b.batch.row_start));
-        let mut complete = BTreeMap::new();
-        let n = self.definition.samples;
-        let mut i = 0;
-        while i < sorted.len() {
-            let r = sorted[i].batch.phase_set;
-            let mut next_row = 0u32;
-            let mut contiguous = true;
-            let mut values = Vec::new();
-            while i < sorted.len() && sorted[i].batch.phase_set == r {
-                let b = sorted[i];
-                if b.batch.row_start < next_row {
-                    return Err(AggregationError::Overlap {
-                        batch: BatchLabel(b.batch),
-                    });
-                }
-                if b.batch.row_start > next_row {
-                    contiguous = false;
-                }
-                next_row = b.batch.row_end;
-                if contiguous {
-                    values.extend_from_slice(&b.values);
-                }
-                i += 1;
-            }
-            if contiguous && next_row == n {
-                complete.insert(r, values);
-            }
-        }
-        Ok(complete)
-    }
-
-    /// Checks that a batch lies within the study.
-    fn check_spec(&self, b: &BatchSpec) -> Result<(), BatchRangeError> {
-        let (r, n) = (self.definition.phase_sets, self.definition.samples);
-        if b.phase_set >= r {
-            return Err(BatchRangeError::PhaseSet {
-                batch: BatchLabel(*b),
-                phase_sets: r,
-            });
-        }
-        if b.row_start >= b.row_end || b.row_end > n {
-            return Err(BatchRangeError::Rows {
-                batch: BatchLabel(*b),
-                samples: n,
-            });
-        }
-        Ok(())
-    }
-
-    /// Where runs sit in a row.
-    fn layout(&self) -> RowLayout {
-        self.design.layout()
-    }
-
-    /// `A`, `AB[speed]`, `BA[rest]`, `B` for messages.
-    fn run_label(&self, t: usize) -> String {
-        match self.design.run(t) {
-            Run::A => "A".to_string(),
-            Run::B => "B".to_string(),
-            Run::Ab(g) => format!("AB[{}]", self.groups[g].group.name),
-            Run::Ba(g) => format!("BA[{}]", self.groups[g].group.name),
-        }
-    }
-
-    /// Notes that go with every results document.
-    fn notes(&self) -> Vec<String> {
-        let mut notes = vec![
-            "`groups` (and `S2`) are the paper's mean over phase sets of each set's indices; \
-             `pooled` divides the summed numerators by the summed variances; `_conf` are \
-             bootstrap half-widths over rows (SALib's procedure), `between_set` the standard \
-             error over phase sets."
-                .to_string(),
-        ];
-        match &self.definition.model {
-            ModelDefinition::Vbi(v) if !v.phases_as_group => notes.push(
-                "The phases are fixed within each phase set, so band indices are conditional on \
-                 the road's shape: given its phase, only 21.5 % of a harmonic's mean square is \
-                 random (the Rayleigh amplitude's variance 2 - pi/2 over its mean square 2)."
-                    .to_string(),
-            ),
-            ModelDefinition::Vbi(_) => notes.push(
-                "The phases are inputs of every run (group `phases`), so the indices are \
-                 unconditional; phase sets are independent replicates of the design."
-                    .to_string(),
-            ),
-            _ => notes.push(
-                "An analytic model has no phases: its phase sets are independent replicates of \
-                 the design (independent scrambles or streams)."
-                    .to_string(),
-            ),
-        }
-        notes
     }
 }

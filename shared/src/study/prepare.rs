@@ -36,11 +36,7 @@ pub struct Prepared {
 /// Checks every field of `def` and builds its model; all problems are reported at once.
 pub fn prepare(def: &StudyDefinition) -> Result<Prepared, ValidationErrors> {
     let mut errors = ValidationErrors::new();
-    errors.check(
-        !def.name.trim().is_empty() && def.name.chars().count() <= MAX_NAME_CHARS,
-        "name",
-        format!("must be a non-empty name of at most {MAX_NAME_CHARS} characters"),
-    );
+    check_name(&def.name, &mut errors);
     errors.check(
         (MIN_SAMPLES..=MAX_SAMPLES).contains(&def.samples),
         "samples",
@@ -77,8 +73,16 @@ pub fn prepare(def: &StudyDefinition) -> Result<Prepared, ValidationErrors> {
         ModelDefinition::Ishigami(m) => ishigami(m, &mut errors),
         ModelDefinition::GFunction(m) => g_function(m, &mut errors),
         ModelDefinition::Vbi(m) => vbi(m, def.outputs.as_deref(), &mut errors),
+        ModelDefinition::SpeedSweep(_) => {
+            // Study::new prepares a sweep with crate::sweep; this is the sensitivity path.
+            errors.push("model.kind", "a speed_sweep is not a sensitivity study");
+            None
+        }
     };
-    if !matches!(def.model, ModelDefinition::Vbi(_)) {
+    if matches!(
+        def.model,
+        ModelDefinition::Ishigami(_) | ModelDefinition::GFunction(_)
+    ) {
         if let Some(outputs) = &def.outputs {
             errors.check(
                 outputs.len() == 1 && outputs[0] == "y",
@@ -116,6 +120,15 @@ pub fn prepare(def: &StudyDefinition) -> Result<Prepared, ValidationErrors> {
         Some(p) if errors.is_empty() => Ok(p),
         _ => Err(errors),
     }
+}
+
+/// A study's name: not blank, at most [`MAX_NAME_CHARS`] characters.
+pub fn check_name(name: &str, errors: &mut ValidationErrors) {
+    errors.check(
+        !name.trim().is_empty() && name.chars().count() <= MAX_NAME_CHARS,
+        "name",
+        format!("must be a non-empty name of at most {MAX_NAME_CHARS} characters"),
+    );
 }
 
 /// One group per input of an analytic model, named `x1`, `x2`, ...
@@ -212,7 +225,12 @@ fn vbi(
     outputs: Option<&[String]>,
     errors: &mut ValidationErrors,
 ) -> Option<Prepared> {
-    // Outputs.
+    let selected = select_outputs(outputs, errors);
+    vbi_model(m, selected, errors)
+}
+
+/// The simulator's outputs a study analyses: `outputs` by name, or all of them when absent.
+pub fn select_outputs(outputs: Option<&[String]>, errors: &mut ValidationErrors) -> Vec<Output> {
     let mut selected = Vec::new();
     match outputs {
         None => selected.extend(Output::ALL),
@@ -235,6 +253,14 @@ fn vbi(
             }
         }
     }
+    selected
+}
+
+fn vbi_model(
+    m: &VbiDefinition,
+    selected: Vec<Output>,
+    errors: &mut ValidationErrors,
+) -> Option<Prepared> {
     // Speed: the simulator's own bound.
     let speed_min = SPEED.check_at(errors, "model.speed.min".into(), m.speed.min);
     let speed_max = SPEED.check_at(errors, "model.speed.max".into(), m.speed.max);

@@ -1,0 +1,107 @@
+//! A speed sweep through the server: refused with field-named errors and nothing queued when
+//! bad; run by the embedded workers in batches, its results equal to the in-process study's, and
+//! its Fig. 5 plots served once it has finished.
+
+use crate::helpers::spawn_app;
+use serde_json::{json, Value};
+use std::ops::ControlFlow;
+use std::time::Duration;
+use vbi_shared::study::Study;
+use vbi_tests::Api;
+
+fn sweep(speed_count: u32) -> Value {
+    json!({
+        "name": "sweep in process",
+        "model": {
+            "kind": "speed_sweep",
+            "scenario": {
+                "bridge": {"span": 20.0, "modes": 3},
+                "vehicle": {"kind": "moving_forces", "axles": [{"load": 1.0e5, "offset": 0.0}]},
+                "approach": 0.0
+            },
+            "speed": {"min": 8.0, "max": 24.0, "count": speed_count},
+            "bridge_frequency": {"min_hz": 2.0, "max_hz": 3.0, "count": 3}
+        },
+        "outputs": ["dif_displacement", "dif_strain"],
+        "seed": 3
+    })
+}
+
+/// The results document computed in this process, as `vbi-worker study` computes it.
+fn in_process(definition: &Value) -> Value {
+    let study = Study::from_value(definition).unwrap();
+    let outputs: Vec<_> = study
+        .plan(5)
+        .iter()
+        .map(|b| {
+            study
+                .evaluate(b, &mut |_| ControlFlow::Continue(()))
+                .unwrap()
+                .unwrap()
+        })
+        .collect();
+    serde_json::to_value(study.aggregate_document(&outputs).unwrap()).unwrap()
+}
+
+#[test]
+fn a_sweep_runs_in_batches_and_serves_its_plots() {
+    let app = spawn_app(&["--local-workers", "2", "--rows-per-batch", "7"]);
+    // Bad ranges: every field named, nothing queued.
+    let mut bad = sweep(0);
+    bad["model"]["bridge_frequency"]["min_hz"] = json!(-1.0);
+    let reply = app.post("/v1/studies", &bad.to_string(), None);
+    assert_eq!(reply.status, 422, "{}", reply.body);
+    let fields: Vec<String> = reply.json()["errors"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e["field"].as_str().unwrap().to_string())
+        .collect();
+    assert!(
+        fields.contains(&"model.speed.count".to_string())
+            && fields.contains(&"model.bridge_frequency.min_hz".to_string()),
+        "{fields:?}"
+    );
+    assert_eq!(app.get("/v1/studies").json()["studies"], json!([]));
+
+    let definition = sweep(33);
+    let id = app.submit(&definition);
+    let status = app.wait_finished(&id, Duration::from_secs(120));
+    assert_eq!(status["state"], "succeeded", "{status}");
+    // 99 points in batches of 7.
+    assert_eq!(status["progress"]["batches"]["done"], 15, "{status}");
+    let results = app.results(&id);
+    assert_eq!(results, in_process(&definition));
+    assert_eq!(results["kind"], "speed_sweep");
+    assert!(results["outputs"]["dif_displacement"]["critical_ratios"].is_array());
+
+    let list = app.get(&format!("/v1/studies/{id}/plots")).json();
+    let names: Vec<&str> = list["plots"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["dif_displacement", "dif_strain"]);
+    let href = list["plots"][0]["href"].as_str().unwrap();
+    let svg = app.get(href);
+    assert_eq!(
+        (svg.status, svg.content_type.as_str()),
+        (200, "image/svg+xml")
+    );
+    assert!(svg.body.starts_with("<svg") && svg.body.contains("omega_s"));
+    assert_eq!(
+        app.get(&format!("/v1/studies/{id}/plots/nothing.svg"))
+            .status,
+        404
+    );
+    assert_eq!(
+        app.get(&format!("/v1/studies/{id}/plots/dif_strain.png"))
+            .status,
+        404
+    );
+    // A sensitivity study has no plots.
+    let other = app.submit(&vbi_tests::ishigami("no plots", 8, 1));
+    app.wait_finished(&other, Duration::from_secs(60));
+    assert_eq!(app.get(&format!("/v1/studies/{other}/plots")).status, 404);
+}
