@@ -217,6 +217,29 @@ mod tests {
     }
 
     #[test]
+    fn threads_do_not_change_a_sweeps_results() {
+        let s = Study::from_value(&serde_json::json!({"name": "t", "model": {
+            "kind": "speed_sweep",
+            "scenario": {"bridge": {"span": 20.0, "modes": 3},
+                         "vehicle": {"kind": "quarter_car", "sprung_mass": 4000.0,
+                                     "suspension_stiffness": 4.0e5, "suspension_damping": 1.0e4,
+                                     "unsprung_mass": 500.0, "tyre_stiffness": 2.0e6,
+                                     "tyre_damping": 0.0},
+                         "road": {"class": "B", "frequencies": 30}},
+            "speed": {"min": 12.0, "max": 20.0, "count": 5},
+            "bridge_frequency": {"min_hz": 3.0, "max_hz": 4.0, "count": 2},
+            "realisations": 2}, "seed": 5}))
+        .unwrap();
+        let text = |rows, threads| {
+            let outputs = run_batches(&s, rows, threads).unwrap();
+            serde_json::to_string(&s.aggregate_document(&outputs).unwrap()).unwrap()
+        };
+        let one = text(1, 1);
+        assert_eq!(one, text(3, 2));
+        assert_eq!(one, text(7, 2));
+    }
+
+    #[test]
     fn salib_files_read_back_give_the_studys_indices() {
         let s = study();
         let outputs = run_batches(&s, 50, 2).unwrap();
