@@ -94,6 +94,8 @@ fn draw(
         chart
             .configure_mesh()
             .disable_mesh()
+            .label_style(("sans-serif", 14))
+            .axis_desc_style(("sans-serif", 16))
             .x_desc("omega_b = 2 pi f_b (rad/s)")
             .y_desc("omega_s = pi v / L (rad/s)")
             .draw()?;
@@ -122,9 +124,9 @@ fn draw(
                 [(xa, c.slope * xa), (xb, c.slope * xb)],
                 RED.stroke_width(2),
             ))?;
-            let at = xa + 0.08 * (xb - xa);
+            let at = xa + 0.55 * (xb - xa);
             chart.draw_series(std::iter::once(Text::new(
-                format!("FR_c = {:.3} ({} maxima)", c.slope, c.maxima),
+                format!("FR_c = {:.4} ({} maxima)", c.slope, c.maxima),
                 (at, c.slope * at),
                 ("sans-serif", 15).into_font().color(&RED),
             )))?;
@@ -139,6 +141,8 @@ fn draw(
         key.configure_mesh()
             .disable_mesh()
             .disable_x_axis()
+            .label_style(("sans-serif", 14))
+            .axis_desc_style(("sans-serif", 16))
             .y_desc(name)
             .draw()?;
         let steps = 100;
@@ -234,7 +238,7 @@ mod tests {
             svg.matches("<rect").count()
         );
         assert_eq!(svg.matches("<circle").count(), 6);
-        assert!(svg.contains("FR_c = 0.100 (6 maxima)"), "label missing");
+        assert!(svg.contains("FR_c = 0.1000 (6 maxima)"), "label missing");
         assert!(svg.contains("<polyline") || svg.contains("<line"));
         assert!(fig5_svg(&results, "dif_strain").is_none());
     }

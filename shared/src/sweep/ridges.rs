@@ -82,8 +82,9 @@ pub fn maxima_along_speed(
 }
 
 /// The critical ratios of a set of maxima, largest slope first: the maxima sorted by ratio are
-/// cut into ridges wherever two neighbours differ by more than [`RIDGE_GAP`] of the larger, and
-/// each ridge of at least [`MIN_RIDGE_MAXIMA`] maxima is fitted by a line through the origin.
+/// cut into ridges wherever two neighbours differ by more than [`RIDGE_GAP`] of the larger, or
+/// where a bridge would appear twice on one ridge (a ridge crosses each bridge once), and each
+/// ridge of at least [`MIN_RIDGE_MAXIMA`] maxima is fitted by a line through the origin.
 pub fn critical_ratios(maxima: &[LocalMaximum]) -> Vec<CriticalRatio> {
     let mut sorted: Vec<&LocalMaximum> = maxima.iter().collect();
     sorted.sort_by(|a, b| {
@@ -95,8 +96,9 @@ pub fn critical_ratios(maxima: &[LocalMaximum]) -> Vec<CriticalRatio> {
     for m in sorted {
         match ridges.last_mut() {
             Some(ridge)
-                if (ridge[ridge.len() - 1].ratio - m.ratio)
-                    <= RIDGE_GAP * m.ratio.max(ridge[ridge.len() - 1].ratio) =>
+                if ridge[ridge.len() - 1].ratio - m.ratio
+                    <= RIDGE_GAP * ridge[ridge.len() - 1].ratio
+                    && ridge.iter().all(|r| r.omega_b != m.omega_b) =>
             {
                 ridge.push(m)
             }
@@ -201,16 +203,19 @@ mod tests {
 
     #[test]
     fn isolated_maxima_make_no_ridge() {
-        let m = |ratio: f64| LocalMaximum {
+        let m = |ratio: f64, omega_b: f64| LocalMaximum {
             f_b: 1.0,
-            omega_b: 10.0,
+            omega_b,
             speed: 1.0,
-            omega_s: 10.0 * ratio,
+            omega_s: omega_b * ratio,
             value: 1.0,
             ratio,
         };
-        assert!(critical_ratios(&[m(0.1), m(0.2), m(0.3)]).is_empty());
-        let r = critical_ratios(&[m(0.1), m(0.101), m(0.099), m(0.3)]);
+        assert!(critical_ratios(&[m(0.1, 10.0), m(0.2, 10.0), m(0.3, 10.0)]).is_empty());
+        let r = critical_ratios(&[m(0.1, 10.0), m(0.101, 11.0), m(0.099, 12.0), m(0.3, 10.0)]);
         assert_eq!((r.len(), r[0].maxima), (1, 3));
+        // Two maxima of one bridge are on two ridges, however close.
+        let r = critical_ratios(&[m(0.1, 10.0), m(0.101, 11.0), m(0.099, 10.0), m(0.098, 11.0)]);
+        assert!(r.is_empty(), "{r:?}");
     }
 }
