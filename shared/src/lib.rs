@@ -7,6 +7,8 @@
 //!   batches as the unit of distributed work (docs/statistics.md).
 //! - [`convergence`]: each output recomputed with finer modes, time step and road grid, and
 //!   warnings where it moved (docs/physics.md §8).
+//! - [`sweep`]: speed studies over speeds and bridge frequencies, their local maxima and critical
+//!   frequency ratios (docs/physics.md §6.1); [`plot`]: their Fig. 5 picture as SVG.
 //! - [`validation`]: field-level errors that every document reports.
 //!
 //! No I/O lives here: no threads, no sockets, no database. The binaries are the edges.
@@ -16,7 +18,9 @@ pub mod batch;
 pub mod convergence;
 pub mod lease;
 pub mod physics;
+pub mod plot;
 pub mod scenario;
 pub mod sensitivity;
 pub mod study;
+pub mod sweep;
 pub mod validation;
