@@ -5,6 +5,10 @@
 //! left the deck (plus any free-vibration time). Mode shapes under each axle come from a phasor
 //! `e^{i pi x / L}` rotated by `e^{i pi v dt / L}` per step (re-synchronised every 1024 steps),
 //! and its powers give every mode: no trigonometric call per mode or per step.
+//!
+//! The time loop is compiled twice: for the baseline x86-64 instruction set and with AVX2, the
+//! copy chosen at run time ([`Isa`]). Neither uses fused multiply-add, so both give the same
+//! bits (tested); a caller's flag can stop a run every 1024 steps ([`SimulationError::Cancelled`]).
 
 use super::coupling::{Geometry, Loads, Scheme, Scratch, System, MAX_TYRES};
 use super::recorder::{Recorder, Sample};
@@ -12,6 +16,47 @@ use super::road::SampledProfile;
 use super::SimulationError;
 use rustfft::num_complex::Complex64;
 use std::f64::consts::PI;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Steps between two checks of the cancellation flag and of a finite state, and between two
+/// re-synchronisations of the mode-shape phasors.
+const CHECK_EVERY: usize = 1024;
+
+/// The instruction set a crossing's time loop runs on, chosen at run time (a worker runs on
+/// machines the build did not know). A set beyond the baseline comes only from [`Isa::detect`],
+/// which offers AVX2 only when the CPU reports it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Isa(IsaKind);
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum IsaKind {
+    Baseline,
+    #[cfg(target_arch = "x86_64")]
+    Avx2,
+}
+
+impl Isa {
+    /// The build's baseline instruction set (SSE2 on x86-64): always available.
+    pub const BASELINE: Isa = Isa(IsaKind::Baseline);
+
+    /// The widest instruction set this CPU offers of those the time loop is compiled for.
+    pub fn detect() -> Isa {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            return Isa(IsaKind::Avx2);
+        }
+        Isa::BASELINE
+    }
+
+    /// Every instruction set this CPU can run the time loop on, baseline first.
+    pub fn available() -> Vec<Isa> {
+        let mut all = vec![Isa::BASELINE];
+        if Isa::detect() != Isa::BASELINE {
+            all.push(Isa::detect());
+        }
+        all
+    }
+}
 
 /// One crossing's setting.
 #[derive(Debug, Clone, Copy)]
@@ -28,6 +73,9 @@ pub struct Crossing<'a> {
     pub steps: usize,
     /// The road, or `None` for a smooth one.
     pub road: Option<&'a SampledProfile>,
+    /// When set (by another thread, or by the recorder), the run stops with
+    /// [`SimulationError::Cancelled`] within [`CHECK_EVERY`] steps.
+    pub cancel: Option<&'a AtomicBool>,
 }
 
 /// Number of steps (and the end time) of a crossing of a vehicle of `length` (m).
@@ -48,12 +96,56 @@ impl Crossing<'_> {
         )
     }
 
-    /// Runs the crossing with `scheme`, feeding `recorder`.
+    /// Runs the crossing with `scheme`, feeding `recorder`, on the widest instruction set the CPU
+    /// offers.
     pub fn run<S: Scheme, R: Recorder>(
         &self,
         scheme: &S,
         recorder: &mut R,
     ) -> Result<(), SimulationError> {
+        self.run_on(Isa::detect(), scheme, recorder)
+    }
+
+    /// Runs the crossing on instruction set `isa`; every set gives the same bits.
+    pub fn run_on<S: Scheme, R: Recorder>(
+        &self,
+        isa: Isa,
+        scheme: &S,
+        recorder: &mut R,
+    ) -> Result<(), SimulationError> {
+        match isa.0 {
+            IsaKind::Baseline => self.time_loop(scheme, recorder),
+            // SAFETY: an `Isa` holds AVX2 only when `Isa::detect` found it on this CPU.
+            #[cfg(target_arch = "x86_64")]
+            IsaKind::Avx2 => unsafe { self.time_loop_avx2(scheme, recorder) },
+        }
+    }
+
+    /// The time loop compiled with AVX2 (and without FMA: the same operations as the baseline).
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn time_loop_avx2<S: Scheme, R: Recorder>(
+        &self,
+        scheme: &S,
+        recorder: &mut R,
+    ) -> Result<(), SimulationError> {
+        self.time_loop(scheme, recorder)
+    }
+
+    /// The time loop, inlined into each instruction set's copy.
+    #[inline(always)]
+    fn time_loop<S: Scheme, R: Recorder>(
+        &self,
+        scheme: &S,
+        recorder: &mut R,
+    ) -> Result<(), SimulationError> {
+        let cancelled = || self.cancel.is_some_and(|c| c.load(Ordering::Relaxed));
+        if cancelled() {
+            return Err(SimulationError::Cancelled);
+        }
         let sys = self.system;
         let nb = sys.modes();
         let na = sys.axles();
@@ -150,7 +242,7 @@ impl Crossing<'_> {
         });
         for n in 1..=self.steps {
             let t = n as f64 * dt;
-            let resync = n % 1024 == 0;
+            let resync = n % CHECK_EVERY == 0;
             for i in 0..na {
                 geo.x[i] = start[i] + v * t;
                 z[i] = if resync { phasor(geo.x[i]) } else { z[i] * rot };
@@ -171,6 +263,9 @@ impl Crossing<'_> {
             // A diverging run stops where it diverges rather than integrating on in NaNs.
             if (resync || n == self.steps) && !state.is_finite() {
                 return Err(SimulationError::Diverged { step: n, time: t });
+            }
+            if resync && cancelled() {
+                return Err(SimulationError::Cancelled);
             }
         }
         Ok(())

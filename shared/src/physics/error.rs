@@ -61,6 +61,10 @@ pub enum SimulationError {
         /// Its time (s).
         time: f64,
     },
+    /// The caller stopped the run (its cancellation flag was set), for example because the
+    /// client that asked for it has gone.
+    #[error("the simulation was cancelled")]
+    Cancelled,
     /// The vehicle's matrices cannot be prepared for the time integration.
     #[error("vehicle: {0}")]
     Vehicle(#[from] VehicleError),
@@ -91,7 +95,9 @@ impl SimulationError {
                 Some("solver.time_step")
             }
             SimulationError::Vehicle(_) => Some("vehicle"),
-            SimulationError::VariatesMismatch { .. } | SimulationError::NotHarmonicRoad => None,
+            SimulationError::VariatesMismatch { .. }
+            | SimulationError::NotHarmonicRoad
+            | SimulationError::Cancelled => None,
         }
     }
 }

@@ -23,11 +23,12 @@ use crate::scenario::{
 };
 use bridge::Bridge;
 use coupling::{Coupled, Loads, Staggered, System};
-use crossing::{step_count, Crossing};
+use crossing::{step_count, Crossing, Isa};
 pub use error::SimulationError;
 use recorder::{HistoryRecorder, Recorder, SummaryRecorder, TimeHistory};
 use road::{Road, SampledProfile};
 use serde::Serialize;
+use std::sync::atomic::AtomicBool;
 use vehicle::{MovingForces, VehicleModel, GRAVITY};
 
 /// The temporal frequency grid of a harmonic road (paper eq. 15–16):
@@ -129,6 +130,31 @@ pub struct Decomposition {
     pub deck_source: Vec<f64>,
     /// Source II: the coupled response to the road alone (no weight).
     pub road_source: Vec<f64>,
+}
+
+/// How one run is carried out: the instruction set of its time loop and its cancellation flag.
+#[derive(Debug, Clone, Copy)]
+struct Run<'a> {
+    isa: Isa,
+    cancel: Option<&'a AtomicBool>,
+}
+
+impl Default for Run<'_> {
+    fn default() -> Self {
+        Run {
+            isa: Isa::detect(),
+            cancel: None,
+        }
+    }
+}
+
+impl<'a> Run<'a> {
+    fn cancellable(cancel: &'a AtomicBool) -> Self {
+        Run {
+            cancel: Some(cancel),
+            ..Run::default()
+        }
+    }
 }
 
 /// Which scheme a simulator runs.
@@ -245,9 +271,18 @@ impl Simulator {
 
     /// One crossing at `speed` (m/s).
     pub fn simulate(&self, speed: f64, road: RoadInput<'_>) -> Result<RunSummary, SimulationError> {
-        let mut rec = SummaryRecorder::new(self.system.axles());
-        let steps = self.run_own(speed, road, &mut rec)?;
-        self.summary(&rec, steps)
+        self.summary_run(speed, road, Run::default())
+    }
+
+    /// One crossing at `speed` (m/s) that stops with [`SimulationError::Cancelled`] within 1024
+    /// steps of `cancel` being set (for example when the client that asked for it has gone).
+    pub fn simulate_cancellable(
+        &self,
+        speed: f64,
+        road: RoadInput<'_>,
+        cancel: &AtomicBool,
+    ) -> Result<RunSummary, SimulationError> {
+        self.summary_run(speed, road, Run::cancellable(cancel))
     }
 
     /// One crossing at `speed` (m/s) with its full time history.
@@ -256,11 +291,42 @@ impl Simulator {
         speed: f64,
         road: RoadInput<'_>,
     ) -> Result<(RunSummary, TimeHistory), SimulationError> {
+        self.history_run(speed, road, Run::default())
+    }
+
+    /// [`Simulator::simulate_with_history`] that stops with [`SimulationError::Cancelled`] within
+    /// 1024 steps of `cancel` being set.
+    pub fn simulate_with_history_cancellable(
+        &self,
+        speed: f64,
+        road: RoadInput<'_>,
+        cancel: &AtomicBool,
+    ) -> Result<(RunSummary, TimeHistory), SimulationError> {
+        self.history_run(speed, road, Run::cancellable(cancel))
+    }
+
+    fn summary_run(
+        &self,
+        speed: f64,
+        road: RoadInput<'_>,
+        how: Run<'_>,
+    ) -> Result<RunSummary, SimulationError> {
+        let mut rec = SummaryRecorder::new(self.system.axles());
+        let steps = self.run_own(speed, road, &mut rec, how)?;
+        self.summary(&rec, steps)
+    }
+
+    fn history_run(
+        &self,
+        speed: f64,
+        road: RoadInput<'_>,
+        how: Run<'_>,
+    ) -> Result<(RunSummary, TimeHistory), SimulationError> {
         let mut rec = (
             SummaryRecorder::new(self.system.axles()),
             HistoryRecorder::new(&self.bridge, &self.system.weights, self.system.tyres),
         );
-        let steps = self.run_own(speed, road, &mut rec)?;
+        let steps = self.run_own(speed, road, &mut rec, how)?;
         Ok((self.summary(&rec.0, steps)?, rec.1.history))
     }
 
@@ -270,8 +336,17 @@ impl Simulator {
         speed: f64,
         road: RoadInput<'_>,
         rec: &mut R,
+        how: Run<'_>,
     ) -> Result<usize, SimulationError> {
-        self.run(&self.system, self.weights(), speed, road, &self.road, rec)
+        self.run(
+            &self.system,
+            self.weights(),
+            speed,
+            road,
+            &self.road,
+            rec,
+            how,
+        )
     }
 
     /// The paper's Fig. 2 decomposition of the mid-span deflection at `speed` (m/s): four
@@ -283,7 +358,8 @@ impl Simulator {
     ) -> Result<Decomposition, SimulationError> {
         let deflection = |system: &System, weights: &[f64], input: RoadInput<'_>, road: &Road| {
             let mut rec = HistoryRecorder::new(&self.bridge, &system.weights, system.tyres);
-            self.run(system, Loads { weights }, speed, input, road, &mut rec)
+            let how = Run::default();
+            self.run(system, Loads { weights }, speed, input, road, &mut rec, how)
                 .map(|_| rec.history)
         };
         let (all, own) = (&self.system.weights, &self.road);
@@ -322,6 +398,7 @@ impl Simulator {
         }
     }
 
+    #[allow(clippy::too_many_arguments)]
     fn run<R: Recorder>(
         &self,
         system: &System,
@@ -330,6 +407,7 @@ impl Simulator {
         input: RoadInput<'_>,
         road: &Road,
         rec: &mut R,
+        how: Run<'_>,
     ) -> Result<usize, SimulationError> {
         if !(speed.is_finite() && speed > 0.0 && speed <= self.design_speed * (1.0 + 1e-12)) {
             return Err(SimulationError::SpeedOutOfRange {
@@ -355,10 +433,11 @@ impl Simulator {
             approach: self.approach,
             steps,
             road: profile.as_ref(),
+            cancel: how.cancel,
         };
         match self.scheme {
-            SchemeChoice::Coupled => crossing.run(&Coupled, rec)?,
-            SchemeChoice::Staggered(s) => crossing.run(&s, rec)?,
+            SchemeChoice::Coupled => crossing.run_on(how.isa, &Coupled, rec)?,
+            SchemeChoice::Staggered(s) => crossing.run_on(how.isa, &s, rec)?,
         }
         Ok(steps)
     }
@@ -494,3 +573,6 @@ pub fn steps_of(scenario: &Scenario, speed: f64, dt: f64) -> usize {
         dt,
     )
 }
+
+#[cfg(test)]
+mod tests;

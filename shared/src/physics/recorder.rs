@@ -95,7 +95,7 @@ impl SummaryRecorder {
 }
 
 impl Recorder for SummaryRecorder {
-    #[inline]
+    #[inline(always)]
     fn record(&mut self, s: &Sample<'_>) {
         if s.deflection > self.max_deflection {
             self.max_deflection = s.deflection;

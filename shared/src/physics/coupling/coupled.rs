@@ -19,6 +19,7 @@ use super::{solve_small, Geometry, Loads, Scheme, Scratch, State, System, MAX_TY
 pub struct Coupled;
 
 impl Scheme for Coupled {
+    #[inline(always)]
     fn step(
         &self,
         sys: &System,
@@ -70,7 +71,7 @@ impl Scheme for Coupled {
                 }
             }
         }
-        solve_small(&mut a, &mut b, MAX_TYRES);
+        solve_small(&mut a, &mut b);
         st.tyre_force = b;
         let u_new = ustar - sys.free_z * nalgebra::SVector::<f64, MAX_TYRES>::from(b);
         for (((q, qw), p), f) in sc

@@ -1,17 +1,14 @@
-//! Small dense solves of the contact forces (at most [`MAX_TYRES`] unknowns), without allocation.
+//! Small dense solves of the contact forces (at most `MAX_TYRES` unknowns), without allocation.
 
-use super::MAX_TYRES;
-
-/// Solves the n x n system `a x = b` in place (`b` becomes `x`, `a` is overwritten) by Gaussian
-/// elimination with partial pivoting; n <= [`MAX_TYRES`].
-pub(crate) fn solve_small(
-    a: &mut [[f64; MAX_TYRES]; MAX_TYRES],
-    b: &mut [f64; MAX_TYRES],
-    n: usize,
-) {
-    for c in 0..n {
+/// Solves the `N x N` system `a x = b` in place (`b` becomes `x`, `a` is overwritten) by Gaussian
+/// elimination with partial pivoting. `N` is a constant, so every loop is unrolled and free of
+/// bounds checks; the operations and their order are those of the textbook loop, so the result
+/// does not depend on how the compiler vectorises it.
+#[inline(always)]
+pub(crate) fn solve_small<const N: usize>(a: &mut [[f64; N]; N], b: &mut [f64; N]) {
+    for c in 0..N {
         let mut p = c;
-        for r in c + 1..n {
+        for r in c + 1..N {
             if a[r][c].abs() > a[p][c].abs() {
                 p = r;
             }
@@ -22,20 +19,20 @@ pub(crate) fn solve_small(
         }
         let inv = 1.0 / a[c][c];
         a[c][c] = inv;
-        for r in c + 1..n {
+        let pivot = a[c];
+        for r in c + 1..N {
             let f = a[r][c] * inv;
             if f != 0.0 {
-                let pivot = a[c];
-                for (x, p) in a[r][c + 1..n].iter_mut().zip(&pivot[c + 1..n]) {
-                    *x -= f * p;
+                for k in c + 1..N {
+                    a[r][k] -= f * pivot[k];
                 }
                 b[r] -= f * b[c];
             }
         }
     }
-    for c in (0..n).rev() {
+    for c in (0..N).rev() {
         let mut s = b[c];
-        for k in c + 1..n {
+        for k in c + 1..N {
             s -= a[c][k] * b[k];
         }
         b[c] = s * a[c][c];
@@ -57,7 +54,7 @@ mod tests {
         ];
         let rhs = [1.0, -2.0, 0.5, 3.0, 0.25];
         let (mut a, mut b) = (m, rhs);
-        solve_small(&mut a, &mut b, 5);
+        solve_small(&mut a, &mut b);
         let na = nalgebra::Matrix5::from_fn(|r, c| m[r][c]);
         let x = na
             .lu()

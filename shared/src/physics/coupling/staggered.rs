@@ -17,6 +17,7 @@ pub struct Staggered {
 }
 
 impl Scheme for Staggered {
+    #[inline(always)]
     fn step(
         &self,
         sys: &System,

@@ -216,6 +216,7 @@ impl System {
 impl System {
     /// Bridge predictor: `q*_j = (a0 q + a2 q' + q'' + c_j (a1 q + q')) / k_hat_j`, the modal
     /// displacement at t + dt without new loads; and `q_W = q* - flex_j sum_i W_i phi_j(x_i)`.
+    #[inline(always)]
     pub(crate) fn bridge_predictor(
         &self,
         loads: Loads<'_>,
@@ -224,20 +225,24 @@ impl System {
         sc: &mut Scratch,
     ) {
         let nm = &self.newmark;
-        let nb = self.modes();
-        for j in 0..nb {
-            let (q, qd, qdd) = (st.q[j], st.qd[j], st.qdd[j]);
-            let hist = nm.a1 * q + qd;
-            sc.hist[j] = hist;
-            sc.qstar[j] = (nm.a0 * q + nm.a2 * qd + qdd + self.modal_damping[j] * hist)
-                * self.modal_compliance[j];
-            sc.qw[j] = sc.qstar[j];
+        for (((((q, qd), qdd), (hist, qstar)), qw), (c, k)) in
+            st.q.iter()
+                .zip(&st.qd)
+                .zip(&st.qdd)
+                .zip(sc.hist.iter_mut().zip(&mut sc.qstar))
+                .zip(&mut sc.qw)
+                .zip(self.modal_damping.iter().zip(&self.modal_compliance))
+        {
+            *hist = nm.a1 * q + qd;
+            *qstar = (nm.a0 * q + nm.a2 * qd + qdd + c * *hist) * k;
+            *qw = *qstar;
         }
         let flex = &self.modal_flexibility;
         self.modal_load(geo, loads.weights, |j, f| sc.qw[j] -= flex[j] * f);
     }
 
     /// Calls `apply(j, sum_i P_i phi_j(x_i))` for every mode, for downward axle forces `forces`.
+    #[inline(always)]
     pub(crate) fn modal_load(
         &self,
         geo: &Geometry,
@@ -262,6 +267,7 @@ impl System {
     }
 
     /// Newmark update of the bridge to `sc.qnew`, and of the axle forces from the tyre forces.
+    #[inline(always)]
     pub(crate) fn finish(
         &self,
         loads: Loads<'_>,

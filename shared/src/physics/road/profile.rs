@@ -19,7 +19,7 @@ pub struct SampledProfile {
 
 impl SampledProfile {
     /// Height (m) and slope (-) at `x` (m); level continuation outside the samples.
-    #[inline]
+    #[inline(always)]
     pub fn eval(&self, x: f64) -> (f64, f64) {
         let s = (x - self.x0) * self.inv_h;
         let last = self.height.len() - 1;
@@ -31,8 +31,10 @@ impl SampledProfile {
         }
         let i = s as usize;
         let t = s - i as f64;
-        let (y0, y1) = (self.height[i], self.height[i + 1]);
-        let (d0, d1) = (self.slope[i] * self.h, self.slope[i + 1] * self.h);
+        // One bounds check per array for the two nodes around `x` (0 <= i < last).
+        let [y0, y1] = *self.height[i..].first_chunk::<2>().expect("i < last");
+        let [g0, g1] = *self.slope[i..].first_chunk::<2>().expect("i < last");
+        let (d0, d1) = (g0 * self.h, g1 * self.h);
         let t2 = t * t;
         let t3 = t2 * t;
         let r = (2.0 * t3 - 3.0 * t2 + 1.0) * y0
