@@ -10,6 +10,7 @@
 //! copy chosen at run time ([`Isa`]). Neither uses fused multiply-add, so both give the same
 //! bits (tested); a caller's flag can stop a run every 1024 steps ([`SimulationError::Cancelled`]).
 
+use super::bridge::Bridge;
 use super::coupling::{Geometry, Loads, Scheme, Scratch, System, MAX_TYRES};
 use super::recorder::{Recorder, Sample};
 use super::road::SampledProfile;
@@ -56,6 +57,27 @@ impl Isa {
         }
         all
     }
+}
+
+/// Mid-span deflection (m, downward), strain (-) and acceleration (m/s², upward) from the modal
+/// displacements `q` and accelerations `qdd` (docs/physics.md §1).
+#[inline(always)]
+fn midspan(bridge: &Bridge, q: &[f64], qdd: &[f64]) -> (f64, f64, f64) {
+    let mut u = 0.0;
+    let mut e = 0.0;
+    let mut a = 0.0;
+    for (((phi, strain), q), qdd) in bridge
+        .phi_mid
+        .iter()
+        .zip(&bridge.strain_mid)
+        .zip(q)
+        .zip(qdd)
+    {
+        u += phi * q;
+        e += strain * q;
+        a += phi * qdd;
+    }
+    (-u, e, a)
 }
 
 /// One crossing's setting.
@@ -135,6 +157,53 @@ impl Crossing<'_> {
         self.time_loop(scheme, recorder)
     }
 
+    /// Axles on the deck, mode shapes and slopes under each tyre and axle from the phasors `z`,
+    /// and the road under each tyre (docs/physics.md §4).
+    #[inline(always)]
+    fn update(&self, geo: &mut Geometry, z: &[Complex64], wave: &[f64]) {
+        let sys = self.system;
+        let (na, nb, l, v) = (sys.axles(), sys.modes(), sys.bridge.span, self.speed);
+        for i in 0..na {
+            geo.on[i] = (0.0..=l).contains(&geo.x[i]);
+        }
+        for t in 0..sys.tyres {
+            let i = sys.tyre_axle[t];
+            if geo.on[i] {
+                let mut p = z[i];
+                for ((phi, dphi), k) in geo.tyre_phi.iter_mut().zip(&mut geo.tyre_dphi).zip(wave) {
+                    phi[t] = p.im;
+                    dphi[t] = k * p.re;
+                    p *= z[i];
+                }
+            } else {
+                for (phi, dphi) in geo.tyre_phi.iter_mut().zip(&mut geo.tyre_dphi) {
+                    phi[t] = 0.0;
+                    dphi[t] = 0.0;
+                }
+            }
+        }
+        for &i in &sys.loose_axles {
+            let row = &mut geo.loose_phi[i * nb..(i + 1) * nb];
+            if geo.on[i] {
+                let mut p = z[i];
+                for phi in row.iter_mut() {
+                    *phi = p.im;
+                    p *= z[i];
+                }
+            } else {
+                row.fill(0.0);
+            }
+        }
+        for t in 0..sys.tyres {
+            let (r, dr) = match self.road {
+                Some(p) => p.eval(geo.x[sys.tyre_axle[t]]),
+                None => (0.0, 0.0),
+            };
+            geo.road[t] = r;
+            geo.road_rate[t] = v * dr;
+        }
+    }
+
     /// The time loop, inlined into each instruction set's copy.
     #[inline(always)]
     fn time_loop<S: Scheme, R: Recorder>(
@@ -171,65 +240,11 @@ impl Crossing<'_> {
         };
         let mut z: Vec<Complex64> = start.iter().map(|&x| phasor(x)).collect();
         let wave: Vec<f64> = (0..nb).map(|j| (j as f64 + 1.0) * PI / l).collect();
-        let update = |geo: &mut Geometry, z: &[Complex64]| {
-            for i in 0..na {
-                geo.on[i] = (0.0..=l).contains(&geo.x[i]);
-            }
-            for t in 0..sys.tyres {
-                let i = sys.tyre_axle[t];
-                if geo.on[i] {
-                    let mut p = z[i];
-                    for ((phi, dphi), k) in
-                        geo.tyre_phi.iter_mut().zip(&mut geo.tyre_dphi).zip(&wave)
-                    {
-                        phi[t] = p.im;
-                        dphi[t] = k * p.re;
-                        p *= z[i];
-                    }
-                } else {
-                    for (phi, dphi) in geo.tyre_phi.iter_mut().zip(&mut geo.tyre_dphi) {
-                        phi[t] = 0.0;
-                        dphi[t] = 0.0;
-                    }
-                }
-            }
-            for &i in &sys.loose_axles {
-                let row = &mut geo.loose_phi[i * nb..(i + 1) * nb];
-                if geo.on[i] {
-                    let mut p = z[i];
-                    for phi in row.iter_mut() {
-                        *phi = p.im;
-                        p *= z[i];
-                    }
-                } else {
-                    row.fill(0.0);
-                }
-            }
-            for t in 0..sys.tyres {
-                let (r, dr) = match self.road {
-                    Some(p) => p.eval(geo.x[sys.tyre_axle[t]]),
-                    None => (0.0, 0.0),
-                };
-                geo.road[t] = r;
-                geo.road_rate[t] = v * dr;
-            }
-        };
-        update(&mut geo, &z);
+        self.update(&mut geo, &z, &wave);
         let mut state = sys.initial_state(self.loads, &geo);
         let mut scratch = Scratch::new(nb);
         let bridge = &sys.bridge;
-        let outputs = |q: &[f64], qdd: &[f64]| {
-            let mut u = 0.0;
-            let mut e = 0.0;
-            let mut a = 0.0;
-            for j in 0..nb {
-                u += bridge.phi_mid[j] * q[j];
-                e += bridge.strain_mid[j] * q[j];
-                a += bridge.phi_mid[j] * qdd[j];
-            }
-            (-u, e, a)
-        };
-        let (u, e, a) = outputs(&state.q, &state.qdd);
+        let (u, e, a) = midspan(bridge, &state.q, &state.qdd);
         recorder.record(&Sample {
             time: 0.0,
             deflection: u,
@@ -247,9 +262,9 @@ impl Crossing<'_> {
                 geo.x[i] = start[i] + v * t;
                 z[i] = if resync { phasor(geo.x[i]) } else { z[i] * rot };
             }
-            update(&mut geo, &z);
+            self.update(&mut geo, &z, &wave);
             scheme.step(sys, self.loads, &geo, &mut state, &mut scratch);
-            let (u, e, a) = outputs(&state.q, &state.qdd);
+            let (u, e, a) = midspan(bridge, &state.q, &state.qdd);
             recorder.record(&Sample {
                 time: t,
                 deflection: u,

@@ -12,7 +12,7 @@
 //! effective matrix every step, for a fraction of the cost: `I + T G` is constant, and only the
 //! rows of tyres on the deck get the `Q D Phi` term.
 
-use super::{solve_small, Geometry, Loads, Scheme, Scratch, State, System, MAX_TYRES};
+use super::{mat_vec, solve_small, Geometry, Loads, Scheme, Scratch, State, System, MAX_TYRES};
 
 /// The coupled (monolithic) Newmark scheme.
 #[derive(Debug, Clone, Copy, Default)]
@@ -32,7 +32,7 @@ impl Scheme for Coupled {
         sys.bridge_predictor(loads, geo, st, sc);
         let v1 = st.u * nm.a0 + st.ud * nm.a2 + st.udd;
         let v2 = st.u * nm.a1 + st.ud;
-        let ustar = sys.free_x * v1 + sys.free_y * v2;
+        let ustar = mat_vec(&sys.free_x, &v1) + mat_vec(&sys.free_y, &v2);
         if sys.tyres == 0 {
             sc.qnew.copy_from_slice(&sc.qw);
             sys.finish(loads, ustar, st, sc);
@@ -73,7 +73,7 @@ impl Scheme for Coupled {
         }
         solve_small(&mut a, &mut b);
         st.tyre_force = b;
-        let u_new = ustar - sys.free_z * nalgebra::SVector::<f64, MAX_TYRES>::from(b);
+        let u_new = ustar - mat_vec(&sys.free_z, &nalgebra::SVector::<f64, MAX_TYRES>::from(b));
         for (((q, qw), p), f) in sc
             .qnew
             .iter_mut()

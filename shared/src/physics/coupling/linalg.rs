@@ -1,4 +1,27 @@
-//! Small dense solves of the contact forces (at most `MAX_TYRES` unknowns), without allocation.
+//! Small dense products and solves of the vehicle and contact terms (at most `MAX_DOFS` and
+//! `MAX_TYRES` unknowns), without allocation.
+
+use nalgebra::{SMatrix, SVector};
+
+/// `m x` for fixed sizes, inlined and unrolled, with nalgebra's order of operations (column by
+/// column: `y = m_0 x_0`, then `y = m_j x_j + y`), so it gives the same bits as `m * x`.
+#[inline(always)]
+pub(crate) fn mat_vec<const R: usize, const C: usize>(
+    m: &SMatrix<f64, R, C>,
+    x: &SVector<f64, C>,
+) -> SVector<f64, R> {
+    let (m, x) = (m.as_slice(), x.as_slice());
+    let mut y = [0.0; R];
+    for (i, y) in y.iter_mut().enumerate() {
+        *y = m[i] * x[0];
+    }
+    for j in 1..C {
+        for (i, y) in y.iter_mut().enumerate() {
+            *y = m[j * R + i] * x[j] + *y;
+        }
+    }
+    SVector::from(y)
+}
 
 /// Solves the `N x N` system `a x = b` in place (`b` becomes `x`, `a` is overwritten) by Gaussian
 /// elimination with partial pivoting. `N` is a constant, so every loop is unrolled and free of
@@ -42,6 +65,25 @@ pub(crate) fn solve_small<const N: usize>(a: &mut [[f64; N]; N], b: &mut [f64; N
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn fixed_product_gives_nalgebras_bits() {
+        let m = nalgebra::SMatrix::<f64, 8, 5>::from_fn(|r, c| {
+            ((r * 5 + c) as f64 * 0.731).sin() * 10f64.powi((r % 3) as i32 - 1)
+        });
+        let x = nalgebra::SVector::<f64, 5>::from_fn(|r, _| (r as f64 * 1.37).cos() / 3.0);
+        let y = mat_vec(&m, &x);
+        let z = m * x;
+        for i in 0..8 {
+            assert_eq!(
+                y[i].to_bits(),
+                z[i].to_bits(),
+                "row {i}: {} vs {}",
+                y[i],
+                z[i]
+            );
+        }
+    }
 
     #[test]
     fn small_solver_matches_nalgebra() {

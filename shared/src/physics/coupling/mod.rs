@@ -17,7 +17,7 @@ mod system;
 use nalgebra::{SMatrix, SVector};
 
 pub use coupled::Coupled;
-pub(crate) use linalg::solve_small;
+pub(crate) use linalg::{mat_vec, solve_small};
 pub use staggered::Staggered;
 pub use state::{Geometry, Loads, Scratch, State};
 pub use system::System;

@@ -5,7 +5,7 @@
 //! until the tyre forces change by less than the tolerance (the paper's iterative variant),
 //! whose fixed point is the coupled solution.
 
-use super::{Geometry, Loads, Scheme, Scratch, State, System, MAX_TYRES};
+use super::{mat_vec, Geometry, Loads, Scheme, Scratch, State, System, MAX_TYRES};
 
 /// The staggered scheme.
 #[derive(Debug, Clone, Copy)]
@@ -30,7 +30,7 @@ impl Scheme for Staggered {
         sys.bridge_predictor(loads, geo, st, sc);
         let v1 = st.u * nm.a0 + st.ud * nm.a2 + st.udd;
         let v2 = st.u * nm.a1 + st.ud;
-        let base = sys.full_x * v1 + sys.full_y * v2;
+        let base = mat_vec(&sys.full_x, &v1) + mat_vec(&sys.full_y, &v2);
         let n = sys.tyres;
         // Deck motion estimate: the last step's, then each pass's result.
         sc.qdnew.copy_from_slice(&st.qd);
