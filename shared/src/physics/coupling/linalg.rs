@@ -4,7 +4,7 @@
 use nalgebra::{SMatrix, SVector};
 
 /// `m x` for fixed sizes, inlined and unrolled, with nalgebra's order of operations (column by
-/// column: `y = m_0 x_0`, then `y = m_j x_j + y`), so it gives the same bits as `m * x`.
+/// column: `y = m_0 x_0`, then `y += m_j x_j`), so it gives the same bits as `m * x`.
 #[inline(always)]
 pub(crate) fn mat_vec<const R: usize, const C: usize>(
     m: &SMatrix<f64, R, C>,
@@ -17,7 +17,7 @@ pub(crate) fn mat_vec<const R: usize, const C: usize>(
     }
     for j in 1..C {
         for (i, y) in y.iter_mut().enumerate() {
-            *y = m[j * R + i] * x[j] + *y;
+            *y += m[j * R + i] * x[j];
         }
     }
     SVector::from(y)

@@ -15,8 +15,21 @@ use super::psd::RoadPsd;
 use crate::scenario::Formulation;
 use rustfft::num_complex::Complex64;
 use rustfft::{Fft, FftPlanner};
+use std::cell::RefCell;
 use std::f64::consts::PI;
 use std::sync::Arc;
+
+/// FFT buffers reused by every run on a thread: a study's runs allocate no FFT memory.
+#[derive(Default)]
+struct FftWork {
+    a: Vec<Complex64>,
+    b: Vec<Complex64>,
+    scratch: Vec<Complex64>,
+}
+
+thread_local! {
+    static FFT_WORK: RefCell<FftWork> = RefCell::new(FftWork::default());
+}
 
 /// A harmonic road on a fixed grid, prepared for many runs.
 #[derive(Clone)]
@@ -146,21 +159,45 @@ impl HarmonicRoad {
         let h = 2.0 * PI / (n as f64 * dk);
         let xi_lo = lo - x_ref;
         let scale = self.speed_scale(v);
-        let mut a = vec![Complex64::new(0.0, 0.0); n];
-        let mut b = vec![Complex64::new(0.0, 0.0); n];
-        for k in 0..self.count {
-            let kappa = k0 + k as f64 * dk;
-            let mut amp = self.base[k] * scale * rayleigh[k];
-            if self.envelope > 0.0 {
-                amp *= harmonic_factor(kappa, self.envelope);
+        FFT_WORK.with_borrow_mut(|work| {
+            let zero = Complex64::new(0.0, 0.0);
+            let FftWork { a, b, scratch } = work;
+            // The harmonics fill a[..count] and b[..count]; the rest of the grid stays zero.
+            for buffer in [&mut *a, &mut *b] {
+                buffer.resize(n, zero);
+                buffer[self.count..].fill(zero);
             }
-            let (s, c) = (phases[k] + k as f64 * dk * xi_lo).sin_cos();
-            a[k] = Complex64::new(amp * c, amp * s);
-            b[k] = Complex64::new(-kappa * amp * s, kappa * amp * c);
-        }
-        let mut scratch = vec![Complex64::new(0.0, 0.0); self.fft.get_inplace_scratch_len()];
-        self.fft.process_with_scratch(&mut a, &mut scratch);
-        self.fft.process_with_scratch(&mut b, &mut scratch);
+            for k in 0..self.count {
+                let kappa = k0 + k as f64 * dk;
+                let mut amp = self.base[k] * scale * rayleigh[k];
+                if self.envelope > 0.0 {
+                    amp *= harmonic_factor(kappa, self.envelope);
+                }
+                let (s, c) = (phases[k] + k as f64 * dk * xi_lo).sin_cos();
+                a[k] = Complex64::new(amp * c, amp * s);
+                b[k] = Complex64::new(-kappa * amp * s, kappa * amp * c);
+            }
+            scratch.resize(self.fft.get_inplace_scratch_len(), zero);
+            self.fft.process_with_scratch(&mut a[..n], scratch);
+            self.fft.process_with_scratch(&mut b[..n], scratch);
+            self.sample(k0, h, xi_lo, lo, hi, &a[..n], &b[..n])
+        })
+    }
+
+    /// Heights and slopes over `[lo, hi]` (m) from the transformed coefficients `a` (height) and
+    /// `b` (slope): `r(xi_lo + m h) = Re[e^{i kappa_0 xi_m} a_m]`, periodic in `m` with the grid.
+    #[allow(clippy::too_many_arguments)]
+    fn sample(
+        &self,
+        k0: f64,
+        h: f64,
+        xi_lo: f64,
+        lo: f64,
+        hi: f64,
+        a: &[Complex64],
+        b: &[Complex64],
+    ) -> SampledProfile {
+        let n = a.len();
         let samples = ((hi - lo) / h).ceil() as usize + 2;
         let mut height = Vec::with_capacity(samples);
         let mut slope = Vec::with_capacity(samples);
