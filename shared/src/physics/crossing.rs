@@ -106,15 +106,33 @@ pub fn step_count(span: f64, length: f64, approach: f64, speed: f64, tail: f64, 
     (t_end / dt - 1e-9).ceil().max(1.0) as usize
 }
 
-impl Crossing<'_> {
-    /// Road range the axles visit (m): from behind the last axle at t = 0 to past the front one
-    /// at the end.
-    pub fn road_range(system: &System, speed: f64, approach: f64, steps: usize) -> (f64, f64) {
+impl<'a> Crossing<'a> {
+    /// The crossing of `system`'s axles under `loads` at `speed` (m/s), starting `approach` (m)
+    /// before the left support and ending `tail` (s) after the last axle has left the deck: it
+    /// computes its own step count (docs/physics.md §4). The road is smooth and nothing can cancel
+    /// it until `road` and `cancel` are set.
+    pub fn new(system: &'a System, loads: Loads<'a>, speed: f64, approach: f64, tail: f64) -> Self {
         let length = system.offsets.iter().cloned().fold(0.0, f64::max);
         let dt = system.newmark.dt;
+        Self {
+            system,
+            loads,
+            speed,
+            approach,
+            steps: step_count(system.bridge.span, length, approach, speed, tail, dt),
+            road: None,
+            cancel: None,
+        }
+    }
+
+    /// Road range the axles visit (m): from behind the last axle at t = 0 to past the front one
+    /// at the end.
+    pub fn road_range(&self) -> (f64, f64) {
+        let length = self.system.offsets.iter().cloned().fold(0.0, f64::max);
+        let dt = self.system.newmark.dt;
         (
-            -approach - length - 1.0,
-            -approach + speed * dt * steps as f64 + 1.0,
+            -self.approach - length - 1.0,
+            -self.approach + self.speed * dt * self.steps as f64 + 1.0,
         )
     }
 

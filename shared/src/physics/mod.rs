@@ -253,20 +253,14 @@ impl Simulator {
 
     /// Time steps of a crossing at `speed` (m/s), at most [`MAX_STEPS`] for a run to be accepted.
     pub fn steps_at(&self, speed: f64) -> usize {
-        self.steps_of(&self.system, speed)
-    }
-
-    /// Time steps of a crossing of `system`'s axles at `speed` (m/s).
-    fn steps_of(&self, system: &System, speed: f64) -> usize {
-        let length = system.offsets.iter().cloned().fold(0.0, f64::max);
-        step_count(
-            self.bridge.span,
-            length,
-            self.approach,
+        Crossing::new(
+            &self.system,
+            self.weights(),
             speed,
+            self.approach,
             self.tail,
-            self.time_step(),
         )
+        .steps
     }
 
     /// One crossing at `speed` (m/s).
@@ -415,7 +409,8 @@ impl Simulator {
                 max: self.design_speed,
             });
         }
-        let steps = self.steps_of(system, speed);
+        let mut crossing = Crossing::new(system, loads, speed, self.approach, self.tail);
+        let steps = crossing.steps;
         if steps > MAX_STEPS {
             return Err(SimulationError::TooManySteps {
                 speed,
@@ -424,17 +419,10 @@ impl Simulator {
                 max: MAX_STEPS,
             });
         }
-        let (lo, hi) = Crossing::road_range(system, speed, self.approach, steps);
+        let (lo, hi) = crossing.road_range();
         let profile = self.profile(speed, input, road, lo, hi)?;
-        let crossing = Crossing {
-            system,
-            loads,
-            speed,
-            approach: self.approach,
-            steps,
-            road: profile.as_ref(),
-            cancel: how.cancel,
-        };
+        crossing.road = profile.as_ref();
+        crossing.cancel = how.cancel;
         match self.scheme {
             SchemeChoice::Coupled => crossing.run_on(how.isa, &Coupled, rec)?,
             SchemeChoice::Staggered(s) => crossing.run_on(how.isa, &s, rec)?,
