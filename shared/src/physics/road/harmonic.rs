@@ -14,7 +14,7 @@ use super::profile::SampledProfile;
 use super::psd::RoadPsd;
 use crate::scenario::Formulation;
 use rustfft::num_complex::Complex64;
-use rustfft::{Fft, FftPlanner};
+use rustfft::{Fft, FftPlannerScalar};
 use std::cell::RefCell;
 use std::f64::consts::PI;
 use std::sync::Arc;
@@ -85,7 +85,11 @@ impl HarmonicRoad {
         // lookup is then within 0.5 % of the shortest, smallest harmonic.
         let need = (4.0 * (lo / step + count as f64)).ceil() as usize;
         let n = need.max(2 * count).max(64).next_power_of_two();
-        let fft = FftPlanner::new().plan_fft_inverse(n);
+        // The scalar planner on purpose: rustfft's default planner picks AVX/FMA or SSE code by
+        // the CPU it runs on, and those round differently, so workers on different machines
+        // would give different bits; scalar code rounds alike on every machine (docs/physics.md
+        // §3). The FFT is a few per cent of a run.
+        let fft = FftPlannerScalar::new().plan_fft_inverse(n);
         Self {
             formulation,
             lo,
