@@ -5,13 +5,80 @@
 //! left the deck (plus any free-vibration time). Mode shapes under each axle come from a phasor
 //! `e^{i pi x / L}` rotated by `e^{i pi v dt / L}` per step (re-synchronised every 1024 steps),
 //! and its powers give every mode: no trigonometric call per mode or per step.
+//!
+//! The time loop is compiled twice: for the baseline x86-64 instruction set and with AVX2, the
+//! copy chosen at run time ([`Isa`]). Neither uses fused multiply-add, so both give the same
+//! bits (tested); a caller's flag can stop a run every 1024 steps ([`SimulationError::Cancelled`]).
 
+use super::bridge::Bridge;
 use super::coupling::{Geometry, Loads, Scheme, Scratch, System, MAX_TYRES};
 use super::recorder::{Recorder, Sample};
 use super::road::SampledProfile;
 use super::SimulationError;
 use rustfft::num_complex::Complex64;
 use std::f64::consts::PI;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Steps between two checks of the cancellation flag and of a finite state, and between two
+/// re-synchronisations of the mode-shape phasors.
+const CHECK_EVERY: usize = 1024;
+
+/// The instruction set a crossing's time loop runs on, chosen at run time (a worker runs on
+/// machines the build did not know). A set beyond the baseline comes only from [`Isa::detect`],
+/// which offers AVX2 only when the CPU reports it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Isa(IsaKind);
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum IsaKind {
+    Baseline,
+    #[cfg(target_arch = "x86_64")]
+    Avx2,
+}
+
+impl Isa {
+    /// The build's baseline instruction set (SSE2 on x86-64): always available.
+    pub const BASELINE: Isa = Isa(IsaKind::Baseline);
+
+    /// The widest instruction set this CPU offers of those the time loop is compiled for.
+    pub fn detect() -> Isa {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            return Isa(IsaKind::Avx2);
+        }
+        Isa::BASELINE
+    }
+
+    /// Every instruction set this CPU can run the time loop on, baseline first.
+    pub fn available() -> Vec<Isa> {
+        let mut all = vec![Isa::BASELINE];
+        if Isa::detect() != Isa::BASELINE {
+            all.push(Isa::detect());
+        }
+        all
+    }
+}
+
+/// Mid-span deflection (m, downward), strain (-) and acceleration (m/s², upward) from the modal
+/// displacements `q` and accelerations `qdd` (docs/physics.md §1).
+#[inline(always)]
+fn midspan(bridge: &Bridge, q: &[f64], qdd: &[f64]) -> (f64, f64, f64) {
+    let mut u = 0.0;
+    let mut e = 0.0;
+    let mut a = 0.0;
+    for (((phi, strain), q), qdd) in bridge
+        .phi_mid
+        .iter()
+        .zip(&bridge.strain_mid)
+        .zip(q)
+        .zip(qdd)
+    {
+        u += phi * q;
+        e += strain * q;
+        a += phi * qdd;
+    }
+    (-u, e, a)
+}
 
 /// One crossing's setting.
 #[derive(Debug, Clone, Copy)]
@@ -28,6 +95,9 @@ pub struct Crossing<'a> {
     pub steps: usize,
     /// The road, or `None` for a smooth one.
     pub road: Option<&'a SampledProfile>,
+    /// When set (by another thread, or by the recorder), the run stops with
+    /// [`SimulationError::Cancelled`] within [`CHECK_EVERY`] steps.
+    pub cancel: Option<&'a AtomicBool>,
 }
 
 /// Number of steps (and the end time) of a crossing of a vehicle of `length` (m).
@@ -36,24 +106,133 @@ pub fn step_count(span: f64, length: f64, approach: f64, speed: f64, tail: f64, 
     (t_end / dt - 1e-9).ceil().max(1.0) as usize
 }
 
-impl Crossing<'_> {
-    /// Road range the axles visit (m): from behind the last axle at t = 0 to past the front one
-    /// at the end.
-    pub fn road_range(system: &System, speed: f64, approach: f64, steps: usize) -> (f64, f64) {
+impl<'a> Crossing<'a> {
+    /// The crossing of `system`'s axles under `loads` at `speed` (m/s), starting `approach` (m)
+    /// before the left support and ending `tail` (s) after the last axle has left the deck: it
+    /// computes its own step count (docs/physics.md §4). The road is smooth and nothing can cancel
+    /// it until `road` and `cancel` are set.
+    pub fn new(system: &'a System, loads: Loads<'a>, speed: f64, approach: f64, tail: f64) -> Self {
         let length = system.offsets.iter().cloned().fold(0.0, f64::max);
         let dt = system.newmark.dt;
+        Self {
+            system,
+            loads,
+            speed,
+            approach,
+            steps: step_count(system.bridge.span, length, approach, speed, tail, dt),
+            road: None,
+            cancel: None,
+        }
+    }
+
+    /// Road range the axles visit (m): from behind the last axle at t = 0 to past the front one
+    /// at the end.
+    pub fn road_range(&self) -> (f64, f64) {
+        let length = self.system.offsets.iter().cloned().fold(0.0, f64::max);
+        let dt = self.system.newmark.dt;
         (
-            -approach - length - 1.0,
-            -approach + speed * dt * steps as f64 + 1.0,
+            -self.approach - length - 1.0,
+            -self.approach + self.speed * dt * self.steps as f64 + 1.0,
         )
     }
 
-    /// Runs the crossing with `scheme`, feeding `recorder`.
+    /// Runs the crossing with `scheme`, feeding `recorder`, on the widest instruction set the CPU
+    /// offers.
     pub fn run<S: Scheme, R: Recorder>(
         &self,
         scheme: &S,
         recorder: &mut R,
     ) -> Result<(), SimulationError> {
+        self.run_on(Isa::detect(), scheme, recorder)
+    }
+
+    /// Runs the crossing on instruction set `isa`; every set gives the same bits.
+    pub fn run_on<S: Scheme, R: Recorder>(
+        &self,
+        isa: Isa,
+        scheme: &S,
+        recorder: &mut R,
+    ) -> Result<(), SimulationError> {
+        match isa.0 {
+            IsaKind::Baseline => self.time_loop(scheme, recorder),
+            // SAFETY: an `Isa` holds AVX2 only when `Isa::detect` found it on this CPU.
+            #[cfg(target_arch = "x86_64")]
+            IsaKind::Avx2 => unsafe { self.time_loop_avx2(scheme, recorder) },
+        }
+    }
+
+    /// The time loop compiled with AVX2 (and without FMA: the same operations as the baseline).
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn time_loop_avx2<S: Scheme, R: Recorder>(
+        &self,
+        scheme: &S,
+        recorder: &mut R,
+    ) -> Result<(), SimulationError> {
+        self.time_loop(scheme, recorder)
+    }
+
+    /// Axles on the deck, mode shapes and slopes under each tyre and axle from the phasors `z`,
+    /// and the road under each tyre (docs/physics.md §4).
+    #[inline(always)]
+    fn update(&self, geo: &mut Geometry, z: &[Complex64], wave: &[f64]) {
+        let sys = self.system;
+        let (na, nb, l, v) = (sys.axles(), sys.modes(), sys.bridge.span, self.speed);
+        for i in 0..na {
+            geo.on[i] = (0.0..=l).contains(&geo.x[i]);
+        }
+        for t in 0..sys.tyres {
+            let i = sys.tyre_axle[t];
+            if geo.on[i] {
+                let mut p = z[i];
+                for ((phi, dphi), k) in geo.tyre_phi.iter_mut().zip(&mut geo.tyre_dphi).zip(wave) {
+                    phi[t] = p.im;
+                    dphi[t] = k * p.re;
+                    p *= z[i];
+                }
+            } else {
+                for (phi, dphi) in geo.tyre_phi.iter_mut().zip(&mut geo.tyre_dphi) {
+                    phi[t] = 0.0;
+                    dphi[t] = 0.0;
+                }
+            }
+        }
+        for &i in &sys.loose_axles {
+            let row = &mut geo.loose_phi[i * nb..(i + 1) * nb];
+            if geo.on[i] {
+                let mut p = z[i];
+                for phi in row.iter_mut() {
+                    *phi = p.im;
+                    p *= z[i];
+                }
+            } else {
+                row.fill(0.0);
+            }
+        }
+        for t in 0..sys.tyres {
+            let (r, dr) = match self.road {
+                Some(p) => p.eval(geo.x[sys.tyre_axle[t]]),
+                None => (0.0, 0.0),
+            };
+            geo.road[t] = r;
+            geo.road_rate[t] = v * dr;
+        }
+    }
+
+    /// The time loop, inlined into each instruction set's copy.
+    #[inline(always)]
+    fn time_loop<S: Scheme, R: Recorder>(
+        &self,
+        scheme: &S,
+        recorder: &mut R,
+    ) -> Result<(), SimulationError> {
+        let cancelled = || self.cancel.is_some_and(|c| c.load(Ordering::Relaxed));
+        if cancelled() {
+            return Err(SimulationError::Cancelled);
+        }
         let sys = self.system;
         let nb = sys.modes();
         let na = sys.axles();
@@ -79,65 +258,11 @@ impl Crossing<'_> {
         };
         let mut z: Vec<Complex64> = start.iter().map(|&x| phasor(x)).collect();
         let wave: Vec<f64> = (0..nb).map(|j| (j as f64 + 1.0) * PI / l).collect();
-        let update = |geo: &mut Geometry, z: &[Complex64]| {
-            for i in 0..na {
-                geo.on[i] = (0.0..=l).contains(&geo.x[i]);
-            }
-            for t in 0..sys.tyres {
-                let i = sys.tyre_axle[t];
-                if geo.on[i] {
-                    let mut p = z[i];
-                    for ((phi, dphi), k) in
-                        geo.tyre_phi.iter_mut().zip(&mut geo.tyre_dphi).zip(&wave)
-                    {
-                        phi[t] = p.im;
-                        dphi[t] = k * p.re;
-                        p *= z[i];
-                    }
-                } else {
-                    for (phi, dphi) in geo.tyre_phi.iter_mut().zip(&mut geo.tyre_dphi) {
-                        phi[t] = 0.0;
-                        dphi[t] = 0.0;
-                    }
-                }
-            }
-            for &i in &sys.loose_axles {
-                let row = &mut geo.loose_phi[i * nb..(i + 1) * nb];
-                if geo.on[i] {
-                    let mut p = z[i];
-                    for phi in row.iter_mut() {
-                        *phi = p.im;
-                        p *= z[i];
-                    }
-                } else {
-                    row.fill(0.0);
-                }
-            }
-            for t in 0..sys.tyres {
-                let (r, dr) = match self.road {
-                    Some(p) => p.eval(geo.x[sys.tyre_axle[t]]),
-                    None => (0.0, 0.0),
-                };
-                geo.road[t] = r;
-                geo.road_rate[t] = v * dr;
-            }
-        };
-        update(&mut geo, &z);
+        self.update(&mut geo, &z, &wave);
         let mut state = sys.initial_state(self.loads, &geo);
         let mut scratch = Scratch::new(nb);
         let bridge = &sys.bridge;
-        let outputs = |q: &[f64], qdd: &[f64]| {
-            let mut u = 0.0;
-            let mut e = 0.0;
-            let mut a = 0.0;
-            for j in 0..nb {
-                u += bridge.phi_mid[j] * q[j];
-                e += bridge.strain_mid[j] * q[j];
-                a += bridge.phi_mid[j] * qdd[j];
-            }
-            (-u, e, a)
-        };
-        let (u, e, a) = outputs(&state.q, &state.qdd);
+        let (u, e, a) = midspan(bridge, &state.q, &state.qdd);
         recorder.record(&Sample {
             time: 0.0,
             deflection: u,
@@ -150,14 +275,14 @@ impl Crossing<'_> {
         });
         for n in 1..=self.steps {
             let t = n as f64 * dt;
-            let resync = n % 1024 == 0;
+            let resync = n % CHECK_EVERY == 0;
             for i in 0..na {
                 geo.x[i] = start[i] + v * t;
                 z[i] = if resync { phasor(geo.x[i]) } else { z[i] * rot };
             }
-            update(&mut geo, &z);
+            self.update(&mut geo, &z, &wave);
             scheme.step(sys, self.loads, &geo, &mut state, &mut scratch);
-            let (u, e, a) = outputs(&state.q, &state.qdd);
+            let (u, e, a) = midspan(bridge, &state.q, &state.qdd);
             recorder.record(&Sample {
                 time: t,
                 deflection: u,
@@ -171,6 +296,9 @@ impl Crossing<'_> {
             // A diverging run stops where it diverges rather than integrating on in NaNs.
             if (resync || n == self.steps) && !state.is_finite() {
                 return Err(SimulationError::Diverged { step: n, time: t });
+            }
+            if resync && cancelled() {
+                return Err(SimulationError::Cancelled);
             }
         }
         Ok(())

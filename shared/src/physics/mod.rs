@@ -23,11 +23,12 @@ use crate::scenario::{
 };
 use bridge::Bridge;
 use coupling::{Coupled, Loads, Staggered, System};
-use crossing::{step_count, Crossing};
+use crossing::{step_count, Crossing, Isa};
 pub use error::SimulationError;
 use recorder::{Corrected, HistoryRecorder, Recorder, SummaryRecorder, TimeHistory};
 use road::{Road, SampledProfile};
 use serde::Serialize;
+use std::sync::atomic::AtomicBool;
 use vehicle::{MovingForces, VehicleModel, GRAVITY};
 
 /// The temporal frequency grid of a harmonic road (paper eq. 15–16):
@@ -131,6 +132,31 @@ pub struct Decomposition {
     pub road_source: Vec<f64>,
 }
 
+/// How one run is carried out: the instruction set of its time loop and its cancellation flag.
+#[derive(Debug, Clone, Copy)]
+struct Run<'a> {
+    isa: Isa,
+    cancel: Option<&'a AtomicBool>,
+}
+
+impl Default for Run<'_> {
+    fn default() -> Self {
+        Run {
+            isa: Isa::detect(),
+            cancel: None,
+        }
+    }
+}
+
+impl<'a> Run<'a> {
+    fn cancellable(cancel: &'a AtomicBool) -> Self {
+        Run {
+            cancel: Some(cancel),
+            ..Run::default()
+        }
+    }
+}
+
 /// Which scheme a simulator runs.
 #[derive(Debug, Clone, Copy)]
 enum SchemeChoice {
@@ -227,27 +253,30 @@ impl Simulator {
 
     /// Time steps of a crossing at `speed` (m/s), at most [`MAX_STEPS`] for a run to be accepted.
     pub fn steps_at(&self, speed: f64) -> usize {
-        self.steps_of(&self.system, speed)
-    }
-
-    /// Time steps of a crossing of `system`'s axles at `speed` (m/s).
-    fn steps_of(&self, system: &System, speed: f64) -> usize {
-        let length = system.offsets.iter().cloned().fold(0.0, f64::max);
-        step_count(
-            self.bridge.span,
-            length,
-            self.approach,
+        Crossing::new(
+            &self.system,
+            self.weights(),
             speed,
+            self.approach,
             self.tail,
-            self.time_step(),
         )
+        .steps
     }
 
     /// One crossing at `speed` (m/s).
     pub fn simulate(&self, speed: f64, road: RoadInput<'_>) -> Result<RunSummary, SimulationError> {
-        let mut rec = SummaryRecorder::new(self.system.axles());
-        let steps = self.run_own(speed, road, &mut rec)?;
-        self.summary(&rec, steps)
+        self.summary_run(speed, road, Run::default())
+    }
+
+    /// One crossing at `speed` (m/s) that stops with [`SimulationError::Cancelled`] within 1024
+    /// steps of `cancel` being set (for example when the client that asked for it has gone).
+    pub fn simulate_cancellable(
+        &self,
+        speed: f64,
+        road: RoadInput<'_>,
+        cancel: &AtomicBool,
+    ) -> Result<RunSummary, SimulationError> {
+        self.summary_run(speed, road, Run::cancellable(cancel))
     }
 
     /// One crossing at `speed` (m/s) with its full time history.
@@ -256,11 +285,42 @@ impl Simulator {
         speed: f64,
         road: RoadInput<'_>,
     ) -> Result<(RunSummary, TimeHistory), SimulationError> {
+        self.history_run(speed, road, Run::default())
+    }
+
+    /// [`Simulator::simulate_with_history`] that stops with [`SimulationError::Cancelled`] within
+    /// 1024 steps of `cancel` being set.
+    pub fn simulate_with_history_cancellable(
+        &self,
+        speed: f64,
+        road: RoadInput<'_>,
+        cancel: &AtomicBool,
+    ) -> Result<(RunSummary, TimeHistory), SimulationError> {
+        self.history_run(speed, road, Run::cancellable(cancel))
+    }
+
+    fn summary_run(
+        &self,
+        speed: f64,
+        road: RoadInput<'_>,
+        how: Run<'_>,
+    ) -> Result<RunSummary, SimulationError> {
+        let mut rec = SummaryRecorder::new(self.system.axles());
+        let steps = self.run_own(speed, road, &mut rec, how)?;
+        self.summary(&rec, steps)
+    }
+
+    fn history_run(
+        &self,
+        speed: f64,
+        road: RoadInput<'_>,
+        how: Run<'_>,
+    ) -> Result<(RunSummary, TimeHistory), SimulationError> {
         let mut rec = (
             SummaryRecorder::new(self.system.axles()),
             HistoryRecorder::new(&self.bridge, &self.system.weights, self.system.tyres),
         );
-        let steps = self.run_own(speed, road, &mut rec)?;
+        let steps = self.run_own(speed, road, &mut rec, how)?;
         Ok((self.summary(&rec.0, steps)?, rec.1.history))
     }
 
@@ -270,8 +330,17 @@ impl Simulator {
         speed: f64,
         road: RoadInput<'_>,
         rec: &mut R,
+        how: Run<'_>,
     ) -> Result<usize, SimulationError> {
-        self.run(&self.system, self.weights(), speed, road, &self.road, rec)
+        self.run(
+            &self.system,
+            self.weights(),
+            speed,
+            road,
+            &self.road,
+            rec,
+            how,
+        )
     }
 
     /// The paper's Fig. 2 decomposition of the mid-span deflection at `speed` (m/s): four
@@ -283,7 +352,8 @@ impl Simulator {
     ) -> Result<Decomposition, SimulationError> {
         let deflection = |system: &System, weights: &[f64], input: RoadInput<'_>, road: &Road| {
             let mut rec = HistoryRecorder::new(&self.bridge, &system.weights, system.tyres);
-            self.run(system, Loads { weights }, speed, input, road, &mut rec)
+            let how = Run::default();
+            self.run(system, Loads { weights }, speed, input, road, &mut rec, how)
                 .map(|_| rec.history)
         };
         let (all, own) = (&self.system.weights, &self.road);
@@ -322,6 +392,7 @@ impl Simulator {
         }
     }
 
+    #[allow(clippy::too_many_arguments)]
     fn run<R: Recorder>(
         &self,
         system: &System,
@@ -330,6 +401,7 @@ impl Simulator {
         input: RoadInput<'_>,
         road: &Road,
         rec: &mut R,
+        how: Run<'_>,
     ) -> Result<usize, SimulationError> {
         if !(speed.is_finite() && speed > 0.0 && speed <= self.design_speed * (1.0 + 1e-12)) {
             return Err(SimulationError::SpeedOutOfRange {
@@ -337,7 +409,8 @@ impl Simulator {
                 max: self.design_speed,
             });
         }
-        let steps = self.steps_of(system, speed);
+        let mut crossing = Crossing::new(system, loads, speed, self.approach, self.tail);
+        let steps = crossing.steps;
         if steps > MAX_STEPS {
             return Err(SimulationError::TooManySteps {
                 speed,
@@ -346,32 +419,27 @@ impl Simulator {
                 max: MAX_STEPS,
             });
         }
-        let (lo, hi) = Crossing::road_range(system, speed, self.approach, steps);
+        let (lo, hi) = crossing.road_range();
         let profile = self.profile(speed, input, road, lo, hi)?;
-        let crossing = Crossing {
-            system,
-            loads,
-            speed,
-            approach: self.approach,
-            steps,
-            road: profile.as_ref(),
-        };
+        crossing.road = profile.as_ref();
+        crossing.cancel = how.cancel;
         match &self.bridge.residual {
-            Some(residual) => self.drive(&crossing, &mut Corrected::new(residual, rec))?,
-            None => self.drive(&crossing, rec)?,
+            Some(residual) => self.drive(&crossing, how.isa, &mut Corrected::new(residual, rec))?,
+            None => self.drive(&crossing, how.isa, rec)?,
         }
         Ok(steps)
     }
 
-    /// Runs `crossing` with the scenario's scheme.
+    /// Runs `crossing` with the scenario's scheme on the instruction set `isa`.
     fn drive<R: Recorder>(
         &self,
         crossing: &Crossing<'_>,
+        isa: Isa,
         rec: &mut R,
     ) -> Result<(), SimulationError> {
         match self.scheme {
-            SchemeChoice::Coupled => crossing.run(&Coupled, rec),
-            SchemeChoice::Staggered(s) => crossing.run(&s, rec),
+            SchemeChoice::Coupled => crossing.run_on(isa, &Coupled, rec),
+            SchemeChoice::Staggered(s) => crossing.run_on(isa, &s, rec),
         }
     }
 
@@ -506,3 +574,6 @@ pub fn steps_of(scenario: &Scenario, speed: f64, dt: f64) -> usize {
         dt,
     )
 }
+
+#[cfg(test)]
+mod tests;
