@@ -12,7 +12,7 @@ use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
-use vbi_shared::api::{Lease, ResultSubmission};
+use vbi_shared::api::{Lease, ResultSubmission, LEASE_SECRET_HEADER};
 use vbi_shared::study::Study;
 
 /// Base rows per batch: a few microseconds of Ishigami work, so the service dominates.
@@ -91,6 +91,7 @@ fn main() {
                     };
                     agent
                         .post(&format!("{url}/v1/batches/{}/result", lease.batch_id))
+                        .set(LEASE_SECRET_HEADER, lease.secret.as_str())
                         .send_json(&submission)
                         .expect("result");
                     done.fetch_add(1, Ordering::Relaxed);

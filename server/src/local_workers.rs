@@ -97,23 +97,36 @@ impl WorkSource for Queue {
 
     fn heartbeat(&self, lease: &Assignment, runs_done: u64) -> Result<Beat, QueueError> {
         let (id, attempt, leasing) = (lease.batch_id, lease.attempt, self.state.leasing);
-        let beat =
-            self.write(move |c| queue::heartbeat(c, id, attempt, runs_done, now_ms(), leasing));
+        let secret = lease.secret.clone();
+        let beat = self.write(move |c| {
+            queue::heartbeat(
+                c,
+                id,
+                attempt,
+                secret.as_str(),
+                runs_done,
+                now_ms(),
+                leasing,
+            )
+        });
         match beat {
             Ok(b) if b.cancel_requested => Ok(Beat::Cancelled),
             Ok(_) => {
                 self.state.metrics.inc(&self.state.metrics.heartbeats);
                 Ok(Beat::Extended)
             }
-            Err(QueueError::Conflict(_) | QueueError::NotFound(_)) => Ok(Beat::Lost),
+            Err(QueueError::Conflict(_) | QueueError::NotFound(_) | QueueError::NotHolder(_)) => {
+                Ok(Beat::Lost)
+            }
             Err(e) => Err(e),
         }
     }
 
     fn hand_in(&self, lease: &Assignment, output: BatchOutput) -> Result<(), QueueError> {
-        let (id, attempt) = (lease.batch_id, lease.attempt);
-        let committed =
-            self.write(move |c| queue::commit_result(c, id, attempt, &output, now_ms()))?;
+        let (id, attempt, secret) = (lease.batch_id, lease.attempt, lease.secret.clone());
+        let committed = self.write(move |c| {
+            queue::commit_result(c, id, attempt, secret.as_str(), &output, now_ms())
+        })?;
         self.state.metrics.inc(&self.state.metrics.results);
         if committed.study_complete {
             self.state.events.study_complete();
@@ -123,17 +136,19 @@ impl WorkSource for Queue {
 
     fn fail(&self, lease: &Assignment, message: &str) -> Result<(), QueueError> {
         let (id, attempt, leasing) = (lease.batch_id, lease.attempt, self.state.leasing);
-        let message = message.to_string();
+        let (message, secret) = (message.to_string(), lease.secret.clone());
         self.state.metrics.inc(&self.state.metrics.failures);
-        let failed =
-            self.write(move |c| queue::report_failure(c, id, attempt, &message, now_ms(), leasing));
+        let failed = self.write(move |c| {
+            queue::report_failure(c, id, attempt, secret.as_str(), &message, now_ms(), leasing)
+        });
         self.state.events.work_available();
         failed
     }
 
     fn release(&self, lease: &Assignment) -> Result<(), QueueError> {
-        let (id, attempt) = (lease.batch_id, lease.attempt);
-        let released = self.write(move |c| queue::release(c, id, attempt, now_ms()));
+        let (id, attempt, secret) = (lease.batch_id, lease.attempt, lease.secret.clone());
+        let released =
+            self.write(move |c| queue::release(c, id, attempt, secret.as_str(), now_ms()));
         self.state.events.work_available();
         released
     }
@@ -153,6 +168,7 @@ fn assignment(batch: Claimed, lease_ms: i64) -> Assignment {
         batch_id: batch.batch_id,
         study_id: batch.study_id,
         attempt: batch.attempt,
+        secret: batch.secret,
         spec: batch.spec,
         lease: Duration::from_millis(lease_ms.max(0) as u64),
         definition: Definition::Text(batch.definition),

@@ -143,6 +143,12 @@ impl From<QueueError> for ApiError {
             QueueError::Conflict(d) => {
                 ApiError::new(StatusCode::CONFLICT, "conflict", "Conflict", d)
             }
+            QueueError::NotHolder(d) => {
+                let mut e = ApiError::new(StatusCode::CONFLICT, "conflict", "Conflict", d.clone());
+                e.problem.errors =
+                    ValidationErrors::single(vbi_shared::api::LEASE_SECRET_HEADER, d).errors;
+                e
+            }
             QueueError::Invalid(d) => ApiError::new(
                 StatusCode::UNPROCESSABLE_ENTITY,
                 "rejected",

@@ -10,7 +10,7 @@ use crate::store::StoreError;
 use rusqlite::types::{FromSql, FromSqlError, FromSqlResult, ToSql, ToSqlOutput, ValueRef};
 use rusqlite::{params, Connection, OptionalExtension};
 use uuid::Uuid;
-use vbi_shared::api::StudyState;
+use vbi_shared::api::{LeaseSecret, StudyState};
 use vbi_shared::batch::{BatchOutput, BatchSpec};
 
 /// Where a batch is in its life cycle; stored as its name in `batches.state` (the names the
@@ -93,6 +93,10 @@ pub enum QueueError {
     /// for an attempt already committed, an idempotency key reused with another body (422).
     #[error("{0}")]
     Invalid(String),
+    /// The request's lease secret is not the one of the batch's lease: the sender does not
+    /// hold it (409, naming the `Lease-Secret` header).
+    #[error("{0}")]
+    NotHolder(String),
     /// The database failed (500).
     #[error(transparent)]
     Store(#[from] StoreError),
@@ -143,6 +147,8 @@ pub struct Claimed {
     pub study_id: Uuid,
     /// The new attempt (fencing token).
     pub attempt: u32,
+    /// The lease's secret, known only to the claiming worker.
+    pub secret: LeaseSecret,
     /// Its rows.
     pub spec: BatchSpec,
     /// The study's definition (JSON text).
@@ -177,6 +183,13 @@ pub struct Leasing {
 /// Encodes outputs as f64 little-endian bytes: exact, and compact.
 pub fn encode_values(values: &[f64]) -> Vec<u8> {
     values.iter().flat_map(|v| v.to_le_bytes()).collect()
+}
+
+/// A fresh lease secret: 128 random bits from the thread's cryptographic generator (seeded by
+/// the operating system), as 32 lowercase hex digits.
+pub fn new_secret() -> LeaseSecret {
+    let bytes: [u8; 16] = rand::random();
+    LeaseSecret::new(bytes.iter().map(|b| format!("{b:02x}")).collect::<String>())
 }
 
 /// Decodes [`encode_values`]'s bytes.
@@ -288,9 +301,10 @@ pub fn claim(
             ))
         })?;
     let attempt = attempt + 1;
+    let secret = new_secret();
     conn.prepare_cached(
         "UPDATE batches SET state = ?5, attempt = ?2, worker = ?3, lease_expires_at = ?4,
-                            runs_done = 0
+                            runs_done = 0, lease_secret = ?6
          WHERE id = ?1",
     )?
     .execute(params![
@@ -298,7 +312,8 @@ pub fn claim(
         attempt,
         worker,
         now + leasing.lease_ms,
-        BatchState::Leased
+        BatchState::Leased,
+        secret.as_str()
     ])?;
     conn.prepare_cached(
         "UPDATE studies SET claim_order = (SELECT MAX(claim_order) FROM studies) + 1,
@@ -310,6 +325,7 @@ pub fn claim(
         batch_id,
         study_id: parse_id(&study_id)?,
         attempt,
+        secret,
         spec,
         definition,
     }))
@@ -326,12 +342,13 @@ struct LeaseRow {
     worker: Option<String>,
     expires_at: Option<i64>,
     output: Option<Vec<u8>>,
+    secret: Option<String>,
 }
 
 fn lease_row(conn: &Connection, batch_id: i64) -> Result<LeaseRow, QueueError> {
     conn.prepare_cached(
         "SELECT study_id, seq, phase_set, row_start, row_end, state, attempt, failures, worker,
-                lease_expires_at, output
+                lease_expires_at, output, lease_secret
          FROM batches WHERE id = ?1",
     )?
     .query_row([batch_id], |r| {
@@ -349,14 +366,45 @@ fn lease_row(conn: &Connection, batch_id: i64) -> Result<LeaseRow, QueueError> {
             worker: r.get(8)?,
             expires_at: r.get(9)?,
             output: r.get(10)?,
+            secret: r.get(11)?,
         })
     })
     .optional()?
     .ok_or_else(|| QueueError::NotFound(format!("no batch {batch_id}")))
 }
 
-/// Checks that `attempt` holds the live lease of the batch.
-fn check_fence(row: &LeaseRow, batch_id: i64, attempt: u32, now: i64) -> Result<(), QueueError> {
+/// Checks that `secret` is the secret of the batch's last lease, in constant time.
+fn check_secret(stored: Option<&str>, batch_id: i64, secret: &str) -> Result<(), QueueError> {
+    if stored.is_some_and(|s| LeaseSecret::new(s).matches(secret)) {
+        Ok(())
+    } else {
+        Err(QueueError::NotHolder(format!(
+            "Lease-Secret is not the secret of the lease of batch {batch_id}: only the worker \
+             it was leased to may act on it"
+        )))
+    }
+}
+
+/// Checks, before a worker request's body is read, that `secret` is the secret of the batch's
+/// current (or last committed) lease: 404 for no such batch, [`QueueError::NotHolder`] for
+/// another secret. The fenced operations check it again inside their transaction.
+pub fn check_holder(conn: &Connection, batch_id: i64, secret: &str) -> Result<(), QueueError> {
+    let stored: Option<Option<String>> = conn
+        .prepare_cached("SELECT lease_secret FROM batches WHERE id = ?1")?
+        .query_row([batch_id], |r| r.get(0))
+        .optional()?;
+    let stored = stored.ok_or_else(|| QueueError::NotFound(format!("no batch {batch_id}")))?;
+    check_secret(stored.as_deref(), batch_id, secret)
+}
+
+/// Checks that `attempt` and `secret` hold the live lease of the batch.
+fn check_fence(
+    row: &LeaseRow,
+    batch_id: i64,
+    attempt: u32,
+    secret: &str,
+    now: i64,
+) -> Result<(), QueueError> {
     if row.state != BatchState::Leased {
         return Err(QueueError::Conflict(format!(
             "batch {batch_id} is {}, not leased",
@@ -369,6 +417,7 @@ fn check_fence(row: &LeaseRow, batch_id: i64, attempt: u32, now: i64) -> Result<
             row.attempt
         )));
     }
+    check_secret(row.secret.as_deref(), batch_id, secret)?;
     if row.expires_at.is_some_and(|t| t < now) {
         return Err(QueueError::Conflict(format!(
             "the lease of attempt {attempt} of batch {batch_id} has expired"
@@ -393,12 +442,13 @@ pub fn heartbeat(
     conn: &Connection,
     batch_id: i64,
     attempt: u32,
+    secret: &str,
     runs_done: u64,
     now: i64,
     leasing: Leasing,
 ) -> Result<Beat, QueueError> {
     let row = lease_row(conn, batch_id)?;
-    check_fence(&row, batch_id, attempt, now)?;
+    check_fence(&row, batch_id, attempt, secret, now)?;
     let runs_per_row: i64 = conn
         .prepare_cached("SELECT runs_per_row FROM studies WHERE id = ?1")?
         .query_row([&row.study_id], |r| r.get(0))?;
@@ -425,6 +475,7 @@ pub fn commit_result(
     conn: &Connection,
     batch_id: i64,
     attempt: u32,
+    secret: &str,
     output: &BatchOutput,
     now: i64,
 ) -> Result<Committed, QueueError> {
@@ -437,6 +488,7 @@ pub fn commit_result(
     }
     let bytes = encode_values(&output.values);
     if row.state == BatchState::Done && attempt == row.attempt {
+        check_secret(row.secret.as_deref(), batch_id, secret)?;
         return if row.output.as_deref() == Some(&bytes[..]) {
             Ok(Committed {
                 duplicate: true,
@@ -448,7 +500,7 @@ pub fn commit_result(
             )))
         };
     }
-    check_fence(&row, batch_id, attempt, now)?;
+    check_fence(&row, batch_id, attempt, secret, now)?;
     let (runs_per_row, values_per_row): (i64, i64) = conn
         .prepare_cached("SELECT runs_per_row, values_per_row FROM studies WHERE id = ?1")?
         .query_row([&row.study_id], |r| Ok((r.get(0)?, r.get(1)?)))?;
@@ -514,12 +566,13 @@ pub fn report_failure(
     conn: &Connection,
     batch_id: i64,
     attempt: u32,
+    secret: &str,
     message: &str,
     now: i64,
     leasing: Leasing,
 ) -> Result<(), QueueError> {
     let row = lease_row(conn, batch_id)?;
-    check_fence(&row, batch_id, attempt, now)?;
+    check_fence(&row, batch_id, attempt, secret, now)?;
     fail_attempt(conn, batch_id, &row, message, now, leasing)
 }
 
@@ -543,7 +596,7 @@ fn fail_attempt(
     };
     conn.prepare_cached(
         "UPDATE batches SET state = ?2, failures = ?3, last_error = ?4, worker = NULL,
-                            lease_expires_at = NULL, runs_done = 0
+                            lease_expires_at = NULL, runs_done = 0, lease_secret = NULL
          WHERE id = ?1",
     )?
     .execute(params![batch_id, next, failures, message])?;
@@ -561,15 +614,22 @@ fn fail_attempt(
 }
 
 /// A worker gives the batch back without a failure (SIGTERM, or told to cancel).
-pub fn release(conn: &Connection, batch_id: i64, attempt: u32, now: i64) -> Result<(), QueueError> {
+pub fn release(
+    conn: &Connection,
+    batch_id: i64,
+    attempt: u32,
+    secret: &str,
+    now: i64,
+) -> Result<(), QueueError> {
     let row = lease_row(conn, batch_id)?;
-    check_fence(&row, batch_id, attempt, now)?;
+    check_fence(&row, batch_id, attempt, secret, now)?;
     let active = matches!(
         study_state(conn, &row.study_id)?,
         StudyState::Pending | StudyState::Running
     );
     conn.prepare_cached(
-        "UPDATE batches SET state = ?2, worker = NULL, lease_expires_at = NULL, runs_done = 0
+        "UPDATE batches SET state = ?2, worker = NULL, lease_expires_at = NULL, runs_done = 0,
+                            lease_secret = NULL
          WHERE id = ?1",
     )?
     .execute(params![
@@ -829,18 +889,47 @@ mod tests {
         submit(&conn, &s, 0).unwrap();
         let first = claim(&conn, "w1", 0, LEASING).unwrap().unwrap();
         // Expired: refused even before the reaper runs.
-        let late = commit_result(&conn, first.batch_id, 1, &output(first.spec, 1.0), 1_001);
+        let late = commit_result(
+            &conn,
+            first.batch_id,
+            1,
+            first.secret.as_str(),
+            &output(first.spec, 1.0),
+            1_001,
+        );
         assert!(matches!(late, Err(QueueError::Conflict(_))), "{late:?}");
         assert_eq!(reap(&conn, 1_001, LEASING).unwrap(), vec![first.batch_id]);
         let second = claim(&conn, "w2", 1_001, LEASING).unwrap().unwrap();
         assert_eq!(second.attempt, 2);
         // The first worker's result is for a stale attempt.
-        let stale = commit_result(&conn, first.batch_id, 1, &output(first.spec, 1.0), 1_002);
+        let stale = commit_result(
+            &conn,
+            first.batch_id,
+            1,
+            first.secret.as_str(),
+            &output(first.spec, 1.0),
+            1_002,
+        );
         assert!(matches!(stale, Err(QueueError::Conflict(_))), "{stale:?}");
-        let hb = heartbeat(&conn, first.batch_id, 1, 0, 1_002, LEASING);
+        let hb = heartbeat(
+            &conn,
+            first.batch_id,
+            1,
+            first.secret.as_str(),
+            0,
+            1_002,
+            LEASING,
+        );
         assert!(matches!(hb, Err(QueueError::Conflict(_))));
         // Current attempt: committed, then a repeat is a duplicate, another result refused.
-        let ok = commit_result(&conn, second.batch_id, 2, &output(second.spec, 1.0), 1_003);
+        let ok = commit_result(
+            &conn,
+            second.batch_id,
+            2,
+            second.secret.as_str(),
+            &output(second.spec, 1.0),
+            1_003,
+        );
         assert_eq!(
             ok.unwrap(),
             Committed {
@@ -848,9 +937,23 @@ mod tests {
                 study_complete: true
             }
         );
-        let again = commit_result(&conn, second.batch_id, 2, &output(second.spec, 1.0), 1_004);
+        let again = commit_result(
+            &conn,
+            second.batch_id,
+            2,
+            second.secret.as_str(),
+            &output(second.spec, 1.0),
+            1_004,
+        );
         assert!(again.unwrap().duplicate);
-        let other = commit_result(&conn, second.batch_id, 2, &output(second.spec, 2.0), 1_004);
+        let other = commit_result(
+            &conn,
+            second.batch_id,
+            2,
+            second.secret.as_str(),
+            &output(second.spec, 2.0),
+            1_004,
+        );
         assert!(matches!(other, Err(QueueError::Invalid(_))), "{other:?}");
         assert_eq!(awaiting_aggregation(&conn).unwrap(), vec![s.id]);
         finish(&conn, s.id, Ok("{}".into()), 1_005).unwrap();
@@ -867,22 +970,79 @@ mod tests {
         let mut short = output(c.spec, 1.0);
         short.values.pop();
         assert!(matches!(
-            commit_result(&conn, c.batch_id, 1, &short, 1),
+            commit_result(&conn, c.batch_id, 1, c.secret.as_str(), &short, 1),
             Err(QueueError::Invalid(_))
         ));
         let mut other_rows = output(c.spec, 1.0);
         other_rows.batch.row_end += 1;
         assert!(matches!(
-            commit_result(&conn, c.batch_id, 1, &other_rows, 1),
+            commit_result(&conn, c.batch_id, 1, c.secret.as_str(), &other_rows, 1),
             Err(QueueError::Invalid(_))
         ));
         let mut nan = output(c.spec, 1.0);
         nan.values[3] = f64::NAN;
         assert!(matches!(
-            commit_result(&conn, c.batch_id, 1, &nan, 1),
+            commit_result(&conn, c.batch_id, 1, c.secret.as_str(), &nan, 1),
             Err(QueueError::Invalid(_))
         ));
-        assert!(commit_result(&conn, c.batch_id, 1, &output(c.spec, 1.0), 1).is_ok());
+        assert!(commit_result(
+            &conn,
+            c.batch_id,
+            1,
+            c.secret.as_str(),
+            &output(c.spec, 1.0),
+            1
+        )
+        .is_ok());
+    }
+
+    #[test]
+    fn only_the_holder_of_the_lease_secret_can_act_on_the_batch() {
+        let conn = memory();
+        let s = study(1, None);
+        submit(&conn, &s, 0).unwrap();
+        let c = claim(&conn, "holder", 0, LEASING).unwrap().unwrap();
+        assert_eq!(c.secret.as_str().len(), 32);
+        let other = new_secret();
+        assert_ne!(other, c.secret, "secrets are drawn afresh");
+        let wrong = other.as_str();
+        let foreign = |r: Result<(), QueueError>| {
+            assert!(matches!(r, Err(QueueError::NotHolder(_))), "{r:?}");
+        };
+        foreign(check_holder(&conn, c.batch_id, wrong));
+        foreign(heartbeat(&conn, c.batch_id, c.attempt, wrong, 0, 1, LEASING).map(drop));
+        foreign(report_failure(
+            &conn, c.batch_id, c.attempt, wrong, "x", 1, LEASING,
+        ));
+        foreign(release(&conn, c.batch_id, c.attempt, wrong, 1));
+        foreign(
+            commit_result(&conn, c.batch_id, c.attempt, wrong, &output(c.spec, 1.0), 1).map(drop),
+        );
+        assert!(matches!(
+            check_holder(&conn, c.batch_id + 1, wrong),
+            Err(QueueError::NotFound(_))
+        ));
+        let (failures, state): (u32, BatchState) = conn
+            .query_row("SELECT failures, state FROM batches", [], |r| {
+                Ok((r.get(0)?, r.get(1)?))
+            })
+            .unwrap();
+        assert_eq!(
+            (failures, state),
+            (0, BatchState::Leased),
+            "nothing changed"
+        );
+        let right = c.secret.as_str();
+        check_holder(&conn, c.batch_id, right).unwrap();
+        commit_result(&conn, c.batch_id, c.attempt, right, &output(c.spec, 1.0), 1).unwrap();
+        // A retried hand-in is acknowledged only with the same secret.
+        let again = commit_result(&conn, c.batch_id, c.attempt, wrong, &output(c.spec, 1.0), 2);
+        assert!(matches!(again, Err(QueueError::NotHolder(_))), "{again:?}");
+        assert!(
+            commit_result(&conn, c.batch_id, c.attempt, right, &output(c.spec, 1.0), 2)
+                .unwrap()
+                .duplicate
+        );
     }
 
     #[test]
@@ -892,9 +1052,26 @@ mod tests {
         submit(&conn, &s, 0).unwrap();
         let c = claim(&conn, "w", 0, LEASING).unwrap().unwrap();
         // 2 rows x 5 runs per row.
-        assert!(heartbeat(&conn, c.batch_id, c.attempt, 10, 1, LEASING).is_ok());
+        assert!(heartbeat(
+            &conn,
+            c.batch_id,
+            c.attempt,
+            c.secret.as_str(),
+            10,
+            1,
+            LEASING
+        )
+        .is_ok());
         for runs_done in [11, 1_000_000_000, i64::MAX as u64, u64::MAX] {
-            let e = heartbeat(&conn, c.batch_id, c.attempt, runs_done, 1, LEASING);
+            let e = heartbeat(
+                &conn,
+                c.batch_id,
+                c.attempt,
+                c.secret.as_str(),
+                runs_done,
+                1,
+                LEASING,
+            );
             match e {
                 Err(QueueError::Invalid(d)) => assert!(d.starts_with("runs_done"), "{d}"),
                 other => panic!("{runs_done}: {other:?}"),
@@ -914,7 +1091,16 @@ mod tests {
         for attempt in 1..=3 {
             let c = claim(&conn, "w", 0, LEASING).unwrap().unwrap();
             assert_eq!((c.spec, c.attempt), (s.batches[0], attempt));
-            report_failure(&conn, c.batch_id, attempt, "model diverged", 0, LEASING).unwrap();
+            report_failure(
+                &conn,
+                c.batch_id,
+                attempt,
+                c.secret.as_str(),
+                "model diverged",
+                0,
+                LEASING,
+            )
+            .unwrap();
         }
         assert_eq!(state(&conn, s.id), StudyState::Failed);
         let error: String = conn
@@ -950,9 +1136,18 @@ mod tests {
         let c = claim(&conn, "w", 0, LEASING).unwrap().unwrap();
         assert_eq!(cancel(&conn, s.id, 1).unwrap(), StudyState::Cancelling);
         assert!(claim(&conn, "w", 1, LEASING).unwrap().is_none());
-        let beat = heartbeat(&conn, c.batch_id, c.attempt, 0, 2, LEASING).unwrap();
+        let beat = heartbeat(
+            &conn,
+            c.batch_id,
+            c.attempt,
+            c.secret.as_str(),
+            0,
+            2,
+            LEASING,
+        )
+        .unwrap();
         assert!(beat.cancel_requested);
-        release(&conn, c.batch_id, c.attempt, 3).unwrap();
+        release(&conn, c.batch_id, c.attempt, c.secret.as_str(), 3).unwrap();
         assert_eq!(state(&conn, s.id), StudyState::Cancelled);
         assert!(matches!(
             cancel(&conn, Uuid::now_v7(), 4),
@@ -973,7 +1168,7 @@ mod tests {
         for attempt in 1..=5 {
             let c = claim(&conn, "w", 0, LEASING).unwrap().unwrap();
             assert_eq!(c.attempt, attempt);
-            release(&conn, c.batch_id, attempt, 0).unwrap();
+            release(&conn, c.batch_id, attempt, c.secret.as_str(), 0).unwrap();
         }
         assert_eq!(state(&conn, s.id), StudyState::Running);
     }

@@ -18,7 +18,7 @@ use rusqlite::{params, Connection, OptionalExtension};
 use std::ops::ControlFlow;
 use std::sync::Arc;
 use std::time::Instant;
-use vbi_shared::api::{ResultSubmission, StudyState};
+use vbi_shared::api::{LeaseSecret, ResultSubmission, StudyState};
 use vbi_shared::batch::{BatchOutput, BatchSpec};
 use vbi_shared::study::Study;
 
@@ -135,6 +135,7 @@ pub fn rows_to_check(rows: u32, v: &Verification, early: bool, rng: &mut impl Rn
 pub async fn before_commit(
     state: &AppState,
     batch_id: i64,
+    secret: &LeaseSecret,
     submission: &Arc<ResultSubmission>,
 ) -> Result<(), ApiError> {
     let attempt = submission.attempt;
@@ -175,14 +176,25 @@ pub async fn before_commit(
         return Ok(());
     }
     // Keep the lease alive while the check runs (fenced, like any heartbeat).
-    let (leasing, runs) = (
+    let (leasing, runs, secret) = (
         state.leasing,
         u64::from(rows) * u64::from(study.runs_per_row()),
+        secret.clone(),
     );
     state
         .store
         .writer
-        .write(move |c| queue::heartbeat(c, batch_id, attempt, runs, now_ms(), leasing))
+        .write(move |c| {
+            queue::heartbeat(
+                c,
+                batch_id,
+                attempt,
+                secret.as_str(),
+                runs,
+                now_ms(),
+                leasing,
+            )
+        })
         .await?;
     let permit = state
         .gates

@@ -149,6 +149,46 @@ pub struct LeaseRequest {
     pub worker: String,
 }
 
+/// The request header that carries a lease's secret on every request after the lease
+/// (heartbeat, result, failure, release): only the worker the batch was leased to knows it.
+pub const LEASE_SECRET_HEADER: &str = "Lease-Secret";
+
+/// The secret of one lease: random, 128 bits as 32 lowercase hex digits, drawn by the server at
+/// each claim and returned only to the worker that claimed the batch. Requests about the batch
+/// must carry it ([`LEASE_SECRET_HEADER`]), so another holder of the worker role cannot
+/// heartbeat, hand in, fail or release a batch it does not hold (docs/service.md §3.3).
+///
+/// Its `Debug` form hides the value, so a lease can be logged without leaking it.
+#[derive(Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(transparent)]
+pub struct LeaseSecret(String);
+
+impl LeaseSecret {
+    /// Wraps a secret as received (a header, a database column).
+    pub fn new(secret: impl Into<String>) -> LeaseSecret {
+        LeaseSecret(secret.into())
+    }
+
+    /// The secret's text, to send or store.
+    pub fn as_str(&self) -> &str {
+        &self.0
+    }
+
+    /// Whether `other` is this secret, in time that depends only on the lengths (a wrong guess
+    /// learns nothing from the answer's timing).
+    pub fn matches(&self, other: &str) -> bool {
+        let (a, b) = (self.0.as_bytes(), other.as_bytes());
+        a.len() == b.len() && a.iter().zip(b).fold(0u8, |acc, (x, y)| acc | (x ^ y)) == 0
+    }
+}
+
+impl std::fmt::Debug for LeaseSecret {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("LeaseSecret(..)")
+    }
+}
+
 /// A batch leased to a worker: everything it needs to compute it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
@@ -159,6 +199,10 @@ pub struct Lease {
     pub study_id: Uuid,
     /// Fencing token: only requests carrying the current attempt are accepted.
     pub attempt: u32,
+    /// The lease's secret, to send back in the `Lease-Secret` header of every request about
+    /// this batch.
+    #[cfg_attr(feature = "openapi", schema(value_type = String))]
+    pub secret: LeaseSecret,
     /// Rows of one phase set to compute.
     #[cfg_attr(feature = "openapi", schema(value_type = Object))]
     pub spec: BatchSpec,
@@ -302,6 +346,20 @@ mod tests {
         let v = serde_json::to_value(&p).unwrap();
         assert_eq!(v["type"], "/problems/not-found");
         assert!(v.get("errors").is_none());
+    }
+
+    #[test]
+    fn lease_secrets_compare_exactly_and_stay_out_of_debug() {
+        let s = LeaseSecret::new("0123456789abcdef0123456789abcdef");
+        assert!(s.matches("0123456789abcdef0123456789abcdef"));
+        assert!(!s.matches("0123456789abcdef0123456789abcdee"));
+        assert!(!s.matches("0123456789abcdef"));
+        assert!(!s.matches(""));
+        assert!(!format!("{s:?}").contains("0123"));
+        assert_eq!(
+            serde_json::to_string(&s).unwrap(),
+            "\"0123456789abcdef0123456789abcdef\""
+        );
     }
 
     #[test]

@@ -73,7 +73,10 @@ fn partial_results_cover_the_phase_sets_done_so_far() {
             .unwrap();
         let body = serde_json::json!({"attempt": lease["attempt"], "output": output});
         let path = format!("/v1/batches/{}/result", lease["batch_id"]);
-        assert_eq!(server.post(&path, &body.to_string(), None).status, 200);
+        assert_eq!(
+            server.post_held(&path, &body.to_string(), &lease).status,
+            200
+        );
     }
     let partial = server.results(&id);
     assert_eq!(partial["partial"], true);

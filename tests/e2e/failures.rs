@@ -62,8 +62,8 @@ fn the_server_killed_mid_study_loses_nothing_acknowledged() {
             .unwrap();
         let body = serde_json::json!({"attempt": lease["attempt"], "output": output}).to_string();
         let path = format!("/v1/batches/{}/result", lease["batch_id"]);
-        assert_eq!(server.post(&path, &body, None).status, 200);
-        acknowledged.push((path, body));
+        assert_eq!(server.post_held(&path, &body, &lease).status, 200);
+        acknowledged.push((path, body, lease));
     }
     // A worker is running when the server dies; it must ride out the outage.
     let _worker = Worker::start(&server.url, &["--threads", "1"]);
@@ -72,8 +72,8 @@ fn the_server_killed_mid_study_loses_nothing_acknowledged() {
     std::thread::sleep(Duration::from_millis(300));
     server.restart();
     // Every acknowledged result survived, byte for byte: resubmitting it is a duplicate.
-    for (path, body) in &acknowledged {
-        let reply = server.post(path, body, None);
+    for (path, body, lease) in &acknowledged {
+        let reply = server.post_held(path, body, lease);
         assert_eq!(reply.status, 200, "{}", reply.body);
         assert_eq!(reply.json()["duplicate"], true, "{path} was lost");
     }

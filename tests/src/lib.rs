@@ -195,6 +195,18 @@ pub trait Api {
         )
     }
 
+    /// `POST {url}{path}` about a batch of `lease` (a lease answer): with its `Lease-Secret`.
+    fn post_held(&self, path: &str, body: &str, lease: &Value) -> Reply {
+        let secret = lease["secret"].as_str().expect("the lease has a secret");
+        request(
+            "POST",
+            &format!("{}{path}", self.url()),
+            Some(body),
+            None,
+            &[("Lease-Secret", secret)],
+        )
+    }
+
     /// Submits a study definition; panics unless it is accepted. Returns the study's id.
     fn submit(&self, definition: &Value) -> String {
         let reply = self.post("/v1/studies", &definition.to_string(), None);

@@ -132,6 +132,13 @@ impl TestApp {
             .await
     }
 
+    /// `POST path` about a batch of `lease` (a lease answer): with its `Lease-Secret`.
+    pub async fn post_held(&self, path: &str, body: &str, lease: &Value) -> Answer {
+        let secret = lease["secret"].as_str().expect("the lease has a secret");
+        self.post_with(path, body, &[("lease-secret", secret)])
+            .await
+    }
+
     /// Submits an Ishigami study of `samples` rows; returns its id.
     pub async fn submit_ishigami(&self, samples: u32) -> String {
         let definition = serde_json::json!({

@@ -9,14 +9,14 @@ use crate::state::AppState;
 use crate::time::now_ms;
 use axum::body::Bytes;
 use axum::extract::rejection::BytesRejection;
-use axum::extract::{Path, State};
-use axum::http::StatusCode;
+use axum::extract::{FromRequest, Path, Request, State};
+use axum::http::{HeaderMap, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 use std::sync::Arc;
 use vbi_shared::api::{
-    FailureReport, Heartbeat, HeartbeatAnswer, Lease, LeaseRequest, Problem, Release, ResultAck,
-    ResultSubmission,
+    FailureReport, Heartbeat, HeartbeatAnswer, Lease, LeaseRequest, LeaseSecret, Problem, Release,
+    ResultAck, ResultSubmission, LEASE_SECRET_HEADER,
 };
 use vbi_shared::validation::ValidationErrors;
 
@@ -27,6 +27,44 @@ const MAX_WORKER_CHARS: usize = 200;
 fn control_limit(state: &AppState) -> usize {
     state.limits.max_control_body_bytes as usize
 }
+
+/// The lease secret a request about batch `id` carries, checked against the batch's lease
+/// before the request's body is read (so a sender that does not hold the lease gets nothing
+/// parsed, recomputed or logged): 400 when the header is missing or not text, 404 for no such
+/// batch, 409 naming `Lease-Secret` when it is not the lease's secret (docs/service.md §3.3).
+async fn holder(state: &AppState, id: i64, headers: &HeaderMap) -> Result<LeaseSecret, ApiError> {
+    let secret = headers
+        .get(LEASE_SECRET_HEADER)
+        .and_then(|v| v.to_str().ok())
+        .map(str::trim)
+        .filter(|s| !s.is_empty())
+        .ok_or_else(|| {
+            ApiError::bad_parameter(
+                LEASE_SECRET_HEADER,
+                "required: the secret the lease answer gave for this batch",
+            )
+        })?;
+    let secret = LeaseSecret::new(secret);
+    let given = secret.clone();
+    state
+        .store
+        .readers
+        .read(move |c| queue::check_holder(c, id, given.as_str()))
+        .await?;
+    Ok(secret)
+}
+
+/// The body of a request whose lease was checked, read only now, up to `limit` bytes.
+async fn body_after_check(
+    state: &AppState,
+    request: Request,
+    limit: usize,
+) -> Result<Bytes, ApiError> {
+    body(Bytes::from_request(request, state).await, limit)
+}
+
+/// The OpenAPI description of the `Lease-Secret` header.
+const SECRET_DOC: &str = "The lease's `secret` from the lease answer";
 
 /// Leases the next batch (fair across studies, in order within one); `204` when none.
 #[utoipa::path(post, path = "/v1/leases", tag = "workers", request_body = LeaseRequest,
@@ -74,6 +112,7 @@ pub async fn lease(
         batch_id: c.batch_id,
         study_id: c.study_id,
         attempt: c.attempt,
+        secret: c.secret,
         spec: c.spec,
         lease_seconds: leasing.lease_ms as f64 / 1000.0,
         definition,
@@ -83,11 +122,12 @@ pub async fn lease(
 
 /// Extends a lease; the answer says whether the study wants the batch stopped.
 #[utoipa::path(post, path = "/v1/batches/{id}/heartbeat", tag = "workers", request_body = Heartbeat,
-    params(("id" = i64, Path, description = "Batch id")),
+    params(("id" = i64, Path, description = "Batch id"),
+           ("Lease-Secret" = String, Header, description = SECRET_DOC)),
     responses((status = 200, body = HeartbeatAnswer),
               (status = 400, body = Problem, content_type = "application/problem+json", description = "Malformed JSON or a bad parameter"),
               (status = 404, body = Problem, content_type = "application/problem+json", description = "No such batch"),
-              (status = 409, body = Problem, content_type = "application/problem+json", description = "Stale attempt or expired lease"),
+              (status = 409, body = Problem, content_type = "application/problem+json", description = "Stale attempt, expired lease, or a `Lease-Secret` that is not the lease's"),
               (status = 413, body = Problem, content_type = "application/problem+json", description = "Body over the route's limit"),
               (status = 415, body = Problem, content_type = "application/problem+json", description = "Not `Content-Type: application/json`"),
               (status = 422, body = Problem, content_type = "application/problem+json", description = "A field out of range, named")),
@@ -95,15 +135,20 @@ pub async fn lease(
 pub async fn heartbeat(
     State(state): State<AppState>,
     Path(id): Path<String>,
-    raw: Result<Bytes, BytesRejection>,
+    request: Request,
 ) -> Result<Json<HeartbeatAnswer>, ApiError> {
     let id: i64 = path_id(&id, "batch")?;
-    let beat: Heartbeat = json(&body(raw, control_limit(&state))?, "heartbeat")?;
+    let secret = holder(&state, id, request.headers()).await?;
+    let raw = body_after_check(&state, request, control_limit(&state)).await?;
+    let beat: Heartbeat = json(&raw, "heartbeat")?;
     let leasing = state.leasing;
     let answer = state
         .store
         .writer
-        .write(move |c| queue::heartbeat(c, id, beat.attempt, beat.runs_done, now_ms(), leasing))
+        .write(move |c| {
+            let (attempt, runs) = (beat.attempt, beat.runs_done);
+            queue::heartbeat(c, id, attempt, secret.as_str(), runs, now_ms(), leasing)
+        })
         .await?;
     state.metrics.inc(&state.metrics.heartbeats);
     Ok(Json(HeartbeatAnswer {
@@ -116,12 +161,13 @@ pub async fn heartbeat(
 /// acknowledged (`duplicate`), another result for the same attempt refused (422), a result of
 /// an expired or superseded lease refused (409).
 #[utoipa::path(post, path = "/v1/batches/{id}/result", tag = "workers", request_body = ResultSubmission,
-    params(("id" = i64, Path, description = "Batch id")),
+    params(("id" = i64, Path, description = "Batch id"),
+           ("Lease-Secret" = String, Header, description = SECRET_DOC)),
     responses((status = 200, body = ResultAck),
               (status = 400, body = Problem, content_type = "application/problem+json", description = "Malformed JSON or a bad parameter"),
               (status = 403, body = Problem, content_type = "application/problem+json", description = "Quarantined worker, or the wrong token"),
               (status = 404, body = Problem, content_type = "application/problem+json", description = "No such batch"),
-              (status = 409, body = Problem, content_type = "application/problem+json", description = "Stale attempt or expired lease"),
+              (status = 409, body = Problem, content_type = "application/problem+json", description = "Stale attempt, expired lease, or a `Lease-Secret` that is not the lease's"),
               (status = 413, body = Problem, content_type = "application/problem+json", description = "Body over the route's limit"),
               (status = 415, body = Problem, content_type = "application/problem+json", description = "Not `Content-Type: application/json`"),
               (status = 422, body = Problem, content_type = "application/problem+json", description = "Wrong shape, a different result for a committed attempt, or values that differ from the server's recomputation")),
@@ -129,26 +175,28 @@ pub async fn heartbeat(
 pub async fn result(
     State(state): State<AppState>,
     Path(id): Path<String>,
-    raw: Result<Bytes, BytesRejection>,
+    request: Request,
 ) -> Result<Json<ResultAck>, ApiError> {
     let id: i64 = path_id(&id, "batch")?;
-    let bytes = body(raw, state.max_result_bytes)?;
+    let secret = holder(&state, id, request.headers()).await?;
+    let bytes = body_after_check(&state, request, state.max_result_bytes).await?;
     let submission: ResultSubmission = serde_json::from_slice(&bytes).or_else(|_| {
         // The slow path, only to name the bad field.
         json::<ResultSubmission>(&bytes, "result")
     })?;
     let submission = Arc::new(submission);
-    crate::verify::before_commit(&state, id, &submission).await?;
+    crate::verify::before_commit(&state, id, &secret, &submission).await?;
     let committed = state
         .store
         .writer
         .write(move |c| {
-            queue::commit_result(c, id, submission.attempt, &submission.output, now_ms())
+            let (attempt, output) = (submission.attempt, &submission.output);
+            queue::commit_result(c, id, attempt, secret.as_str(), output, now_ms())
         })
         .await;
     let committed = match committed {
         Ok(c) => c,
-        Err(e @ (QueueError::Conflict(_) | QueueError::Invalid(_))) => {
+        Err(e @ (QueueError::Conflict(_) | QueueError::Invalid(_) | QueueError::NotHolder(_))) => {
             state.metrics.inc(&state.metrics.results_refused);
             tracing::warn!(batch = id, error = %e, "result refused");
             return Err(e.into());
@@ -171,11 +219,12 @@ pub async fn result(
 /// Reports that a batch could not be computed; it is retried, and after `max_attempts` its
 /// study fails with this message.
 #[utoipa::path(post, path = "/v1/batches/{id}/failure", tag = "workers", request_body = FailureReport,
-    params(("id" = i64, Path, description = "Batch id")),
+    params(("id" = i64, Path, description = "Batch id"),
+           ("Lease-Secret" = String, Header, description = SECRET_DOC)),
     responses((status = 204, description = "Recorded"),
               (status = 400, body = Problem, content_type = "application/problem+json", description = "Malformed JSON or a bad parameter"),
               (status = 404, body = Problem, content_type = "application/problem+json", description = "No such batch"),
-              (status = 409, body = Problem, content_type = "application/problem+json", description = "Stale attempt or expired lease"),
+              (status = 409, body = Problem, content_type = "application/problem+json", description = "Stale attempt, expired lease, or a `Lease-Secret` that is not the lease's"),
               (status = 413, body = Problem, content_type = "application/problem+json", description = "Body over the route's limit"),
               (status = 415, body = Problem, content_type = "application/problem+json", description = "Not `Content-Type: application/json`"),
               (status = 422, body = Problem, content_type = "application/problem+json", description = "A field out of range, named")),
@@ -183,11 +232,15 @@ pub async fn result(
 pub async fn failure(
     State(state): State<AppState>,
     Path(id): Path<String>,
-    raw: Result<Bytes, BytesRejection>,
+    request: Request,
 ) -> Result<StatusCode, ApiError> {
     let id: i64 = path_id(&id, "batch")?;
+    let secret = holder(&state, id, request.headers()).await?;
     let limit = state.limits.max_failure_body_bytes as usize;
-    let report: FailureReport = json(&body(raw, limit)?, "failure report")?;
+    let report: FailureReport = json(
+        &body_after_check(&state, request, limit).await?,
+        "failure report",
+    )?;
     let most = state.limits.max_failure_message_chars as usize;
     if report.message.chars().count() > most {
         return Err(ApiError::invalid(
@@ -201,7 +254,9 @@ pub async fn failure(
     state
         .store
         .writer
-        .write(move |c| queue::report_failure(c, id, attempt, &message, now_ms(), leasing))
+        .write(move |c| {
+            queue::report_failure(c, id, attempt, secret.as_str(), &message, now_ms(), leasing)
+        })
         .await?;
     // Logged only once the fence accepted it, bounded and escaped.
     tracing::warn!(batch = id, attempt, error = %logged, "batch failed");
@@ -212,11 +267,12 @@ pub async fn failure(
 
 /// Gives a leased batch back without counting a failure (worker stopping, or cancelled).
 #[utoipa::path(post, path = "/v1/batches/{id}/release", tag = "workers", request_body = Release,
-    params(("id" = i64, Path, description = "Batch id")),
+    params(("id" = i64, Path, description = "Batch id"),
+           ("Lease-Secret" = String, Header, description = SECRET_DOC)),
     responses((status = 204, description = "Released"),
               (status = 400, body = Problem, content_type = "application/problem+json", description = "Malformed JSON or a bad parameter"),
               (status = 404, body = Problem, content_type = "application/problem+json", description = "No such batch"),
-              (status = 409, body = Problem, content_type = "application/problem+json", description = "Stale attempt or expired lease"),
+              (status = 409, body = Problem, content_type = "application/problem+json", description = "Stale attempt, expired lease, or a `Lease-Secret` that is not the lease's"),
               (status = 413, body = Problem, content_type = "application/problem+json", description = "Body over the route's limit"),
               (status = 415, body = Problem, content_type = "application/problem+json", description = "Not `Content-Type: application/json`"),
               (status = 422, body = Problem, content_type = "application/problem+json", description = "A field out of range, named")),
@@ -224,14 +280,16 @@ pub async fn failure(
 pub async fn release(
     State(state): State<AppState>,
     Path(id): Path<String>,
-    raw: Result<Bytes, BytesRejection>,
+    request: Request,
 ) -> Result<StatusCode, ApiError> {
     let id: i64 = path_id(&id, "batch")?;
-    let release: Release = json(&body(raw, control_limit(&state))?, "release")?;
+    let secret = holder(&state, id, request.headers()).await?;
+    let raw = body_after_check(&state, request, control_limit(&state)).await?;
+    let release: Release = json(&raw, "release")?;
     state
         .store
         .writer
-        .write(move |c| queue::release(c, id, release.attempt, now_ms()))
+        .write(move |c| queue::release(c, id, release.attempt, secret.as_str(), now_ms()))
         .await?;
     state.events.work_available();
     Ok(StatusCode::NO_CONTENT)

@@ -37,7 +37,7 @@ fn late_duplicate_and_conflicting_results() {
     let path = format!("/v1/batches/{}/result", first["batch_id"]);
     std::thread::sleep(Duration::from_millis(400));
     // The lease expired: the late result is refused.
-    let late = server.post(&path, &result(&first, &first["attempt"], 1.0), None);
+    let late = server.post_held(&path, &result(&first, &first["attempt"], 1.0), &first);
     assert_eq!(late.status, 409, "{}", late.body);
     assert_eq!(late.content_type, "application/problem+json");
     assert_eq!(late.json()["type"], "/problems/conflict");
@@ -48,24 +48,24 @@ fn late_duplicate_and_conflicting_results() {
         "the requeued batch comes first"
     );
     assert_eq!(second["attempt"], 2);
-    let ok = server.post(&path, &result(&second, &second["attempt"], 1.0), None);
+    let ok = server.post_held(&path, &result(&second, &second["attempt"], 1.0), &second);
     assert_eq!(
         (ok.status, ok.json()["duplicate"].clone()),
         (200, json!(false))
     );
-    let again = server.post(&path, &result(&second, &second["attempt"], 1.0), None);
+    let again = server.post_held(&path, &result(&second, &second["attempt"], 1.0), &second);
     assert_eq!(
         (again.status, again.json()["duplicate"].clone()),
         (200, json!(true))
     );
-    let other = server.post(&path, &result(&second, &second["attempt"], 2.0), None);
+    let other = server.post_held(&path, &result(&second, &second["attempt"], 2.0), &second);
     assert_eq!(other.status, 422, "{}", other.body);
-    let stale = server.post(&path, &result(&first, &first["attempt"], 1.0), None);
+    let stale = server.post_held(&path, &result(&first, &first["attempt"], 1.0), &first);
     assert_eq!(stale.status, 409, "{}", stale.body);
-    let beat = server.post(
+    let beat = server.post_held(
         &format!("/v1/batches/{}/heartbeat", first["batch_id"]),
         &json!({"attempt": 1, "runs_done": 0}).to_string(),
-        None,
+        &first,
     );
     assert_eq!(beat.status, 409);
     assert_eq!(server.metric("vbi_results_total"), 1.0);
@@ -79,10 +79,10 @@ fn cancel_drops_queued_work_and_heartbeats_carry_it() {
     let held = lease(&server, "w");
     let beat_path = format!("/v1/batches/{}/heartbeat", held["batch_id"]);
     let beat = |attempt: &Value| {
-        server.post(
+        server.post_held(
             &beat_path,
             &json!({"attempt": attempt, "runs_done": 3}).to_string(),
-            None,
+            &held,
         )
     };
     assert_eq!(beat(&held["attempt"]).json()["cancel_requested"], false);
@@ -97,10 +97,10 @@ fn cancel_drops_queued_work_and_heartbeats_carry_it() {
         204
     );
     assert_eq!(beat(&held["attempt"]).json()["cancel_requested"], true);
-    let release = server.post(
+    let release = server.post_held(
         &format!("/v1/batches/{}/release", held["batch_id"]),
         &json!({"attempt": held["attempt"]}).to_string(),
-        None,
+        &held,
     );
     assert_eq!(release.status, 204);
     assert_eq!(server.study(&id)["state"], "cancelled");
@@ -124,7 +124,7 @@ fn a_batch_that_keeps_failing_fails_its_study_with_the_message() {
         let l = lease(&server, "w");
         let report = json!({"attempt": l["attempt"], "message": "solver diverged at t = 1.5 s"});
         let path = format!("/v1/batches/{}/failure", l["batch_id"]);
-        assert_eq!(server.post(&path, &report.to_string(), None).status, 204);
+        assert_eq!(server.post_held(&path, &report.to_string(), &l).status, 204);
     }
     let status = server.study(&id);
     assert_eq!(status["state"], "failed");

@@ -99,10 +99,10 @@ fn worker_bodies_and_routes_are_checked_too() {
     let bad = server.post("/v1/leases", r#"{"worker": 3}"#, None);
     assert_eq!(bad.status, 422);
     assert_eq!(bad.json()["errors"][0]["field"], "worker");
-    let no_batch = server.post(
+    let no_batch = server.post_held(
         "/v1/batches/99/heartbeat",
         r#"{"attempt":1,"runs_done":0}"#,
-        None,
+        &json!({"secret": "00000000000000000000000000000000"}),
     );
     assert_eq!(no_batch.status, 404);
     assert_eq!(no_batch.content_type, "application/problem+json");

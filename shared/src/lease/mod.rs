@@ -11,6 +11,7 @@ mod runner;
 pub use cache::StudyCache;
 pub use runner::{run_lease, run_worker, Outcome};
 
+use crate::api::LeaseSecret;
 use crate::batch::{BatchOutput, BatchSpec};
 use crate::study::Study;
 use crate::validation::ValidationErrors;
@@ -26,6 +27,9 @@ pub struct Assignment {
     pub study_id: Uuid,
     /// The lease's attempt (fencing token); every later request carries it.
     pub attempt: u32,
+    /// The lease's secret; every later request carries it, so only this worker can act on
+    /// the batch.
+    pub secret: LeaseSecret,
     /// The rows to compute.
     pub spec: BatchSpec,
     /// How long the lease lasts without a heartbeat.

@@ -125,6 +125,7 @@ mod tests {
             batch_id: 7,
             study_id: Uuid::from_u128(1),
             attempt: 2,
+            secret: crate::api::LeaseSecret::new("s"),
             spec: BatchSpec {
                 phase_set: 0,
                 row_start: 0,

@@ -5,8 +5,8 @@ use serde::de::DeserializeOwned;
 use serde::Serialize;
 use std::time::Duration;
 use vbi_shared::api::{
-    FailureReport, Heartbeat, HeartbeatAnswer, Lease, LeaseRequest, Release, ResultAck,
-    ResultSubmission,
+    FailureReport, Heartbeat, HeartbeatAnswer, Lease, LeaseRequest, LeaseSecret, Release,
+    ResultAck, ResultSubmission, LEASE_SECRET_HEADER,
 };
 
 /// Why a request did not get the answer hoped for, by what the worker does next.
@@ -75,35 +75,50 @@ impl Client {
     pub fn heartbeat(
         &self,
         batch: i64,
+        secret: &LeaseSecret,
         beat: &Heartbeat,
         timeout: Duration,
     ) -> Result<HeartbeatAnswer, Refusal> {
-        let path = format!("/v1/batches/{batch}/heartbeat");
-        read(self.send(self.request(&path).timeout(timeout), beat)?)
+        let request = self.held(&format!("/v1/batches/{batch}/heartbeat"), secret);
+        read(self.send(request.timeout(timeout), beat)?)
     }
 
     /// Hands in a result.
-    pub fn result(&self, batch: i64, result: &ResultSubmission) -> Result<ResultAck, Refusal> {
-        read(self.post(&format!("/v1/batches/{batch}/result"), result)?)
+    pub fn result(
+        &self,
+        batch: i64,
+        secret: &LeaseSecret,
+        result: &ResultSubmission,
+    ) -> Result<ResultAck, Refusal> {
+        let request = self.held(&format!("/v1/batches/{batch}/result"), secret);
+        read(self.send(request, result)?)
     }
 
     /// Reports a failed batch.
-    pub fn failure(&self, batch: i64, attempt: u32, message: &str) -> Result<(), Refusal> {
+    pub fn failure(
+        &self,
+        batch: i64,
+        secret: &LeaseSecret,
+        attempt: u32,
+        message: &str,
+    ) -> Result<(), Refusal> {
         let report = FailureReport {
             attempt,
             message: message.to_string(),
         };
-        self.post(&format!("/v1/batches/{batch}/failure"), &report)
-            .map(drop)
+        let request = self.held(&format!("/v1/batches/{batch}/failure"), secret);
+        self.send(request, &report).map(drop)
     }
 
     /// Gives a batch back.
-    pub fn release(&self, batch: i64, attempt: u32) -> Result<(), Refusal> {
-        self.post(
-            &format!("/v1/batches/{batch}/release"),
-            &Release { attempt },
-        )
-        .map(drop)
+    pub fn release(&self, batch: i64, secret: &LeaseSecret, attempt: u32) -> Result<(), Refusal> {
+        let request = self.held(&format!("/v1/batches/{batch}/release"), secret);
+        self.send(request, &Release { attempt }).map(drop)
+    }
+
+    /// A POST about a leased batch: with the token and the lease's secret.
+    fn held(&self, path: &str, secret: &LeaseSecret) -> ureq::Request {
+        self.request(path).set(LEASE_SECRET_HEADER, secret.as_str())
     }
 
     fn post(&self, path: &str, body: &impl Serialize) -> Result<ureq::Response, Refusal> {

@@ -115,7 +115,8 @@ impl WorkSource for Remote {
         // Heartbeats go every lease/3: wait for an answer no longer than that, so a dead
         // connection costs one missed beat, not the lease.
         let timeout = (lease.lease / 3).clamp(Duration::from_millis(500), Duration::from_secs(60));
-        match self.shared.client.heartbeat(lease.batch_id, &beat, timeout) {
+        let client = &self.shared.client;
+        match client.heartbeat(lease.batch_id, &lease.secret, &beat, timeout) {
             Ok(answer) if answer.cancel_requested => Ok(Beat::Cancelled),
             Ok(_) => Ok(Beat::Extended),
             Err(Refusal::Conflict(_) | Refusal::NotFound(_)) => Ok(Beat::Lost),
@@ -133,7 +134,7 @@ impl WorkSource for Remote {
         // Past the lease (plus slack for a server that was down), the result would be refused.
         let give_up = Instant::now() + lease.lease * 2 + Duration::from_secs(5);
         loop {
-            match self.shared.client.result(id, &submission) {
+            match self.shared.client.result(id, &lease.secret, &submission) {
                 Ok(_) => return Ok(()),
                 Err(Refusal::Transport(e) | Refusal::Server(e)) if Instant::now() < give_up => {
                     eprintln!(
@@ -152,11 +153,13 @@ impl WorkSource for Remote {
         eprintln!("{}: batch {} failed: {message}", self.name, lease.batch_id);
         self.shared
             .client
-            .failure(lease.batch_id, lease.attempt, message)
+            .failure(lease.batch_id, &lease.secret, lease.attempt, message)
     }
 
     fn release(&self, lease: &Assignment) -> Result<(), Refusal> {
-        self.shared.client.release(lease.batch_id, lease.attempt)
+        self.shared
+            .client
+            .release(lease.batch_id, &lease.secret, lease.attempt)
     }
 
     fn stopping(&self) -> bool {
@@ -175,6 +178,7 @@ fn assignment(lease: Lease) -> Assignment {
         batch_id: lease.batch_id,
         study_id: lease.study_id,
         attempt: lease.attempt,
+        secret: lease.secret,
         spec: lease.spec,
         lease: Duration::try_from_secs_f64(lease.lease_seconds).unwrap_or(Duration::ZERO),
         definition: Definition::Json(lease.definition),

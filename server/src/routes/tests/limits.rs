@@ -16,9 +16,9 @@ async fn an_absurd_heartbeat_count_is_refused_and_progress_stays_sane() {
     };
     let beat = |runs_done: u64| {
         let body = json!({"attempt": 1, "runs_done": runs_done}).to_string();
-        let app = &app;
+        let (app, lease) = (&app, &lease);
         async move {
-            app.post(&format!("/v1/batches/{batch}/heartbeat"), &body)
+            app.post_held(&format!("/v1/batches/{batch}/heartbeat"), &body, lease)
                 .await
         }
     };
@@ -48,10 +48,6 @@ async fn worker_bodies_have_their_own_small_limits() {
         .await
         .problem(StatusCode::PAYLOAD_TOO_LARGE);
     assert!(p["detail"].as_str().unwrap().contains("4096"), "{p}");
-    let huge = json!({"attempt": 1, "message": "m".repeat(1 << 20)}).to_string();
-    app.post("/v1/batches/1/failure", &huge)
-        .await
-        .problem(StatusCode::PAYLOAD_TOO_LARGE);
     // Names: characters, not bytes; no control characters.
     let long = json!({"worker": "é".repeat(201)}).to_string();
     let p = app
@@ -60,7 +56,14 @@ async fn worker_bodies_have_their_own_small_limits() {
         .problem(StatusCode::BAD_REQUEST);
     assert_eq!(p["errors"][0]["field"], "worker");
     let ok = json!({"worker": "é".repeat(200)}).to_string();
-    assert_eq!(app.post("/v1/leases", &ok).await.status, StatusCode::OK);
+    let held = app.post("/v1/leases", &ok).await;
+    assert_eq!(held.status, StatusCode::OK);
+    let held = held.json();
+    let huge = json!({"attempt": 1, "message": "m".repeat(1 << 20)}).to_string();
+    let path = format!("/v1/batches/{}/failure", held["batch_id"]);
+    app.post_held(&path, &huge, &held)
+        .await
+        .problem(StatusCode::PAYLOAD_TOO_LARGE);
     let forged = json!({"worker": "w\nINFO forged"}).to_string();
     app.post("/v1/leases", &forged)
         .await
@@ -76,13 +79,18 @@ async fn failure_messages_are_bounded_and_fenced_before_they_count() {
     let path = format!("/v1/batches/{batch}/failure");
     let long = json!({"attempt": 1, "message": "m".repeat(101)}).to_string();
     let p = app
-        .post(&path, &long)
+        .post_held(&path, &long, &lease)
         .await
         .problem(StatusCode::UNPROCESSABLE_ENTITY);
     assert_eq!(p["errors"][0]["field"], "message");
     // A stale attempt is refused and counts nothing.
     let stale = json!({"attempt": 2, "message": "x"}).to_string();
-    app.post(&path, &stale).await.problem(StatusCode::CONFLICT);
+    app.post_held(&path, &stale, &lease)
+        .await
+        .problem(StatusCode::CONFLICT);
     let ok = json!({"attempt": 1, "message": "diverged"}).to_string();
-    assert_eq!(app.post(&path, &ok).await.status, StatusCode::NO_CONTENT);
+    assert_eq!(
+        app.post_held(&path, &ok, &lease).await.status,
+        StatusCode::NO_CONTENT
+    );
 }

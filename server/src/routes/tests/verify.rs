@@ -19,8 +19,12 @@ fn honest(lease: &Value) -> BatchOutput {
 
 async fn hand_in(app: &TestApp, lease: &Value, output: &BatchOutput) -> super::Answer {
     let body = json!({"attempt": lease["attempt"], "output": output}).to_string();
-    app.post(&format!("/v1/batches/{}/result", lease["batch_id"]), &body)
-        .await
+    app.post_held(
+        &format!("/v1/batches/{}/result", lease["batch_id"]),
+        &body,
+        lease,
+    )
+    .await
 }
 
 #[tokio::test]
