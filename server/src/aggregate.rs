@@ -31,18 +31,16 @@ pub(crate) async fn run(state: AppState) {
 }
 
 async fn finish(state: &AppState, id: Uuid) -> Result<(), QueueError> {
-    let source = state
+    let (definition, outputs) = state
         .store
         .readers
-        .read(move |c| views::results_source(c, id))
+        .read(move |c| views::design(c, id))
         .await?;
     let st = state.clone();
     let outcome = tokio::task::spawn_blocking(move || -> Result<String, String> {
-        let study = st
-            .study(id, &source.definition)
-            .map_err(|e| e.to_string())?;
+        let study = st.study(id, &definition).map_err(|e| e.to_string())?;
         let results = study
-            .aggregate(&source.outputs)
+            .aggregate(&outputs)
             .map_err(|e| format!("aggregation failed: {e}"))?;
         serde_json::to_string(&results).map_err(|e| e.to_string())
     })
@@ -55,6 +53,7 @@ async fn finish(state: &AppState, id: Uuid) -> Result<(), QueueError> {
         .write(move |c| queue::finish(c, id, outcome, time::now_ms()))
         .await?;
     state.studies.forget(id);
+    state.results.forget(id);
     tracing::info!(study = %id, succeeded = ok, "study finished");
     Ok(())
 }
@@ -75,12 +74,13 @@ pub(crate) enum ResultsError {
 pub(crate) fn partial(
     state: &AppState,
     id: Uuid,
-    source: &views::ResultsSource,
+    definition: &str,
+    outputs: &[BatchOutput],
 ) -> Result<StudyResults, ResultsError> {
     let study = state
-        .study(id, &source.definition)
+        .study(id, definition)
         .map_err(ResultsError::Definition)?;
-    Ok(study.aggregate(&source.outputs)?)
+    Ok(study.aggregate(outputs)?)
 }
 
 /// The design's inputs and outputs in SALib's layout, over the complete phase sets.

@@ -23,6 +23,7 @@ mod local_workers;
 mod metrics;
 mod problem;
 mod queue;
+mod results_cache;
 mod routes;
 mod state;
 mod store;

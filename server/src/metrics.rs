@@ -36,6 +36,8 @@ pub struct Metrics {
     pub spot_check_mismatches: AtomicU64,
     /// Time spent recomputing (µs).
     pub spot_check_micros: AtomicU64,
+    /// Aggregations of partial results (a running study's `GET …/results` of a new version).
+    pub partial_aggregations: AtomicU64,
 }
 
 impl Metrics {
@@ -122,6 +124,11 @@ impl Metrics {
                 "vbi_spot_check_microseconds_total",
                 "Time spent recomputing rows for spot checks (microseconds).",
                 &self.spot_check_micros,
+            ),
+            (
+                "vbi_partial_aggregations_total",
+                "Partial results aggregated (once per study version read).",
+                &self.partial_aggregations,
             ),
         ];
         for (name, help, value) in counters {

@@ -7,6 +7,7 @@ use crate::guard::Guard;
 use crate::limits::{Gates, Limits};
 use crate::metrics::Metrics;
 use crate::queue::Leasing;
+use crate::results_cache::ResultsCache;
 use crate::store::Store;
 use crate::verify::Verification;
 use std::net::SocketAddr;
@@ -21,6 +22,9 @@ use vbi_shared::validation::ValidationErrors;
 
 /// Parsed studies kept per process (the least recently used is parsed again when needed).
 const CACHED_STUDIES: usize = 256;
+
+/// Running studies whose partial results are kept (one document per study).
+const CACHED_RESULTS: usize = 32;
 
 /// Everything a request handler or background task needs; cheap to clone.
 #[derive(Clone)]
@@ -47,6 +51,8 @@ pub(crate) struct AppState {
     pub(crate) gates: Arc<Gates>,
     /// Parsed studies, by id, so a definition is validated once per process.
     pub(crate) studies: Arc<StudyCache>,
+    /// Partial results of running studies, per study version.
+    pub(crate) results: Arc<ResultsCache>,
     /// What background tasks wait for.
     pub(crate) events: Arc<Events>,
     /// Counters for `/metrics`.
@@ -89,6 +95,7 @@ impl AppState {
             verification: config.verification,
             gates: Arc::new(Gates::new(&config.limits, &config.verification)),
             studies: Arc::new(StudyCache::new(CACHED_STUDIES)),
+            results: Arc::new(ResultsCache::new(CACHED_RESULTS)),
             events: Arc::default(),
             metrics: Arc::default(),
         })

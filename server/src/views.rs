@@ -184,34 +184,39 @@ fn with_progress(conn: &Connection, mut p: Partial, now: i64) -> Result<Partial,
     Ok(p)
 }
 
-/// What the results of a study are made from.
-pub struct ResultsSource {
-    /// The definition (JSON text).
+/// What `GET …/results` reads first: the definition, the stored results (once succeeded) and
+/// the version of the done batches, without their outputs.
+#[derive(Debug, Clone)]
+pub struct ResultsHead {
+    /// The definition as submitted (JSON text).
     pub definition: String,
     /// The stored final results (JSON text), once succeeded.
     pub results: Option<String>,
-    /// The outputs of every done batch (empty when `results` is stored).
-    pub outputs: Vec<BatchOutput>,
+    /// The done batches' count and latest commit.
+    pub version: crate::results_cache::Version,
 }
 
-/// Reads what the results of a study need: the final document if stored, else every done
-/// batch's outputs.
-pub fn results_source(conn: &Connection, id: Uuid) -> Result<ResultsSource, QueueError> {
-    let (definition, results): (String, Option<String>) = conn
-        .prepare_cached("SELECT definition, results FROM studies WHERE id = ?1")?
-        .query_row([id.to_string()], |r| Ok((r.get(0)?, r.get(1)?)))
-        .optional()?
-        .ok_or_else(|| QueueError::NotFound(format!("no study {id}")))?;
-    let outputs = if results.is_some() {
-        Vec::new()
-    } else {
-        outputs(conn, id)?
-    };
-    Ok(ResultsSource {
-        definition,
-        results,
-        outputs,
+/// Reads a study's [`ResultsHead`] (404 for no such study).
+pub fn results_head(conn: &Connection, id: Uuid) -> Result<ResultsHead, QueueError> {
+    conn.prepare_cached(
+        "SELECT s.definition, s.results,
+                (SELECT COUNT(*) FROM batches b WHERE b.study_id = s.id AND b.state = ?2),
+                (SELECT COALESCE(MAX(b.finished_at), 0) FROM batches b
+                 WHERE b.study_id = s.id AND b.state = ?2)
+         FROM studies s WHERE s.id = ?1",
+    )?
+    .query_row(params![id.to_string(), BatchState::Done], |r| {
+        Ok(ResultsHead {
+            definition: r.get(0)?,
+            results: r.get(1)?,
+            version: crate::results_cache::Version {
+                done: r.get(2)?,
+                last_commit: r.get(3)?,
+            },
+        })
     })
+    .optional()?
+    .ok_or_else(|| QueueError::NotFound(format!("no study {id}")))
 }
 
 /// The outputs of every done batch of a study, in plan order.

@@ -15,6 +15,7 @@ use axum::http::{header, HeaderMap, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 use serde::Deserialize;
+use std::sync::Arc;
 use uuid::Uuid;
 use vbi_shared::api::{Problem, StudyList, StudyState, StudyStatus};
 use vbi_shared::study::Study;
@@ -295,24 +296,42 @@ pub async fn results(
     Path(id): Path<String>,
 ) -> Result<Response, ApiError> {
     let id: Uuid = path_id(&id, "study")?;
-    let source = state
+    let head = state
         .store
         .readers
-        .read(move |c| views::results_source(c, id))
+        .read(move |c| views::results_head(c, id))
         .await?;
-    let text = match source.results {
-        Some(text) => text,
-        None => {
+    if let Some(text) = head.results {
+        return Ok(([(header::CONTENT_TYPE, "application/json")], text).into_response());
+    }
+    // Partial results: computed once per version of the done batches, off the async threads;
+    // concurrent readers of one version wait for the same computation (docs/service.md §3.5).
+    let slot = state.results.slot(id, head.version);
+    let text = slot
+        .get_or_try_init(|| async {
+            let outputs = state
+                .store
+                .readers
+                .read(move |c| views::outputs(c, id))
+                .await?;
             let st = state.clone();
+            let definition = head.definition;
             tokio::task::spawn_blocking(move || {
-                let partial = aggregate::partial(&st, id, &source)?;
-                serde_json::to_string(&partial).map_err(ApiError::internal)
+                st.metrics.inc(&st.metrics.partial_aggregations);
+                let partial = aggregate::partial(&st, id, &definition, &outputs)?;
+                serde_json::to_string(&partial)
+                    .map(Arc::new)
+                    .map_err(ApiError::internal)
             })
             .await
-            .map_err(ApiError::internal)??
-        }
-    };
-    Ok(([(header::CONTENT_TYPE, "application/json")], text).into_response())
+            .map_err(ApiError::internal)?
+        })
+        .await?;
+    Ok((
+        [(header::CONTENT_TYPE, "application/json")],
+        text.as_str().to_owned(),
+    )
+        .into_response())
 }
 
 /// Cancels a study: queued batches at once, leased ones on their next heartbeat.
@@ -359,6 +378,7 @@ pub async fn delete(
         .write(move |c| queue::delete(c, id))
         .await?;
     state.studies.forget(id);
+    state.results.forget(id);
     Ok(StatusCode::NO_CONTENT)
 }
 

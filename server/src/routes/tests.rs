@@ -4,6 +4,7 @@
 mod guard;
 mod limits;
 mod ops;
+mod results;
 mod simulations;
 mod verify;
 

@@ -1,0 +1,78 @@
+//! Partial results: aggregated once per version of a running study's done batches.
+
+use super::TestApp;
+use axum::http::StatusCode;
+use serde_json::{json, Value};
+use std::ops::ControlFlow;
+use std::sync::atomic::Ordering;
+use vbi_shared::batch::{BatchOutput, BatchSpec};
+use vbi_shared::study::Study;
+
+/// The true output of a leased batch.
+fn honest(lease: &Value) -> BatchOutput {
+    let study = Study::from_value(&lease["definition"]).unwrap();
+    let spec: BatchSpec = serde_json::from_value(lease["spec"].clone()).unwrap();
+    study
+        .evaluate(&spec, &mut |_| ControlFlow::Continue(()))
+        .unwrap()
+        .unwrap()
+}
+
+async fn hand_in_next(app: &TestApp) {
+    let lease = app.lease("w").await;
+    let body = json!({"attempt": lease["attempt"], "output": honest(&lease)}).to_string();
+    let path = format!("/v1/batches/{}/result", lease["batch_id"]);
+    let a = app.post_held(&path, &body, &lease).await;
+    assert_eq!(
+        a.status,
+        StatusCode::OK,
+        "{}",
+        String::from_utf8_lossy(&a.body)
+    );
+}
+
+#[tokio::test]
+async fn partial_results_are_aggregated_once_per_version_of_the_done_batches() {
+    let app = TestApp::new(&["--rows-per-batch", "4"]);
+    let definition = json!({
+        "name": "polled", "model": {"kind": "ishigami"}, "samples": 8,
+        "phase_sets": 3, "sampler": "sobol", "seed": 1,
+    });
+    let a = app.post("/v1/studies", &definition.to_string()).await;
+    assert_eq!(a.status, StatusCode::CREATED);
+    let id = a.json()["id"].as_str().unwrap().to_string();
+    let path = format!("/v1/studies/{id}/results");
+    let aggregations = || {
+        app.state
+            .metrics
+            .partial_aggregations
+            .load(Ordering::Relaxed)
+    };
+    // Phase set 0 complete (2 batches of 4 rows).
+    hand_in_next(&app).await;
+    hand_in_next(&app).await;
+    let first = app.get(&path).await;
+    assert_eq!(first.status, StatusCode::OK);
+    assert_eq!(first.json()["partial"], true);
+    assert_eq!(first.json()["phase_sets_complete"], json!([0]));
+    assert_eq!(aggregations(), 1);
+    // No new batch: the same bytes, no new aggregation.
+    let second = app.get(&path).await;
+    assert!(second.body == first.body, "the cached bytes");
+    assert_eq!(aggregations(), 1);
+    // A new batch invalidates; concurrent readers of the new version share one computation.
+    hand_in_next(&app).await;
+    let (x, y) = tokio::join!(app.get(&path), app.get(&path));
+    assert_eq!(aggregations(), 2);
+    assert!(x.body == y.body, "both readers got the same document");
+    assert_eq!(x.json()["runs_completed"], 60, "the new batch is counted");
+    assert_eq!(
+        x.json()["outputs"],
+        first.json()["outputs"],
+        "phase set 1 is not complete yet"
+    );
+    hand_in_next(&app).await;
+    let third = app.get(&path).await;
+    assert_eq!(aggregations(), 3);
+    assert_eq!(third.json()["phase_sets_complete"], json!([0, 1]));
+}
