@@ -8,7 +8,7 @@ use crate::{time, views};
 use std::time::Duration;
 use uuid::Uuid;
 use vbi_shared::batch::BatchOutput;
-use vbi_shared::study::{AggregationError, SalibExport, StudyResults};
+use vbi_shared::study::{AggregationError, StudyResults};
 use vbi_shared::validation::ValidationErrors;
 
 /// Aggregates complete studies as they are reported, and every few seconds in case a
@@ -81,17 +81,4 @@ pub(crate) fn partial(
         .study(id, definition)
         .map_err(ResultsError::Definition)?;
     Ok(study.aggregate(outputs)?)
-}
-
-/// The design's inputs and outputs in SALib's layout, over the complete phase sets.
-pub(crate) fn export(
-    state: &AppState,
-    id: Uuid,
-    definition: &str,
-    outputs: &[BatchOutput],
-) -> Result<SalibExport, ResultsError> {
-    let study = state
-        .study(id, definition)
-        .map_err(ResultsError::Definition)?;
-    Ok(study.salib_export(outputs)?)
 }

@@ -16,6 +16,7 @@ mod app;
 mod auth;
 pub mod backup;
 pub mod config;
+mod export;
 mod guard;
 mod health;
 mod limits;

@@ -295,6 +295,40 @@ pub struct Gauges {
     pub workers_recent: i64,
 }
 
+/// The outputs of the done batches of phase set `r` of a study, in plan order.
+pub fn phase_set_outputs(
+    conn: &Connection,
+    id: Uuid,
+    r: u32,
+) -> Result<Vec<BatchOutput>, QueueError> {
+    let outputs = conn
+        .prepare_cached(
+            "SELECT phase_set, row_start, row_end, output FROM batches
+             WHERE study_id = ?1 AND state = ?2 AND phase_set = ?3 ORDER BY seq",
+        )?
+        .query_map(params![id.to_string(), BatchState::Done, r], |r| {
+            let bytes: Vec<u8> = r.get(3)?;
+            Ok(BatchOutput {
+                batch: BatchSpec {
+                    phase_set: r.get(0)?,
+                    row_start: r.get(1)?,
+                    row_end: r.get(2)?,
+                },
+                values: decode_values(&bytes),
+            })
+        })?
+        .collect::<Result<_, _>>()?;
+    Ok(outputs)
+}
+
+/// A study's definition (JSON text) (404 for no such study).
+pub fn definition(conn: &Connection, id: Uuid) -> Result<String, QueueError> {
+    conn.prepare_cached("SELECT definition FROM studies WHERE id = ?1")?
+        .query_row([id.to_string()], |r| r.get(0))
+        .optional()?
+        .ok_or_else(|| QueueError::NotFound(format!("no study {id}")))
+}
+
 /// A study's definition (JSON text) and the outputs of its done batches.
 pub fn design(conn: &Connection, id: Uuid) -> Result<(String, Vec<BatchOutput>), QueueError> {
     let definition: String = conn

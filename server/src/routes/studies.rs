@@ -393,17 +393,15 @@ pub async fn export(
     Path(id): Path<String>,
 ) -> Result<Response, ApiError> {
     let id: Uuid = path_id(&id, "study")?;
-    let (definition, outputs) = state
+    let definition = state
         .store
         .readers
-        .read(move |c| views::design(c, id))
+        .read(move |c| views::definition(c, id))
         .await?;
-    let st = state.clone();
-    let text = tokio::task::spawn_blocking(move || {
-        let export = aggregate::export(&st, id, &definition, &outputs)?;
-        serde_json::to_string(&export).map_err(ApiError::internal)
-    })
-    .await
-    .map_err(ApiError::internal)??;
-    Ok(([(header::CONTENT_TYPE, "application/json")], text).into_response())
+    let study = state
+        .study(id, &definition)
+        .map_err(aggregate::ResultsError::Definition)?;
+    // Streamed one phase set at a time (docs/service.md §2).
+    let body = crate::export::body(state.clone(), id, study)?;
+    Ok(([(header::CONTENT_TYPE, "application/json")], body).into_response())
 }

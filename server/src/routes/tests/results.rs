@@ -18,9 +18,10 @@ fn honest(lease: &Value) -> BatchOutput {
         .unwrap()
 }
 
-async fn hand_in_next(app: &TestApp) {
+async fn hand_in_next(app: &TestApp) -> BatchOutput {
     let lease = app.lease("w").await;
-    let body = json!({"attempt": lease["attempt"], "output": honest(&lease)}).to_string();
+    let output = honest(&lease);
+    let body = json!({"attempt": lease["attempt"], "output": output}).to_string();
     let path = format!("/v1/batches/{}/result", lease["batch_id"]);
     let a = app.post_held(&path, &body, &lease).await;
     assert_eq!(
@@ -29,6 +30,7 @@ async fn hand_in_next(app: &TestApp) {
         "{}",
         String::from_utf8_lossy(&a.body)
     );
+    output
 }
 
 #[tokio::test]
@@ -75,4 +77,42 @@ async fn partial_results_are_aggregated_once_per_version_of_the_done_batches() {
     let third = app.get(&path).await;
     assert_eq!(aggregations(), 3);
     assert_eq!(third.json()["phase_sets_complete"], json!([0, 1]));
+}
+
+#[tokio::test]
+async fn the_streamed_export_has_the_bytes_of_the_whole_document() {
+    let app = TestApp::new(&["--rows-per-batch", "4"]);
+    let definition = json!({
+        "name": "exported", "model": {"kind": "ishigami"}, "samples": 8,
+        "phase_sets": 3, "sampler": "sobol", "seed": 7,
+    });
+    let a = app.post("/v1/studies", &definition.to_string()).await;
+    let id = a.json()["id"].as_str().unwrap().to_string();
+    let study = Study::from_value(&definition).unwrap();
+    let path = format!("/v1/studies/{id}/export");
+    // The in-memory document, as the export was built before it was streamed.
+    let whole = |outputs: &[BatchOutput]| {
+        serde_json::to_string(&study.salib_export(outputs).unwrap()).unwrap()
+    };
+    let mut outputs = Vec::new();
+    let empty = app.get(&path).await;
+    assert_eq!(empty.status, StatusCode::OK);
+    assert_eq!(String::from_utf8(empty.body).unwrap(), whole(&outputs));
+    // Phase sets 0 and 1 complete, 2 half done: only the complete ones, in order.
+    for _ in 0..5 {
+        outputs.push(hand_in_next(&app).await);
+    }
+    let partial = String::from_utf8(app.get(&path).await.body).unwrap();
+    assert_eq!(partial, whole(&outputs));
+    let v: Value = serde_json::from_str(&partial).unwrap();
+    assert_eq!(v["phase_sets"].as_array().unwrap().len(), 2);
+    outputs.push(hand_in_next(&app).await);
+    let full = String::from_utf8(app.get(&path).await.body).unwrap();
+    assert_eq!(full, whole(&outputs));
+    assert_eq!(
+        app.get("/v1/studies/01a282aa-0000-7000-8000-000000000000/export")
+            .await
+            .status,
+        StatusCode::NOT_FOUND
+    );
 }
