@@ -2,7 +2,7 @@
 //! results document and stores it, marking the study succeeded (or failed, if the outputs do
 //! not combine). Also the partial results of a running study.
 
-use crate::queue::{self, QueueError};
+use crate::queue::{self, AggregationFailure, QueueError, ResultsDocument};
 use crate::state::AppState;
 use crate::{time, views};
 use std::time::Duration;
@@ -37,15 +37,14 @@ async fn finish(state: &AppState, id: Uuid) -> Result<(), QueueError> {
         .read(move |c| views::design(c, id))
         .await?;
     let st = state.clone();
-    let outcome = tokio::task::spawn_blocking(move || -> Result<String, String> {
-        let study = st.study(id, &definition).map_err(|e| e.to_string())?;
-        let results = study
-            .aggregate(&outputs)
-            .map_err(|e| format!("aggregation failed: {e}"))?;
-        serde_json::to_string(&results).map_err(|e| e.to_string())
+    let outcome = tokio::task::spawn_blocking(move || {
+        let study = st
+            .study(id, &definition)
+            .map_err(AggregationFailure::Definition)?;
+        ResultsDocument::new(&study.aggregate(&outputs)?)
     })
     .await
-    .unwrap_or_else(|e| Err(format!("aggregation panicked: {e}")));
+    .unwrap_or_else(|e| Err(AggregationFailure::Panicked(e.to_string())));
     let ok = outcome.is_ok();
     state
         .store

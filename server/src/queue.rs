@@ -12,6 +12,8 @@ use rusqlite::{params, Connection, OptionalExtension};
 use uuid::Uuid;
 use vbi_shared::api::{LeaseSecret, StudyState};
 use vbi_shared::batch::{BatchOutput, BatchSpec};
+use vbi_shared::study::{AggregationError, StudyResults};
+use vbi_shared::validation::ValidationErrors;
 
 /// Where a batch is in its life cycle; stored as its name in `batches.state` (the names the
 /// schema's `CHECK` allows).
@@ -106,6 +108,36 @@ impl From<rusqlite::Error> for QueueError {
     fn from(e: rusqlite::Error) -> Self {
         QueueError::Store(StoreError::from(e))
     }
+}
+
+/// The results document of a study that succeeded, serialised for the store.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ResultsDocument(String);
+
+impl ResultsDocument {
+    /// Serialises the results of a study.
+    pub fn new(results: &StudyResults) -> Result<ResultsDocument, AggregationFailure> {
+        serde_json::to_string(results)
+            .map(ResultsDocument)
+            .map_err(AggregationFailure::Serialise)
+    }
+}
+
+/// Why a complete study could not be aggregated: it fails with this message.
+#[derive(Debug, thiserror::Error)]
+pub enum AggregationFailure {
+    /// The stored definition no longer parses.
+    #[error("{0}")]
+    Definition(ValidationErrors),
+    /// The stored outputs do not combine.
+    #[error("aggregation failed: {0}")]
+    Aggregation(#[from] AggregationError),
+    /// The results could not be serialised.
+    #[error("the results do not serialise: {0}")]
+    Serialise(serde_json::Error),
+    /// The aggregation task panicked.
+    #[error("aggregation panicked: {0}")]
+    Panicked(String),
 }
 
 /// A validated study ready to be queued.
@@ -726,12 +758,12 @@ pub fn awaiting_aggregation(conn: &Connection) -> Result<Vec<Uuid>, QueueError> 
 pub fn finish(
     conn: &Connection,
     study_id: Uuid,
-    outcome: Result<String, String>,
+    outcome: Result<ResultsDocument, AggregationFailure>,
     now: i64,
 ) -> Result<(), QueueError> {
     let id = study_id.to_string();
     match outcome {
-        Ok(results) => {
+        Ok(ResultsDocument(results)) => {
             conn.execute(
                 "UPDATE studies SET state = ?4, results = ?2, finished_at = ?3
                  WHERE id = ?1 AND state = ?5",
@@ -745,7 +777,7 @@ pub fn finish(
             )?;
             Ok(())
         }
-        Err(error) => fail_study(conn, &id, &error, now),
+        Err(error) => fail_study(conn, &id, &error.to_string(), now),
     }
 }
 
@@ -956,9 +988,26 @@ mod tests {
         );
         assert!(matches!(other, Err(QueueError::Invalid(_))), "{other:?}");
         assert_eq!(awaiting_aggregation(&conn).unwrap(), vec![s.id]);
-        finish(&conn, s.id, Ok("{}".into()), 1_005).unwrap();
+        finish(&conn, s.id, Ok(ResultsDocument("{}".into())), 1_005).unwrap();
         assert_eq!(state(&conn, s.id), StudyState::Succeeded);
         assert!(awaiting_aggregation(&conn).unwrap().is_empty());
+    }
+
+    #[test]
+    fn an_aggregation_failure_fails_the_study_with_its_message() {
+        let conn = memory();
+        let s = study(1, None);
+        submit(&conn, &s, 0).unwrap();
+        let c = claim(&conn, "w", 0, LEASING).unwrap().unwrap();
+        let secret = c.secret.as_str();
+        commit_result(&conn, c.batch_id, 1, secret, &output(c.spec, 1.0), 1).unwrap();
+        let failure = AggregationFailure::Panicked("index out of bounds".into());
+        finish(&conn, s.id, Err(failure), 2).unwrap();
+        assert_eq!(state(&conn, s.id), StudyState::Failed);
+        let error: String = conn
+            .query_row("SELECT error FROM studies", [], |r| r.get(0))
+            .unwrap();
+        assert_eq!(error, "aggregation panicked: index out of bounds");
     }
 
     #[test]

@@ -54,6 +54,14 @@ impl StudyState {
         }
     }
 
+    /// The states of a study not finished yet (the complement of [`StudyState::is_finished`]):
+    /// what counts against the limit of unfinished studies.
+    pub const UNFINISHED: [StudyState; 3] = [
+        StudyState::Pending,
+        StudyState::Running,
+        StudyState::Cancelling,
+    ];
+
     /// Parses a state name as written by [`StudyState::as_str`].
     pub fn parse(name: &str) -> Option<StudyState> {
         StudyState::ALL.into_iter().find(|s| s.as_str() == name)
@@ -332,6 +340,11 @@ mod tests {
             assert_eq!(json, format!("\"{}\"", state.as_str()));
         }
         assert_eq!(StudyState::parse("done"), None);
+        let unfinished: Vec<StudyState> = StudyState::ALL
+            .into_iter()
+            .filter(|s| !s.is_finished())
+            .collect();
+        assert_eq!(unfinished, StudyState::UNFINISHED);
     }
 
     #[test]

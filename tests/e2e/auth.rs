@@ -1,10 +1,13 @@
-//! Tokens: 401 without, 403 with the wrong kind; no listening beyond loopback without them.
+//! Tokens on the real binary: set by flag, never logged; no listening beyond loopback without
+//! them.
 
 use std::process::{Command, Stdio};
 use vbi_tests::{binaries, ishigami, Api, Server};
 
 #[test]
-fn client_and_worker_tokens_guard_their_routes() {
+fn tokens_guard_the_real_binary_and_never_reach_its_log() {
+    // The route-by-route matrix is tested in process (server/tests/api/auth.rs); this checks
+    // the binary's flags and its log.
     let server = Server::start(&[
         "--client-token",
         "client-secret",
@@ -12,16 +15,20 @@ fn client_and_worker_tokens_guard_their_routes() {
         "worker-secret",
     ]);
     let study = ishigami("auth", 8, 1).to_string();
-    let submit = |token| server.post("/v1/studies", &study, token);
-    assert_eq!(submit(None).status, 401);
-    assert_eq!(submit(Some("guess")).status, 401);
-    let forbidden = submit(Some("worker-secret"));
-    assert_eq!(forbidden.status, 403);
-    assert_eq!(forbidden.content_type, "application/problem+json");
-    assert_eq!(submit(Some("client-secret")).status, 201);
+    assert_eq!(server.post("/v1/studies", &study, None).status, 401);
+    assert_eq!(
+        server
+            .post("/v1/studies", &study, Some("worker-secret"))
+            .status,
+        403
+    );
+    assert_eq!(
+        server
+            .post("/v1/studies", &study, Some("client-secret"))
+            .status,
+        201
+    );
     let lease = |token| server.post("/v1/leases", r#"{"worker":"w"}"#, token);
-    assert_eq!(lease(None).status, 401);
-    assert_eq!(lease(Some("client-secret")).status, 403);
     assert_eq!(lease(Some("worker-secret")).status, 200);
     assert!(
         !server.log().contains("client-secret"),

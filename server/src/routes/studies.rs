@@ -76,15 +76,16 @@ async fn accept(
         .write(move |c| {
             let replay = match &new.idempotency_key {
                 Some(key) => c
-                    .prepare_cached("SELECT EXISTS (SELECT 1 FROM studies WHERE idempotency_key = ?1)")?
+                    .prepare_cached(
+                        "SELECT EXISTS (SELECT 1 FROM studies WHERE idempotency_key = ?1)",
+                    )?
                     .query_row([key], |r| r.get(0))?,
                 None => false,
             };
+            let [a, b, d] = StudyState::UNFINISHED.map(StudyState::as_str);
             let open: i64 = c
-                .prepare_cached(
-                    "SELECT COUNT(*) FROM studies WHERE state IN ('pending', 'running', 'cancelling')",
-                )?
-                .query_row([], |r| r.get(0))?;
+                .prepare_cached("SELECT COUNT(*) FROM studies WHERE state IN (?1, ?2, ?3)")?
+                .query_row([a, b, d], |r| r.get(0))?;
             if open >= most && !replay {
                 return Ok(Err(open));
             }

@@ -2,6 +2,7 @@
 //! (`helpers::spawn_app`) and talks HTTP to it. The behaviour that needs real processes
 //! (kills, signals, remote workers) is tested end to end in `tests/e2e`.
 
+mod auth;
 mod helpers;
 mod holders;
 mod leases;
