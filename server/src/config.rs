@@ -72,10 +72,23 @@ pub struct Config {
           value_parser = clap::value_parser!(u32).range(1..=100))]
     pub max_attempts: u32,
 
-    /// Base rows per batch [default: the study's own choice, seconds to a minute of work].
+    /// Base rows per batch [default: sized from the study's cost, see --batch-seconds].
     #[arg(long, env = "VBI_ROWS_PER_BATCH",
           value_parser = clap::value_parser!(u32).range(1..))]
     pub rows_per_batch: Option<u32>,
+
+    /// Duration a simulator study's batch aims at on one core (s): its rows are the most whose
+    /// runs take at most this long, by the study's work per run and --work-unit-nanoseconds.
+    #[arg(long, env = "VBI_BATCH_SECONDS", default_value_t = 3.0,
+          value_parser = positive_seconds)]
+    pub batch_seconds: f64,
+
+    /// Cost of one work unit (a time step of one mode and one road harmonic) on one core
+    /// (ns); the default was measured on the paper's study (189 runs/s per core of 1.77e7
+    /// units). Only batch sizes depend on it, never results.
+    #[arg(long, env = "VBI_WORK_UNIT_NANOSECONDS", default_value_t = 0.3,
+          value_parser = work_unit_ns)]
+    pub work_unit_nanoseconds: f64,
 
     /// Largest study definition accepted (bytes); larger bodies get 413.
     #[arg(long, env = "VBI_MAX_BODY_BYTES", default_value_t = 1 << 20)]
@@ -135,6 +148,15 @@ fn positive_seconds(text: &str) -> Result<f64, String> {
         Ok(s) if s.is_finite() && (0.1..=86_400.0).contains(&s) => Ok(s),
         _ => Err(format!(
             "must be a number of seconds in [0.1, 86400], got {text:?}"
+        )),
+    }
+}
+
+fn work_unit_ns(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(ns) if ns.is_finite() && (1e-6..=1e6).contains(&ns) => Ok(ns),
+        _ => Err(format!(
+            "must be a number of nanoseconds in [1e-6, 1e6], got {text:?}"
         )),
     }
 }

@@ -26,6 +26,7 @@ mod problem;
 mod queue;
 mod results_cache;
 mod routes;
+mod sizing;
 mod state;
 mod store;
 mod time;

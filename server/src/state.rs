@@ -36,7 +36,7 @@ pub(crate) struct AppState {
     /// Client, worker and read tokens.
     pub(crate) tokens: Arc<Tokens>,
     /// Base rows per batch, when the operator fixed it.
-    pub(crate) rows_per_batch: Option<u32>,
+    pub(crate) sizing: crate::sizing::BatchSizing,
     /// Body limit of client requests (bytes).
     pub(crate) max_body_bytes: usize,
     /// Body limit of worker results (bytes).
@@ -83,7 +83,11 @@ impl AppState {
                 max_attempts: config.max_attempts,
             },
             tokens: Arc::new(tokens),
-            rows_per_batch: config.rows_per_batch,
+            sizing: crate::sizing::BatchSizing {
+                batch_seconds: config.batch_seconds,
+                work_unit_ns: config.work_unit_nanoseconds,
+                rows_per_batch: config.rows_per_batch,
+            },
             max_body_bytes: config.max_body_bytes,
             max_result_bytes: config.max_result_bytes,
             limits: config.limits,

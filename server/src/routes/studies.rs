@@ -60,13 +60,12 @@ async fn accept(
     let text = std::str::from_utf8(&bytes)
         .map_err(|e| ApiError::malformed(format!("the body is not UTF-8: {e}")))?
         .to_string();
-    let rows_per_batch = state.rows_per_batch;
+    let sizing = state.sizing;
     let max_work = state.limits.max_study_work;
     // Validation and planning are CPU work: keep them off the async threads.
-    let prepared =
-        tokio::task::spawn_blocking(move || prepare(&text, key, rows_per_batch, max_work))
-            .await
-            .map_err(ApiError::internal)?;
+    let prepared = tokio::task::spawn_blocking(move || prepare(&text, key, sizing, max_work))
+        .await
+        .map_err(ApiError::internal)?;
     let (new, study) = prepared?;
     let now = now_ms();
     let most = i64::from(state.limits.max_pending_studies);
@@ -140,7 +139,7 @@ fn too_many_studies(open: i64, most: i64) -> Response {
 fn prepare(
     text: &str,
     idempotency_key: Option<String>,
-    rows_per_batch: Option<u32>,
+    sizing: crate::sizing::BatchSizing,
     max_work: f64,
 ) -> Result<(NewStudy, Study), ApiError> {
     // Malformed JSON is a 400; valid JSON with a duplicate key or a bad field is a 422.
@@ -165,7 +164,7 @@ fn prepare(
             ),
         ));
     }
-    let rows = rows_per_batch.unwrap_or_else(|| study.default_rows_per_batch());
+    let rows = sizing.rows(&study);
     let batches = study.plan(rows);
     let new = NewStudy {
         id: Uuid::now_v7(),

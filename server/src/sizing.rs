@@ -1,0 +1,96 @@
+//! Batch sizes from the scenario's own cost: a simulator study's batches are cut so that one
+//! takes about `--batch-seconds` of one core, from the work of its slowest run
+//! (`Study::work_per_run`: time steps × modes × road harmonics) and a measured cost per work
+//! unit (`--work-unit-nanoseconds`). Short batches keep every worker busy to the end of a study
+//! and make progress and partial results fine-grained; the lease round trip per batch is
+//! small beside seconds of work (docs/service.md §3.1). Analytic models keep the study's own
+//! size (their runs cost nanoseconds). Results do not depend on the batching.
+
+use vbi_shared::study::{ModelDefinition, Study};
+
+/// How to size the batches of a submitted study.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct BatchSizing {
+    /// The duration a batch aims at on one core (s).
+    pub(crate) batch_seconds: f64,
+    /// The measured cost of one work unit on one core (ns).
+    pub(crate) work_unit_ns: f64,
+    /// Rows per batch forced by `--rows-per-batch`, overriding both.
+    pub(crate) rows_per_batch: Option<u32>,
+}
+
+impl BatchSizing {
+    /// Base rows per batch for `study`, in [1, samples].
+    pub(crate) fn rows(&self, study: &Study) -> u32 {
+        if let Some(rows) = self.rows_per_batch {
+            return rows;
+        }
+        if !matches!(study.definition().model, ModelDefinition::Vbi(_)) {
+            return study.default_rows_per_batch();
+        }
+        let row_seconds = study.work_per_run() as f64
+            * f64::from(study.runs_per_row())
+            * self.work_unit_ns
+            * 1e-9;
+        let rows = (self.batch_seconds / row_seconds).floor();
+        let samples = study.definition().samples;
+        if rows.is_finite() {
+            (rows as u32).clamp(1, samples)
+        } else {
+            samples
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn table_iv(samples: u32) -> Study {
+        let text = include_str!("../../examples/paper-table-iv.json");
+        let mut v: serde_json::Value = serde_json::from_str(text).unwrap();
+        v["samples"] = samples.into();
+        Study::from_value(&v).unwrap()
+    }
+
+    const SIZING: BatchSizing = BatchSizing {
+        batch_seconds: 3.0,
+        work_unit_ns: 0.3,
+        rows_per_batch: None,
+    };
+
+    #[test]
+    fn a_simulator_batch_takes_about_the_batch_seconds() {
+        let study = table_iv(1024);
+        let rows = SIZING.rows(&study);
+        let seconds = f64::from(rows)
+            * f64::from(study.runs_per_row())
+            * study.work_per_run() as f64
+            * 0.3e-9;
+        assert!(seconds <= 3.0, "{rows} rows take {seconds} s");
+        let one_more = seconds / f64::from(rows) * f64::from(rows + 1);
+        assert!(one_more > 3.0, "{rows} rows is the most that fit");
+        // Clamped to the study's rows, and at least one.
+        assert_eq!(SIZING.rows(&table_iv(16)), 16);
+        let slow = BatchSizing {
+            work_unit_ns: 1e6,
+            ..SIZING
+        };
+        assert_eq!(slow.rows(&study), 1);
+        let forced = BatchSizing {
+            rows_per_batch: Some(7),
+            ..SIZING
+        };
+        assert_eq!(forced.rows(&study), 7);
+    }
+
+    #[test]
+    fn analytic_models_keep_their_own_size() {
+        let study = Study::from_value(&serde_json::json!({
+            "name": "t", "model": {"kind": "ishigami"}, "samples": 8192,
+            "phase_sets": 1, "sampler": "sobol", "seed": 1
+        }))
+        .unwrap();
+        assert_eq!(SIZING.rows(&study), study.default_rows_per_batch());
+    }
+}
