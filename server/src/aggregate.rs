@@ -2,13 +2,13 @@
 //! results document and stores it, marking the study succeeded (or failed, if the outputs do
 //! not combine). Also the partial results of a running study.
 
-use crate::queue::{self, QueueError};
+use crate::queue::{self, AggregationFailure, QueueError, StoredResults};
 use crate::state::AppState;
 use crate::{time, views};
 use std::time::Duration;
 use uuid::Uuid;
 use vbi_shared::batch::BatchOutput;
-use vbi_shared::study::{AggregationError, ResultsDocument, SalibExport};
+use vbi_shared::study::{AggregationError, ResultsDocument};
 use vbi_shared::validation::ValidationErrors;
 
 /// Aggregates complete studies as they are reported, and every few seconds in case a
@@ -31,23 +31,20 @@ pub(crate) async fn run(state: AppState) {
 }
 
 async fn finish(state: &AppState, id: Uuid) -> Result<(), QueueError> {
-    let source = state
+    let (definition, outputs) = state
         .store
         .readers
-        .read(move |c| views::results_source(c, id))
+        .read(move |c| views::design(c, id))
         .await?;
     let st = state.clone();
-    let outcome = tokio::task::spawn_blocking(move || -> Result<String, String> {
+    let outcome = tokio::task::spawn_blocking(move || {
         let study = st
-            .study(id, &source.definition)
-            .map_err(|e| e.to_string())?;
-        let results = study
-            .aggregate_document(&source.outputs)
-            .map_err(|e| format!("aggregation failed: {e}"))?;
-        serde_json::to_string(&results).map_err(|e| e.to_string())
+            .study(id, &definition)
+            .map_err(AggregationFailure::Definition)?;
+        StoredResults::new(&study.aggregate_document(&outputs)?)
     })
     .await
-    .unwrap_or_else(|e| Err(format!("aggregation panicked: {e}")));
+    .unwrap_or_else(|e| Err(AggregationFailure::Panicked(e.to_string())));
     let ok = outcome.is_ok();
     state
         .store
@@ -55,6 +52,7 @@ async fn finish(state: &AppState, id: Uuid) -> Result<(), QueueError> {
         .write(move |c| queue::finish(c, id, outcome, time::now_ms()))
         .await?;
     state.studies.forget(id);
+    state.results.forget(id);
     tracing::info!(study = %id, succeeded = ok, "study finished");
     Ok(())
 }
@@ -75,23 +73,11 @@ pub(crate) enum ResultsError {
 pub(crate) fn partial(
     state: &AppState,
     id: Uuid,
-    source: &views::ResultsSource,
-) -> Result<ResultsDocument, ResultsError> {
-    let study = state
-        .study(id, &source.definition)
-        .map_err(ResultsError::Definition)?;
-    Ok(study.aggregate_document(&source.outputs)?)
-}
-
-/// The design's inputs and outputs in SALib's layout, over the complete phase sets.
-pub(crate) fn export(
-    state: &AppState,
-    id: Uuid,
     definition: &str,
     outputs: &[BatchOutput],
-) -> Result<SalibExport, ResultsError> {
+) -> Result<ResultsDocument, ResultsError> {
     let study = state
         .study(id, definition)
         .map_err(ResultsError::Definition)?;
-    Ok(study.salib_export(outputs)?)
+    Ok(study.aggregate_document(outputs)?)
 }

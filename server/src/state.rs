@@ -7,6 +7,7 @@ use crate::guard::Guard;
 use crate::limits::{Gates, Limits};
 use crate::metrics::Metrics;
 use crate::queue::Leasing;
+use crate::results_cache::ResultsCache;
 use crate::store::Store;
 use crate::verify::Verification;
 use std::net::SocketAddr;
@@ -22,6 +23,9 @@ use vbi_shared::validation::ValidationErrors;
 /// Parsed studies kept per process (the least recently used is parsed again when needed).
 const CACHED_STUDIES: usize = 256;
 
+/// Running studies whose partial results are kept (one document per study).
+const CACHED_RESULTS: usize = 32;
+
 /// Everything a request handler or background task needs; cheap to clone.
 #[derive(Clone)]
 pub(crate) struct AppState {
@@ -32,7 +36,7 @@ pub(crate) struct AppState {
     /// Client, worker and read tokens.
     pub(crate) tokens: Arc<Tokens>,
     /// Base rows per batch, when the operator fixed it.
-    pub(crate) rows_per_batch: Option<u32>,
+    pub(crate) sizing: crate::sizing::BatchSizing,
     /// Body limit of client requests (bytes).
     pub(crate) max_body_bytes: usize,
     /// Body limit of worker results (bytes).
@@ -47,6 +51,8 @@ pub(crate) struct AppState {
     pub(crate) gates: Arc<Gates>,
     /// Parsed studies, by id, so a definition is validated once per process.
     pub(crate) studies: Arc<StudyCache>,
+    /// Partial results of running studies, per study version.
+    pub(crate) results: Arc<ResultsCache>,
     /// What background tasks wait for.
     pub(crate) events: Arc<Events>,
     /// Counters for `/metrics`.
@@ -77,7 +83,11 @@ impl AppState {
                 max_attempts: config.max_attempts,
             },
             tokens: Arc::new(tokens),
-            rows_per_batch: config.rows_per_batch,
+            sizing: crate::sizing::BatchSizing {
+                batch_seconds: config.batch_seconds,
+                work_unit_ns: config.work_unit_nanoseconds,
+                rows_per_batch: config.rows_per_batch,
+            },
             max_body_bytes: config.max_body_bytes,
             max_result_bytes: config.max_result_bytes,
             limits: config.limits,
@@ -89,6 +99,7 @@ impl AppState {
             verification: config.verification,
             gates: Arc::new(Gates::new(&config.limits, &config.verification)),
             studies: Arc::new(StudyCache::new(CACHED_STUDIES)),
+            results: Arc::new(ResultsCache::new(CACHED_RESULTS)),
             events: Arc::default(),
             metrics: Arc::default(),
         })

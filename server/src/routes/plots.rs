@@ -19,7 +19,7 @@ async fn sweep_results(state: &AppState, id: Uuid) -> Result<SweepResults, ApiEr
     let source = state
         .store
         .readers
-        .read(move |c| views::results_source(c, id))
+        .read(move |c| views::results_head(c, id))
         .await?;
     let Some(text) = source.results else {
         return Err(ApiError::new(

@@ -15,6 +15,7 @@ use axum::http::{header, HeaderMap, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 use serde::Deserialize;
+use std::sync::Arc;
 use uuid::Uuid;
 use vbi_shared::api::{Problem, StudyList, StudyState, StudyStatus};
 use vbi_shared::study::Study;
@@ -59,13 +60,12 @@ async fn accept(
     let text = std::str::from_utf8(&bytes)
         .map_err(|e| ApiError::malformed(format!("the body is not UTF-8: {e}")))?
         .to_string();
-    let rows_per_batch = state.rows_per_batch;
+    let sizing = state.sizing;
     let max_work = state.limits.max_study_work;
     // Validation and planning are CPU work: keep them off the async threads.
-    let prepared =
-        tokio::task::spawn_blocking(move || prepare(&text, key, rows_per_batch, max_work))
-            .await
-            .map_err(ApiError::internal)?;
+    let prepared = tokio::task::spawn_blocking(move || prepare(&text, key, sizing, max_work))
+        .await
+        .map_err(ApiError::internal)?;
     let (new, study) = prepared?;
     let now = now_ms();
     let most = i64::from(state.limits.max_pending_studies);
@@ -75,15 +75,16 @@ async fn accept(
         .write(move |c| {
             let replay = match &new.idempotency_key {
                 Some(key) => c
-                    .prepare_cached("SELECT EXISTS (SELECT 1 FROM studies WHERE idempotency_key = ?1)")?
+                    .prepare_cached(
+                        "SELECT EXISTS (SELECT 1 FROM studies WHERE idempotency_key = ?1)",
+                    )?
                     .query_row([key], |r| r.get(0))?,
                 None => false,
             };
+            let [a, b, d] = StudyState::UNFINISHED.map(StudyState::as_str);
             let open: i64 = c
-                .prepare_cached(
-                    "SELECT COUNT(*) FROM studies WHERE state IN ('pending', 'running', 'cancelling')",
-                )?
-                .query_row([], |r| r.get(0))?;
+                .prepare_cached("SELECT COUNT(*) FROM studies WHERE state IN (?1, ?2, ?3)")?
+                .query_row([a, b, d], |r| r.get(0))?;
             if open >= most && !replay {
                 return Ok(Err(open));
             }
@@ -138,7 +139,7 @@ fn too_many_studies(open: i64, most: i64) -> Response {
 fn prepare(
     text: &str,
     idempotency_key: Option<String>,
-    rows_per_batch: Option<u32>,
+    sizing: crate::sizing::BatchSizing,
     max_work: f64,
 ) -> Result<(NewStudy, Study), ApiError> {
     // Malformed JSON is a 400; valid JSON with a duplicate key or a bad field is a 422.
@@ -163,7 +164,7 @@ fn prepare(
             ),
         ));
     }
-    let rows = rows_per_batch.unwrap_or_else(|| study.default_rows_per_batch());
+    let rows = sizing.rows(&study);
     let batches = study.plan(rows);
     let new = NewStudy {
         id: Uuid::now_v7(),
@@ -295,24 +296,42 @@ pub async fn results(
     Path(id): Path<String>,
 ) -> Result<Response, ApiError> {
     let id: Uuid = path_id(&id, "study")?;
-    let source = state
+    let head = state
         .store
         .readers
-        .read(move |c| views::results_source(c, id))
+        .read(move |c| views::results_head(c, id))
         .await?;
-    let text = match source.results {
-        Some(text) => text,
-        None => {
+    if let Some(text) = head.results {
+        return Ok(([(header::CONTENT_TYPE, "application/json")], text).into_response());
+    }
+    // Partial results: computed once per version of the done batches, off the async threads;
+    // concurrent readers of one version wait for the same computation (docs/service.md §3.5).
+    let slot = state.results.slot(id, head.version);
+    let text = slot
+        .get_or_try_init(|| async {
+            let outputs = state
+                .store
+                .readers
+                .read(move |c| views::outputs(c, id))
+                .await?;
             let st = state.clone();
+            let definition = head.definition;
             tokio::task::spawn_blocking(move || {
-                let partial = aggregate::partial(&st, id, &source)?;
-                serde_json::to_string(&partial).map_err(ApiError::internal)
+                st.metrics.inc(&st.metrics.partial_aggregations);
+                let partial = aggregate::partial(&st, id, &definition, &outputs)?;
+                serde_json::to_string(&partial)
+                    .map(Arc::new)
+                    .map_err(ApiError::internal)
             })
             .await
-            .map_err(ApiError::internal)??
-        }
-    };
-    Ok(([(header::CONTENT_TYPE, "application/json")], text).into_response())
+            .map_err(ApiError::internal)?
+        })
+        .await?;
+    Ok((
+        [(header::CONTENT_TYPE, "application/json")],
+        text.as_str().to_owned(),
+    )
+        .into_response())
 }
 
 /// Cancels a study: queued batches at once, leased ones on their next heartbeat.
@@ -359,6 +378,7 @@ pub async fn delete(
         .write(move |c| queue::delete(c, id))
         .await?;
     state.studies.forget(id);
+    state.results.forget(id);
     Ok(StatusCode::NO_CONTENT)
 }
 
@@ -373,17 +393,15 @@ pub async fn export(
     Path(id): Path<String>,
 ) -> Result<Response, ApiError> {
     let id: Uuid = path_id(&id, "study")?;
-    let (definition, outputs) = state
+    let definition = state
         .store
         .readers
-        .read(move |c| views::design(c, id))
+        .read(move |c| views::definition(c, id))
         .await?;
-    let st = state.clone();
-    let text = tokio::task::spawn_blocking(move || {
-        let export = aggregate::export(&st, id, &definition, &outputs)?;
-        serde_json::to_string(&export).map_err(ApiError::internal)
-    })
-    .await
-    .map_err(ApiError::internal)??;
-    Ok(([(header::CONTENT_TYPE, "application/json")], text).into_response())
+    let study = state
+        .study(id, &definition)
+        .map_err(aggregate::ResultsError::Definition)?;
+    // Streamed one phase set at a time (docs/service.md §2).
+    let body = crate::export::body(state.clone(), id, study)?;
+    Ok(([(header::CONTENT_TYPE, "application/json")], body).into_response())
 }

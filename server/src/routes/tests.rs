@@ -4,6 +4,7 @@
 mod guard;
 mod limits;
 mod ops;
+mod results;
 mod simulations;
 mod verify;
 
@@ -129,6 +130,13 @@ impl TestApp {
         let mut all = vec![("content-type", "application/json")];
         all.extend_from_slice(headers);
         self.send(Self::request(Method::POST, path, &all, body.to_string()))
+            .await
+    }
+
+    /// `POST path` about a batch of `lease` (a lease answer): with its `Lease-Secret`.
+    pub async fn post_held(&self, path: &str, body: &str, lease: &Value) -> Answer {
+        let secret = lease["secret"].as_str().expect("the lease has a secret");
+        self.post_with(path, body, &[("lease-secret", secret)])
             .await
     }
 
