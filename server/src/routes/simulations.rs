@@ -103,8 +103,8 @@ impl Drop for CancelOnDrop {
 }
 
 /// Parses, validates, bounds and runs the scenario in `bytes`; stops early once `cancel` is
-/// raised.
-fn run(
+/// raised, even in the middle of the crossing.
+pub(super) fn run(
     bytes: &[u8],
     history: bool,
     max_work: f64,
@@ -135,22 +135,29 @@ fn run(
         }
         return Err(ApiError::invalid("scenario", errors));
     }
-    if cancel.load(Ordering::Relaxed) {
-        return Err(ApiError::new(
+    let gone = || {
+        ApiError::new(
             StatusCode::SERVICE_UNAVAILABLE,
             "cancelled",
             "Cancelled",
             "the client went away",
-        ));
+        )
+    };
+    if cancel.load(Ordering::Relaxed) {
+        return Err(gone());
     }
-    let refused = |e: SimulationError| {
-        let field = e.field().unwrap_or_default();
-        ApiError::invalid("scenario", ValidationErrors::single(field, e.to_string()))
+    let refused = |e: SimulationError| match e {
+        // The crossing stopped because the client left: nobody reads this answer.
+        SimulationError::Cancelled => gone(),
+        e => {
+            let field = e.field().unwrap_or_default();
+            ApiError::invalid("scenario", ValidationErrors::single(field, e.to_string()))
+        }
     };
     let simulator = Simulator::new(&scenario).map_err(refused)?;
     if !history {
         let summary = simulator
-            .simulate(speed, RoadInput::Scenario)
+            .simulate_cancellable(speed, RoadInput::Scenario, cancel)
             .map_err(refused)?;
         return serde_json::to_value(summary).map_err(ApiError::internal);
     }
@@ -165,7 +172,7 @@ fn run(
         ));
     }
     let (summary, history) = simulator
-        .simulate_with_history(speed, RoadInput::Scenario)
+        .simulate_with_history_cancellable(speed, RoadInput::Scenario, cancel)
         .map_err(refused)?;
     let mut answer = serde_json::to_value(summary).map_err(ApiError::internal)?;
     answer["history"] = serde_json::to_value(history).map_err(ApiError::internal)?;

@@ -152,12 +152,18 @@ fn prepare(
         return Err(ApiError::invalid(
             "study definition",
             ValidationErrors::single(
-                "samples",
+                // The field that sets the number of runs, by the study's kind.
+                if study.speed_sweep().is_some() {
+                    "model.speed.count"
+                } else {
+                    "samples"
+                },
                 format!(
                     "the study takes {} runs x {:.3e} work units per run = {work:.3e}, over the \
                      server's limit of {max_work:.3e} (--max-study-work: runs x time steps x \
-                     modes x road harmonics): lower samples or phase_sets, bridge.modes or \
-                     road.frequencies, or split it into several studies",
+                     modes x road harmonics): lower samples or phase_sets (a speed sweep: \
+                     model.speed.count, model.bridge_frequency.count or model.realisations), \
+                     bridge.modes or road.frequencies, or split it into several studies",
                     study.total_runs(),
                     study.work_per_run() as f64
                 ),

@@ -38,8 +38,9 @@ fn moving_force(speed_count: u32) -> Value {
         "model": {
             "kind": "speed_sweep",
             "scenario": {
+                // The plain 5-mode sum, as the 5-mode closed form it is compared with.
                 "bridge": {"span": 20.0, "mass_per_length": 12000.0, "damping_ratio": 0.02,
-                           "modes": 5},
+                           "modes": 5, "static_correction": false},
                 "vehicle": {"kind": "moving_forces", "axles": [{"load": 1.0e5, "offset": 0.0}]},
                 "approach": 0.0
             },

@@ -102,3 +102,35 @@ async fn unfinished_studies_are_bounded_but_replays_are_answered() {
     assert_eq!(replay.status, StatusCode::CREATED);
     assert_eq!(replay.json()["id"], first.json()["id"]);
 }
+
+#[test]
+fn a_crossing_stops_when_its_client_goes_away_mid_run() {
+    // 90 modes on a smooth road at 10 m/s: about 1.7 million steps, seconds of CPU. The flag is
+    // raised 100 ms in, as dropping the request raises it; the crossing checks it every 1024
+    // steps and ends with the "client went away" problem instead of a summary.
+    let mut long = scenario();
+    long["bridge"]["modes"] = json!(90);
+    long["road"] = Value::Null;
+    long["speed"] = json!(10.0);
+    let bytes = long.to_string().into_bytes();
+    let cancel = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let raise = {
+        let cancel = cancel.clone();
+        std::thread::spawn(move || {
+            std::thread::sleep(std::time::Duration::from_millis(100));
+            cancel.store(true, std::sync::atomic::Ordering::Relaxed);
+        })
+    };
+    let answer = crate::routes::simulations::run(&bytes, false, 1e12, &cancel);
+    raise.join().unwrap();
+    let e = answer.expect_err("a cancelled crossing gives no summary");
+    assert_eq!(e.status(), StatusCode::SERVICE_UNAVAILABLE, "{e:?}");
+    // The same scenario uncancelled runs to its end.
+    let short = {
+        let mut s = long.clone();
+        s["bridge"]["modes"] = json!(5);
+        s.to_string().into_bytes()
+    };
+    let flag = std::sync::atomic::AtomicBool::new(false);
+    assert!(crate::routes::simulations::run(&short, false, 1e12, &flag).is_ok());
+}
