@@ -31,6 +31,30 @@ fn two_workers_reproduce_the_local_study_bit_for_bit() {
 }
 
 #[test]
+fn a_speed_sweep_through_external_workers_is_the_local_sweep_with_its_plots() {
+    // 17 speeds x 3 bridges in batches of 5 points over two worker processes.
+    let server = Server::start(&["--rows-per-batch", "5"]);
+    let definition = serde_json::json!({"name": "sweep over workers", "model": {
+        "kind": "speed_sweep",
+        "scenario": {"bridge": {"span": 20.0, "modes": 3},
+                     "vehicle": {"kind": "moving_forces", "axles": [{"load": 1e5, "offset": 0}]},
+                     "approach": 0.0},
+        "speed": {"min": 8.0, "max": 24.0, "count": 17},
+        "bridge_frequency": {"min_hz": 2.0, "max_hz": 3.0, "count": 3}},
+        "outputs": ["dif_displacement", "normalized_acceleration"]});
+    let id = server.submit(&definition);
+    let _a = Worker::start(&server.url, &["--threads", "1", "--name", "a"]);
+    let _b = Worker::start(&server.url, &["--threads", "2", "--name", "b"]);
+    let status = server.wait_finished(&id, Duration::from_secs(120));
+    assert_eq!(status["state"], "succeeded", "{status}");
+    assert_eq!(server.results(&id), reference_results(&definition));
+    let plots = server.get(&format!("/v1/studies/{id}/plots")).json();
+    assert_eq!(plots["plots"].as_array().map(Vec::len), Some(2), "{plots}");
+    let svg = server.get(&format!("/v1/studies/{id}/plots/dif_displacement.svg"));
+    assert!(svg.body.starts_with("<svg"), "{}", svg.body);
+}
+
+#[test]
 fn embedded_workers_run_a_study_with_one_command() {
     let server = Server::start(&["--local-workers", "2", "--rows-per-batch", "16"]);
     let definition = serde_json::json!({

@@ -20,7 +20,7 @@ use vbi_shared::sweep::results::SweepResults;
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Study definition (JSON; see examples/ishigami.json, examples/paper-table-iv.json,
-    /// examples/paper-speed-sweep.json).
+    /// examples/paper-fig5.json).
     pub file: PathBuf,
     /// Worker threads (default: the available cores).
     #[arg(long)]
@@ -236,7 +236,7 @@ mod tests {
         };
         let one = text(1, 1);
         assert_eq!(one, text(3, 2));
-        assert_eq!(one, text(7, 2));
+        assert_eq!(one, text(7, 3));
     }
 
     #[test]
