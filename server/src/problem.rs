@@ -116,9 +116,8 @@ impl ApiError {
     }
 }
 
-#[cfg(test)]
 impl ApiError {
-    /// The HTTP status of this error (for unit tests of the modules that build errors).
+    /// The HTTP status of this error (for the metrics of routes, and unit tests).
     pub(crate) fn status(&self) -> StatusCode {
         self.status
     }

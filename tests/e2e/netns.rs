@@ -279,14 +279,20 @@ fn a_cut_link_and_a_lossy_link_still_give_the_local_results() {
 
     // Back on the network, worker 1 hands in its result for the expired attempt: refused.
     net.link("w1", "up");
-    wait_for(
-        "worker 1's late result reaches the server",
-        Duration::from_secs(45),
-        || api.metric("vbi_results_refused_total") >= 1.0,
-    );
-    let w1_log = std::fs::read_to_string(dir.path().join("w1.log")).unwrap_or_default();
+    let w1_log = || std::fs::read_to_string(dir.path().join("w1.log")).unwrap_or_default();
+    let back = Instant::now();
+    while api.metric("vbi_results_refused_total") < 1.0 {
+        assert!(
+            back.elapsed() < Duration::from_secs(45),
+            "worker 1's late result did not reach the server within 45 s; its log:\n{}",
+            w1_log()
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let w1_log = w1_log();
     assert!(
-        w1_log.contains("not handed back") && w1_log.contains("not leased"),
+        // Refused by the lease secret (the batch was leased again), before its body was read.
+        w1_log.contains("not handed back") && w1_log.contains("Lease-Secret"),
         "worker 1's log:\n{w1_log}"
     );
 

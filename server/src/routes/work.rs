@@ -178,7 +178,18 @@ pub async fn result(
     request: Request,
 ) -> Result<Json<ResultAck>, ApiError> {
     let id: i64 = path_id(&id, "batch")?;
-    let secret = holder(&state, id, request.headers()).await?;
+    let secret = match holder(&state, id, request.headers()).await {
+        Ok(secret) => secret,
+        Err(e) => {
+            // A late or foreign hand-in refused before its body is read is a refused result
+            // all the same.
+            if e.status() == axum::http::StatusCode::CONFLICT {
+                state.metrics.inc(&state.metrics.results_refused);
+                tracing::warn!(batch = id, "result refused: not the lease's secret");
+            }
+            return Err(e);
+        }
+    };
     let bytes = body_after_check(&state, request, state.max_result_bytes).await?;
     let submission: ResultSubmission = serde_json::from_slice(&bytes).or_else(|_| {
         // The slow path, only to name the bad field.
