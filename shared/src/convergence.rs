@@ -138,23 +138,16 @@ struct Setting {
     harmonics: Option<usize>,
 }
 
-/// Reads the settings of a scenario document at `scenario` (the document or a study's
-/// `model.scenario`), with the time step its simulator uses.
-fn settings_of(scenario: &Value, time_step: f64, harmonic_road: bool) -> Setting {
-    let modes = scenario
-        .pointer("/bridge/modes")
-        .and_then(Value::as_u64)
-        .map_or(crate::scenario::bounds::MODES.default, |m| m as usize);
-    let harmonics = harmonic_road.then(|| {
-        scenario
-            .pointer("/road/frequencies")
-            .and_then(Value::as_u64)
-            .map_or(crate::scenario::bounds::FREQUENCIES.default, |n| n as usize)
-    });
+/// The settings a refinement changes, read off the parsed scenario (its defaults resolved),
+/// with the time step its simulator uses (s).
+fn settings_of(scenario: &crate::scenario::Scenario, time_step: f64) -> Setting {
     Setting {
-        modes,
+        modes: scenario.bridge().modes(),
         time_step,
-        harmonics,
+        harmonics: match scenario.road() {
+            RoadSpec::Random(r) => Some(r.frequencies()),
+            _ => None,
+        },
     }
 }
 
@@ -347,7 +340,7 @@ pub fn check_scenario(
         RoadSpec::Random(r) => Some(r.clone()),
         _ => None,
     };
-    let setting = settings_of(document, base.time_step(), random.is_some());
+    let setting = settings_of(scenario.scenario(), base.time_step());
     let mut runs = 0u64;
     let mut run = |sim: &Simulator, input: RoadInput<'_>| {
         runs += 1;
@@ -452,9 +445,8 @@ pub fn check_study(
         .pointer("/model/speed/max")
         .and_then(Value::as_f64)
         .unwrap_or(f64::NAN);
-    let random = matches!(parsed.scenario().road(), RoadSpec::Random(_));
     let time_step = time_step_of(parsed.scenario(), design_speed);
-    let setting = settings_of(scenario, time_step, random);
+    let setting = settings_of(parsed.scenario(), time_step);
     let mut changes = Vec::new();
     for r in [
         Refinement::Modes,
