@@ -4,10 +4,11 @@
 
 use crate::queue::{self, AggregationFailure, QueueError, StoredResults};
 use crate::state::AppState;
-use crate::{time, views};
+use crate::{checks, time, views};
 use std::time::Duration;
 use uuid::Uuid;
 use vbi_shared::batch::BatchOutput;
+use vbi_shared::convergence::PublishedResults;
 use vbi_shared::study::{AggregationError, ResultsDocument};
 use vbi_shared::validation::ValidationErrors;
 
@@ -31,17 +32,24 @@ pub(crate) async fn run(state: AppState) {
 }
 
 async fn finish(state: &AppState, id: Uuid) -> Result<(), QueueError> {
-    let (definition, outputs) = state
+    let ((definition, outputs), stored) = state
         .store
         .readers
-        .read(move |c| views::design(c, id))
+        .read(move |c| Ok::<_, QueueError>((views::design(c, id)?, checks::stored(c, id)?)))
         .await?;
     let st = state.clone();
     let outcome = tokio::task::spawn_blocking(move || {
         let study = st
             .study(id, &definition)
             .map_err(AggregationFailure::Definition)?;
-        StoredResults::new(&study.aggregate_document(&outputs)?)
+        let results = study.aggregate_document(&outputs)?;
+        // The checker normally ran long before; if not (a study that finished within seconds
+        // of a restart), check here: the check is deterministic, so the report is the same.
+        let convergence = stored.unwrap_or_else(|| checks::check(&definition));
+        StoredResults::new(&PublishedResults {
+            results: &results,
+            convergence: &convergence,
+        })
     })
     .await
     .unwrap_or_else(|e| Err(AggregationFailure::Panicked(e.to_string())));

@@ -1,12 +1,13 @@
 //! The composition root: builds the state from the configuration, binds the listener, and runs
-//! the HTTP server with its background tasks (reaper, aggregator, embedded workers) until
+//! the HTTP server with its background tasks (reaper, aggregator, convergence checker, embedded
+//! workers) until
 //! shutdown, joining every one of them before it returns.
 
 use crate::config::Config;
 use crate::queue::QueueError;
 use crate::state::AppState;
 use crate::store::{Store, StoreError};
-use crate::{aggregate, local_workers, queue, routes, time};
+use crate::{aggregate, checks, local_workers, queue, routes, time};
 use std::future::Future;
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -74,6 +75,7 @@ impl Application {
         } = self;
         let reaper = tokio::spawn(reaper(state.clone()));
         let aggregator = tokio::spawn(aggregate::run(state.clone()));
+        let checker = tokio::spawn(checks::run(state.clone()));
         let local = local_workers::start(state.clone(), local_workers);
         tracing::info!(%address, database = %database.display(), local_workers,
                        "vbi-server listening");
@@ -96,6 +98,7 @@ impl Application {
         tokio::task::spawn_blocking(move || local.join()).await?;
         reaper.await?;
         aggregator.await?;
+        checker.await?;
         state.store.writer.checkpoint().await?;
         served?;
         Ok(())

@@ -8,13 +8,14 @@
 //! - `queue`: every state change of studies and batches (claims, fenced leases, results).
 //! - `views`: the read side (status, progress, outputs).
 //! - `routes`: the HTTP API; `problem`: its errors; `auth`: its tokens.
-//! - `aggregate`, `local_workers`, `metrics`: background work and observability.
+//! - `aggregate`, `checks`, `local_workers`, `metrics`: background work and observability.
 //! - `state`: what handlers and background tasks share; `app`: wires it all together.
 
 mod aggregate;
 mod app;
 mod auth;
 pub mod backup;
+mod checks;
 pub mod config;
 mod export;
 mod guard;

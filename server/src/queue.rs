@@ -12,7 +12,8 @@ use rusqlite::{params, Connection, OptionalExtension};
 use uuid::Uuid;
 use vbi_shared::api::{LeaseSecret, StudyState};
 use vbi_shared::batch::{BatchOutput, BatchSpec};
-use vbi_shared::study::{AggregationError, ResultsDocument};
+use vbi_shared::convergence::PublishedResults;
+use vbi_shared::study::AggregationError;
 use vbi_shared::validation::ValidationErrors;
 
 /// Where a batch is in its life cycle; stored as its name in `batches.state` (the names the
@@ -115,8 +116,9 @@ impl From<rusqlite::Error> for QueueError {
 pub struct StoredResults(String);
 
 impl StoredResults {
-    /// Serialises the results of a study (sensitivity indices or a speed sweep).
-    pub fn new(results: &ResultsDocument) -> Result<StoredResults, AggregationFailure> {
+    /// Serialises the results of a study (sensitivity indices or a speed sweep, with their
+    /// convergence check).
+    pub fn new(results: &PublishedResults) -> Result<StoredResults, AggregationFailure> {
         serde_json::to_string(results)
             .map(StoredResults)
             .map_err(AggregationFailure::Serialise)

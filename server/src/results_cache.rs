@@ -3,7 +3,7 @@
 //!
 //! A study's version is the number of its done batches and the latest time one was committed:
 //! a new result changes it, and so does a re-queue followed by a new commit (the count may come
-//! back, the time does not). One slot per study, the least recently used dropped beyond the
+//! back, the time does not), and so does the convergence check arriving. One slot per study, the least recently used dropped beyond the
 //! capacity; concurrent readers of the same version share one computation.
 
 use std::collections::VecDeque;
@@ -18,6 +18,8 @@ pub(crate) struct Version {
     pub(crate) done: i64,
     /// When the last of them was committed (Unix ms; 0 when none is).
     pub(crate) last_commit: i64,
+    /// Whether the study's convergence check has run (the document carries it).
+    pub(crate) checked: bool,
 }
 
 /// The partial results document of one version of a study, computed at most once.
@@ -73,7 +75,11 @@ mod tests {
     use super::*;
 
     fn v(done: i64, last_commit: i64) -> Version {
-        Version { done, last_commit }
+        Version {
+            done,
+            last_commit,
+            checked: false,
+        }
     }
 
     #[test]
@@ -89,6 +95,16 @@ mod tests {
         // A new batch, or the same count after a re-queue and a later commit: recomputed.
         assert!(cache.slot(a, v(2, 11)).get().is_none());
         assert!(cache.slot(a, v(2, 12)).get().is_none());
+        // The convergence check arriving: recomputed too.
+        cache
+            .slot(a, v(2, 12))
+            .set(Arc::new("unchecked".into()))
+            .unwrap();
+        let checked = Version {
+            checked: true,
+            ..v(2, 12)
+        };
+        assert!(cache.slot(a, checked).get().is_none());
         // Bounded: a third study evicts the least recently used.
         cache.slot(a, v(2, 12)).set(Arc::new("two".into())).unwrap();
         cache.slot(b, v(1, 1));

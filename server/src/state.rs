@@ -1,5 +1,5 @@
 //! The state every request handler and background task shares, and the server's events: work
-//! may be available, a study may be complete, shutdown has begun.
+//! may be available, a study may be complete or want its convergence check, shutdown has begun.
 
 use crate::auth::Tokens;
 use crate::config::Config;
@@ -122,6 +122,8 @@ pub(crate) struct Events {
     work_bell: Condvar,
     /// Rung when a study may be complete.
     complete: Notify,
+    /// Rung when a study was accepted and waits for its convergence check.
+    check: Notify,
     /// Cancelled once shutdown begins.
     shutdown: CancellationToken,
 }
@@ -152,6 +154,19 @@ impl Events {
         tokio::select! {
             _ = self.shutdown.cancelled() => false,
             _ = tokio::time::timeout(timeout, self.complete.notified()) => true,
+        }
+    }
+
+    /// A study was accepted: wakes the convergence checker.
+    pub(crate) fn check_wanted(&self) {
+        self.check.notify_one();
+    }
+
+    /// Waits until a study may want its check, or `timeout`; `false` once shutdown has begun.
+    pub(crate) async fn wait_for_check(&self, timeout: Duration) -> bool {
+        tokio::select! {
+            _ = self.shutdown.cancelled() => false,
+            _ = tokio::time::timeout(timeout, self.check.notified()) => true,
         }
     }
 

@@ -10,12 +10,13 @@ use vbi_shared::api::{
     BatchCounts, Progress, StudyList, StudyState, StudyStatus, WorkerList, WorkerStatus,
 };
 use vbi_shared::batch::{BatchOutput, BatchSpec};
+use vbi_shared::convergence::StudyConvergence;
 
 /// The window over which rates are measured (ms).
 const RATE_WINDOW_MS: i64 = 60_000;
 
 const STUDY_COLUMNS: &str = "id, name, state, error, definition, runs_per_row, runs_total, \
-                             created_at, started_at, finished_at";
+                             created_at, started_at, finished_at, convergence";
 
 /// One study's status.
 pub fn study(conn: &Connection, id: Uuid, now: i64) -> Result<StudyStatus, QueueError> {
@@ -92,6 +93,7 @@ fn study_row(r: &Row<'_>) -> Result<Partial, QueueError> {
     let created_at: i64 = r.get(7)?;
     let started_at: Option<i64> = r.get(8)?;
     let finished_at: Option<i64> = r.get(9)?;
+    let convergence: Option<String> = r.get(10)?;
     Ok(Partial {
         status: StudyStatus {
             id: parse_id(&id)?,
@@ -110,6 +112,10 @@ fn study_row(r: &Row<'_>) -> Result<Partial, QueueError> {
             started_at: started_at.map(rfc3339),
             finished_at: finished_at.map(rfc3339),
             error: r.get(3)?,
+            convergence: match convergence {
+                Some(text) => crate::checks::parse(&text)?,
+                None => StudyConvergence::Pending,
+            },
             definition: serde_json::from_str(&definition).unwrap_or(serde_json::Value::Null),
         },
         runs_per_row: r.get(5)?,
@@ -192,6 +198,8 @@ pub struct ResultsHead {
     pub definition: String,
     /// The stored final results (JSON text), once succeeded.
     pub results: Option<String>,
+    /// The stored convergence check (JSON text), once it has run.
+    pub convergence: Option<String>,
     /// The done batches' count and latest commit.
     pub version: crate::results_cache::Version,
 }
@@ -199,7 +207,7 @@ pub struct ResultsHead {
 /// Reads a study's [`ResultsHead`] (404 for no such study).
 pub fn results_head(conn: &Connection, id: Uuid) -> Result<ResultsHead, QueueError> {
     conn.prepare_cached(
-        "SELECT s.definition, s.results,
+        "SELECT s.definition, s.results, s.convergence,
                 (SELECT COUNT(*) FROM batches b WHERE b.study_id = s.id AND b.state = ?2),
                 (SELECT COALESCE(MAX(b.finished_at), 0) FROM batches b
                  WHERE b.study_id = s.id AND b.state = ?2)
@@ -209,9 +217,11 @@ pub fn results_head(conn: &Connection, id: Uuid) -> Result<ResultsHead, QueueErr
         Ok(ResultsHead {
             definition: r.get(0)?,
             results: r.get(1)?,
+            convergence: r.get(2)?,
             version: crate::results_cache::Version {
-                done: r.get(2)?,
-                last_commit: r.get(3)?,
+                done: r.get(3)?,
+                last_commit: r.get(4)?,
+                checked: r.get::<_, Option<String>>(2)?.is_some(),
             },
         })
     })

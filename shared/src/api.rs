@@ -5,6 +5,7 @@
 //! [`crate::study`] (a definition as submitted JSON, results as `StudyResults`).
 
 use crate::batch::{BatchOutput, BatchSpec};
+use crate::convergence::StudyConvergence;
 use crate::validation::FieldError;
 use serde::{Deserialize, Serialize};
 use uuid::Uuid;
@@ -132,6 +133,10 @@ pub struct StudyStatus {
     pub finished_at: Option<String>,
     /// Why it failed, for a person.
     pub error: Option<String>,
+    /// Whether its outputs converged: the check of its pilot runs, `pending` until the server
+    /// has run it (docs/physics.md §8).
+    #[serde(default)]
+    pub convergence: StudyConvergence,
     /// The definition as submitted; left out of list pages unless `view=full` is asked.
     #[cfg_attr(feature = "openapi", schema(value_type = Option<Object>))]
     #[serde(default, skip_serializing_if = "serde_json::Value::is_null")]

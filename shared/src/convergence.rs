@@ -12,10 +12,11 @@
 use crate::batch::BatchSpec;
 use crate::physics::road::seeded_variates;
 use crate::physics::{time_step_of, RoadInput, RunSummary, SimulationError, Simulator};
-use crate::scenario::{RoadSpec, SimulationScenario, StudyScenario};
+use crate::scenario::{RoadSpec, ScenarioDocument, SimulationScenario, StudyScenario};
+use crate::study::ResultsDocument;
 use crate::study::{EvaluationError, Study};
 use crate::validation::ValidationErrors;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use serde_json::Value;
 use std::ops::ControlFlow;
 
@@ -47,8 +48,9 @@ impl Default for CheckSettings {
 }
 
 /// A refinement of the discretisation.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub enum Refinement {
     /// Twice the bridge modes (`bridge.modes`), capped at the scenario's bound.
     Modes,
@@ -59,7 +61,8 @@ pub enum Refinement {
 }
 
 /// How one output moved under one refinement.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct Change {
     /// The output's name (`dif_strain`).
     pub output: String,
@@ -80,7 +83,8 @@ pub struct Change {
 }
 
 /// A flagged change, in words.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct Warning {
     /// The output's name.
     pub output: String,
@@ -93,7 +97,8 @@ pub struct Warning {
 }
 
 /// The outcome of a check.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct ConvergenceReport {
     /// The threshold applied (-).
     pub threshold: f64,
@@ -405,18 +410,20 @@ pub fn check_scenario(
 }
 
 /// Checks a study document on its pilot runs: the first `pilot_rows` base rows of phase set 0,
-/// every run of each row, with the study's own design; refined studies run the same batch, so
+/// every run of each row, with the study's own design (the first grid points of a sweep); refined studies run the same batch, so
 /// the modes and time-step checks compare the very same runs.
 pub fn check_study(
     document: &Value,
     settings: CheckSettings,
 ) -> Result<ConvergenceReport, CheckError> {
     let study = Study::from_value(document)?;
-    let pilot = BatchSpec {
-        phase_set: 0,
-        row_start: 0,
-        row_end: settings.pilot_rows.clamp(1, study.definition().samples),
-    };
+    // The study's first batch of `pilot_rows` rows: the first base rows of phase set 0, or the
+    // first grid points of a sweep.
+    let pilot: BatchSpec = study
+        .plan(settings.pilot_rows.max(1))
+        .into_iter()
+        .next()
+        .expect("a valid study has at least one batch");
     let outputs = study.output_names().to_vec();
     let mut runs = 0u64;
     let mut evaluate = |s: &Study| -> Result<Vec<f64>, CheckError> {
@@ -440,13 +447,30 @@ pub fn check_study(
         return Ok(ConvergenceReport::new(settings.threshold, runs, vec![], ""));
     };
     let path = "model.scenario";
-    let parsed = StudyScenario::from_value(scenario, path)?;
     let design_speed = document
         .pointer("/model/speed/max")
         .and_then(Value::as_f64)
         .unwrap_or(f64::NAN);
-    let time_step = time_step_of(parsed.scenario(), design_speed);
-    let setting = settings_of(parsed.scenario(), time_step);
+    let setting = match study.speed_sweep() {
+        // A sweep's pilot points lie on its first bridge, whose rigidity the sweep sets; a
+        // halved time step is then that bridge's own, halved.
+        Some(sweep) => {
+            let mut first = scenario.clone();
+            member(&mut first, "bridge").insert(
+                "flexural_rigidity".into(),
+                sweep.bridges()[0].flexural_rigidity.into(),
+            );
+            let parsed = ScenarioDocument::from_value(&first, path)?.scenario;
+            settings_of(&parsed, time_step_of(&parsed, design_speed))
+        }
+        None => {
+            let parsed = StudyScenario::from_value(scenario, path)?;
+            settings_of(
+                parsed.scenario(),
+                time_step_of(parsed.scenario(), design_speed),
+            )
+        }
+    };
     let mut changes = Vec::new();
     for r in [
         Refinement::Modes,
@@ -474,4 +498,46 @@ pub fn check_study(
         changes,
         path,
     ))
+}
+
+/// Whether a study's outputs converged, as its status and results report it (docs/physics.md
+/// §8): the check of its pilot runs, or why there is none (yet).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "status", rename_all = "snake_case")]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub enum StudyConvergence {
+    /// The check has not run yet (a running study on the server).
+    #[default]
+    Pending,
+    /// The check ran: its report.
+    Checked(ConvergenceReport),
+    /// The check could not run (e.g. a refined copy exceeds a bound): why, in words.
+    NotChecked {
+        /// Why the check could not run.
+        reason: String,
+    },
+}
+
+impl StudyConvergence {
+    /// Checks a study document with the default settings, as both `vbi-worker study` and the
+    /// server do, so the two publish the same report; a check that cannot run says why.
+    pub fn of_study(document: &Value) -> StudyConvergence {
+        match check_study(document, CheckSettings::default()) {
+            Ok(report) => StudyConvergence::Checked(report),
+            Err(e) => StudyConvergence::NotChecked {
+                reason: e.to_string(),
+            },
+        }
+    }
+}
+
+/// A study's results as they are published: the results document with its convergence check
+/// under the key `convergence`.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct PublishedResults<'a> {
+    /// The indices or the sweep.
+    #[serde(flatten)]
+    pub results: &'a ResultsDocument,
+    /// Whether the outputs converged.
+    pub convergence: &'a StudyConvergence,
 }

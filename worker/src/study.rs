@@ -1,5 +1,6 @@
 //! `vbi-worker study FILE [--threads N] [--plot DIR]`: runs a whole study (sensitivity or speed
-//! sweep) on this machine and prints its results JSON — the same document the server returns.
+//! sweep) on this machine and prints its results JSON — the same document the server returns,
+//! with the convergence check of its pilot runs (docs/physics.md §8).
 //! Batches are spread over threads; the results do not depend on how many.
 
 use anyhow::Context;
@@ -11,10 +12,12 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 use vbi_shared::batch::BatchOutput;
+use vbi_shared::convergence::{PublishedResults, StudyConvergence};
 use vbi_shared::plot;
 use vbi_shared::sensitivity::salib::{column_text, matrix_text};
 use vbi_shared::study::{ResultsDocument, Study};
 use vbi_shared::sweep::results::SweepResults;
+use vbi_shared::validation::parse_json;
 
 /// Flags of `vbi-worker study`.
 #[derive(Debug, clap::Args)]
@@ -42,8 +45,9 @@ pub struct Args {
 pub fn execute(args: Args) -> anyhow::Result<()> {
     let text = std::fs::read_to_string(&args.file)
         .with_context(|| format!("cannot read study file {}", args.file.display()))?;
-    let study = Study::from_json_str(&text)
-        .map_err(|e| anyhow::anyhow!("{} is not a valid study:\n{e}", args.file.display()))?;
+    let invalid = |e| anyhow::anyhow!("{} is not a valid study:\n{e}", args.file.display());
+    let document = parse_json(&text).map_err(invalid)?;
+    let study = Study::from_value(&document).map_err(invalid)?;
     if args.plot.is_some() && study.speed_sweep().is_none() {
         anyhow::bail!("--plot draws a speed_sweep study's Fig. 5; this is a sensitivity study");
     }
@@ -57,6 +61,8 @@ pub fn execute(args: Args) -> anyhow::Result<()> {
     let rows = args
         .rows_per_batch
         .unwrap_or_else(|| study.default_rows_per_batch());
+    let convergence = StudyConvergence::of_study(&document);
+    report_convergence(&convergence);
     let started = Instant::now();
     let outputs = run_batches(&study, rows, threads)?;
     let seconds = started.elapsed().as_secs_f64();
@@ -73,7 +79,30 @@ pub fn execute(args: Args) -> anyhow::Result<()> {
     if let (Some(dir), ResultsDocument::SpeedSweep(sweep)) = (&args.plot, &results) {
         write_plots(sweep, dir)?;
     }
-    print(&results)
+    print(&PublishedResults {
+        results: &results,
+        convergence: &convergence,
+    })
+}
+
+/// Tells the user on stderr what the convergence check of the pilot runs found.
+fn report_convergence(convergence: &StudyConvergence) {
+    match convergence {
+        StudyConvergence::Checked(report) if report.converged => eprintln!(
+            "convergence check: every output converged within {} % ({} pilot runs)",
+            100.0 * report.threshold,
+            report.runs
+        ),
+        StudyConvergence::Checked(report) => {
+            for w in &report.warnings {
+                eprintln!("convergence warning: {}", w.advice);
+            }
+        }
+        StudyConvergence::NotChecked { reason } => {
+            eprintln!("convergence check not run: {reason}")
+        }
+        StudyConvergence::Pending => {}
+    }
 }
 
 /// Writes the Fig. 5 picture of every output of a sweep under `dir`, `<output>.svg`.
@@ -91,7 +120,7 @@ fn write_plots(results: &SweepResults, dir: &Path) -> anyhow::Result<()> {
 }
 
 /// Prints the results document.
-fn print(results: &ResultsDocument) -> anyhow::Result<()> {
+fn print(results: &PublishedResults) -> anyhow::Result<()> {
     print_json(&serde_json::to_string_pretty(results)?)
 }
 

@@ -31,7 +31,13 @@ async fn sweep_results(state: &AppState, id: Uuid) -> Result<SweepResults, ApiEr
             ),
         ));
     };
-    serde_json::from_str(&text).map_err(|_| {
+    // The stored document carries its convergence check beside the sweep's own fields.
+    let mut document: serde_json::Value =
+        serde_json::from_str(&text).map_err(ApiError::internal)?;
+    if let Some(fields) = document.as_object_mut() {
+        fields.remove("convergence");
+    }
+    serde_json::from_value(document).map_err(|_| {
         ApiError::not_found(format!(
             "study {id} is not a speed_sweep study: only speed sweeps have plots"
         ))

@@ -2,12 +2,12 @@
 //! delete.
 
 use super::{body, path_id};
-use crate::aggregate;
 use crate::problem::ApiError;
 use crate::queue::{self, NewStudy, Submitted};
 use crate::state::AppState;
 use crate::time::now_ms;
 use crate::views;
+use crate::{aggregate, checks};
 use axum::body::Bytes;
 use axum::extract::rejection::{BytesRejection, QueryRejection};
 use axum::extract::{Path, Query, State};
@@ -18,6 +18,7 @@ use serde::Deserialize;
 use std::sync::Arc;
 use uuid::Uuid;
 use vbi_shared::api::{Problem, StudyList, StudyState, StudyStatus};
+use vbi_shared::convergence::{PublishedResults, StudyConvergence};
 use vbi_shared::study::Study;
 use vbi_shared::validation::ValidationErrors;
 
@@ -103,6 +104,7 @@ async fn accept(
             state.studies.insert(id, study.into());
             state.metrics.inc(&state.metrics.studies_submitted);
             state.events.work_available();
+            state.events.check_wanted();
             tracing::info!(study = %id, "study queued");
             id
         }
@@ -322,12 +324,19 @@ pub async fn results(
                 .await?;
             let st = state.clone();
             let definition = head.definition;
+            let convergence = match &head.convergence {
+                Some(text) => checks::parse(text)?,
+                None => StudyConvergence::Pending,
+            };
             tokio::task::spawn_blocking(move || {
                 st.metrics.inc(&st.metrics.partial_aggregations);
                 let partial = aggregate::partial(&st, id, &definition, &outputs)?;
-                serde_json::to_string(&partial)
-                    .map(Arc::new)
-                    .map_err(ApiError::internal)
+                serde_json::to_string(&PublishedResults {
+                    results: &partial,
+                    convergence: &convergence,
+                })
+                .map(Arc::new)
+                .map_err(ApiError::internal)
             })
             .await
             .map_err(ApiError::internal)?

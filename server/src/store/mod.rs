@@ -22,6 +22,7 @@ const MIGRATIONS: &[M<'static>] = &[
     M::up(include_str!("../../../migrations/0002_health.sql")),
     M::up(include_str!("../../../migrations/0003_verification.sql")),
     M::up(include_str!("../../../migrations/0004_lease_secret.sql")),
+    M::up(include_str!("../../../migrations/0005_convergence.sql")),
 ];
 
 /// How long a connection waits for a lock held by another before giving up.

@@ -3,6 +3,7 @@
 //! (kills, signals, remote workers) is tested end to end in `tests/e2e`.
 
 mod auth;
+mod convergence;
 mod helpers;
 mod holders;
 mod leases;

@@ -6,6 +6,7 @@ use crate::helpers::spawn_app;
 use serde_json::{json, Value};
 use std::ops::ControlFlow;
 use std::time::Duration;
+use vbi_shared::convergence::{PublishedResults, StudyConvergence};
 use vbi_shared::study::Study;
 use vbi_tests::Api;
 
@@ -40,7 +41,11 @@ fn in_process(definition: &Value) -> Value {
                 .unwrap()
         })
         .collect();
-    serde_json::to_value(study.aggregate_document(&outputs).unwrap()).unwrap()
+    serde_json::to_value(PublishedResults {
+        results: &study.aggregate_document(&outputs).unwrap(),
+        convergence: &StudyConvergence::of_study(definition),
+    })
+    .unwrap()
 }
 
 #[test]
@@ -73,6 +78,12 @@ fn a_sweep_runs_in_batches_and_serves_its_plots() {
     let results = app.results(&id);
     assert_eq!(results, in_process(&definition));
     assert_eq!(results["kind"], "speed_sweep");
+    // The pilot runs were checked, and the status shows the same report as the results.
+    assert_eq!(results["convergence"]["status"], "checked", "{results}");
+    assert_eq!(
+        app.get(&format!("/v1/studies/{id}")).json()["convergence"],
+        results["convergence"]
+    );
     assert!(results["outputs"]["dif_displacement"]["critical_ratios"].is_array());
 
     let list = app.get(&format!("/v1/studies/{id}/plots")).json();
