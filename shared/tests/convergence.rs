@@ -107,3 +107,14 @@ fn a_study_check_runs_its_pilot_rows_under_every_refinement() {
         .advice
         .contains("model.scenario.bridge.modes"));
 }
+
+#[test]
+fn the_default_scenario_converges_at_the_papers_slowest_and_fastest_speeds() {
+    // Every field at its default (the paper's bridge and truck, smooth road, 10 corrected
+    // modes): no output moves by more than 1 % under any refinement.
+    for speed in [10.0, 36.0] {
+        let report = check_scenario(&json!({"speed": speed}), CheckSettings::default()).unwrap();
+        assert!(report.converged, "at {speed} m/s: {:?}", report.warnings);
+        assert!(!report.changes.is_empty());
+    }
+}
