@@ -157,11 +157,42 @@ impl<'a> Run<'a> {
     }
 }
 
-/// Which scheme a simulator runs.
-#[derive(Debug, Clone, Copy)]
+/// The scheme a simulator runs, prepared for one system.
+#[derive(Debug, Clone)]
 enum SchemeChoice {
-    Coupled,
-    Staggered(Staggered),
+    /// Boxed, as the other: the matrices are kilobytes, and live once per simulator.
+    Coupled(Box<Coupled>),
+    Staggered(Box<Staggered>),
+}
+
+/// Runs `crossing` with `scheme` on the instruction set `isa`.
+fn drive<R: Recorder>(
+    scheme: &SchemeChoice,
+    crossing: &Crossing<'_>,
+    isa: Isa,
+    rec: &mut R,
+) -> Result<(), SimulationError> {
+    match scheme {
+        SchemeChoice::Coupled(s) => crossing.run_on(isa, &**s, rec),
+        SchemeChoice::Staggered(s) => crossing.run_on(isa, &**s, rec),
+    }
+}
+
+impl SchemeChoice {
+    /// Prepares the scheme `kind` for `system`.
+    fn prepare(kind: SchemeKind, system: &System) -> Result<SchemeChoice, SimulationError> {
+        Ok(match kind {
+            SchemeKind::Coupled => SchemeChoice::Coupled(Box::new(Coupled::new(system)?)),
+            SchemeKind::Staggered {
+                iterations,
+                tolerance,
+            } => SchemeChoice::Staggered(Box::new(Staggered::new(
+                system,
+                iterations,
+                tolerance * system.weights.iter().cloned().fold(0.0, f64::max),
+            )?)),
+        })
+    }
 }
 
 /// A scenario prepared for many runs: bridge modes, vehicle matrices, time step, road grid.
@@ -171,6 +202,7 @@ pub struct Simulator {
     vehicle: VehicleModel,
     system: System,
     road: Road,
+    kind: SchemeKind,
     scheme: SchemeChoice,
     approach: f64,
     tail: f64,
@@ -205,16 +237,8 @@ impl Simulator {
         let road = Road::new(scenario.road());
         let dt = time_step(scenario, &bridge, &vehicle, &road, design_speed);
         let system = System::new(&bridge, &vehicle, dt)?;
-        let scheme = match scenario.solver().scheme() {
-            SchemeKind::Coupled => SchemeChoice::Coupled,
-            SchemeKind::Staggered {
-                iterations,
-                tolerance,
-            } => SchemeChoice::Staggered(Staggered {
-                iterations,
-                tolerance: tolerance * system.weights.iter().cloned().fold(0.0, f64::max),
-            }),
-        };
+        let kind = scenario.solver().scheme();
+        let scheme = SchemeChoice::prepare(kind, &system)?;
         let (static_deflection, static_strain) =
             bridge.static_maxima(&system.offsets, &system.weights);
         Ok(Self {
@@ -222,6 +246,7 @@ impl Simulator {
             vehicle,
             system,
             road,
+            kind,
             scheme,
             approach: scenario.approach(),
             tail: scenario.solver().free_vibration(),
@@ -333,7 +358,7 @@ impl Simulator {
         how: Run<'_>,
     ) -> Result<usize, SimulationError> {
         self.run(
-            &self.system,
+            (&self.system, &self.scheme),
             self.weights(),
             speed,
             road,
@@ -350,15 +375,19 @@ impl Simulator {
         speed: f64,
         road: RoadInput<'_>,
     ) -> Result<Decomposition, SimulationError> {
-        let deflection = |system: &System, weights: &[f64], input: RoadInput<'_>, road: &Road| {
-            let mut rec = HistoryRecorder::new(&self.bridge, &system.weights, system.tyres);
+        let deflection = |model: (&System, &SchemeChoice),
+                          weights: &[f64],
+                          input: RoadInput<'_>,
+                          road: &Road| {
+            let mut rec = HistoryRecorder::new(&self.bridge, &model.0.weights, model.0.tyres);
             let how = Run::default();
-            self.run(system, Loads { weights }, speed, input, road, &mut rec, how)
+            self.run(model, Loads { weights }, speed, input, road, &mut rec, how)
                 .map(|_| rec.history)
         };
         let (all, own) = (&self.system.weights, &self.road);
-        let total = deflection(&self.system, all, road, own)?;
-        let with_weight = deflection(&self.system, all, RoadInput::Scenario, &Road::Smooth)?;
+        let own_model = (&self.system, &self.scheme);
+        let total = deflection(own_model, all, road, own)?;
+        let with_weight = deflection(own_model, all, RoadInput::Scenario, &Road::Smooth)?;
         let forces = MovingForces {
             axles: self
                 .vehicle
@@ -369,9 +398,15 @@ impl Simulator {
         }
         .forces_model();
         let mw_system = System::new(&self.bridge, &forces, self.time_step())?;
-        let moving = deflection(&mw_system, all, RoadInput::Scenario, &Road::Smooth)?;
+        let mw_scheme = SchemeChoice::prepare(self.kind, &mw_system)?;
+        let moving = deflection(
+            (&mw_system, &mw_scheme),
+            all,
+            RoadInput::Scenario,
+            &Road::Smooth,
+        )?;
         let zeros = vec![0.0; self.system.axles()];
-        let road_only = deflection(&self.system, &zeros, road, own)?;
+        let road_only = deflection(own_model, &zeros, road, own)?;
         Ok(Decomposition {
             deck_source: with_weight
                 .deflection
@@ -395,7 +430,7 @@ impl Simulator {
     #[allow(clippy::too_many_arguments)]
     fn run<R: Recorder>(
         &self,
-        system: &System,
+        (system, scheme): (&System, &SchemeChoice),
         loads: Loads<'_>,
         speed: f64,
         input: RoadInput<'_>,
@@ -424,23 +459,15 @@ impl Simulator {
         crossing.road = profile.as_ref();
         crossing.cancel = how.cancel;
         match &self.bridge.residual {
-            Some(residual) => self.drive(&crossing, how.isa, &mut Corrected::new(residual, rec))?,
-            None => self.drive(&crossing, how.isa, rec)?,
+            Some(residual) => drive(
+                scheme,
+                &crossing,
+                how.isa,
+                &mut Corrected::new(residual, rec),
+            )?,
+            None => drive(scheme, &crossing, how.isa, rec)?,
         }
         Ok(steps)
-    }
-
-    /// Runs `crossing` with the scenario's scheme on the instruction set `isa`.
-    fn drive<R: Recorder>(
-        &self,
-        crossing: &Crossing<'_>,
-        isa: Isa,
-        rec: &mut R,
-    ) -> Result<(), SimulationError> {
-        match self.scheme {
-            SchemeChoice::Coupled => crossing.run_on(isa, &Coupled, rec),
-            SchemeChoice::Staggered(s) => crossing.run_on(isa, &s, rec),
-        }
     }
 
     /// The road of one run, sampled over `[lo, hi]` (m).

@@ -131,10 +131,10 @@ fn a_flag_set_during_a_run_stops_it_within_1024_steps() {
         at: 1500,
         seen: 0,
     };
-    let (system, loads) = (&sim.system, sim.weights());
+    let (model, loads) = ((&sim.system, &sim.scheme), sim.weights());
     let err = sim
         .run(
-            system,
+            model,
             loads,
             10.0,
             RoadInput::Scenario,

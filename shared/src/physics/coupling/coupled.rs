@@ -12,11 +12,64 @@
 //! effective matrix every step, for a fraction of the cost: `I + T G` is constant, and only the
 //! rows of tyres on the deck get the `Q D Phi` term.
 
-use super::{mat_vec, solve_small, Geometry, Loads, Scheme, Scratch, State, System, MAX_TYRES};
+use super::linalg::{padded, padded_inverse};
+use super::MAX_TYRES;
+use super::{
+    mat_vec, solve_small, ByTyre, Geometry, Loads, Scheme, Scratch, Square, State, System,
+};
+use crate::physics::vehicle::VehicleError;
 
-/// The coupled (monolithic) Newmark scheme.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct Coupled;
+/// The coupled (monolithic) Newmark scheme, with the matrices it prepared for one system.
+#[derive(Debug, Clone)]
+pub struct Coupled {
+    /// Tyre-free vehicle effective matrix `A_s = K_s + a1 C_s + a0 M`: `A_s^-1 M`.
+    free_x: Square,
+    /// `A_s^-1 C_s`.
+    free_y: Square,
+    /// `A_s^-1 E` (E selects the tyre DOFs).
+    free_z: ByTyre,
+    /// The constant part of the contact matrix, `I + T E^T A_s^-1 E` with `T = k_t + a1 c_t`;
+    /// padding tyres get an identity row, so a fixed 5 x 5 solve gives them F = 0.
+    contact_base: [[f64; MAX_TYRES]; MAX_TYRES],
+    /// `T = k_t + a1 c_t` per tyre (N/m).
+    contact_stiffness: [f64; MAX_TYRES],
+}
+
+impl Coupled {
+    /// Prepares the scheme for `sys` (its time step and vehicle); a vehicle whose tyre-free
+    /// effective matrix cannot be inverted is refused.
+    pub fn new(sys: &System) -> Result<Coupled, VehicleError> {
+        let nm = sys.newmark;
+        let m = &sys.vehicle.mass;
+        let (c_free, k_free) = sys.tyre_free();
+        let a_free = padded_inverse(&(&k_free + nm.a1 * &c_free + nm.a0 * m)).ok_or(
+            VehicleError::Singular {
+                smallest: 0.0,
+                largest: 0.0,
+            },
+        )?;
+        let free_z = sys.by_tyre(&a_free, &[1.0; MAX_TYRES]);
+        let mut contact_stiffness = [0.0; MAX_TYRES];
+        let mut contact_base = [[0.0; MAX_TYRES]; MAX_TYRES];
+        for (t, row) in contact_base.iter_mut().enumerate().skip(sys.tyres) {
+            row[t] = 1.0;
+        }
+        for t in 0..sys.tyres {
+            contact_stiffness[t] = sys.kt[t] + nm.a1 * sys.ct[t];
+            for s in 0..sys.tyres {
+                contact_base[t][s] = contact_stiffness[t] * free_z[(sys.tyre_dof[t], s)];
+            }
+            contact_base[t][t] += 1.0;
+        }
+        Ok(Coupled {
+            free_x: a_free * padded(m),
+            free_y: a_free * padded(&c_free),
+            free_z,
+            contact_base,
+            contact_stiffness,
+        })
+    }
+}
 
 impl Scheme for Coupled {
     #[inline(always)]
@@ -32,14 +85,14 @@ impl Scheme for Coupled {
         sys.bridge_predictor(loads, geo, st, sc);
         let v1 = st.u * nm.a0 + st.ud * nm.a2 + st.udd;
         let v2 = st.u * nm.a1 + st.ud;
-        let ustar = mat_vec(&sys.free_x, &v1) + mat_vec(&sys.free_y, &v2);
+        let ustar = mat_vec(&self.free_x, &v1) + mat_vec(&self.free_y, &v2);
         if sys.tyres == 0 {
             sc.qnew.copy_from_slice(&sc.qw);
             sys.finish(loads, ustar, st, sc);
             return;
         }
         // Fixed-size loops over five (padded) tyres: independent accumulators, no bounds checks.
-        let (kt, ct, tt) = (&sys.kt, &sys.ct, &sys.contact_stiffness);
+        let (kt, ct, tt) = (&sys.kt, &sys.ct, &self.contact_stiffness);
         let mut b = [0.0; MAX_TYRES];
         let mut vc = [0.0; MAX_TYRES];
         for t in 0..MAX_TYRES {
@@ -50,7 +103,7 @@ impl Scheme for Coupled {
                 - ct[t] * geo.road_rate[t];
             vc[t] = geo.speed * ct[t];
         }
-        let mut a = sys.contact_base;
+        let mut a = self.contact_base;
         for ((((p, dp), h), qw), f) in geo
             .tyre_phi
             .iter()
@@ -73,7 +126,7 @@ impl Scheme for Coupled {
         }
         solve_small(&mut a, &mut b);
         st.tyre_force = b;
-        let u_new = ustar - mat_vec(&sys.free_z, &nalgebra::SVector::<f64, MAX_TYRES>::from(b));
+        let u_new = ustar - mat_vec(&self.free_z, &nalgebra::SVector::<f64, MAX_TYRES>::from(b));
         for (((q, qw), p), f) in sc
             .qnew
             .iter_mut()

@@ -1,7 +1,45 @@
 //! Small dense products and solves of the vehicle and contact terms (at most `MAX_DOFS` and
 //! `MAX_TYRES` unknowns), without allocation.
 
-use nalgebra::{SMatrix, SVector};
+use super::{ByTyre, Square, MAX_DOFS, MAX_TYRES};
+use nalgebra::{DMatrix, SMatrix, SVector};
+
+/// The inverse of an n x n matrix, padded with zeros to [`MAX_DOFS`] x [`MAX_DOFS`]; `None` when
+/// it is singular. Inverted at its own size, so the padding never makes it singular.
+pub(crate) fn padded_inverse(a: &DMatrix<f64>) -> Option<Square> {
+    let n = a.nrows();
+    let mut out = Square::zeros();
+    if n > 0 {
+        let inv = a.clone().try_inverse()?;
+        out.view_mut((0, 0), (n, n)).copy_from(&inv);
+    }
+    Some(out)
+}
+
+/// An n x n matrix padded with zeros to [`MAX_DOFS`] x [`MAX_DOFS`].
+pub(crate) fn padded(a: &DMatrix<f64>) -> Square {
+    let n = a.nrows();
+    let mut out = Square::zeros();
+    out.view_mut((0, 0), (n, n)).copy_from(a);
+    out
+}
+
+/// The columns of `a` at the DOFs the first `tyres` tyres carry (`dof`), each scaled by its
+/// tyre's `scale`: `a E diag(scale)`, padded to [`MAX_TYRES`] columns.
+pub(crate) fn select_tyres(
+    a: &Square,
+    dof: &[usize; MAX_TYRES],
+    scale: &[f64; MAX_TYRES],
+    tyres: usize,
+) -> ByTyre {
+    let mut z = ByTyre::zeros();
+    for t in 0..tyres {
+        for r in 0..MAX_DOFS {
+            z[(r, t)] = a[(r, dof[t])] * scale[t];
+        }
+    }
+    z
+}
 
 /// `m x` for fixed sizes, inlined and unrolled, with nalgebra's order of operations (column by
 /// column: `y = m_0 x_0`, then `y += m_j x_j`), so it gives the same bits as `m * x`.

@@ -5,15 +5,46 @@
 //! until the tyre forces change by less than the tolerance (the paper's iterative variant),
 //! whose fixed point is the coupled solution.
 
-use super::{mat_vec, Geometry, Loads, Scheme, Scratch, State, System, MAX_TYRES};
+use super::linalg::{padded, padded_inverse};
+use super::{mat_vec, ByTyre, Geometry, Loads, Scheme, Scratch, Square, State, System, MAX_TYRES};
+use crate::physics::vehicle::VehicleError;
 
-/// The staggered scheme.
-#[derive(Debug, Clone, Copy)]
+/// The staggered scheme, with the matrices it prepared for one system.
+#[derive(Debug, Clone)]
 pub struct Staggered {
     /// Passes per step (1 = non-iterative).
-    pub iterations: usize,
+    iterations: usize,
     /// Convergence threshold on the change of tyre forces (N).
-    pub tolerance: f64,
+    tolerance: f64,
+    /// Vehicle effective matrix with tyres `A_f = K + a1 C + a0 M`: `A_f^-1 M`.
+    full_x: Square,
+    /// `A_f^-1 C`.
+    full_y: Square,
+    /// `A_f^-1 E` (E selects the tyre DOFs).
+    full_z: ByTyre,
+}
+
+impl Staggered {
+    /// Prepares the scheme for `sys` (its time step and vehicle), with `iterations` passes per
+    /// step (1 = non-iterative) until the tyre forces change by at most `tolerance` (N); a
+    /// vehicle whose effective matrix cannot be inverted is refused.
+    pub fn new(sys: &System, iterations: usize, tolerance: f64) -> Result<Staggered, VehicleError> {
+        let nm = sys.newmark;
+        let v = &sys.vehicle;
+        let a_full = padded_inverse(&(&v.stiffness + nm.a1 * &v.damping + nm.a0 * &v.mass)).ok_or(
+            VehicleError::Singular {
+                smallest: 0.0,
+                largest: 0.0,
+            },
+        )?;
+        Ok(Staggered {
+            iterations,
+            tolerance,
+            full_x: a_full * padded(&v.mass),
+            full_y: a_full * padded(&v.damping),
+            full_z: sys.by_tyre(&a_full, &[1.0; MAX_TYRES]),
+        })
+    }
 }
 
 impl Scheme for Staggered {
@@ -30,7 +61,7 @@ impl Scheme for Staggered {
         sys.bridge_predictor(loads, geo, st, sc);
         let v1 = st.u * nm.a0 + st.ud * nm.a2 + st.udd;
         let v2 = st.u * nm.a1 + st.ud;
-        let base = mat_vec(&sys.full_x, &v1) + mat_vec(&sys.full_y, &v2);
+        let base = mat_vec(&self.full_x, &v1) + mat_vec(&self.full_y, &v2);
         let n = sys.tyres;
         // Deck motion estimate: the last step's, then each pass's result.
         sc.qdnew.copy_from_slice(&st.qd);
@@ -57,7 +88,7 @@ impl Scheme for Staggered {
                 }
             }
             for t in 0..n {
-                u_new += sys.full_z.column(t) * (sys.kt[t] * w[t] + sys.ct[t] * wd[t]);
+                u_new += self.full_z.column(t) * (sys.kt[t] * w[t] + sys.ct[t] * wd[t]);
             }
             let mut change: f64 = 0.0;
             sc.qnew.copy_from_slice(&sc.qw);

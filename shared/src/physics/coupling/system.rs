@@ -1,7 +1,9 @@
-//! The prepared system: bridge modes, vehicle matrices and Newmark constants for one time step,
+//! The prepared system: bridge modes, the vehicle and the Newmark constants for one time step,
 //! and the parts of a step both schemes share (bridge predictor, modal loads, Newmark update,
-//! initial state).
+//! initial state). What only one scheme needs — its effective matrices — each scheme prepares
+//! from the system and owns ([`super::Coupled::new`], [`super::Staggered::new`]).
 
+use super::linalg::{padded, padded_inverse, select_tyres};
 use super::state::{Geometry, Loads, Scratch, State};
 use super::{ByTyre, Square, VehicleVector, MAX_DOFS, MAX_TYRES};
 use crate::physics::bridge::Bridge;
@@ -16,6 +18,8 @@ pub struct System {
     pub newmark: Newmark,
     /// Bridge modes.
     pub bridge: Bridge,
+    /// The vehicle's matrices and axles.
+    pub(crate) vehicle: VehicleModel,
     /// Per mode: `2 zeta_j omega_j` (1/s).
     pub modal_damping: Vec<f64>,
     /// Per mode: effective stiffness `omega_j^2 + a1 2 zeta_j omega_j + a0` (1/s²).
@@ -42,47 +46,12 @@ pub struct System {
     pub kt: [f64; MAX_TYRES],
     /// Tyre damping (N s/m).
     pub ct: [f64; MAX_TYRES],
-    /// Coupled scheme, tyre-free effective matrix `A_s = K_s + a1 C_s + a0 M`: `A_s^-1 M`.
-    pub(crate) free_x: Square,
-    /// `A_s^-1 C_s`.
-    pub(crate) free_y: Square,
-    /// `A_s^-1 E` (E selects the tyre DOFs).
-    pub(crate) free_z: ByTyre,
-    /// The constant part of the coupled contact matrix, `I + T E^T A_s^-1 E` with
-    /// `T = k_t + a1 c_t`.
-    pub(crate) contact_base: [[f64; MAX_TYRES]; MAX_TYRES],
-    /// `T = k_t + a1 c_t` per tyre (N/m).
-    pub(crate) contact_stiffness: [f64; MAX_TYRES],
-    /// Staggered scheme, effective matrix with tyres `A_f = K + a1 C + a0 M`: `A_f^-1 M`.
-    pub(crate) full_x: Square,
-    /// `A_f^-1 C`.
-    pub(crate) full_y: Square,
-    /// `A_f^-1 E`.
-    pub(crate) full_z: ByTyre,
     /// Static response to road heights under the tyres: `K^-1 E K_t` (m per m).
     pub(crate) static_road: ByTyre,
     /// `M^-1` (1/kg).
     pub(crate) mass_inv: Square,
     /// Tyre-free stiffness `K_s` (N/m).
     pub(crate) stiffness_free: Square,
-}
-
-/// Pads the inverse of an n x n matrix into an 8 x 8 one; `None` when it is singular.
-fn padded_inverse(a: &DMatrix<f64>) -> Option<Square> {
-    let n = a.nrows();
-    let mut out = Square::zeros();
-    if n > 0 {
-        let inv = a.clone().try_inverse()?;
-        out.view_mut((0, 0), (n, n)).copy_from(&inv);
-    }
-    Some(out)
-}
-
-fn padded(a: &DMatrix<f64>) -> Square {
-    let n = a.nrows();
-    let mut out = Square::zeros();
-    out.view_mut((0, 0), (n, n)).copy_from(a);
-    out
 }
 
 impl System {
@@ -130,49 +99,23 @@ impl System {
                 tyres += 1;
             }
         }
-        let (m, c, k) = (&vehicle.mass, &vehicle.damping, &vehicle.stiffness);
-        let mut c_free = c.clone();
-        let mut k_free = k.clone();
-        for t in 0..tyres {
-            c_free[(tyre_dof[t], tyre_dof[t])] -= ct[t];
-            k_free[(tyre_dof[t], tyre_dof[t])] -= kt[t];
-        }
+        let sys_tyres = Tyres {
+            count: tyres,
+            dof: tyre_dof,
+            kt,
+            ct,
+        };
+        let (_, k_free) = sys_tyres.free_of(vehicle);
         let singular = || VehicleError::Singular {
             smallest: 0.0,
             largest: 0.0,
         };
-        let a_free =
-            padded_inverse(&(&k_free + nm.a1 * &c_free + nm.a0 * m)).ok_or_else(singular)?;
-        let a_full = padded_inverse(&(k + nm.a1 * c + nm.a0 * m)).ok_or_else(singular)?;
-        let k_inv = padded_inverse(k).ok_or_else(singular)?;
-        let mass_inv = padded_inverse(m).ok_or(VehicleError::Mass)?;
-        let select = |a: &Square, scale: &[f64; MAX_TYRES]| {
-            let mut z = ByTyre::zeros();
-            for t in 0..tyres {
-                for r in 0..MAX_DOFS {
-                    z[(r, t)] = a[(r, tyre_dof[t])] * scale[t];
-                }
-            }
-            z
-        };
-        let ones = [1.0; MAX_TYRES];
-        let free_z = select(&a_free, &ones);
-        let mut contact_stiffness = [0.0; MAX_TYRES];
-        // Padding tyres get an identity row, so a fixed 5 x 5 solve gives them F = 0.
-        let mut contact_base = [[0.0; MAX_TYRES]; MAX_TYRES];
-        for (t, row) in contact_base.iter_mut().enumerate().skip(tyres) {
-            row[t] = 1.0;
-        }
-        for t in 0..tyres {
-            contact_stiffness[t] = kt[t] + nm.a1 * ct[t];
-            for s in 0..tyres {
-                contact_base[t][s] = contact_stiffness[t] * free_z[(tyre_dof[t], s)];
-            }
-            contact_base[t][t] += 1.0;
-        }
+        let k_inv = padded_inverse(&vehicle.stiffness).ok_or_else(singular)?;
+        let mass_inv = padded_inverse(&vehicle.mass).ok_or(VehicleError::Mass)?;
         Ok(Self {
             newmark: nm,
             bridge: bridge.clone(),
+            vehicle: vehicle.clone(),
             modal_damping,
             modal_effective,
             modal_compliance,
@@ -188,15 +131,7 @@ impl System {
             tyre_dof,
             kt,
             ct,
-            free_x: a_free * padded(m),
-            free_y: a_free * padded(&c_free),
-            free_z,
-            contact_base,
-            contact_stiffness,
-            full_x: a_full * padded(m),
-            full_y: a_full * padded(c),
-            full_z: select(&a_full, &ones),
-            static_road: select(&k_inv, &kt),
+            static_road: select_tyres(&k_inv, &tyre_dof, &kt, tyres),
             mass_inv,
             stiffness_free: padded(&k_free),
         })
@@ -210,6 +145,45 @@ impl System {
     /// Number of axles.
     pub fn axles(&self) -> usize {
         self.offsets.len()
+    }
+
+    /// The vehicle's tyre-free damping and stiffness `C_s`, `K_s` (the tyre dampers and springs
+    /// taken off their DOFs' diagonals), n x n.
+    pub(crate) fn tyre_free(&self) -> (DMatrix<f64>, DMatrix<f64>) {
+        Tyres {
+            count: self.tyres,
+            dof: self.tyre_dof,
+            kt: self.kt,
+            ct: self.ct,
+        }
+        .free_of(&self.vehicle)
+    }
+
+    /// Column `t` of `a`, scaled by `scale[t]`, at the DOF each tyre carries: `a E` (or
+    /// `a E K_t`), padded to [`MAX_TYRES`] columns.
+    pub(crate) fn by_tyre(&self, a: &Square, scale: &[f64; MAX_TYRES]) -> ByTyre {
+        select_tyres(a, &self.tyre_dof, scale, self.tyres)
+    }
+}
+
+/// The tyres of a vehicle: how many, the DOF each carries, their springs and dampers.
+struct Tyres {
+    count: usize,
+    dof: [usize; MAX_TYRES],
+    kt: [f64; MAX_TYRES],
+    ct: [f64; MAX_TYRES],
+}
+
+impl Tyres {
+    /// `(C_s, K_s)`: the vehicle's damping and stiffness without the tyres.
+    fn free_of(&self, vehicle: &VehicleModel) -> (DMatrix<f64>, DMatrix<f64>) {
+        let mut c_free = vehicle.damping.clone();
+        let mut k_free = vehicle.stiffness.clone();
+        for t in 0..self.count {
+            c_free[(self.dof[t], self.dof[t])] -= self.ct[t];
+            k_free[(self.dof[t], self.dof[t])] -= self.kt[t];
+        }
+        (c_free, k_free)
     }
 }
 
