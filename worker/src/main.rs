@@ -1,9 +1,12 @@
-//! `vbi-worker`: joins a vbi-server and runs its batches (the default command), or runs the
-//! physics and the sensitivity engine locally without a server.
+//! `vbi-worker`: joins a vbi-server and runs its batches (the default command), runs the
+//! physics and the sensitivity engine locally without a server, or submits and follows studies
+//! on a server as a client (`submit`, `status`, `results`, `cancel`, `list`).
 
 mod analyze;
 mod check;
+mod client;
 mod eigen;
+mod format;
 mod run;
 mod simulate;
 mod study;
@@ -43,6 +46,8 @@ enum Command {
     Analyze(analyze::Args),
     /// Check that a scenario's or a study's outputs converge in modes, time step and harmonics.
     Check(check::Args),
+    #[command(flatten)]
+    Client(client::Command),
 }
 
 fn main() -> ExitCode {
@@ -58,6 +63,7 @@ fn main() -> ExitCode {
             Ok(false) => return ExitCode::from(2),
             Err(e) => Err(e),
         },
+        Some(Command::Client(command)) => client::execute(command),
         None => run::execute(cli.run),
     };
     match result {
