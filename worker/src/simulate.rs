@@ -1,11 +1,17 @@
 //! `vbi-worker simulate FILE`: one crossing described by a scenario file; prints its summary as
-//! JSON, optionally writes the time histories (and the paper's Fig. 2 decomposition) as CSV.
+//! JSON, optionally writes the time histories (and the paper's Fig. 2 decomposition) as CSV and
+//! their pictures as SVG.
 
 use anyhow::{bail, Context};
 use std::io::Write;
 use std::path::PathBuf;
-use vbi_shared::physics::{RoadInput, Simulator};
-use vbi_shared::scenario::{bounds::SPEED, ScenarioDocument, SimulationScenario, Speed};
+use vbi_shared::physics::recorder::TimeHistory;
+use vbi_shared::physics::road::RoadPsd;
+use vbi_shared::physics::{Decomposition, RoadInput, Simulator};
+use vbi_shared::plot::{road, simulation};
+use vbi_shared::scenario::{
+    bounds::SPEED, Formulation, RoadSpec, ScenarioDocument, SimulationScenario, Speed,
+};
 
 /// Flags of `vbi-worker simulate`.
 #[derive(Debug, clap::Args)]
@@ -27,6 +33,73 @@ pub struct Args {
     /// Speed (m/s), overriding the scenario's `speed`.
     #[arg(long)]
     pub speed: Option<f64>,
+    /// Draw the crossing into this directory (created if missing) as SVG: `deflection.svg`
+    /// (with the quasi-static line), `strain.svg`, `acceleration.svg`, `tyre_forces.svg`,
+    /// `decomposition.svg` (Fig. 2) and, on an uneven road, `road_profile.svg` and
+    /// `road_periodogram.svg` (against the target PSD for a random road).
+    #[arg(long, value_name = "DIR")]
+    pub plot: Option<PathBuf>,
+}
+
+/// The target PSD of the road under the tyres at `speed` (m/s): a random road's, over the band
+/// its harmonics cover (docs/physics.md §3); `None` for other roads.
+fn road_target(spec: &RoadSpec, speed: f64) -> Option<road::RoadTarget> {
+    let RoadSpec::Random(r) = spec else {
+        return None;
+    };
+    let (lo, hi) = r.grid();
+    let band = match r.formulation() {
+        Formulation::Temporal => {
+            let c = 2.0 * std::f64::consts::PI * speed;
+            (lo / c, hi / c)
+        }
+        Formulation::Spatial => (lo, hi),
+    };
+    Some(road::RoadTarget {
+        psd: RoadPsd {
+            gd_n0: r.gd_n0(),
+            waviness: r.waviness(),
+        },
+        band,
+        envelope: r.envelope_length(),
+    })
+}
+
+/// Writes the pictures of a crossing into `dir`; returns the files written.
+fn write_plots(
+    dir: &std::path::Path,
+    scenario: &SimulationScenario,
+    speed: f64,
+    history: &TimeHistory,
+    decomposition: &Decomposition,
+) -> anyhow::Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let mut pictures = simulation::history_svgs(history)?;
+    pictures.push((
+        "decomposition".into(),
+        simulation::decomposition_svg(decomposition)?,
+    ));
+    let spec = scenario.scenario().road();
+    if !matches!(spec, RoadSpec::Smooth) {
+        // The front axle starts `approach` before the left support (docs/physics.md §4).
+        let start = -scenario.scenario().approach();
+        let x: Vec<f64> = history.time.iter().map(|t| start + speed * t).collect();
+        let r = &history.road[0];
+        pictures.push(("road_profile".into(), road::profile_svg(&x, r)?));
+        pictures.push((
+            "road_periodogram".into(),
+            road::periodogram_svg(&x, r, road_target(spec, speed).as_ref())?,
+        ));
+    }
+    pictures
+        .into_iter()
+        .map(|(name, svg)| {
+            let path = dir.join(format!("{name}.svg"));
+            std::fs::write(&path, svg)
+                .with_context(|| format!("cannot write {}", path.display()))?;
+            Ok(path)
+        })
+        .collect()
 }
 
 /// Reads `x,r` rows of a measured profile.
@@ -95,16 +168,26 @@ pub fn execute(args: Args) -> anyhow::Result<()> {
     let scenario = SimulationScenario::new(doc.scenario, speed);
     let speed = speed.get();
     let sim = Simulator::new(&scenario)?;
-    let summary = if let Some(path) = &args.history {
+    let decomposition = match args.plot.is_some() || args.decomposition.is_some() {
+        true => Some(sim.decompose(speed, RoadInput::Scenario)?),
+        false => None,
+    };
+    let summary = if args.history.is_some() || args.plot.is_some() {
         let (summary, history) = sim.simulate_with_history(speed, RoadInput::Scenario)?;
-        std::fs::write(path, history.to_csv())
-            .with_context(|| format!("cannot write {}", path.display()))?;
+        if let Some(path) = &args.history {
+            std::fs::write(path, history.to_csv())
+                .with_context(|| format!("cannot write {}", path.display()))?;
+        }
+        if let (Some(dir), Some(d)) = (&args.plot, &decomposition) {
+            for path in write_plots(dir, &scenario, speed, &history, d)? {
+                eprintln!("wrote {}", path.display());
+            }
+        }
         summary
     } else {
         sim.simulate(speed, RoadInput::Scenario)?
     };
-    if let Some(path) = &args.decomposition {
-        let d = sim.decompose(speed, RoadInput::Scenario)?;
+    if let (Some(path), Some(d)) = (&args.decomposition, &decomposition) {
         let mut csv = String::from("time_s,total_m,moving_weight_m,deck_source_m,road_source_m\n");
         for i in 0..d.time.len() {
             csv.push_str(&format!(

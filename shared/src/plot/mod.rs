@@ -6,6 +6,8 @@
 //! the SVG names the `sans-serif` family and the viewer renders it.
 
 mod colour;
+pub mod road;
+pub mod simulation;
 
 use crate::sweep::results::{SweepOutput, SweepResults};
 use plotters::prelude::*;
