@@ -5,6 +5,7 @@
 //! loopback ports, each server with its own temporary database.
 
 mod auth;
+mod browser;
 mod container;
 mod deploy_kit;
 mod distributed;

@@ -1,5 +1,6 @@
 //! The HTTP API under `/v1`, plus `/healthz`, `/metrics` and `/openapi.json`.
 
+mod dashboard;
 mod ops;
 mod plots;
 mod simulations;
@@ -112,6 +113,9 @@ pub fn router(state: AppState) -> Router {
             require_reader,
         ));
     let open = Router::new()
+        .route("/", get(dashboard::page))
+        .route("/dashboard/app.js", get(dashboard::script))
+        .route("/dashboard/style.css", get(dashboard::style))
         .route("/healthz", get(ops::healthz))
         .route("/openapi.json", get(ops::openapi));
     client

@@ -1,0 +1,412 @@
+// The vbi dashboard: reads the JSON API as any client does (docs/service.md §2) and shows the
+// studies, one study's progress, results, plots, batches and workers, and a submit form.
+// The client token, when the server asks for one (401), is kept in this tab's session storage
+// and sent as a bearer token; it never goes into a URL or the console.
+"use strict";
+
+const TOKEN_KEY = "vbi-client-token";
+const REFRESH_MS = 1500;
+let timer = null;
+let current = null; // { view, id, lastState, plotsShown }
+
+// ---- the API -------------------------------------------------------------------------------
+
+class Unauthorised extends Error {}
+
+async function api(path, options = {}) {
+  const headers = Object.assign({}, options.headers || {});
+  const token = sessionStorage.getItem(TOKEN_KEY);
+  if (token) headers["Authorization"] = "Bearer " + token;
+  const answer = await fetch(path, Object.assign({}, options, { headers, cache: "no-store" }));
+  if (answer.status === 401) {
+    askToken(token ? "The server refused this token: give the client token." :
+      "This server asks for a client token.");
+    throw new Unauthorised();
+  }
+  return answer;
+}
+
+// The problem document of a failed answer, or a stand-in naming the status.
+async function problem(answer) {
+  try {
+    return await answer.json();
+  } catch (_) {
+    return { status: answer.status, detail: `the server answered ${answer.status}` };
+  }
+}
+
+// ---- small DOM helpers (text only: nothing from the server is parsed as HTML) ---------------
+
+const $ = (id) => document.getElementById(id);
+
+function el(tag, attributes, ...children) {
+  const node = document.createElement(tag);
+  for (const [key, value] of Object.entries(attributes || {})) {
+    if (key === "class") node.className = value;
+    else if (key.startsWith("data-")) node.setAttribute(key, value);
+    else node[key] = value;
+  }
+  for (const child of children) {
+    if (child === null || child === undefined) continue;
+    node.append(child instanceof Node ? child : String(child));
+  }
+  return node;
+}
+
+function fill(tbody, rows) {
+  tbody.replaceChildren(...rows);
+}
+
+function number(x, digits = 3) {
+  if (x === null || x === undefined || Number.isNaN(x)) return "–";
+  return Number(x).toPrecision(digits);
+}
+
+function duration(seconds) {
+  if (seconds === null || seconds === undefined) return "–";
+  const s = Math.round(seconds);
+  if (s < 60) return `${s} s`;
+  if (s < 3600) return `${Math.floor(s / 60)} min ${String(s % 60).padStart(2, "0")} s`;
+  return `${Math.floor(s / 3600)} h ${String(Math.floor((s % 3600) / 60)).padStart(2, "0")} min`;
+}
+
+function stateBadge(state) {
+  return el("span", { class: `state state-${state}`, "data-state": state }, state);
+}
+
+function bar(percent) {
+  const fillNode = el("div", { class: "fill" });
+  fillNode.style.width = `${Math.max(0, Math.min(100, percent))}%`;
+  return el("div", { class: "bar" }, fillNode);
+}
+
+function kindOf(definition) {
+  return definition && definition.model && definition.model.kind ? definition.model.kind : "";
+}
+
+// ---- the token panel -------------------------------------------------------------------------
+
+function askToken(reason) {
+  $("token-reason").textContent = reason;
+  $("token-panel").hidden = false;
+  $("token-input").focus();
+}
+
+function showTokenState() {
+  $("token-state").textContent = sessionStorage.getItem(TOKEN_KEY) ? "client token set" : "";
+}
+
+// ---- the list of studies -----------------------------------------------------------------
+
+async function renderList() {
+  const answer = await api("/v1/studies?view=full");
+  if (!answer.ok) {
+    $("list-message").textContent = (await problem(answer)).detail;
+    return;
+  }
+  const list = await answer.json();
+  $("list-message").textContent = list.studies.length ? "" :
+    "No studies yet: submit one with the form or POST /v1/studies.";
+  fill($("studies").tBodies[0], list.studies.map((s) => {
+    const p = s.progress;
+    return el("tr", { "data-study-id": s.id, "data-state": s.state },
+      el("td", {}, el("a", { href: `#/study/${s.id}`, class: "study-link" }, s.name)),
+      el("td", {}, kindOf(s.definition)),
+      el("td", {}, stateBadge(s.state)),
+      el("td", { class: "progress" }, bar(p.percent), " ",
+        el("span", { class: "percent", "data-runs-done": p.runs_done }, `${p.percent.toFixed(1)} %`)),
+      el("td", { class: "num" }, `${p.runs_done} / ${p.runs_total}`),
+      el("td", { class: "num" }, `${number(p.runs_per_second)} runs/s`),
+      el("td", { class: "num eta" }, duration(p.eta_seconds)),
+      el("td", {}, s.created_at));
+  }));
+}
+
+// ---- one study ---------------------------------------------------------------------------
+
+async function renderStudy(id) {
+  const answer = await api(`/v1/studies/${encodeURIComponent(id)}`);
+  if (!answer.ok) {
+    $("study-message").textContent = (await problem(answer)).detail;
+    return;
+  }
+  const s = await answer.json();
+  const p = s.progress;
+  $("study-message").textContent = "";
+  $("study-name").textContent = s.name;
+  $("study-state").replaceChildren(stateBadge(s.state));
+  $("study-bar").style.width = `${p.percent}%`;
+  $("study-progress").textContent =
+    `${p.percent.toFixed(1)} % · ${p.runs_done} / ${p.runs_total} runs · ` +
+    `${number(p.runs_per_second)} runs/s · ETA ${duration(p.eta_seconds)}`;
+  $("study-times").textContent = `created ${s.created_at}` +
+    (s.started_at ? ` · started ${s.started_at}` : "") +
+    (s.finished_at ? ` · finished ${s.finished_at}` : "");
+  $("study-error").textContent = s.error || "";
+  const finished = ["succeeded", "failed", "cancelled"].includes(s.state);
+  $("cancel").disabled = finished || s.state === "cancelling";
+  $("definition").textContent = JSON.stringify(s.definition, null, 2);
+  const b = p.batches;
+  fill($("batches").tBodies[0], [el("tr", {},
+    ...[b.queued, b.leased, b.done, b.failed, b.cancelled, p.active_workers]
+      .map((v) => el("td", { class: "num" }, v)))]);
+  await renderWorkers();
+  // Results and plots: again whenever the state changes, and every few refreshes while running
+  // (partial results).
+  const changed = !current.lastState || current.lastState !== s.state;
+  current.ticks = (current.ticks || 0) + 1;
+  if (changed || (!finished && current.ticks % 5 === 0)) {
+    current.lastState = s.state;
+    await renderResults(id);
+    await renderPlots(id);
+  }
+}
+
+async function renderWorkers() {
+  const answer = await api("/v1/workers");
+  if (!answer.ok) return;
+  const list = await answer.json();
+  fill($("workers").tBodies[0], list.workers.map((w) => el("tr", {},
+    el("td", {}, w.worker), el("td", {}, w.last_seen),
+    el("td", { class: "num" }, w.batches_done),
+    el("td", { class: "num" }, number(w.runs_per_second)),
+    el("td", {}, w.quarantined || ""))));
+}
+
+async function renderResults(id) {
+  const answer = await api(`/v1/studies/${encodeURIComponent(id)}/results`);
+  const box = $("results");
+  if (!answer.ok) {
+    $("results-message").textContent = (await problem(answer)).detail;
+    box.replaceChildren();
+    return;
+  }
+  const r = await answer.json();
+  $("results-message").textContent = r.partial ? "Partial results: the study is still running." : "";
+  const tables = [];
+  for (const [name, output] of Object.entries(r.outputs || {})) {
+    if (Array.isArray(output.groups)) {
+      tables.push(el("h4", {}, `${name}: Sobol' indices (mean over phase sets, ` +
+        `${Math.round((r.conf_level || 0.95) * 100)} % intervals)`));
+      tables.push(el("table", { class: "indices", "data-output": name },
+        el("thead", {}, el("tr", {}, ...["Group", "S1", "± S1", "ST", "± ST"].map((h) => el("th", {}, h)))),
+        el("tbody", {}, ...output.groups.map((g) => el("tr", {},
+          el("td", {}, g.name), el("td", { class: "num" }, number(g.S1)),
+          el("td", { class: "num" }, number(g.S1_conf, 2)), el("td", { class: "num" }, number(g.ST)),
+          el("td", { class: "num" }, number(g.ST_conf, 2)))))));
+    } else if (Array.isArray(output.grid)) {
+      const ratios = output.critical_ratios || [];
+      tables.push(el("h4", {}, `${name}: ${output.grid.length} grid points, ` +
+        `${(output.maxima || []).length} local maxima`));
+      if (ratios.length) {
+        tables.push(el("table", { class: "ratios", "data-output": name },
+          el("thead", {}, el("tr", {}, el("th", {}, "Critical ratio FR_c = omega_s / omega_b"),
+            el("th", {}, "Maxima on it"))),
+          el("tbody", {}, ...ratios.map((c) => el("tr", {},
+            el("td", { class: "num" }, number(c.slope, 4)), el("td", { class: "num" }, c.maxima))))));
+      }
+    }
+  }
+  if (!tables.length) tables.push(el("p", {}, "No result tables for this kind of study."));
+  box.replaceChildren(...tables);
+}
+
+async function renderPlots(id) {
+  const answer = await api(`/v1/studies/${encodeURIComponent(id)}/plots`);
+  const box = $("plots");
+  if (!answer.ok) {
+    $("plots-message").textContent = (await problem(answer)).detail;
+    return;
+  }
+  const list = await answer.json();
+  $("plots-message").textContent = list.plots.length ? (list.partial ? "Partial: drawn from the runs so far." : "") :
+    "This study has no plots.";
+  const images = [];
+  for (const plot of list.plots) {
+    const svg = await api(plot.href);
+    if (!svg.ok) continue;
+    const url = URL.createObjectURL(await svg.blob());
+    images.push(el("figure", {}, el("img", { src: url, alt: plot.name, title: plot.name, "data-plot": plot.name }),
+      el("figcaption", {}, plot.name)));
+  }
+  for (const old of box.querySelectorAll("img")) URL.revokeObjectURL(old.src);
+  box.replaceChildren(...images);
+}
+
+async function download(path, filename) {
+  const answer = await api(path);
+  if (!answer.ok) {
+    $("study-message").textContent = (await problem(answer)).detail;
+    return;
+  }
+  const url = URL.createObjectURL(await answer.blob());
+  const link = el("a", { href: url, download: filename });
+  document.body.append(link);
+  link.click();
+  link.remove();
+  setTimeout(() => URL.revokeObjectURL(url), 10000);
+}
+
+// ---- the submit form ---------------------------------------------------------------------
+
+// Every leaf of a JSON document as [path, value], paths written as the server names fields
+// (`model.kind`, `outputs[0]`).
+function leaves(value, path = "", out = []) {
+  if (Array.isArray(value) && value.length && value.some((v) => v !== null && typeof v === "object")) {
+    value.forEach((v, i) => leaves(v, `${path}[${i}]`, out));
+  } else if (value !== null && typeof value === "object" && !Array.isArray(value)) {
+    for (const [k, v] of Object.entries(value)) leaves(v, path ? `${path}.${k}` : k, out);
+  } else {
+    out.push([path, value]);
+  }
+  return out;
+}
+
+function setAt(doc, path, value) {
+  const keys = path.match(/[^.[\]]+/g) || [];
+  let node = doc;
+  keys.slice(0, -1).forEach((k, i) => {
+    if (node[k] === undefined || node[k] === null || typeof node[k] !== "object") {
+      node[k] = /^\d+$/.test(keys[i + 1]) ? [] : {};
+    }
+    node = node[k];
+  });
+  if (keys.length) node[keys[keys.length - 1]] = value;
+}
+
+// The table of fields with the server's errors beside them; edits go back into the document.
+function showFieldErrors(errors) {
+  let doc = null;
+  try { doc = JSON.parse($("document").value); } catch (_) { /* not JSON: no field rows */ }
+  const byField = new Map();
+  for (const e of errors) {
+    if (!byField.has(e.field)) byField.set(e.field, []);
+    byField.get(e.field).push(e.message);
+  }
+  const rows = [];
+  const seen = new Set();
+  const row = (field, value, present) => {
+    const messages = byField.get(field) || [];
+    const input = el("input", { type: "text", value: present ? JSON.stringify(value) : "",
+      placeholder: present ? "" : "(missing)", "data-field": field });
+    input.addEventListener("change", () => {
+      let v = input.value;
+      try { v = JSON.parse(v); } catch (_) { /* a bare string */ }
+      let d = {};
+      try { d = JSON.parse($("document").value); } catch (_) { /* start afresh */ }
+      setAt(d, field, v);
+      $("document").value = JSON.stringify(d, null, 2);
+    });
+    rows.push(el("tr", { class: messages.length ? "has-error" : "", "data-field": field },
+      el("td", {}, el("code", {}, field || "(document)")), el("td", {}, input),
+      el("td", { class: "field-error", "data-field": field }, messages.join("; "))));
+    seen.add(field);
+  };
+  // The fields with errors first, then the rest of the document.
+  const all = doc && typeof doc === "object" ? leaves(doc) : [];
+  const values = new Map(all);
+  for (const field of byField.keys()) row(field, values.get(field), values.has(field));
+  for (const [field, value] of all) if (!seen.has(field)) row(field, value, true);
+  fill($("fields").tBodies[0], rows);
+}
+
+async function submit() {
+  $("submit-message").textContent = "Submitting…";
+  let answer;
+  try {
+    answer = await api("/v1/studies", {
+      method: "POST",
+      headers: { "Content-Type": "application/json" },
+      body: $("document").value,
+    });
+  } catch (e) {
+    $("submit-message").textContent = e instanceof Unauthorised ?
+      "Give the client token above, then submit again." : String(e);
+    return;
+  }
+  if (answer.ok) {
+    const study = await answer.json();
+    $("submit-message").textContent = "";
+    fill($("fields").tBodies[0], []);
+    location.hash = `#/study/${study.id}`;
+    return;
+  }
+  const p = await problem(answer);
+  $("submit-message").textContent = `${p.title || "Refused"}: ${p.detail}`;
+  showFieldErrors(p.errors || []);
+}
+
+// ---- routing and refresh -----------------------------------------------------------------
+
+function route() {
+  const hash = location.hash || "#/";
+  const study = hash.match(/^#\/study\/([0-9a-fA-F-]+)$/);
+  for (const v of ["view-list", "view-study", "view-submit"]) $(v).hidden = true;
+  if (study) {
+    if (!current || current.id !== study[1]) {
+      $("plots").replaceChildren();
+      $("results").replaceChildren();
+    }
+    current = { view: "study", id: study[1] };
+    $("view-study").hidden = false;
+  } else if (hash === "#/submit") {
+    current = { view: "submit" };
+    $("view-submit").hidden = false;
+  } else {
+    current = { view: "list" };
+    $("view-list").hidden = false;
+  }
+  refresh();
+}
+
+let busy = false;
+async function refresh() {
+  if (busy) return;
+  busy = true;
+  try {
+    if (current.view === "list") await renderList();
+    else if (current.view === "study") await renderStudy(current.id);
+  } catch (e) {
+    if (!(e instanceof Unauthorised)) {
+      const target = current.view === "study" ? "study-message" : "list-message";
+      const node = $(target);
+      if (node) node.textContent = `Cannot reach the server: ${e.message}`;
+    }
+  } finally {
+    busy = false;
+  }
+}
+
+function start() {
+  $("token-form").addEventListener("submit", (event) => {
+    event.preventDefault();
+    const token = $("token-input").value.trim();
+    if (token) sessionStorage.setItem(TOKEN_KEY, token);
+    else sessionStorage.removeItem(TOKEN_KEY);
+    $("token-input").value = "";
+    $("token-panel").hidden = true;
+    showTokenState();
+    if (current) current.lastState = null;
+    refresh();
+  });
+  $("cancel").addEventListener("click", async () => {
+    const answer = await api(`/v1/studies/${encodeURIComponent(current.id)}/cancel`, { method: "POST" });
+    if (!answer.ok) $("study-message").textContent = (await problem(answer)).detail;
+    refresh();
+  });
+  $("download-results").addEventListener("click", () =>
+    download(`/v1/studies/${encodeURIComponent(current.id)}/results`, `study-${current.id}-results.json`));
+  $("download-export").addEventListener("click", () =>
+    download(`/v1/studies/${encodeURIComponent(current.id)}/export`, `study-${current.id}-salib.json`));
+  $("submit").addEventListener("click", submit);
+  $("upload").addEventListener("change", async () => {
+    const file = $("upload").files[0];
+    if (file) $("document").value = await file.text();
+  });
+  window.addEventListener("hashchange", route);
+  showTokenState();
+  route();
+  timer = setInterval(refresh, REFRESH_MS);
+}
+
+document.addEventListener("DOMContentLoaded", start);

@@ -1,0 +1,417 @@
+//! The dashboard in a real browser: headless Chromium driven through chromedriver's WebDriver
+//! HTTP API (plain JSON over HTTP, no WebDriver crate), against the real server guarded by
+//! tokens with a real worker. It checks what a person would: the page asks for the token, lists
+//! the studies, shows progress moving, shows a finished sweep's plots and a study's result
+//! tables, and shows a bad submission's error beside its field. Screenshots go to
+//! `<target>/<profile>/browser/` (and to `$VBI_SCREENSHOT_DIR` when set).
+
+use serde_json::{json, Value};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+use vbi_tests::{binaries, free_port, ishigami, request, Api, Server, Worker};
+
+const CLIENT: &str = "browser-client-secret";
+const WORKER: &str = "browser-worker-secret";
+
+/// WebDriver's name of the key under which an element reference is given.
+const ELEMENT: &str = "element-6066-11e4-a52e-4f735466cecf";
+
+/// A chromedriver process and one headless Chromium session in it.
+struct Browser {
+    driver: Child,
+    base: String,
+    session: String,
+}
+
+impl Browser {
+    /// Starts chromedriver on a free port and opens a headless session, or `None` when
+    /// chromedriver or Chromium is not installed.
+    fn start() -> Option<Browser> {
+        let chromium = ["chromium", "chromium-browser", "google-chrome"]
+            .into_iter()
+            .find_map(which)?;
+        let driver_path = which("chromedriver")?;
+        let port = free_port();
+        let driver = Command::new(driver_path)
+            .arg(format!("--port={port}"))
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("spawning chromedriver");
+        let base = format!("http://127.0.0.1:{port}");
+        let mut browser = Browser {
+            driver,
+            base,
+            session: String::new(),
+        };
+        let ready = Instant::now();
+        while call("GET", &format!("{}/status", browser.base), None)
+            .get("value")
+            .and_then(|v| v.get("ready"))
+            != Some(&Value::Bool(true))
+        {
+            assert!(
+                ready.elapsed() < Duration::from_secs(30),
+                "chromedriver did not start"
+            );
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        let args = [
+            "--headless=new",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-dev-shm-usage",
+            "--window-size=1280,1100",
+            "--hide-scrollbars",
+        ];
+        let created = call(
+            "POST",
+            &format!("{}/session", browser.base),
+            Some(json!({"capabilities": {"alwaysMatch": {
+                "browserName": "chrome",
+                "goog:chromeOptions": {"binary": chromium, "args": args}
+            }}})),
+        );
+        browser.session = created["value"]["sessionId"]
+            .as_str()
+            .unwrap_or_else(|| panic!("no WebDriver session: {created}"))
+            .to_string();
+        Some(browser)
+    }
+
+    /// A WebDriver command of this session; panics on a WebDriver error.
+    fn command(&self, method: &str, path: &str, body: Option<Value>) -> Value {
+        let url = format!("{}/session/{}{path}", self.base, self.session);
+        let answer = call(method, &url, body);
+        if let Some(error) = answer["value"].get("error") {
+            panic!(
+                "WebDriver {method} {path}: {error}: {}",
+                answer["value"]["message"]
+            );
+        }
+        answer["value"].clone()
+    }
+
+    fn goto(&self, url: &str) {
+        self.command("POST", "/url", Some(json!({ "url": url })));
+    }
+
+    /// Runs `script` (a function body) in the page and returns what it returns.
+    fn eval(&self, script: &str) -> Value {
+        self.command(
+            "POST",
+            "/execute/sync",
+            Some(json!({"script": script, "args": []})),
+        )
+    }
+
+    /// Polls `script` every 100 ms until it returns something truthy (not null, false, 0 or
+    /// ""), and returns that; panics after `timeout`, with `what` and the page's text.
+    fn wait_for(&self, what: &str, timeout: Duration, script: &str) -> Value {
+        let start = Instant::now();
+        loop {
+            let v = self.eval(script);
+            let truthy = match &v {
+                Value::Null | Value::Bool(false) => false,
+                Value::Number(n) => n.as_f64() != Some(0.0),
+                Value::String(s) => !s.is_empty(),
+                _ => true,
+            };
+            if truthy {
+                return v;
+            }
+            if start.elapsed() > timeout {
+                let text = self.eval("return document.body.innerText");
+                panic!("{what}: not seen within {timeout:?}; the page shows:\n{text}");
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+
+    /// The element `css` selects (panics when none does).
+    fn element(&self, css: &str) -> String {
+        let found = self.command(
+            "POST",
+            "/element",
+            Some(json!({"using": "css selector", "value": css})),
+        );
+        found[ELEMENT]
+            .as_str()
+            .unwrap_or_else(|| panic!("no element {css}: {found}"))
+            .to_string()
+    }
+
+    /// Types `text` into the element `css` selects, as a person's keystrokes.
+    fn type_into(&self, css: &str, text: &str) {
+        let id = self.element(css);
+        self.command(
+            "POST",
+            &format!("/element/{id}/value"),
+            Some(json!({ "text": text })),
+        );
+    }
+
+    /// Clicks the element `css` selects.
+    fn click(&self, css: &str) {
+        let id = self.element(css);
+        self.command("POST", &format!("/element/{id}/click"), Some(json!({})));
+    }
+
+    /// Saves a PNG screenshot of the window as `name` in every directory of `dirs`.
+    fn screenshot(&self, name: &str, dirs: &[PathBuf]) {
+        let png = base64_decode(self.command("GET", "/screenshot", None).as_str().unwrap());
+        assert_eq!(&png[1..4], b"PNG", "a PNG screenshot");
+        for dir in dirs {
+            std::fs::create_dir_all(dir).expect("screenshot directory");
+            std::fs::write(dir.join(name), &png).expect("writing the screenshot");
+            eprintln!("screenshot: {}", dir.join(name).display());
+        }
+    }
+}
+
+impl Drop for Browser {
+    fn drop(&mut self) {
+        if !self.session.is_empty() {
+            let url = format!("{}/session/{}", self.base, self.session);
+            let _ = call("DELETE", &url, None);
+        }
+        let _ = self.driver.kill();
+        let _ = self.driver.wait();
+    }
+}
+
+/// The path of the program `name` on `PATH`.
+fn which(name: &str) -> Option<String> {
+    let path = std::env::var_os("PATH")?;
+    std::env::split_paths(&path)
+        .map(|dir| dir.join(name))
+        .find(|p| p.is_file())
+        .map(|p| p.display().to_string())
+}
+
+/// One WebDriver HTTP call; its JSON answer, error statuses included.
+fn call(method: &str, url: &str, body: Option<Value>) -> Value {
+    let request = ureq::request(method, url).timeout(Duration::from_secs(60));
+    let outcome = match body {
+        Some(b) => request.send_json(b),
+        None => request.call(),
+    };
+    match outcome {
+        Ok(r) | Err(ureq::Error::Status(_, r)) => r.into_json().unwrap_or(Value::Null),
+        Err(_) => Value::Null,
+    }
+}
+
+/// Standard base64 (RFC 4648, with padding), as WebDriver sends screenshots.
+fn base64_decode(text: &str) -> Vec<u8> {
+    let value = |c: u8| match c {
+        b'A'..=b'Z' => c - b'A',
+        b'a'..=b'z' => c - b'a' + 26,
+        b'0'..=b'9' => c - b'0' + 52,
+        b'+' => 62,
+        b'/' => 63,
+        _ => panic!("not base64: {c}"),
+    };
+    let bytes: Vec<u8> = text.bytes().filter(|c| !c.is_ascii_whitespace()).collect();
+    let mut out = Vec::with_capacity(bytes.len() / 4 * 3);
+    for chunk in bytes.chunks(4) {
+        let digits: Vec<u32> = chunk
+            .iter()
+            .take_while(|c| **c != b'=')
+            .map(|c| u32::from(value(*c)))
+            .collect();
+        let n = digits.iter().fold(0u32, |acc, d| (acc << 6) | d) << (6 * (4 - digits.len()));
+        let take = digits.len().saturating_sub(1);
+        out.extend_from_slice(&n.to_be_bytes()[1..1 + take]);
+    }
+    out
+}
+
+/// A small speed sweep (8 speeds x 3 bridges, smooth road): seconds of work, with plots.
+fn small_sweep() -> Value {
+    let mut sweep: Value =
+        serde_json::from_str(include_str!("../../examples/paper-fig5.json")).unwrap();
+    sweep["name"] = json!("browser sweep");
+    sweep["model"]["speed"] = json!({"min": 14.0, "max": 28.0, "count": 8});
+    sweep["model"]["bridge_frequency"] = json!({"min_hz": 2.0, "max_hz": 4.0, "count": 3});
+    sweep
+}
+
+/// Where the screenshots go: beside the binaries under test, and `$VBI_SCREENSHOT_DIR`.
+fn screenshot_dirs() -> Vec<PathBuf> {
+    let mut dirs = vec![binaries()
+        .server
+        .parent()
+        .map(Path::to_path_buf)
+        .expect("target/<profile>")
+        .join("browser")];
+    if let Some(dir) = std::env::var_os("VBI_SCREENSHOT_DIR") {
+        dirs.push(PathBuf::from(dir));
+    }
+    dirs
+}
+
+#[test]
+fn the_dashboard_lists_watches_shows_plots_and_field_errors_in_chromium() {
+    let Some(browser) = Browser::start() else {
+        assert!(
+            std::env::var("CI").as_deref() != Ok("true"),
+            "chromium and chromium-driver are required in CI: run .ci/test, which installs them"
+        );
+        eprintln!("SKIPPED: chromium or chromedriver is not installed (apt-get install chromium chromium-driver)");
+        return;
+    };
+    let dirs = screenshot_dirs();
+    let server = Server::start(&[
+        "--local-workers",
+        "0",
+        "--client-token",
+        CLIENT,
+        "--worker-token",
+        WORKER,
+    ]);
+    let wait = Duration::from_secs(60);
+    let submit = |definition: &Value| {
+        let reply = server.post("/v1/studies", &definition.to_string(), Some(CLIENT));
+        assert_eq!(reply.status, 201, "{}", reply.body);
+        reply.json()["id"].as_str().unwrap().to_string()
+    };
+    let ishigami_id = submit(&ishigami("browser ishigami", 1024, 4));
+    let sweep_id = submit(&small_sweep());
+
+    // The page asks for the token (the API answers 401 without it), then lists both studies,
+    // waiting at 0 % with no worker yet.
+    browser.goto(&format!("{}/", server.url));
+    browser.wait_for(
+        "the token panel",
+        wait,
+        "return !document.getElementById('token-panel').hidden",
+    );
+    browser.type_into("#token-input", CLIENT);
+    browser.click("#token-save");
+    let row = |id: &str| format!("document.querySelector('#studies tr[data-study-id=\"{id}\"]')");
+    for id in [&ishigami_id, &sweep_id] {
+        browser.wait_for(
+            "the study in the list",
+            wait,
+            &format!("return {}", row(id)),
+        );
+    }
+    let names = browser.eval(
+        "return [...document.querySelectorAll('#studies .study-link')].map(a => a.textContent)",
+    );
+    assert_eq!(
+        names,
+        json!(["browser sweep", "browser ishigami"]),
+        "newest first"
+    );
+    let percent = |id: &str| {
+        browser.eval(&format!(
+            "const r = {}; return r ? parseFloat(r.querySelector('.percent').textContent) : null",
+            row(id)
+        ))
+    };
+    assert_eq!(percent(&ishigami_id).as_f64(), Some(0.0));
+
+    // A worker starts: the page's progress moves, unprompted, up to 100 % and `succeeded`.
+    let _worker = Worker::start(&server.url, &["--token", WORKER]);
+    for id in [&ishigami_id, &sweep_id] {
+        browser.wait_for(
+            "the study finished in the list",
+            Duration::from_secs(300),
+            &format!(
+                "const r = {}; return r && r.dataset.state === 'succeeded' && \
+                 r.querySelector('.percent').textContent.startsWith('100.0')",
+                row(id)
+            ),
+        );
+    }
+    assert!(
+        !server.log().contains(CLIENT),
+        "the token never reaches the log"
+    );
+    browser.screenshot("dashboard.png", &dirs);
+
+    // The sweep's page: its plots, loaded as pictures, and its critical-ratio table.
+    browser.click(&format!(
+        "#studies tr[data-study-id=\"{sweep_id}\"] .study-link"
+    ));
+    let plots = browser.wait_for(
+        "the sweep's plots",
+        wait,
+        "const i = [...document.querySelectorAll('#plots img')]; \
+         return i.length && i.every(x => x.complete && x.naturalWidth > 0) ? \
+         i.map(x => x.dataset.plot) : null",
+    );
+    let listed = request(
+        "GET",
+        &format!("{}/v1/studies/{sweep_id}/plots", server.url),
+        None,
+        Some(CLIENT),
+        &[],
+    );
+    let expected: Vec<String> = listed.json()["plots"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["name"].as_str().unwrap().to_string())
+        .collect();
+    assert!(!expected.is_empty());
+    assert_eq!(plots, json!(expected), "every listed plot is shown");
+    assert_eq!(
+        browser.eval("return document.getElementById('study-name').textContent"),
+        json!("browser sweep")
+    );
+    browser.wait_for(
+        "the definition",
+        wait,
+        "return document.getElementById('definition').textContent.includes('speed_sweep')",
+    );
+    browser.screenshot("study-sweep.png", &dirs);
+
+    // The Ishigami study's page: one row of indices per input, the download buttons there.
+    browser.goto(&format!("{}/#/study/{ishigami_id}", server.url));
+    let rows = browser.wait_for(
+        "the indices table",
+        wait,
+        "const t = document.querySelector('table.indices tbody'); \
+         return t ? [...t.rows].map(r => r.cells[0].textContent) : null",
+    );
+    assert_eq!(rows, json!(["x1", "x2", "x3"]));
+    assert_eq!(
+        browser.eval("return document.getElementById('cancel').disabled"),
+        json!(true),
+        "a finished study cannot be cancelled"
+    );
+
+    // A bad submission: the server's error is shown beside the field it names.
+    browser.goto(&format!("{}/#/submit", server.url));
+    let mut bad = ishigami("bad", 64, 1);
+    bad["samples"] = json!(-3);
+    browser.wait_for(
+        "the submit form",
+        wait,
+        "return !document.getElementById('view-submit').hidden",
+    );
+    browser.eval(&format!(
+        "document.getElementById('document').value = {}; return true",
+        serde_json::to_string(&serde_json::to_string_pretty(&bad).unwrap()).unwrap()
+    ));
+    browser.click("#submit");
+    let message = browser.wait_for(
+        "the field error beside `samples`",
+        wait,
+        "const c = document.querySelector('td.field-error[data-field=\"samples\"]'); \
+         return c ? c.textContent : null",
+    );
+    assert!(
+        message.as_str().unwrap().contains("-3"),
+        "the server's message: {message}"
+    );
+    let input =
+        browser.eval("return document.querySelector('input[data-field=\"samples\"]').value");
+    assert_eq!(input, json!("-3"), "the field's value beside its error");
+    browser.screenshot("submit-error.png", &dirs);
+}
