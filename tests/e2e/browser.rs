@@ -280,6 +280,7 @@ fn the_dashboard_lists_watches_shows_plots_and_field_errors_in_chromium() {
     };
     let ishigami_id = submit(&ishigami("browser ishigami", 1024, 4));
     let sweep_id = submit(&small_sweep());
+    let cancel_id = submit(&ishigami("browser cancel", 4096, 8));
 
     // The page asks for the token (the API answers 401 without it), then lists both studies,
     // waiting at 0 % with no worker yet.
@@ -292,7 +293,7 @@ fn the_dashboard_lists_watches_shows_plots_and_field_errors_in_chromium() {
     browser.type_into("#token-input", CLIENT);
     browser.click("#token-save");
     let row = |id: &str| format!("document.querySelector('#studies tr[data-study-id=\"{id}\"]')");
-    for id in [&ishigami_id, &sweep_id] {
+    for id in [&ishigami_id, &sweep_id, &cancel_id] {
         browser.wait_for(
             "the study in the list",
             wait,
@@ -304,7 +305,7 @@ fn the_dashboard_lists_watches_shows_plots_and_field_errors_in_chromium() {
     );
     assert_eq!(
         names,
-        json!(["browser sweep", "browser ishigami"]),
+        json!(["browser cancel", "browser sweep", "browser ishigami"]),
         "newest first"
     );
     let percent = |id: &str| {
@@ -314,6 +315,26 @@ fn the_dashboard_lists_watches_shows_plots_and_field_errors_in_chromium() {
         ))
     };
     assert_eq!(percent(&ishigami_id).as_f64(), Some(0.0));
+
+    // One study is cancelled from its page (a POST from the page, with the token, through the
+    // server's origin checks) before any worker runs it.
+    browser.click(&format!(
+        "#studies tr[data-study-id=\"{cancel_id}\"] .study-link"
+    ));
+    browser.wait_for(
+        "the study's page",
+        wait,
+        "return document.getElementById('study-name').textContent === 'browser cancel' && \
+         !document.getElementById('cancel').disabled",
+    );
+    browser.click("#cancel");
+    browser.wait_for(
+        "the study cancelled",
+        wait,
+        "const s = document.querySelector('#study-state .state'); \
+         return s && s.dataset.state === 'cancelled'",
+    );
+    browser.click("#nav-studies");
 
     // A worker starts: the page's progress moves, unprompted, up to 100 % and `succeeded`.
     let _worker = Worker::start(&server.url, &["--token", WORKER]);
@@ -332,6 +353,12 @@ fn the_dashboard_lists_watches_shows_plots_and_field_errors_in_chromium() {
         !server.log().contains(CLIENT),
         "the token never reaches the log"
     );
+    let urls = browser.eval("return performance.getEntriesByType('resource').map(e => e.name)");
+    assert!(
+        urls.as_array().is_some_and(|u| u.len() > 3),
+        "the page's requests: {urls}"
+    );
+    assert!(!urls.to_string().contains(CLIENT), "nor a URL: {urls}");
     browser.screenshot("dashboard.png", &dirs);
 
     // The sweep's page: its plots, loaded as pictures, and its critical-ratio table.
