@@ -209,3 +209,76 @@ pub fn execute(args: Args) -> anyhow::Result<()> {
     )?;
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SCENARIO: &str = include_str!("../../examples/scenario-pirton-lane.json");
+
+    /// The scenario `value` at its own speed, prepared.
+    fn prepared(value: &serde_json::Value) -> (SimulationScenario, f64, Simulator) {
+        let doc = ScenarioDocument::from_value(value, "").unwrap();
+        let speed = doc.speed.unwrap();
+        let scenario = SimulationScenario::new(doc.scenario, speed);
+        let sim = Simulator::new(&scenario).unwrap();
+        (scenario, speed.get(), sim)
+    }
+
+    fn plot_names(dir: &std::path::Path, value: &serde_json::Value) -> (Vec<String>, usize) {
+        let (scenario, speed, sim) = prepared(value);
+        let (_, history) = sim
+            .simulate_with_history(speed, RoadInput::Scenario)
+            .unwrap();
+        let d = sim.decompose(speed, RoadInput::Scenario).unwrap();
+        let written = write_plots(dir, &scenario, speed, &history, &d).unwrap();
+        let names = written
+            .iter()
+            .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+            .collect();
+        (names, history.time.len())
+    }
+
+    #[test]
+    fn a_random_road_s_target_band_is_its_temporal_grid_seen_at_the_speed() {
+        let (scenario, speed, _) = prepared(&serde_json::from_str(SCENARIO).unwrap());
+        let t = road_target(scenario.scenario().road(), speed).unwrap();
+        let c = 2.0 * std::f64::consts::PI * 25.0;
+        assert!((t.band.0 - 1.74 / c).abs() < 1e-15 && (t.band.1 - 75.54 / c).abs() < 1e-15);
+        assert_eq!(t.envelope, 0.24);
+        // Class A: G_d(n_0) = 16e-6 m³ (ISO 8608), waviness 2.
+        assert_eq!((t.psd.gd_n0, t.psd.waviness), (16e-6, 2.0));
+    }
+
+    #[test]
+    fn plot_writes_every_picture_of_the_crossing_and_the_road_s_only_when_uneven() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut value: serde_json::Value = serde_json::from_str(SCENARIO).unwrap();
+        let (names, samples) = plot_names(&dir.path().join("rough"), &value);
+        assert_eq!(
+            names,
+            [
+                "deflection.svg",
+                "strain.svg",
+                "acceleration.svg",
+                "tyre_forces.svg",
+                "decomposition.svg",
+                "road_profile.svg",
+                "road_periodogram.svg"
+            ]
+        );
+        // Each sample of the history is a point of the deflection's curve in the file.
+        let svg = std::fs::read_to_string(dir.path().join("rough/deflection.svg")).unwrap();
+        let longest = svg
+            .split("points=\"")
+            .skip(1)
+            .map(|p| p[..p.find('"').unwrap()].split_whitespace().count())
+            .max()
+            .unwrap();
+        assert_eq!(longest, samples);
+        value.as_object_mut().unwrap().remove("road");
+        let (names, _) = plot_names(&dir.path().join("smooth"), &value);
+        assert_eq!(names.len(), 5, "{names:?}");
+        assert!(!dir.path().join("smooth/road_profile.svg").exists());
+    }
+}
