@@ -153,10 +153,20 @@ impl Browser {
         );
     }
 
-    /// Clicks the element `css` selects.
+    /// Clicks the element `css` selects. The page redraws its tables every refresh, so an
+    /// element found may be replaced before the click lands: it is found again then.
     fn click(&self, css: &str) {
-        let id = self.element(css);
-        self.command("POST", &format!("/element/{id}/click"), Some(json!({})));
+        for _ in 0..20 {
+            let id = self.element(css);
+            let url = format!("{}/session/{}/element/{id}/click", self.base, self.session);
+            let answer = call("POST", &url, Some(json!({})));
+            match answer["value"].get("error").and_then(Value::as_str) {
+                None => return,
+                Some("stale element reference") => std::thread::sleep(Duration::from_millis(50)),
+                Some(error) => panic!("WebDriver click {css}: {error}: {}", answer["value"]),
+            }
+        }
+        panic!("{css}: still replaced after 20 tries to click it");
     }
 
     /// Saves a PNG screenshot of the window as `name` in every directory of `dirs`.

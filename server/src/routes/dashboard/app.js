@@ -6,8 +6,7 @@
 
 const TOKEN_KEY = "vbi-client-token";
 const REFRESH_MS = 1500;
-let timer = null;
-let current = null; // { view, id, lastState, plotsShown }
+let current = null; // { view, id, lastState, ticks }
 
 // ---- the API -------------------------------------------------------------------------------
 
@@ -406,7 +405,7 @@ function start() {
   window.addEventListener("hashchange", route);
   showTokenState();
   route();
-  timer = setInterval(refresh, REFRESH_MS);
+  setInterval(refresh, REFRESH_MS);
 }
 
 document.addEventListener("DOMContentLoaded", start);
