@@ -58,6 +58,8 @@ function fill(tbody, rows) {
 
 function number(x, digits = 3) {
   if (x === null || x === undefined || Number.isNaN(x)) return "–";
+  // Large values (rates of thousands of runs per second) in full, grouped by thousands.
+  if (Math.abs(x) >= 10 ** digits) return Math.round(x).toLocaleString("en");
   return Number(x).toPrecision(digits);
 }
 
