@@ -338,7 +338,7 @@ pub fn claim(
     let secret = new_secret();
     conn.prepare_cached(
         "UPDATE batches SET state = ?5, attempt = ?2, worker = ?3, lease_expires_at = ?4,
-                            runs_done = 0, lease_secret = ?6
+                            runs_done = 0, lease_secret = ?6, leased_at = ?7
          WHERE id = ?1",
     )?
     .execute(params![
@@ -347,7 +347,8 @@ pub fn claim(
         worker,
         now + leasing.lease_ms,
         BatchState::Leased,
-        secret.as_str()
+        secret.as_str(),
+        now
     ])?;
     conn.prepare_cached(
         "UPDATE studies SET claim_order = (SELECT MAX(claim_order) FROM studies) + 1,
@@ -628,12 +629,21 @@ fn fail_attempt(
     } else {
         BatchState::Queued
     };
+    // A batch cancelled mid-way keeps the runs it had done: progress counts them as cancelled
+    // work, so the study's runs never go backwards on a cancel.
     conn.prepare_cached(
         "UPDATE batches SET state = ?2, failures = ?3, last_error = ?4, worker = NULL,
-                            lease_expires_at = NULL, runs_done = 0, lease_secret = NULL
+                            lease_expires_at = NULL, lease_secret = NULL,
+                            runs_done = CASE WHEN ?2 = ?5 THEN runs_done ELSE 0 END
          WHERE id = ?1",
     )?
-    .execute(params![batch_id, next, failures, message])?;
+    .execute(params![
+        batch_id,
+        next,
+        failures,
+        message,
+        BatchState::Cancelled
+    ])?;
     match next {
         BatchState::Failed => {
             let error = format!(
@@ -661,9 +671,11 @@ pub fn release(
         study_state(conn, &row.study_id)?,
         StudyState::Pending | StudyState::Running
     );
+    // Requeued, the batch starts again from 0; cancelled, it keeps its runs as cancelled work.
     conn.prepare_cached(
-        "UPDATE batches SET state = ?2, worker = NULL, lease_expires_at = NULL, runs_done = 0,
-                            lease_secret = NULL
+        "UPDATE batches SET state = ?2, worker = NULL, lease_expires_at = NULL,
+                            lease_secret = NULL,
+                            runs_done = CASE WHEN ?2 = ?3 THEN runs_done ELSE 0 END
          WHERE id = ?1",
     )?
     .execute(params![
@@ -672,7 +684,8 @@ pub fn release(
             BatchState::Queued
         } else {
             BatchState::Cancelled
-        }
+        },
+        BatchState::Cancelled
     ])?;
     if !active {
         settle_cancelling(conn, &row.study_id, now)?;

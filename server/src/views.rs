@@ -81,7 +81,6 @@ pub fn list(
 /// A study row before its progress is counted.
 struct Partial {
     status: StudyStatus,
-    runs_per_row: i64,
     started_at: Option<i64>,
 }
 
@@ -102,6 +101,7 @@ fn study_row(r: &Row<'_>) -> Result<Partial, QueueError> {
             progress: Progress {
                 batches: BatchCounts::default(),
                 runs_done: 0,
+                runs_cancelled: 0,
                 runs_total: runs_total as u64,
                 percent: 0.0,
                 runs_per_second: 0.0,
@@ -118,7 +118,6 @@ fn study_row(r: &Row<'_>) -> Result<Partial, QueueError> {
             },
             definition: serde_json::from_str(&definition).unwrap_or(serde_json::Value::Null),
         },
-        runs_per_row: r.get(5)?,
         started_at,
     })
 }
@@ -152,42 +151,78 @@ fn with_progress(conn: &Connection, mut p: Partial, now: i64) -> Result<Partial,
             BatchState::Failed => batches.failed = n,
             BatchState::Cancelled => batches.cancelled = n,
         }
-        if matches!(state, BatchState::Done | BatchState::Leased) {
+        if matches!(
+            state,
+            BatchState::Done | BatchState::Leased | BatchState::Cancelled
+        ) {
             progress.runs_done = progress.runs_done.saturating_add(runs);
+        }
+        if state == BatchState::Cancelled {
+            progress.runs_cancelled = runs;
         }
     }
     progress.runs_done = progress.runs_done.min(progress.runs_total);
-    let (recent_rows, workers): (i64, i64) = conn
+    progress.runs_cancelled = progress.runs_cancelled.min(progress.runs_done);
+    let workers: i64 = conn
         .prepare_cached(
-            "SELECT COALESCE(SUM(CASE WHEN state = ?3 AND finished_at >= ?2
-                                      THEN row_end - row_start ELSE 0 END), 0),
-                    COUNT(DISTINCT CASE WHEN state = ?4 THEN worker END)
-             FROM batches WHERE study_id = ?1",
+            "SELECT COUNT(DISTINCT worker) FROM batches WHERE study_id = ?1 AND state = ?2",
         )?
-        .query_row(
-            params![
-                id,
-                now - RATE_WINDOW_MS,
-                BatchState::Done,
-                BatchState::Leased
-            ],
-            |r| Ok((r.get(0)?, r.get(1)?)),
-        )?;
+        .query_row(params![id, BatchState::Leased], |r| r.get(0))?;
     progress.active_workers = workers as u64;
     if progress.runs_total > 0 {
-        progress.percent = 100.0 * progress.runs_done as f64 / progress.runs_total as f64;
+        let percent = 100.0 * progress.runs_done as f64 / progress.runs_total as f64;
+        progress.percent = (percent * 10.0).round() / 10.0;
     }
-    let window_ms = match p.started_at {
-        Some(start) => (now - start).clamp(1, RATE_WINDOW_MS),
-        None => RATE_WINDOW_MS,
+    let since = match p.started_at {
+        Some(start) => (now - RATE_WINDOW_MS).max(start),
+        None => now,
     };
-    progress.runs_per_second =
-        recent_rows as f64 * p.runs_per_row as f64 * 1000.0 / window_ms as f64;
-    if progress.runs_per_second > 0.0 && !p.status.state.is_finished() {
+    let rate = recent_rate(conn, &id, since, now)?;
+    progress.runs_per_second = (rate * 10.0).round() / 10.0;
+    let open = matches!(p.status.state, StudyState::Pending | StudyState::Running);
+    if rate > 0.0 && open {
         let left = progress.runs_total.saturating_sub(progress.runs_done) as f64;
-        progress.eta_seconds = Some(left / progress.runs_per_second);
+        progress.eta_seconds = Some((left / rate).round());
     }
     Ok(p)
+}
+
+/// Runs per second of a study over `[since, now]` (Unix ms): each done batch's runs spread
+/// evenly over its lease (claim to commit), each leased batch's reported runs over its lease so
+/// far, and the part of each inside the window counted. The rate thus moves smoothly from the
+/// first heartbeat, instead of jumping by a whole batch at each commit.
+fn recent_rate(conn: &Connection, id: &str, since: i64, now: i64) -> Result<f64, QueueError> {
+    if now <= since {
+        return Ok(0.0);
+    }
+    let mut runs = 0.0;
+    let mut statement = conn.prepare_cached(
+        "SELECT b.leased_at, COALESCE(b.finished_at, ?4), b.runs_done,
+                (b.row_end - b.row_start) * s.runs_per_row, b.state
+         FROM batches b JOIN studies s ON s.id = b.study_id
+         WHERE b.study_id = ?1 AND b.leased_at IS NOT NULL
+           AND (b.state = ?3 OR (b.state = ?2 AND b.finished_at >= ?5))",
+    )?;
+    let mut rows = statement.query(params![
+        id,
+        BatchState::Done,
+        BatchState::Leased,
+        now,
+        since
+    ])?;
+    while let Some(r) = rows.next()? {
+        let (start, end): (i64, i64) = (r.get(0)?, r.get(1)?);
+        let state: BatchState = r.get(4)?;
+        let done = if state == BatchState::Done {
+            r.get::<_, i64>(3)?
+        } else {
+            r.get::<_, i64>(2)?
+        };
+        let overlap = (end.min(now) - start.max(since)).max(0) as f64;
+        let length = (end - start).max(1) as f64;
+        runs += done.max(0) as f64 * (overlap / length).min(1.0);
+    }
+    Ok(runs * 1000.0 / (now - since) as f64)
 }
 
 /// What `GET …/results` reads first: the definition, the stored results (once succeeded) and
@@ -347,4 +382,95 @@ pub fn design(conn: &Connection, id: Uuid) -> Result<(String, Vec<BatchOutput>),
         .optional()?
         .ok_or_else(|| QueueError::NotFound(format!("no study {id}")))?;
     Ok((definition, outputs(conn, id)?))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::queue::{
+        cancel, claim, commit_result, heartbeat, release, submit, Leasing, NewStudy,
+    };
+    use crate::store::memory;
+
+    const LEASING: Leasing = Leasing {
+        lease_ms: 60_000,
+        max_attempts: 3,
+    };
+
+    /// Four batches of 2 rows of 5 runs: 40 runs.
+    fn four_batches() -> NewStudy {
+        NewStudy {
+            id: Uuid::now_v7(),
+            name: "t".into(),
+            definition: r#"{"name":"t"}"#.into(),
+            runs_per_row: 5,
+            values_per_row: 5,
+            runs_total: 40,
+            idempotency_key: None,
+            batches: (0..4)
+                .map(|i| BatchSpec {
+                    phase_set: 0,
+                    row_start: 2 * i,
+                    row_end: 2 * i + 2,
+                })
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn the_rate_spreads_each_batch_over_its_lease_and_a_cancel_keeps_the_runs_done() {
+        let conn = memory();
+        let s = four_batches();
+        submit(&conn, &s, 0).unwrap();
+        let first = claim(&conn, "w", 0, LEASING).unwrap().unwrap();
+        let secret = first.secret.as_str().to_string();
+        heartbeat(
+            &conn,
+            first.batch_id,
+            first.attempt,
+            &secret,
+            4,
+            1_000,
+            LEASING,
+        )
+        .unwrap();
+        // 4 runs in the first second: 4 runs/s, 36 left, 9 s to go, from the first heartbeat.
+        let p = study(&conn, s.id, 1_000).unwrap().progress;
+        assert_eq!(
+            (p.runs_done, p.runs_per_second, p.eta_seconds),
+            (4, 4.0, Some(9.0))
+        );
+        assert_eq!(p.percent, 10.0);
+        let out = BatchOutput {
+            batch: first.spec,
+            values: vec![1.0; 10],
+        };
+        commit_result(&conn, first.batch_id, first.attempt, &secret, &out, 2_000).unwrap();
+        let second = claim(&conn, "w", 2_000, LEASING).unwrap().unwrap();
+        let secret = second.secret.as_str().to_string();
+        heartbeat(
+            &conn,
+            second.batch_id,
+            second.attempt,
+            &secret,
+            5,
+            3_000,
+            LEASING,
+        )
+        .unwrap();
+        // 10 runs over [0, 2] s and 5 over [2, 3] s: 15 runs in 3 s.
+        let p = study(&conn, s.id, 3_000).unwrap().progress;
+        assert_eq!((p.runs_done, p.runs_per_second), (15, 5.0));
+        assert_eq!((p.percent, p.eta_seconds), (37.5, Some(5.0)));
+        cancel(&conn, s.id, 3_000).unwrap();
+        release(&conn, second.batch_id, second.attempt, &secret, 3_500).unwrap();
+        let status = study(&conn, s.id, 3_500).unwrap();
+        assert_eq!(status.state, StudyState::Cancelled);
+        let p = status.progress;
+        // The runs done before the cancel stay counted, as cancelled work; no ETA any more.
+        assert_eq!(
+            (p.runs_done, p.runs_cancelled, p.eta_seconds),
+            (15, 5, None)
+        );
+    }
 }

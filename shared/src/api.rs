@@ -99,15 +99,21 @@ pub struct BatchCounts {
 pub struct Progress {
     /// Batches by state.
     pub batches: BatchCounts,
-    /// Model runs whose results are committed.
+    /// Model runs done: committed, reported by the batches in progress, and done by batches
+    /// cancelled mid-way (never decreases on a cancel; a lost lease's runs are redone).
     pub runs_done: u64,
+    /// Of `runs_done`, the runs of batches cancelled mid-way, whose work was dropped.
+    #[serde(default)]
+    pub runs_cancelled: u64,
     /// Model runs of the whole study.
     pub runs_total: u64,
-    /// `100 runs_done / runs_total` (percent).
+    /// `100 runs_done / runs_total` (percent), to 0.1.
     pub percent: f64,
-    /// Runs committed per second over the recent window (runs/s).
+    /// Runs per second over the last minute (or since the start, if shorter), each batch's
+    /// runs spread over the time it ran, to 0.1 (runs/s).
     pub runs_per_second: f64,
-    /// Estimated time to completion at the recent rate (s); absent until a rate is known.
+    /// Estimated time to completion at that rate, whole seconds (s); absent until a rate is
+    /// known and once the study is finished or cancelling.
     pub eta_seconds: Option<f64>,
     /// Workers holding a lease on a batch of this study.
     pub active_workers: u64,

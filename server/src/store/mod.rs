@@ -23,6 +23,7 @@ const MIGRATIONS: &[M<'static>] = &[
     M::up(include_str!("../../../migrations/0003_verification.sql")),
     M::up(include_str!("../../../migrations/0004_lease_secret.sql")),
     M::up(include_str!("../../../migrations/0005_convergence.sql")),
+    M::up(include_str!("../../../migrations/0006_leased_at.sql")),
 ];
 
 /// How long a connection waits for a lock held by another before giving up.
