@@ -8,6 +8,83 @@ use axum::response::{IntoResponse, Response};
 use vbi_shared::api::Problem;
 use vbi_shared::validation::ValidationErrors;
 
+/// A kind of problem the API answers: the page at its `type` (`/problems/{slug}`) says what it
+/// means and what to do.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ProblemKind {
+    /// The last segment of its `type`.
+    pub slug: &'static str,
+    /// The HTTP status it comes with.
+    pub status: u16,
+    /// Its `title`.
+    pub title: &'static str,
+    /// What it means and what to do about it, for a person.
+    pub meaning: &'static str,
+}
+
+/// Every kind of problem the server answers; [`ApiError::new`] refuses (in debug builds) a kind
+/// not listed, so the list, its pages and the README table stay complete.
+pub const KINDS: &[ProblemKind] = &[
+    kind(400, "malformed-json", "Malformed JSON",
+         "The body is not JSON (or not UTF-8). Fix the syntax; `detail` names the line and column."),
+    kind(422, "invalid-document", "Invalid document",
+         "The study definition or scenario is JSON but some fields are wrong: `errors` lists every \
+          one with its path (`model.scenario.bridge.span`) and the allowed kind and range. \
+          The JSON Schemas at /v1/schemas/study.json and /v1/schemas/scenario.json describe them."),
+    kind(400, "bad-parameter", "Bad parameter",
+         "A query parameter or header is wrong; `errors[0].field` names it and says what is allowed."),
+    kind(413, "body-too-large", "Body too large",
+         "The body is over the route's limit (the server's --max-body-bytes for documents)."),
+    kind(415, "unsupported-media-type", "Unsupported media type",
+         "The route takes JSON: send `Content-Type: application/json`."),
+    kind(401, "unauthorized", "Unauthorized",
+         "No token, or an unknown one: send `Authorization: Bearer <token>`."),
+    kind(403, "forbidden", "Forbidden",
+         "The token is valid but of a role that may not do this (reader, client, worker)."),
+    kind(404, "not-found", "Not found",
+         "No such study, batch, plot or route; /openapi.json lists the routes."),
+    kind(405, "method-not-allowed", "Method not allowed",
+         "The route exists but not with this method; /openapi.json lists its methods."),
+    kind(409, "conflict", "Conflict",
+         "The resource is not in a state that allows this (cancel a finished study, delete a \
+          running one, a lease no longer held)."),
+    kind(409, "no-results", "No results",
+         "The study's data do not allow these results or this export (yet): see `detail`."),
+    kind(409, "not-finished", "Study not finished",
+         "Plots are drawn once the speed study has succeeded; poll the study and retry."),
+    kind(422, "rejected", "Request rejected",
+         "A well-formed request the queue refuses: an Idempotency-Key reused with another body, a \
+          result of the wrong shape, a different result for an attempt already committed."),
+    kind(422, "result-mismatch", "Result differs from the recomputation",
+         "A worker's result disagreed with the server's own recomputation of sampled runs; the \
+          worker is quarantined."),
+    kind(429, "too-many-studies", "Too many unfinished studies",
+         "The server's limit of unfinished studies is reached; wait (`Retry-After`) or cancel some."),
+    kind(503, "busy", "Busy",
+         "Every slot for synchronous simulations is taken; retry after `Retry-After` seconds, or \
+          submit a study."),
+    kind(503, "cancelled", "Cancelled",
+         "The client went away before the simulation finished; nobody reads this answer."),
+    kind(503, "not-ready", "Not ready",
+         "The server's database cannot be written; see the server's log."),
+    kind(500, "internal", "Internal error",
+         "The server failed; the detail is in its log. Please report it."),
+];
+
+const fn kind(
+    status: u16,
+    slug: &'static str,
+    title: &'static str,
+    meaning: &'static str,
+) -> ProblemKind {
+    ProblemKind {
+        slug,
+        status,
+        title,
+        meaning,
+    }
+}
+
 /// An error answer of the API.
 #[derive(Debug)]
 pub struct ApiError {
@@ -18,6 +95,12 @@ pub struct ApiError {
 impl ApiError {
     /// A problem of kind `slug` (the `type` is `/problems/{slug}`).
     pub fn new(status: StatusCode, slug: &str, title: &str, detail: impl Into<String>) -> Self {
+        debug_assert!(
+            KINDS
+                .iter()
+                .any(|k| k.slug == slug && k.status == status.as_u16() && k.title == title),
+            "problem type {slug} ({status}, {title:?}) is not in problem::KINDS"
+        );
         ApiError {
             status,
             problem: Problem {
@@ -184,6 +267,21 @@ impl IntoResponse for ApiError {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_problem_type_is_in_the_readme_table_once() {
+        let readme = include_str!("../../README.md");
+        for kind in KINDS {
+            let row = format!("| `/problems/{}` | {} |", kind.slug, kind.status);
+            assert_eq!(
+                readme.matches(&row).count(),
+                1,
+                "README lacks the row {row}"
+            );
+            assert_eq!(KINDS.iter().filter(|k| k.slug == kind.slug).count(), 1);
+        }
+        assert_eq!(readme.matches("| `/problems/").count(), KINDS.len());
+    }
 
     #[test]
     fn invalid_lists_every_field_and_names_the_first() {

@@ -133,7 +133,7 @@ pub struct StudyStatus {
     /// Why it failed, for a person.
     pub error: Option<String>,
     /// The definition as submitted; left out of list pages unless `view=full` is asked.
-    #[cfg_attr(feature = "openapi", schema(value_type = Option<Object>))]
+    #[cfg_attr(feature = "openapi", schema(value_type = Option<crate::study::StudyDefinition>))]
     #[serde(default, skip_serializing_if = "serde_json::Value::is_null")]
     pub definition: serde_json::Value,
 }
@@ -146,6 +146,29 @@ pub struct StudyList {
     pub studies: Vec<StudyStatus>,
     /// Pass as `page_token` to get the next page; absent on the last page.
     pub next_page_token: Option<String>,
+}
+
+/// How much of each study a page of `GET /v1/studies` shows (its `view` parameter).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(rename_all = "snake_case")]
+pub enum ListView {
+    /// Without definitions (the default).
+    Summary,
+    /// With each study's definition.
+    Full,
+}
+
+/// The answer of `GET /v1/studies/{id}/results`: a sensitivity study's results, or a speed
+/// study's (whose `kind` is `speed_sweep`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(untagged)]
+pub enum ResultsDocument {
+    /// Grouped Sobol' indices per output (`vbi-worker study` on an analytic or `vbi` model).
+    Sensitivity(Box<crate::study::StudyResults>),
+    /// Outputs over the grid of speeds and bridge frequencies, with their maxima and ridges.
+    SpeedSweep(Box<crate::sweep::results::SweepResults>),
 }
 
 /// A worker asks for a batch (`POST /v1/leases`).
@@ -212,12 +235,11 @@ pub struct Lease {
     #[cfg_attr(feature = "openapi", schema(value_type = String))]
     pub secret: LeaseSecret,
     /// Rows of one phase set to compute.
-    #[cfg_attr(feature = "openapi", schema(value_type = Object))]
     pub spec: BatchSpec,
     /// Seconds until the lease expires unless a heartbeat extends it (s).
     pub lease_seconds: f64,
     /// The study's definition as submitted; the worker regenerates the batch's inputs from it.
-    #[cfg_attr(feature = "openapi", schema(value_type = Object))]
+    #[cfg_attr(feature = "openapi", schema(value_type = crate::study::StudyDefinition))]
     pub definition: serde_json::Value,
 }
 
@@ -250,7 +272,6 @@ pub struct ResultSubmission {
     /// The attempt of the lease the result was computed under.
     pub attempt: u32,
     /// The outputs of every run of the batch.
-    #[cfg_attr(feature = "openapi", schema(value_type = Object))]
     pub output: BatchOutput,
 }
 
@@ -313,7 +334,8 @@ pub struct WorkerList {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct Problem {
-    /// A stable URI reference naming the kind of problem (`/problems/invalid-definition`).
+    /// A stable URI reference naming the kind of problem (`/problems/invalid-document`); the
+    /// server answers a page describing it at that address.
     #[serde(rename = "type")]
     pub kind: String,
     /// A short summary of the kind of problem.
@@ -324,7 +346,6 @@ pub struct Problem {
     pub detail: String,
     /// Every field error at once (empty for problems that are not about a document's fields).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    #[cfg_attr(feature = "openapi", schema(value_type = Vec<Object>))]
     pub errors: Vec<FieldError>,
 }
 

@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 /// A contiguous range `[row_start, row_end)` of base rows of one phase set; all the runs of a
 /// row (A, B, every AB_g and BA_g) belong to the same batch.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct BatchSpec {
     /// Phase set index, `0..phase_sets`.
     pub phase_set: u32,
@@ -17,6 +18,7 @@ pub struct BatchSpec {
 
 /// The outputs of every run of one batch; finite numbers only, so JSON carries them exactly.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct BatchOutput {
     /// The batch these outputs belong to.
     pub batch: BatchSpec,

@@ -11,6 +11,7 @@ use std::fmt;
 
 /// One problem with one field of a submitted document.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct FieldError {
     /// Path of the offending field, dotted with `[i]` for array elements (`bridge.span`,
     /// `model.bands[0].max_hz`); empty for the document itself.

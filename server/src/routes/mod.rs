@@ -1,5 +1,6 @@
 //! The HTTP API under `/v1`, plus `/healthz`, `/metrics` and `/openapi.json`.
 
+mod docs;
 mod ops;
 mod plots;
 mod simulations;
@@ -39,7 +40,10 @@ use utoipa::OpenApi;
         vbi_shared::api::Lease, vbi_shared::api::Heartbeat, vbi_shared::api::HeartbeatAnswer,
         vbi_shared::api::ResultSubmission, vbi_shared::api::ResultAck,
         vbi_shared::api::FailureReport, vbi_shared::api::Release,
-        vbi_shared::api::WorkerStatus, vbi_shared::api::WorkerList, vbi_shared::api::Problem
+        vbi_shared::api::WorkerStatus, vbi_shared::api::WorkerList, vbi_shared::api::Problem,
+        vbi_shared::api::ResultsDocument, vbi_shared::api::ListView,
+        vbi_shared::study::StudyDefinition, vbi_shared::study::SalibExport,
+        vbi_shared::physics::RunSummary, vbi_shared::physics::recorder::TimeHistory
     )),
     modifiers(&BearerAuth)
 )]
@@ -113,7 +117,10 @@ pub fn router(state: AppState) -> Router {
         ));
     let open = Router::new()
         .route("/healthz", get(ops::healthz))
-        .route("/openapi.json", get(ops::openapi));
+        .route("/openapi.json", get(docs::openapi))
+        .route("/docs", get(docs::page))
+        .route("/v1/schemas/{file}", get(docs::schema))
+        .route("/problems/{slug}", get(docs::problem));
     client
         .merge(worker)
         .merge(read)

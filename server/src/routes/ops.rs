@@ -1,4 +1,4 @@
-//! Operations: the workers seen, health, metrics and the OpenAPI document.
+//! Operations: the workers seen, health and metrics.
 
 use crate::problem::ApiError;
 use crate::state::AppState;
@@ -8,7 +8,6 @@ use axum::extract::State;
 use axum::http::{header, StatusCode};
 use axum::response::IntoResponse;
 use axum::Json;
-use utoipa::OpenApi;
 use vbi_shared::api::{Problem, WorkerList};
 
 /// Every worker seen: last contact, batches done, recent rate.
@@ -62,9 +61,4 @@ pub async fn metrics(State(state): State<AppState>) -> Result<impl IntoResponse,
         [(header::CONTENT_TYPE, "text/plain; version=0.0.4")],
         state.metrics.render(&gauges, quarantined),
     ))
-}
-
-/// The OpenAPI document of this API.
-pub async fn openapi() -> impl IntoResponse {
-    Json(super::ApiDoc::openapi())
 }

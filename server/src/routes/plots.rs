@@ -40,7 +40,7 @@ async fn sweep_results(state: &AppState, id: Uuid) -> Result<SweepResults, ApiEr
 
 /// The plots of a finished speed sweep: `{"plots": [{"name", "href"}]}`, one Fig. 5 picture per
 /// analysed output.
-#[utoipa::path(get, path = "/v1/studies/{id}/plots", tag = "studies",
+#[utoipa::path(get, path = "/v1/studies/{id}/plots", tag = "studies", operation_id = "list_plots",
     params(("id" = Uuid, Path, description = "Study id")),
     responses((status = 200, body = Object, description = "The plots' names and addresses"),
               (status = 404, body = Problem, content_type = "application/problem+json"),

@@ -14,7 +14,7 @@ use serde::Deserialize;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use vbi_shared::api::Problem;
-use vbi_shared::physics::{RoadInput, SimulationError, Simulator};
+use vbi_shared::physics::{RoadInput, RunSummary, SimulationError, Simulator};
 use vbi_shared::scenario::SimulationScenario;
 use vbi_shared::validation::ValidationErrors;
 
@@ -24,6 +24,7 @@ const MAX_HISTORY_STEPS: usize = 200_000;
 
 /// Query parameters of `POST /v1/simulations`.
 #[derive(Debug, Default, Deserialize, utoipa::IntoParams)]
+#[into_params(parameter_in = Query)]
 #[serde(deny_unknown_fields)]
 pub struct SimulationQuery {
     /// Also return the time histories (time, deflections, strain, acceleration, tyre forces,
@@ -35,10 +36,10 @@ pub struct SimulationQuery {
 /// Runs one simulation of a scenario (with its `speed`) and answers its summary; with
 /// `?history=true` also its time histories under `history`.
 #[utoipa::path(post, path = "/v1/simulations", tag = "simulations",
-    request_body(content = Object, description = "A scenario document with its speed", content_type = "application/json"),
+    request_body(content = Object, description = "A scenario document with its speed (schema SimulationScenario)", content_type = "application/json"),
     params(SimulationQuery),
     responses(
-        (status = 200, body = Object, description = "The run summary (as `vbi-worker simulate` prints it)"),
+        (status = 200, body = RunSummary, description = "The run summary (as `vbi-worker simulate` prints it), with `history` (a TimeHistory) when asked"),
         (status = 400, body = Problem, content_type = "application/problem+json"),
         (status = 413, body = Problem, content_type = "application/problem+json"),
         (status = 415, body = Problem, content_type = "application/problem+json"),

@@ -17,8 +17,8 @@ use axum::Json;
 use serde::Deserialize;
 use std::sync::Arc;
 use uuid::Uuid;
-use vbi_shared::api::{Problem, StudyList, StudyState, StudyStatus};
-use vbi_shared::study::Study;
+use vbi_shared::api::{ListView, Problem, ResultsDocument, StudyList, StudyState, StudyStatus};
+use vbi_shared::study::{SalibExport, Study, StudyDefinition};
 use vbi_shared::validation::ValidationErrors;
 
 /// Longest `Idempotency-Key` accepted (characters).
@@ -29,13 +29,14 @@ const PAGE: (usize, usize) = (50, 500);
 /// Submits a study definition (the document `vbi-worker study` takes). Validated whole:
 /// nothing is queued unless every field is right. Honours `Idempotency-Key`.
 #[utoipa::path(post, path = "/v1/studies", tag = "studies",
-    request_body(content = Object, description = "A study definition", content_type = "application/json"),
-    params(("Idempotency-Key" = Option<String>, Header, description = "Replays the first answer for the same key and body")),
+    request_body(content = StudyDefinition, description = "A study definition", content_type = "application/json"),
+    params(("Idempotency-Key" = Option<String>, Header, description = "Retrying with a key seen before and the same body (as JSON) queues nothing and answers 201 with the current status of the study first submitted under it (not a copy of the first answer); another body under the same key is refused (422)")),
     responses(
         (status = 201, body = StudyStatus, description = "Queued; `Location` names it"),
         (status = 400, body = Problem, content_type = "application/problem+json"),
         (status = 413, body = Problem, content_type = "application/problem+json"),
-        (status = 422, body = Problem, content_type = "application/problem+json", description = "Invalid fields, all listed"),
+        (status = 422, body = Problem, content_type = "application/problem+json", description = "Invalid fields, all listed; or an Idempotency-Key reused with another body"),
+        (status = 429, body = Problem, content_type = "application/problem+json", description = "Too many unfinished studies; see `Retry-After`"),
     ),
     security(("bearer" = [])))]
 pub async fn submit(
@@ -204,14 +205,18 @@ fn idempotency_key(headers: &HeaderMap) -> Result<Option<String>, ApiError> {
 
 /// Query of `GET /v1/studies`.
 #[derive(Debug, Deserialize, utoipa::IntoParams)]
+#[into_params(parameter_in = Query)]
 pub struct ListQuery {
     /// Only studies in this state.
+    #[param(value_type = Option<StudyState>)]
     state: Option<String>,
     /// Studies per page (1 to 500, default 50).
+    #[param(value_type = Option<u32>, minimum = 1, maximum = 500)]
     page_size: Option<String>,
     /// The `next_page_token` of the previous page.
     page_token: Option<String>,
     /// `summary` (default: without definitions) or `full` (with each study's definition).
+    #[param(value_type = Option<ListView>)]
     view: Option<String>,
 }
 
@@ -295,7 +300,7 @@ pub async fn get_one(
 /// phase sets complete so far, marked `partial`.
 #[utoipa::path(get, path = "/v1/studies/{id}/results", tag = "studies",
     params(("id" = Uuid, Path, description = "Study id")),
-    responses((status = 200, body = Object, description = "The StudyResults document"),
+    responses((status = 200, body = ResultsDocument, description = "The results document of a sensitivity or a speed study"),
               (status = 404, body = Problem, content_type = "application/problem+json")))]
 pub async fn results(
     State(state): State<AppState>,
@@ -392,7 +397,7 @@ pub async fn delete(
 /// phase set X and each output's Y in SALib's row order), for re-analysis with SALib.
 #[utoipa::path(get, path = "/v1/studies/{id}/export", tag = "studies",
     params(("id" = Uuid, Path, description = "Study id")),
-    responses((status = 200, body = Object, description = "The SalibExport document"),
+    responses((status = 200, body = SalibExport, description = "The SalibExport document, streamed a phase set at a time"),
               (status = 404, body = Problem, content_type = "application/problem+json")))]
 pub async fn export(
     State(state): State<AppState>,

@@ -7,5 +7,6 @@ mod helpers;
 mod holders;
 mod leases;
 mod lifecycle;
+mod openapi;
 mod sweep;
 mod validation;

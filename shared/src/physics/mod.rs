@@ -71,6 +71,7 @@ pub enum RoadInput<'a> {
 
 /// Scalar results of one crossing (docs/physics.md §5).
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct RunSummary {
     /// Dynamic increment factor of mid-span deflection: max deflection / max quasi-static
     /// deflection under the static axle loads with the same modes (-).

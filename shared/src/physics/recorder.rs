@@ -152,6 +152,7 @@ impl Recorder for SummaryRecorder {
 
 /// Time histories of one crossing (docs/physics.md §5).
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct TimeHistory {
     /// Time (s).
     pub time: Vec<f64>,

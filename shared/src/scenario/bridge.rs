@@ -9,6 +9,7 @@ use serde::Deserialize;
 
 /// `bridge` as written (bounds and defaults in [`super::bounds`]).
 #[derive(Debug, Clone, Default, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub(super) struct BridgeDoc {
     span: Option<f64>,
@@ -22,6 +23,7 @@ pub(super) struct BridgeDoc {
 
 /// Modal damping ratios as written: one for all modes, or one per mode.
 #[derive(Debug, Clone, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(untagged)]
 enum DampingDoc {
     Uniform(f64),

@@ -14,6 +14,8 @@
 pub mod bounds;
 mod bridge;
 mod road;
+#[cfg(feature = "openapi")]
+pub mod schema;
 mod solver;
 mod vehicle;
 
@@ -46,6 +48,7 @@ impl Speed {
 
 /// The document as serde sees it, before dispatching the sum-typed members.
 #[derive(Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 struct ScenarioDoc {
     #[serde(default)]

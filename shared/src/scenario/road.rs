@@ -10,6 +10,7 @@ use serde::Deserialize;
 
 /// ISO 8608 road classes by their geometric-mean `G_d(n_0)`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub enum RoadClass {
     /// 16e-6 m³.
     A,
@@ -39,6 +40,7 @@ impl RoadClass {
 
 /// How the harmonics are laid out (docs/physics.md §3).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum Formulation {
     /// The paper's: a temporal grid `omega_k` (rad/s), whose wavelengths move with speed.
@@ -50,6 +52,7 @@ pub enum Formulation {
 
 /// How the amplitudes of a scenario's own random road are drawn (a study supplies its own).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum Amplitudes {
     /// `C_k = beta_k U_k` with `U_k` standard Rayleigh (paper eq. 15).
@@ -60,8 +63,9 @@ pub enum Amplitudes {
 }
 
 #[derive(Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
-struct RandomDoc {
+pub(super) struct RandomDoc {
     class: Option<RoadClass>,
     gd_n0: Option<f64>,
     waviness: Option<f64>,
@@ -80,13 +84,15 @@ struct RandomDoc {
 }
 
 #[derive(Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
-struct ProfileDoc {
+pub(super) struct ProfileDoc {
     profile: SamplesDoc,
     envelope_length: Option<f64>,
 }
 
 #[derive(Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 struct SamplesDoc {
     x: Vec<f64>,

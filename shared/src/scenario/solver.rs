@@ -7,6 +7,7 @@ use serde::Deserialize;
 
 /// The scheme's name as written.
 #[derive(Debug, Clone, Copy, Default, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case")]
 enum SchemeName {
     #[default]
@@ -16,6 +17,7 @@ enum SchemeName {
 
 /// `solver` as written (bounds and defaults in [`super::bounds`]).
 #[derive(Debug, Default, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub(super) struct SolverDoc {
     #[serde(default)]

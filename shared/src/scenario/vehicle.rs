@@ -15,6 +15,7 @@ use serde::Deserialize;
 
 /// Named vehicles (docs/physics.md §2.1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum VehiclePreset {
     /// The 5-axle tractor–semitrailer with the trailer pitch inertia refitted to 31 730 kg m² so
@@ -26,18 +27,21 @@ pub enum VehiclePreset {
 }
 
 #[derive(Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
-struct PresetDoc {
+pub(super) struct PresetDoc {
     preset: VehiclePreset,
 }
 
 #[derive(Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
-struct MovingForcesDoc {
+pub(super) struct MovingForcesDoc {
     axles: Vec<AxleLoadDoc>,
 }
 
 #[derive(Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 struct AxleLoadDoc {
     load: f64,
@@ -45,16 +49,18 @@ struct AxleLoadDoc {
 }
 
 #[derive(Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
-struct SprungMassDoc {
+pub(super) struct SprungMassDoc {
     mass: f64,
     stiffness: f64,
     damping: Option<f64>,
 }
 
 #[derive(Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
-struct QuarterCarDoc {
+pub(super) struct QuarterCarDoc {
     sprung_mass: f64,
     unsprung_mass: f64,
     suspension_stiffness: f64,
@@ -64,8 +70,9 @@ struct QuarterCarDoc {
 }
 
 #[derive(Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
-struct TractorSemitrailerDoc {
+pub(super) struct TractorSemitrailerDoc {
     tractor_mass: f64,
     trailer_mass: f64,
     tractor_pitch_inertia: f64,

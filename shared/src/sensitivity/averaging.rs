@@ -92,6 +92,7 @@ fn average(items: impl Iterator<Item = Indices>, layout: RowLayout) -> Indices {
 /// The sanity checks of a result, each "up to the confidence interval" of the quantity checked,
 /// with that interval bootstrapped directly (a sum's interval is not the sum of intervals).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct Sanity {
     /// The output was constant: every index is 0 and the checks below do not apply.
     pub constant_output: bool,

@@ -13,6 +13,7 @@ use std::f64::consts::PI;
 
 /// How base rows are drawn.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize, Default)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum SamplerKind {
     /// Scrambled Sobol' points (linear matrix scramble + digital shift per phase set).

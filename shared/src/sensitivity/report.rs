@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 
 /// First-order and total-effect indices of one group, with their interval half-widths.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[allow(non_snake_case)]
 pub struct GroupIndices {
     /// Group name.
@@ -26,15 +27,18 @@ pub type PairMatrix = Vec<Vec<Option<f64>>>;
 
 /// Indices of every group, with second-order indices when the design has them.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[allow(non_snake_case)]
 pub struct IndexTable {
     /// One entry per group, in definition order.
     pub groups: Vec<GroupIndices>,
     /// Second-order indices `S2[g][h]`, `g < h`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[cfg_attr(feature = "openapi", schema(value_type = Option<Vec<Vec<Option<f64>>>>))]
     pub S2: Option<PairMatrix>,
     /// Half-widths of their intervals.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[cfg_attr(feature = "openapi", schema(value_type = Option<Vec<Vec<Option<f64>>>>))]
     pub S2_conf: Option<PairMatrix>,
 }
 

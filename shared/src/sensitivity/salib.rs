@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 
 /// SALib's problem dictionary (`num_vars`, `names`, `bounds`, optional `groups` and `dists`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct SalibProblem {
     /// Number of input columns.
     pub num_vars: usize,

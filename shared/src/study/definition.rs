@@ -36,18 +36,22 @@ pub const MAX_RESAMPLES: u32 = 10_000;
 
 /// The study definition document, as submitted (docs/statistics.md §2.1).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct StudyDefinition {
     /// Name a person gave the study.
+    #[cfg_attr(feature = "openapi", schema(min_length = 1, max_length = 200))]
     pub name: String,
     /// What is run: the simulator or an analytic benchmark.
     pub model: ModelDefinition,
     /// Base rows N per phase set; 0 (and absent from the document) for a speed sweep, whose
     /// rows are its grid points.
     #[serde(default, skip_serializing_if = "is_zero")]
+    #[cfg_attr(feature = "openapi", schema(minimum = 2, maximum = 16777216))]
     pub samples: u32,
     /// Number of phase sets R (independent replicates for the analytic models).
     #[serde(default = "default_phase_sets")]
+    #[cfg_attr(feature = "openapi", schema(minimum = 1, maximum = 1000, default = default_phase_sets))]
     pub phase_sets: u32,
     /// Outputs to analyse; absent: all of the model's (`y` for the analytic models).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -63,9 +67,11 @@ pub struct StudyDefinition {
     pub seed: u64,
     /// Bootstrap resamples for the intervals.
     #[serde(default = "default_resamples")]
+    #[cfg_attr(feature = "openapi", schema(minimum = 2, maximum = 10000, default = default_resamples))]
     pub resamples: u32,
     /// Confidence level of the intervals, in (0, 1).
     #[serde(default = "default_conf_level")]
+    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0.0, exclusive_maximum = 1.0, default = default_conf_level))]
     pub conf_level: f64,
 }
 
@@ -191,6 +197,7 @@ fn default_conf_level() -> f64 {
 
 /// The model a study runs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum ModelDefinition {
     /// The vehicle–bridge simulator over a random harmonic road.
@@ -208,10 +215,12 @@ pub enum ModelDefinition {
 /// `bridge_frequency`, the bridge's first frequency set through its `flexural_rigidity` at the
 /// scenario's mass and span.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct SpeedSweepDefinition {
     /// A scenario document without `speed` and without `bridge.flexural_rigidity`
     /// (docs/physics.md); its road is the road of every run when `realisations` is 0.
+    #[cfg_attr(feature = "openapi", schema(schema_with = crate::scenario::schema::sweep_ref))]
     pub scenario: serde_json::Value,
     /// The speeds, evenly spaced.
     pub speed: SpeedGrid,
@@ -225,6 +234,7 @@ pub struct SpeedSweepDefinition {
 
 /// Evenly spaced speeds `min, ..., max` (m/s).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct SpeedGrid {
     /// Lowest speed (m/s).
@@ -237,6 +247,7 @@ pub struct SpeedGrid {
 
 /// Evenly spaced first bridge frequencies `min_hz, ..., max_hz` (Hz).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct FrequencyGrid {
     /// Lowest first frequency (Hz).
@@ -249,9 +260,11 @@ pub struct FrequencyGrid {
 
 /// The simulator as a study model.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct VbiDefinition {
     /// A scenario document without `speed` (docs/physics.md), whose road is a random temporal road.
+    #[cfg_attr(feature = "openapi", schema(schema_with = crate::scenario::schema::study_ref))]
     pub scenario: serde_json::Value,
     /// The speed's range; the speed is uniform on it.
     pub speed: SpeedRange,
@@ -266,6 +279,7 @@ pub struct VbiDefinition {
 
 /// Range of the speed (m/s).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct SpeedRange {
     /// Lowest speed (m/s).
@@ -276,6 +290,7 @@ pub struct SpeedRange {
 
 /// A band of road temporal frequencies `[min_hz, max_hz)`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct Band {
     /// Group name.
@@ -288,6 +303,7 @@ pub struct Band {
 
 /// The Ishigami function's coefficients.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct IshigamiDefinition {
     /// Coefficient `a` (default 7).
@@ -307,6 +323,7 @@ fn default_ishigami_b() -> f64 {
 
 /// The G-function's coefficients and optional groups.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct GFunctionDefinition {
     /// One coefficient `a_i >= 0` per input.

@@ -12,6 +12,7 @@ use std::collections::BTreeMap;
 
 /// A study's design and outputs in SALib's layout.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct SalibExport {
     /// SALib's problem dictionary: names, bounds, groups, distributions of X's columns.
     pub problem: SalibProblem,
@@ -25,6 +26,7 @@ pub struct SalibExport {
 
 /// One phase set's design.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct SalibPhaseSet {
     /// Phase set index.
     pub phase_set: u32,

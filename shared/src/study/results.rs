@@ -8,6 +8,7 @@ use std::collections::BTreeMap;
 
 /// The results document of a study (what `vbi-worker study` prints and the server returns).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct StudyResults {
     /// The study's name.
     pub name: String,
@@ -41,6 +42,7 @@ pub struct StudyResults {
 
 /// What one group holds.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct GroupDescription {
     /// Group name.
     pub name: String,
@@ -58,6 +60,7 @@ pub struct GroupDescription {
 
 /// The indices of one output.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct OutputResults {
     /// The paper's estimate, the mean over phase sets of each set's indices, with bootstrap
     /// half-widths of that mean (`groups`, and `S2`, `S2_conf` with second-order runs).
@@ -76,17 +79,20 @@ pub struct OutputResults {
 
 /// The spread of the indices over phase sets.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[allow(non_snake_case)]
 pub struct BetweenSet {
     /// Standard errors per group.
     pub groups: Vec<GroupSpread>,
     /// Standard errors of the second-order indices.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[cfg_attr(feature = "openapi", schema(value_type = Option<Vec<Vec<Option<f64>>>>))]
     pub S2_se: Option<PairMatrix>,
 }
 
 /// Between-set standard errors of one group's indices.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[allow(non_snake_case)]
 pub struct GroupSpread {
     /// Group name.
@@ -99,6 +105,7 @@ pub struct GroupSpread {
 
 /// One phase set's indices.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct PhaseSetIndices {
     /// Phase set index.
     pub phase_set: u32,

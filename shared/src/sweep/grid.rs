@@ -43,6 +43,7 @@ pub fn frequency_for(ei: f64, span: f64, mass_per_length: f64) -> f64 {
 
 /// One bridge of the sweep.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct BridgePoint {
     /// First natural frequency f_b (Hz).
     pub f_b: f64,

@@ -17,6 +17,7 @@ pub const PAPER_MATCH: f64 = 0.25;
 
 /// The results of a speed study.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct SweepResults {
     /// The study's name.
@@ -48,11 +49,13 @@ pub struct SweepResults {
     /// Per analysed output.
     pub outputs: BTreeMap<String, SweepOutput>,
     /// The study definition, echoed.
+    #[cfg_attr(feature = "openapi", schema(value_type = crate::study::StudyDefinition))]
     pub definition: serde_json::Value,
 }
 
 /// One output over the grid.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct SweepOutput {
     /// Every grid point, bridge by bridge, speeds ascending within each.
@@ -70,6 +73,7 @@ pub struct SweepOutput {
 
 /// The output at one grid point.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct GridValue {
     /// Speed v (m/s).
@@ -95,6 +99,7 @@ pub struct GridValue {
 
 /// One of the paper's Table III ratios beside the nearest fitted one.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct PaperRatio {
     /// The paper's `FR_c` (-).

@@ -13,6 +13,7 @@ pub const MIN_RIDGE_MAXIMA: usize = 3;
 
 /// A local maximum of an output along the speed, for one bridge.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct LocalMaximum {
     /// First bridge frequency (Hz).
     pub f_b: f64,
@@ -31,6 +32,7 @@ pub struct LocalMaximum {
 
 /// A critical frequency ratio: the line `omega_s = FR_c omega_b` fitted to one ridge of maxima.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct CriticalRatio {
     /// `FR_c`, the least-squares slope of a line through the origin through the ridge's maxima
     /// in the (omega_b, omega_s) plane: `sum(omega_b omega_s) / sum(omega_b²)` (-).
