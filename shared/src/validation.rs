@@ -134,20 +134,243 @@ pub fn join_path(prefix: &str, field: &str) -> String {
     }
 }
 
-/// Deserialises `value` into `T`, turning a serde failure (unknown field, wrong type, missing
-/// field) into a [`ValidationErrors`] that names the field's path under `prefix`.
+/// Deserialises `value` into `T`, turning serde failures (unknown field, wrong type, missing
+/// field) into a [`ValidationErrors`] that names each field's path under `prefix` and says what
+/// is allowed in words (`must be an integer in [0, 4294967295], got the string "many"`).
 ///
-/// Serde stops at the first structural error, so this reports one; range checks done after
-/// deserialisation report all of theirs at once.
+/// Serde stops at the first structural error; to report every bad field at once, the failing
+/// field is taken out of a copy of the document (an unknown field), or given a placeholder of
+/// its expected kind (a wrong type), and the copy is read again, until it reads or no further
+/// progress can be made (a missing field, an error inside an array).
 pub fn from_value<T: DeserializeOwned>(
     value: &serde_json::Value,
     prefix: &str,
 ) -> Result<T, ValidationErrors> {
-    serde_path_to_error::deserialize(value).map_err(|err| {
-        let path = err.path().to_string();
-        let path = if path == "." { String::new() } else { path };
-        ValidationErrors::single(join_path(prefix, &path), err.into_inner().to_string())
-    })
+    let first = match serde_path_to_error::deserialize(value) {
+        Ok(parsed) => return Ok(parsed),
+        Err(err) => err,
+    };
+    let mut errors = ValidationErrors::new();
+    let mut copy = value.clone();
+    let mut next = Some(first);
+    while let Some(err) = next.take() {
+        let steps: Vec<structural::Step> = err.path().iter().map(structural::Step::of).collect();
+        let mut path = err.path().to_string();
+        if path == "." {
+            path.clear();
+        }
+        let structural = structural::explain(&err.into_inner().to_string());
+        if let Some(name) = &structural.missing {
+            path = join_path(&path, name);
+        }
+        let field = join_path(prefix, &path);
+        if errors.errors.iter().any(|e| e.field == field) {
+            break;
+        }
+        errors.push(field, structural.message);
+        if errors.is_full() || !structural::repair(&mut copy, &steps, structural.placeholder) {
+            break;
+        }
+        match serde_path_to_error::deserialize::<_, T>(&copy) {
+            Ok(_) => break,
+            Err(err) => next = Some(err),
+        }
+    }
+    Err(errors)
+}
+
+/// serde's structural errors in words a person can act on, and how to step past them.
+mod structural {
+    use serde_json::Value;
+
+    /// One step of a field's path.
+    pub(super) enum Step {
+        /// An object's member.
+        Key(String),
+        /// An array's element.
+        Index(usize),
+    }
+
+    impl Step {
+        /// The step of serde_path_to_error's segment (an enum variant or an unknown step is
+        /// taken as a member name, which the repair then fails to find).
+        pub(super) fn of(segment: &serde_path_to_error::Segment) -> Step {
+            use serde_path_to_error::Segment;
+            match segment {
+                Segment::Seq { index } => Step::Index(*index),
+                Segment::Map { key } => Step::Key(key.clone()),
+                Segment::Enum { variant } => Step::Key(variant.clone()),
+                Segment::Unknown => Step::Key(String::new()),
+            }
+        }
+    }
+
+    /// One structural error explained.
+    pub(super) struct Explained {
+        /// What is wrong and what is allowed.
+        pub(super) message: String,
+        /// The name of a missing field (the path then names the object holding it).
+        pub(super) missing: Option<String>,
+        /// What to do to the copy to read past it.
+        pub(super) placeholder: Repair,
+    }
+
+    /// How the failing field of the copy is changed to read past it.
+    #[derive(Debug, Clone, PartialEq)]
+    pub(super) enum Repair {
+        /// Take the field out (an unknown field).
+        Remove,
+        /// Put a value of the expected kind in its place (a wrong type).
+        Replace(Value),
+        /// Nothing sensible: stop reporting.
+        Stop,
+    }
+
+    /// The words of serde's message `text` (`invalid type: string "many", expected u32`).
+    pub(super) fn explain(text: &str) -> Explained {
+        let plain = |message: String, placeholder| Explained {
+            message,
+            missing: None,
+            placeholder,
+        };
+        if let Some(rest) = text
+            .strip_prefix("invalid type: ")
+            .or_else(|| text.strip_prefix("invalid value: "))
+        {
+            if let Some((got, expected)) = rest.rsplit_once(", expected ") {
+                let (kind, placeholder) = expected_kind(expected);
+                return plain(
+                    format!("must be {kind}, got {}", got_text(got)),
+                    placeholder,
+                );
+            }
+        }
+        if let Some(rest) = text.strip_prefix("unknown field `") {
+            let (name, fields) = rest.split_once('`').unwrap_or((rest, ""));
+            let allowed = fields
+                .trim_start_matches(", expected one of ")
+                .trim_start_matches(", expected ")
+                .replace('`', "");
+            let message = if allowed.is_empty() || allowed.starts_with(", there are no") {
+                format!("unknown field `{name}`: this object takes no fields")
+            } else {
+                format!("unknown field `{name}`: the fields here are {allowed}")
+            };
+            return plain(message, Repair::Remove);
+        }
+        if let Some(rest) = text.strip_prefix("unknown variant `") {
+            let (name, variants) = rest.split_once('`').unwrap_or((rest, ""));
+            let allowed = variants
+                .trim_start_matches(", expected one of ")
+                .trim_start_matches(", expected ")
+                .replace('`', "\"");
+            let first = variants.split('`').nth(1).unwrap_or_default();
+            return plain(
+                format!("must be one of {allowed}, got \"{name}\""),
+                Repair::Replace(Value::String(first.to_string())),
+            );
+        }
+        if let Some(rest) = text.strip_prefix("missing field `") {
+            let name = rest.trim_end_matches('`').to_string();
+            return Explained {
+                message: "is required".to_string(),
+                missing: Some(name),
+                placeholder: Repair::Stop,
+            };
+        }
+        if let Some(rest) = text.strip_prefix("invalid length ") {
+            if let Some((got, expected)) = rest.split_once(", expected ") {
+                return plain(
+                    format!("must be {expected}, got {got} elements"),
+                    Repair::Stop,
+                );
+            }
+        }
+        if text.starts_with("data did not match any variant of untagged enum") {
+            return plain(
+                "has none of the allowed shapes (the JSON Schemas in docs/schemas/ list them)"
+                    .to_string(),
+                Repair::Stop,
+            );
+        }
+        plain(text.to_string(), Repair::Stop)
+    }
+
+    /// The expected kind in words, with its range for integers, and a placeholder of that kind.
+    fn expected_kind(expected: &str) -> (String, Repair) {
+        let int = |min: i128, max: i128| {
+            (
+                format!("an integer in [{min}, {max}]"),
+                Repair::Replace(Value::from(0)),
+            )
+        };
+        match expected {
+            "u8" => int(0, u8::MAX.into()),
+            "u16" => int(0, u16::MAX.into()),
+            "u32" => int(0, u32::MAX.into()),
+            "u64" | "usize" => int(0, u64::MAX.into()),
+            "i8" => int(i8::MIN.into(), i8::MAX.into()),
+            "i16" => int(i16::MIN.into(), i16::MAX.into()),
+            "i32" => int(i32::MIN.into(), i32::MAX.into()),
+            "i64" | "isize" => int(i64::MIN.into(), i64::MAX.into()),
+            "f32" | "f64" => ("a number".into(), Repair::Replace(Value::from(0.0))),
+            "a boolean" => ("true or false".into(), Repair::Replace(Value::Bool(false))),
+            "a string" => ("a string".into(), Repair::Replace(Value::from(""))),
+            "a sequence" => ("an array".into(), Repair::Stop),
+            e if e.starts_with("struct ") || e == "a map" => ("an object".into(), Repair::Stop),
+            e => (e.to_string(), Repair::Stop),
+        }
+    }
+
+    /// serde's description of the value given, as JSON a person wrote it.
+    fn got_text(got: &str) -> String {
+        let quoted = |prefix: &str| {
+            got.strip_prefix(prefix)
+                .map(|v| v.trim_matches('`').to_string())
+        };
+        if let Some(s) = got.strip_prefix("string ") {
+            return format!("the string {s}");
+        }
+        if let Some(v) = quoted("integer ")
+            .or_else(|| quoted("floating point "))
+            .or_else(|| quoted("boolean "))
+        {
+            return v;
+        }
+        match got {
+            "map" => "an object".into(),
+            "sequence" => "an array".into(),
+            "unit" | "null" => "null".into(),
+            other => other.to_string(),
+        }
+    }
+
+    /// Applies `repair` at `path` in `value`; false when it cannot (the field is an array
+    /// element: removing it would shift the indices of later errors).
+    pub(super) fn repair(value: &mut Value, path: &[Step], repair: Repair) -> bool {
+        let Some((Step::Key(key), parents)) = path.split_last() else {
+            return false;
+        };
+        let mut at = value;
+        for step in parents {
+            let next = match step {
+                Step::Key(k) => at.get_mut(k.as_str()),
+                Step::Index(i) => at.get_mut(*i),
+            };
+            match next {
+                Some(v) => at = v,
+                None => return false,
+            }
+        }
+        let Value::Object(obj) = at else {
+            return false;
+        };
+        match repair {
+            Repair::Remove => obj.remove(key).is_some(),
+            Repair::Replace(v) => obj.insert(key.to_string(), v).is_some(),
+            Repair::Stop => false,
+        }
+    }
 }
 
 /// Parses JSON text into `T`, reporting syntax errors with their line and column, duplicate
@@ -298,6 +521,63 @@ mod tests {
         let err = from_value::<Outer>(&v, "").unwrap_err();
         assert_eq!(err.errors[0].field, "bridge.spam");
         assert!(err.errors[0].message.contains("unknown field"));
+    }
+
+    #[derive(Debug, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    #[allow(dead_code)]
+    struct Counts {
+        samples: u32,
+        seed: u64,
+        level: f64,
+        second_order: bool,
+        #[serde(default)]
+        sampler: Option<Sampler>,
+    }
+
+    #[derive(Debug, Deserialize)]
+    #[serde(rename_all = "snake_case")]
+    #[allow(dead_code)]
+    enum Sampler {
+        Sobol,
+        Random,
+    }
+
+    #[test]
+    fn every_bad_field_is_reported_at_once_in_words() {
+        let v = serde_json::json!({"samples": "many", "seed": -1, "level": "high",
+                                   "second_order": 1, "sampler": "lhs", "sample": 8, "x": 1});
+        let err = from_value::<Counts>(&v, "model").unwrap_err();
+        let mut got: Vec<(&str, &str)> = err
+            .errors
+            .iter()
+            .map(|e| (e.field.as_str(), e.message.as_str()))
+            .collect();
+        // In the order serde met them, which is the map's; sorted here by field.
+        got.sort();
+        assert_eq!(
+            got,
+            [
+                ("model.level", "must be a number, got the string \"high\""),
+                ("model.sample", "unknown field `sample`: the fields here are samples, seed, level, second_order, sampler"),
+                ("model.sampler", "must be one of \"sobol\" or \"random\", got \"lhs\""),
+                ("model.samples", "must be an integer in [0, 4294967295], got the string \"many\""),
+                ("model.second_order", "must be true or false, got 1"),
+                ("model.seed", "must be an integer in [0, 18446744073709551615], got -1"),
+                ("model.x", "unknown field `x`: the fields here are samples, seed, level, second_order, sampler"),
+            ]
+        );
+    }
+
+    #[test]
+    fn a_missing_field_is_named_itself() {
+        let v = serde_json::json!({"samples": 8, "seed": 1, "level": 0.5});
+        let err = from_value::<Counts>(&v, "").unwrap_err();
+        assert_eq!(err.errors.len(), 1);
+        assert_eq!(err.errors[0].field, "second_order");
+        assert_eq!(err.errors[0].message, "is required");
+        let v = serde_json::json!({"samples": 8, "seed": 1, "level": 0.5, "second_order": true});
+        assert!(from_value::<Counts>(&v, "").is_ok());
     }
 
     #[test]
