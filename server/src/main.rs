@@ -1,6 +1,7 @@
 //! `vbi-server`: see `vbi-server --help`.
 
 use clap::Parser;
+use std::io::IsTerminal;
 use std::process::ExitCode;
 use vbi_server::config::{Command, Config, LogFormat};
 use vbi_server::{shutdown_signal, Application};
@@ -25,8 +26,10 @@ fn main() -> ExitCode {
     }
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    // Colours only for a person at a terminal: a file or a collector gets plain lines.
     let logs = tracing_subscriber::fmt()
         .with_env_filter(filter)
+        .with_ansi(std::io::stderr().is_terminal())
         .with_writer(std::io::stderr);
     match config.log_format {
         LogFormat::Text => logs.init(),

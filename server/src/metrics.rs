@@ -1,9 +1,134 @@
-//! Prometheus text-format metrics: request counters kept in memory and queue gauges read from
-//! the database at scrape time.
+//! Prometheus text-format metrics: counters kept in memory (the queue's events, and HTTP
+//! requests with their latency per route), queue gauges read from the database at scrape time
+//! (every state listed, 0 when empty), and the build's version.
 
+use crate::state::AppState;
 use crate::views::Gauges;
+use axum::extract::{MatchedPath, Request, State};
+use axum::middleware::Next;
+use axum::response::Response;
+use std::collections::BTreeMap;
 use std::fmt::Write;
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Mutex;
+use std::time::Instant;
+use vbi_shared::api::StudyState;
+
+/// Upper bounds of the buckets of the request latency histogram (s).
+pub const LATENCY_BUCKETS: [f64; 10] = [
+    0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 1.0, 10.0,
+];
+
+/// Every batch state, as the database and `BatchCounts` name them.
+const BATCH_STATES: [&str; 5] = ["queued", "leased", "done", "failed", "cancelled"];
+
+/// What the queue's gauges read from the database at scrape time.
+pub struct Scrape {
+    /// Studies and batches by state, and workers seen recently.
+    pub gauges: Gauges,
+    /// Workers whose results failed a spot check.
+    pub quarantined: i64,
+    /// Model runs whose results are committed, over the studies stored.
+    pub runs_done: i64,
+}
+
+/// Requests answered and their latencies, per method and route (the route's template,
+/// `/v1/studies/{id}`, so ids do not multiply the series).
+#[derive(Debug, Default)]
+pub struct HttpMetrics {
+    routes: Mutex<BTreeMap<(String, String), RouteStats>>,
+}
+
+#[derive(Debug, Default, Clone)]
+struct RouteStats {
+    by_status: BTreeMap<u16, u64>,
+    buckets: [u64; LATENCY_BUCKETS.len()],
+    count: u64,
+    seconds: f64,
+}
+
+impl HttpMetrics {
+    /// Counts one answer of `status` to `method route` that took `seconds` to its head.
+    pub fn observe(&self, method: &str, route: &str, status: u16, seconds: f64) {
+        let mut routes = self.routes.lock().unwrap_or_else(|p| p.into_inner());
+        let stats = routes
+            .entry((method.to_string(), route.to_string()))
+            .or_default();
+        *stats.by_status.entry(status).or_default() += 1;
+        for (bucket, le) in stats.buckets.iter_mut().zip(LATENCY_BUCKETS) {
+            if seconds <= le {
+                *bucket += 1;
+            }
+        }
+        stats.count += 1;
+        stats.seconds += seconds;
+    }
+
+    fn render(&self, out: &mut String) {
+        let routes = self
+            .routes
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .clone();
+        let _ = writeln!(
+            out,
+            "# HELP vbi_http_requests_total HTTP requests answered, by method, route and status.
+             # TYPE vbi_http_requests_total counter"
+        );
+        for ((method, route), stats) in &routes {
+            let labels = format!("method=\"{method}\",route=\"{}\"", escape(route));
+            for (status, n) in &stats.by_status {
+                let _ = writeln!(
+                    out,
+                    "vbi_http_requests_total{{{labels},status=\"{status}\"}} {n}"
+                );
+            }
+        }
+        let _ = writeln!(
+            out,
+            "# HELP vbi_http_request_duration_seconds Time to the head of each answer, by method \
+             and route (s).\n# TYPE vbi_http_request_duration_seconds histogram"
+        );
+        let name = "vbi_http_request_duration_seconds";
+        for ((method, route), stats) in &routes {
+            let labels = format!("method=\"{method}\",route=\"{}\"", escape(route));
+            for (n, le) in stats.buckets.iter().zip(LATENCY_BUCKETS) {
+                let _ = writeln!(out, "{name}_bucket{{{labels},le=\"{le}\"}} {n}");
+            }
+            let _ = writeln!(out, "{name}_bucket{{{labels},le=\"+Inf\"}} {}", stats.count);
+            let _ = writeln!(out, "{name}_sum{{{labels}}} {}", stats.seconds);
+            let _ = writeln!(out, "{name}_count{{{labels}}} {}", stats.count);
+        }
+    }
+}
+
+/// A label value with `\`, `"` and newlines escaped as the text format asks.
+fn escape(value: &str) -> String {
+    value
+        .replace('\\', "\\\\")
+        .replace('"', "\\\"")
+        .replace('\n', "\\n")
+}
+
+/// Middleware: counts every answer and its latency under the route that matched (`unmatched`
+/// for the fallback).
+pub async fn track(State(state): State<AppState>, request: Request, next: Next) -> Response {
+    let method = request.method().to_string();
+    let route = request
+        .extensions()
+        .get::<MatchedPath>()
+        .map_or("unmatched", MatchedPath::as_str)
+        .to_string();
+    let start = Instant::now();
+    let response = next.run(request).await;
+    state.metrics.http.observe(
+        &method,
+        &route,
+        response.status().as_u16(),
+        start.elapsed().as_secs_f64(),
+    );
+    response
+}
 
 /// Counters since the server started.
 #[derive(Debug, Default)]
@@ -38,6 +163,8 @@ pub struct Metrics {
     pub spot_check_micros: AtomicU64,
     /// Aggregations of partial results (a running study's `GET …/results` of a new version).
     pub partial_aggregations: AtomicU64,
+    /// HTTP requests and latencies per route.
+    pub http: HttpMetrics,
 }
 
 impl Metrics {
@@ -52,8 +179,15 @@ impl Metrics {
     }
 
     /// Renders counters and gauges in the Prometheus text exposition format.
-    pub fn render(&self, gauges: &Gauges, quarantined: i64) -> String {
+    pub fn render(&self, scrape: &Scrape) -> String {
+        let (gauges, quarantined) = (&scrape.gauges, scrape.quarantined);
         let mut out = String::new();
+        let _ = writeln!(
+            out,
+            "# HELP vbi_build_info The version of this server.\n# TYPE vbi_build_info gauge\n\
+             vbi_build_info{{version=\"{}\"}} 1",
+            env!("CARGO_PKG_VERSION")
+        );
         let counters = [
             (
                 "vbi_studies_submitted_total",
@@ -135,16 +269,42 @@ impl Metrics {
             let _ = writeln!(out, "# HELP {name} {help}\n# TYPE {name} counter");
             let _ = writeln!(out, "{name} {}", value.load(Ordering::Relaxed));
         }
+        let study_states: Vec<&str> = StudyState::ALL.iter().map(|s| s.as_str()).collect();
         let labelled = [
-            ("vbi_studies", "Studies by state.", &gauges.studies),
-            ("vbi_batches", "Batches by state.", &gauges.batches),
+            (
+                "vbi_studies",
+                "Studies by state.",
+                &gauges.studies,
+                &study_states[..],
+            ),
+            (
+                "vbi_batches",
+                "Batches by state.",
+                &gauges.batches,
+                &BATCH_STATES[..],
+            ),
         ];
-        for (name, help, values) in labelled {
+        for (name, help, values, states) in labelled {
             let _ = writeln!(out, "# HELP {name} {help}\n# TYPE {name} gauge");
-            for (state, n) in values {
+            // Every state, 0 when none is in it, so a dashboard's series never vanish.
+            let others = values
+                .iter()
+                .map(|(s, _)| s.as_str())
+                .filter(|s| !states.contains(s));
+            for state in states.iter().copied().chain(others) {
+                let n = values
+                    .iter()
+                    .find(|(s, _)| s == state)
+                    .map_or(0, |(_, n)| *n);
                 let _ = writeln!(out, "{name}{{state=\"{state}\"}} {n}");
             }
         }
+        let _ = writeln!(
+            out,
+            "# HELP vbi_runs_done Model runs whose results are committed, over the studies \
+             stored.\n# TYPE vbi_runs_done gauge\nvbi_runs_done {}",
+            scrape.runs_done
+        );
         let _ = writeln!(
             out,
             "# HELP vbi_workers_recent Workers seen in the last minute.\n\
@@ -156,6 +316,7 @@ impl Metrics {
             "# HELP vbi_workers_quarantined Workers whose results failed a spot check.\n\
              # TYPE vbi_workers_quarantined gauge\nvbi_workers_quarantined {quarantined}"
         );
+        self.http.render(&mut out);
         out
     }
 }
@@ -174,12 +335,76 @@ mod tests {
             batches: vec![("queued".into(), 5), ("done".into(), 7)],
             workers_recent: 4,
         };
-        let text = m.render(&g, 1);
+        let text = m.render(&Scrape {
+            gauges: g,
+            quarantined: 1,
+            runs_done: 96,
+        });
         assert!(text.contains("\nvbi_leases_total 1\n"), "{text}");
         assert!(text.contains("\nvbi_results_total 3\n"));
         assert!(text.contains("vbi_studies{state=\"running\"} 2"));
         assert!(text.contains("\nvbi_workers_quarantined 1\n"), "{text}");
         assert!(text.contains("vbi_batches{state=\"done\"} 7"));
         assert!(text.contains("# TYPE vbi_workers_recent gauge\nvbi_workers_recent 4"));
+        assert!(text.contains("\nvbi_runs_done 96\n"));
+        // States with nothing in them are there, as 0.
+        assert!(text.contains("vbi_studies{state=\"pending\"} 0"), "{text}");
+        assert!(text.contains("vbi_studies{state=\"cancelled\"} 0"));
+        assert!(text.contains("vbi_batches{state=\"leased\"} 0"));
+        assert_eq!(text.matches("vbi_batches{state=").count(), 5);
+        assert!(text.contains(&format!(
+            "vbi_build_info{{version=\"{}\"}} 1",
+            env!("CARGO_PKG_VERSION")
+        )));
+    }
+
+    #[test]
+    fn requests_are_counted_per_route_in_cumulative_buckets() {
+        let m = Metrics::default();
+        m.http.observe("GET", "/v1/studies/{id}", 200, 0.003);
+        m.http.observe("GET", "/v1/studies/{id}", 404, 0.2);
+        m.http.observe("POST", "/v1/studies", 201, 20.0);
+        let text = m.render(&Scrape {
+            gauges: Gauges {
+                studies: vec![],
+                batches: vec![],
+                workers_recent: 0,
+            },
+            quarantined: 0,
+            runs_done: 0,
+        });
+        let get = "method=\"GET\",route=\"/v1/studies/{id}\"";
+        assert!(text.contains(&format!(
+            "vbi_http_requests_total{{{get},status=\"200\"}} 1"
+        )));
+        assert!(text.contains(&format!(
+            "vbi_http_requests_total{{{get},status=\"404\"}} 1"
+        )));
+        let bucket = |labels: &str, le: &str| {
+            let line = format!("vbi_http_request_duration_seconds_bucket{{{labels},le=\"{le}\"}} ");
+            let at = text
+                .find(&line)
+                .unwrap_or_else(|| panic!("{line} in {text}"));
+            text[at + line.len()..]
+                .lines()
+                .next()
+                .unwrap()
+                .parse::<u64>()
+                .unwrap()
+        };
+        assert_eq!(bucket(get, "0.001"), 0);
+        assert_eq!(bucket(get, "0.005"), 1);
+        assert_eq!(bucket(get, "0.25"), 2);
+        assert_eq!(bucket(get, "+Inf"), 2);
+        let post = "method=\"POST\",route=\"/v1/studies\"";
+        assert_eq!(bucket(post, "10"), 0, "20 s lies above the last bound");
+        assert_eq!(bucket(post, "+Inf"), 1);
+        assert!(text.contains(&format!(
+            "vbi_http_request_duration_seconds_sum{{{get}}} 0.203"
+        )));
+        assert!(text.contains(&format!(
+            "vbi_http_request_duration_seconds_count{{{post}}} 1"
+        )));
+        assert_eq!(escape("a\"b\\c"), "a\\\"b\\\\c");
     }
 }

@@ -131,6 +131,10 @@ pub fn router(state: AppState) -> Router {
             state.guard.clone(),
             guard::browser_safety,
         ))
+        .layer(middleware::from_fn_with_state(
+            state.clone(),
+            crate::metrics::track,
+        ))
         .with_state(state)
 }
 

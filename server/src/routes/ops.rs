@@ -1,5 +1,6 @@
 //! Operations: the workers seen, health and metrics.
 
+use crate::metrics::Scrape;
 use crate::problem::ApiError;
 use crate::state::AppState;
 use crate::time::now_ms;
@@ -45,7 +46,7 @@ pub async fn healthz(State(state): State<AppState>) -> Result<impl IntoResponse,
 #[utoipa::path(get, path = "/metrics", tag = "operations",
     responses((status = 200, description = "Prometheus text exposition format", content_type = "text/plain")))]
 pub async fn metrics(State(state): State<AppState>) -> Result<impl IntoResponse, ApiError> {
-    let (gauges, quarantined) = state
+    let scrape = state
         .store
         .readers
         .read(|c| {
@@ -54,11 +55,23 @@ pub async fn metrics(State(state): State<AppState>) -> Result<impl IntoResponse,
                 [],
                 |r| r.get(0),
             )?;
-            Ok::<_, crate::queue::QueueError>((views::gauges(c, now_ms())?, quarantined))
+            // TOTAL, a float that cannot overflow; the cast saturates.
+            let runs_done = c
+                .query_row(
+                    "SELECT TOTAL(runs_done) FROM batches WHERE state = 'done'",
+                    [],
+                    |r| r.get::<_, f64>(0),
+                )?
+                .max(0.0) as i64;
+            Ok::<_, crate::queue::QueueError>(Scrape {
+                gauges: views::gauges(c, now_ms())?,
+                quarantined,
+                runs_done,
+            })
         })
         .await?;
     Ok((
         [(header::CONTENT_TYPE, "text/plain; version=0.0.4")],
-        state.metrics.render(&gauges, quarantined),
+        state.metrics.render(&scrape),
     ))
 }

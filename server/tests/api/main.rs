@@ -7,6 +7,7 @@ mod helpers;
 mod holders;
 mod leases;
 mod lifecycle;
+mod observability;
 mod openapi;
 mod sweep;
 mod validation;
