@@ -345,6 +345,49 @@ fn the_server_refuses_what_the_schema_refuses() {
     let reply = server.post("/v1/studies", &doc.to_string(), None);
     assert_eq!(reply.status, 422, "{}", reply.body);
     assert_eq!(reply.json()["errors"][0]["field"], "samples");
+    // Every bad field of the object at once, each in words.
+    let mut doc = vbi_tests::ishigami("bad", 8, 1);
+    doc["samples"] = json!("many");
+    doc["sampel"] = json!(8);
+    doc["second_order"] = json!("yes");
+    let reply = server.post("/v1/studies", &doc.to_string(), None);
+    assert_eq!(reply.status, 422, "{}", reply.body);
+    let problem = reply.json();
+    let mut errors: Vec<(String, String)> = problem["errors"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| {
+            (
+                e["field"].as_str().unwrap().into(),
+                e["message"].as_str().unwrap().into(),
+            )
+        })
+        .collect();
+    errors.sort();
+    assert_eq!(errors.len(), 3, "{errors:?}");
+    assert_eq!(errors[0].0, "sampel");
+    assert!(
+        errors[0]
+            .1
+            .starts_with("unknown field `sampel`: the fields here are name, model, samples"),
+        "{}",
+        errors[0].1
+    );
+    assert_eq!(
+        errors[1],
+        (
+            "samples".into(),
+            "must be an integer in [0, 4294967295], got the string \"many\"".into()
+        )
+    );
+    assert_eq!(
+        errors[2],
+        (
+            "second_order".into(),
+            "must be true or false, got the string \"yes\"".into()
+        )
+    );
     let reply = server.post(
         "/v1/simulations",
         &json!({"speed": 20.0, "bridge": {"span": 900.0}}).to_string(),
