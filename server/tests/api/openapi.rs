@@ -396,3 +396,61 @@ fn the_server_refuses_what_the_schema_refuses() {
     assert_eq!(reply.status, 422, "{}", reply.body);
     assert_eq!(reply.json()["errors"][0]["field"], "bridge.span");
 }
+
+#[test]
+fn real_answers_match_their_documented_schemas() {
+    if !available(
+        "python3",
+        &["-c", "import jsonschema"],
+        "pip install openapi-spec-validator, which brings jsonschema",
+    ) {
+        return;
+    }
+    let server = spawn_app(&["--local-workers", "1"]);
+    let doc = server.get("/openapi.json").json();
+    let id = server.submit(&vbi_tests::ishigami("documented", 16, 2));
+    let done = server.wait_finished(&id, std::time::Duration::from_secs(60));
+    assert_eq!(done["state"], "succeeded", "{done}");
+    let scenario =
+        std::fs::read_to_string(repository().join("examples/scenario-pirton-lane.json")).unwrap();
+    let simulated = server.post("/v1/simulations", &scenario, None);
+    assert_eq!(simulated.status, 200, "{}", simulated.body);
+    let simulate_schema = doc["paths"]["/v1/simulations"]["post"]["responses"]["200"]["content"]
+        ["application/json"]["schema"]
+        .clone();
+    let component = |name: &str| json!({"$ref": format!("#/components/schemas/{name}")});
+    let cases = json!([
+        {"name": "study", "schema": component("StudyStatus"), "doc": done},
+        {"name": "list", "schema": component("StudyList"), "doc": server.get("/v1/studies?view=full").json()},
+        {"name": "results", "schema": component("ResultsDocument"), "doc": server.results(&id)},
+        {"name": "export", "schema": component("SalibExport"), "doc": server.get(&format!("/v1/studies/{id}/export")).json()},
+        {"name": "workers", "schema": component("WorkerList"), "doc": server.get("/v1/workers").json()},
+        {"name": "simulation", "schema": simulate_schema, "doc": simulated.json()},
+        {"name": "problem", "schema": component("Problem"), "doc": server.get("/v1/studies/nope").json()},
+    ]);
+    let dir = tempfile::tempdir().unwrap();
+    let spec = file_in(&dir, "openapi.json", &doc.to_string());
+    let cases = file_in(&dir, "cases.json", &cases.to_string());
+    let script = r#"
+import json, sys, jsonschema
+components = json.load(open(sys.argv[1]))["components"]
+wrong = []
+for case in json.load(open(sys.argv[2])):
+    schema = dict(case["schema"], components=components)
+    errors = list(jsonschema.Draft202012Validator(schema).iter_errors(case["doc"]))
+    wrong += [f'{case["name"]}: {list(e.absolute_path)}: {e.message[:200]}' for e in errors[:3]]
+print("\n".join(wrong) if wrong else "every answer matches its schema")
+sys.exit(1 if wrong else 0)
+"#;
+    let out = Command::new("python3")
+        .args(["-c", script])
+        .args([&spec, &cases])
+        .output()
+        .expect("running python3");
+    assert!(
+        out.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
