@@ -9,6 +9,7 @@
 use crate::sensitivity::design::SamplerKind;
 use crate::validation::{from_value, join_path, ValidationErrors};
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 
 /// Fewest base rows N (the bootstrap needs two).
 pub const MIN_SAMPLES: u32 = 2;
@@ -25,6 +26,10 @@ pub const MAX_HARMONICS: usize = 5000;
 pub const MAX_G_INPUTS: usize = 1000;
 /// Most groups (bands, G-function groups) of a study.
 pub const MAX_GROUPS: usize = 64;
+/// Most variants of a study (one sub-study per value of its variant field).
+pub const MAX_VARIANTS: usize = 8;
+/// Most bands per octave of a band scan.
+pub const MAX_PER_OCTAVE: u32 = 12;
 /// Most characters of a study's name.
 pub const MAX_NAME_CHARS: usize = 200;
 /// Most characters of a band's name.
@@ -164,7 +169,7 @@ impl ModelDefinition {
         let kind = rest.remove("kind");
         let rest = serde_json::Value::Object(rest);
         match kind.as_ref().and_then(|k| k.as_str()) {
-            Some("vbi") => from_value(&rest, path).map(ModelDefinition::Vbi),
+            Some("vbi") => vbi_from_value(rest, path).map(ModelDefinition::Vbi),
             Some("ishigami") => from_value(&rest, path).map(ModelDefinition::Ishigami),
             Some("g_function") => from_value(&rest, path).map(ModelDefinition::GFunction),
             Some("speed_sweep") => from_value(&rest, path).map(ModelDefinition::SpeedSweep),
@@ -174,6 +179,30 @@ impl ModelDefinition {
             )),
         }
     }
+}
+
+/// Reads a simulator model; its `bands` are read apart, as a list or a scan by their JSON type,
+/// so that a bad band names its own path (`model.bands[1].min_hz`, `model.bands.scan.unit`).
+fn vbi_from_value(
+    mut rest: serde_json::Value,
+    path: &str,
+) -> Result<VbiDefinition, ValidationErrors> {
+    let bands = rest.as_object_mut().and_then(|o| o.remove("bands"));
+    let mut def: VbiDefinition = from_value(&rest, path)?;
+    let at = join_path(path, "bands");
+    def.bands = match bands {
+        None => Bands::default(),
+        Some(v @ serde_json::Value::Array(_)) => Bands::List(from_value(&v, &at)?),
+        Some(v @ serde_json::Value::Object(_)) => Bands::Scan(from_value(&v, &at)?),
+        Some(_) => {
+            return Err(ValidationErrors::single(
+                at,
+                "must be a list of bands [{\"name\", \"min_hz\", \"max_hz\"}, ...] or a scan \
+                 {\"scan\": {\"unit\": \"wavelength\" | \"hz\", \"min\", \"max\", \"per_octave\"}}",
+            ))
+        }
+    };
+    Ok(def)
 }
 
 fn is_zero(n: &u32) -> bool {
@@ -251,17 +280,82 @@ pub struct FrequencyGrid {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct VbiDefinition {
-    /// A scenario document without `speed` (docs/physics.md), whose road is a random temporal road.
+    /// A scenario document without `speed` (docs/physics.md), whose road is a random road on a
+    /// temporal or a spatial grid.
     pub scenario: serde_json::Value,
-    /// The speed's range; the speed is uniform on it.
+    /// The speed's range; the speed is uniform on it (a single speed when `min = max`).
     pub speed: SpeedRange,
-    /// Frequency bands, each a group; harmonics no band covers form the group `rest`.
+    /// Bands of the road's harmonics, each a group; harmonics no band covers form the group
+    /// `rest`. A list of bands, or a scan that cuts a range into octave bands
+    /// (docs/statistics.md §1.1).
     #[serde(default)]
-    pub bands: Vec<Band>,
+    pub bands: Bands,
     /// Beyond the paper: draw the phases per run, as a group `phases` of their own, instead of
     /// fixing one phase set per design.
     #[serde(default)]
     pub phases_as_group: bool,
+    /// Values of one scenario field, one sub-study per value run through the same plan
+    /// (`{"road.class": ["A", "B", "C"]}`; docs/statistics.md §1.2); absent: one study.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub variants: Option<BTreeMap<String, Vec<serde_json::Value>>>,
+}
+
+/// The bands of a simulator study: a list, or a scan (docs/statistics.md §1.1).
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Bands {
+    /// Bands as given, in report order.
+    List(Vec<Band>),
+    /// A range cut into bands of a fraction of an octave each.
+    Scan(BandScanDocument),
+}
+
+impl Default for Bands {
+    fn default() -> Self {
+        Bands::List(Vec::new())
+    }
+}
+
+/// `{"scan": {...}}`: the bands of a scan.
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BandScanDocument {
+    /// The range and its division.
+    pub scan: BandScan,
+}
+
+/// A range of wavelengths (m) or temporal frequencies (Hz) cut into `per_octave` bands per
+/// octave, from `min` up; the last band ends at `max` (docs/statistics.md §1.1).
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BandScan {
+    /// The unit of `min` and `max`.
+    pub unit: ScanUnit,
+    /// Lower end of the range (m or Hz).
+    pub min: f64,
+    /// Upper end of the range (m or Hz).
+    pub max: f64,
+    /// Bands per octave (default 1).
+    #[serde(default = "default_per_octave")]
+    pub per_octave: u32,
+}
+
+fn default_per_octave() -> u32 {
+    1
+}
+
+/// The unit of a band scan.
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ScanUnit {
+    /// Road wavelengths (m), for a spatial road.
+    Wavelength,
+    /// Temporal frequencies (Hz), for a temporal road.
+    Hz,
 }
 
 /// Range of the speed (m/s).
@@ -274,16 +368,33 @@ pub struct SpeedRange {
     pub max: f64,
 }
 
-/// A band of road temporal frequencies `[min_hz, max_hz)`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// A band of road harmonics, given by one pair of edges: temporal frequencies `[min_hz, max_hz)`
+/// for a temporal road; wavelengths `[min_wavelength_m, max_wavelength_m)` or spatial
+/// frequencies `[min_cycles_per_m, max_cycles_per_m)` for a spatial road (docs/statistics.md §1).
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Band {
     /// Group name.
     pub name: String,
     /// Lower edge (Hz), inclusive.
-    pub min_hz: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_hz: Option<f64>,
     /// Upper edge (Hz), exclusive.
-    pub max_hz: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_hz: Option<f64>,
+    /// Shortest wavelength (m), inclusive.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_wavelength_m: Option<f64>,
+    /// Longest wavelength (m), exclusive.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_wavelength_m: Option<f64>,
+    /// Lower spatial frequency (cycles/m), inclusive.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_cycles_per_m: Option<f64>,
+    /// Upper spatial frequency (cycles/m), exclusive.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_cycles_per_m: Option<f64>,
 }
 
 /// The Ishigami function's coefficients.

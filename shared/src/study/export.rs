@@ -55,8 +55,12 @@ impl Study {
 
     /// A sensitivity study's design and outputs in SALib's layout, for every complete phase set
     /// among `outputs` (any order, as for [`Study::aggregate`]); a speed sweep has none.
+    /// A study of variants gives every variant's phase sets, numbered as in its plan.
     pub fn salib_export(&self, outputs: &[BatchOutput]) -> Result<SalibExport, AggregationError> {
-        self.sensitivity()?.salib_export(outputs)
+        match &self.kind {
+            super::Kind::Variants(v) => v.salib_export(outputs),
+            _ => self.sensitivity()?.salib_export(outputs),
+        }
     }
 }
 

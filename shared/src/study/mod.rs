@@ -8,14 +8,17 @@
 //! batch outputs, in any order, into the results document — bit-identical whatever the split,
 //! because it sorts the rows and computes in one fixed order.
 
+mod bands;
 mod batches;
 mod definition;
 mod error;
 mod export;
 mod prepare;
 mod results;
+mod road_grid;
 mod sensitivity;
 mod speed_sweep;
+mod variants;
 
 pub use definition::*;
 pub use error::{AggregationError, BatchLabel, BatchRangeError, EvaluationError, RunPlace};
@@ -30,6 +33,7 @@ use sensitivity::SensitivityStudy;
 use serde::Serialize;
 use speed_sweep::SweepStudy;
 use std::ops::ControlFlow;
+use variants::VariantStudy;
 
 /// Estimated cost of one simulator run (s; about 2-3 ms measured on the paper's scenario), used
 /// only to size batches.
@@ -53,6 +57,8 @@ enum Kind {
     Sensitivity(Box<SensitivityStudy>),
     /// A speed sweep.
     SpeedSweep(Box<SweepStudy>),
+    /// Grouped Sobol' indices of several variants of one scenario field.
+    Variants(Box<VariantStudy>),
 }
 
 /// The results document of either kind of study, as it is printed and served.
@@ -87,6 +93,9 @@ impl Study {
             ModelDefinition::SpeedSweep(_) => {
                 Kind::SpeedSweep(Box::new(SweepStudy::new(definition)?))
             }
+            ModelDefinition::Vbi(VbiDefinition {
+                variants: Some(_), ..
+            }) => Kind::Variants(Box::new(VariantStudy::new(definition)?)),
             _ => Kind::Sensitivity(Box::new(SensitivityStudy::new(definition)?)),
         };
         Ok(Self { kind })
@@ -97,13 +106,14 @@ impl Study {
         match &self.kind {
             Kind::Sensitivity(s) => s.definition(),
             Kind::SpeedSweep(s) => &s.definition,
+            Kind::Variants(s) => &s.definition,
         }
     }
 
     /// The prepared sweep of a speed study; `None` for a sensitivity study.
     pub fn speed_sweep(&self) -> Option<&SpeedSweep> {
         match &self.kind {
-            Kind::Sensitivity(_) => None,
+            Kind::Sensitivity(_) | Kind::Variants(_) => None,
             Kind::SpeedSweep(s) => Some(&s.sweep),
         }
     }
@@ -114,6 +124,7 @@ impl Study {
         match &self.kind {
             Kind::Sensitivity(s) => s.group_names(),
             Kind::SpeedSweep(_) => Vec::new(),
+            Kind::Variants(s) => s.first().group_names(),
         }
     }
 
@@ -122,6 +133,7 @@ impl Study {
         match &self.kind {
             Kind::Sensitivity(s) => s.output_names(),
             Kind::SpeedSweep(s) => s.sweep.output_names(),
+            Kind::Variants(s) => s.first().output_names(),
         }
     }
 
@@ -131,6 +143,7 @@ impl Study {
         match &self.kind {
             Kind::Sensitivity(s) => s.runs_per_row(),
             Kind::SpeedSweep(s) => s.shape().runs_per_row,
+            Kind::Variants(s) => s.first().runs_per_row(),
         }
     }
 
@@ -138,6 +151,7 @@ impl Study {
     pub fn total_runs(&self) -> u64 {
         match &self.kind {
             Kind::Sensitivity(s) => s.total_runs(),
+            Kind::Variants(s) => s.total_runs(),
             Kind::SpeedSweep(s) => {
                 let shape = s.shape();
                 u64::from(shape.rows) * u64::from(shape.runs_per_row)
@@ -153,6 +167,7 @@ impl Study {
         match &self.kind {
             Kind::Sensitivity(s) => s.work_per_run(),
             Kind::SpeedSweep(s) => s.sweep.work_per_run(),
+            Kind::Variants(s) => s.first().work_per_run(),
         }
     }
 
@@ -166,6 +181,7 @@ impl Study {
     pub fn default_rows_per_batch(&self) -> u32 {
         match &self.kind {
             Kind::Sensitivity(s) => s.default_rows_per_batch(),
+            Kind::Variants(s) => s.first().default_rows_per_batch(),
             Kind::SpeedSweep(s) => {
                 let shape = s.shape();
                 let rows = VBI_BATCH_SECONDS / (VBI_RUN_SECONDS * f64::from(shape.runs_per_row));
@@ -179,6 +195,7 @@ impl Study {
         match &self.kind {
             Kind::Sensitivity(s) => s.plan(rows_per_batch),
             Kind::SpeedSweep(s) => batches::plan(s.shape(), rows_per_batch),
+            Kind::Variants(s) => s.plan(rows_per_batch),
         }
     }
 
@@ -192,6 +209,7 @@ impl Study {
         match &self.kind {
             Kind::Sensitivity(s) => s.evaluate(batch, observer),
             Kind::SpeedSweep(s) => s.evaluate(batch, observer),
+            Kind::Variants(s) => s.evaluate(batch, observer),
         }
     }
 
@@ -201,6 +219,7 @@ impl Study {
     pub fn aggregate(&self, outputs: &[BatchOutput]) -> Result<StudyResults, AggregationError> {
         match &self.kind {
             Kind::Sensitivity(s) => s.aggregate(outputs),
+            Kind::Variants(s) => s.aggregate(outputs),
             Kind::SpeedSweep(_) => Err(AggregationError::NotSensitivity),
         }
     }
@@ -213,13 +232,26 @@ impl Study {
         Ok(match &self.kind {
             Kind::Sensitivity(s) => ResultsDocument::Sensitivity(Box::new(s.aggregate(outputs)?)),
             Kind::SpeedSweep(s) => ResultsDocument::SpeedSweep(Box::new(s.aggregate(outputs)?)),
+            Kind::Variants(s) => ResultsDocument::Sensitivity(Box::new(s.aggregate(outputs)?)),
         })
     }
 
-    /// The sensitivity study behind this study, or the error for a sweep.
+    /// Phase sets in the plan: `phase_sets`, times the number of variants for a study of
+    /// variants (whose variant `v` has the phase sets `v R .. (v + 1) R`); 1 for a speed sweep.
+    pub fn plan_phase_sets(&self) -> u32 {
+        match &self.kind {
+            Kind::Sensitivity(s) => s.definition().phase_sets,
+            Kind::SpeedSweep(_) => 1,
+            Kind::Variants(s) => s.definition.phase_sets * s.studies.len() as u32,
+        }
+    }
+
+    /// The sensitivity study behind this study (a study of variants: its first variant, whose
+    /// inputs every variant shares), or the error for a sweep.
     fn sensitivity(&self) -> Result<&SensitivityStudy, AggregationError> {
         match &self.kind {
             Kind::Sensitivity(s) => Ok(s),
+            Kind::Variants(s) => Ok(s.first()),
             Kind::SpeedSweep(_) => Err(AggregationError::NotSensitivity),
         }
     }

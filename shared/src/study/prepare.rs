@@ -1,10 +1,12 @@
 //! Validation of a study definition and construction of its model and groups.
 
+use super::bands;
 use super::definition::*;
 use super::results::GroupDescription;
+use super::road_grid::{GridKind, RoadGrid};
 use crate::physics::Simulator;
 use crate::scenario::bounds::SPEED;
-use crate::scenario::{Speed, StudyScenario};
+use crate::scenario::{Formulation, RoadSpec, ScenarioDocument, Speed};
 use crate::sensitivity::design::{Group, SamplerKind};
 use crate::sensitivity::models::g_function::GFunction;
 use crate::sensitivity::models::ishigami::Ishigami;
@@ -144,8 +146,13 @@ fn info(name: String, kind: &str, members: Vec<usize>, band: Option<&Band>) -> G
             name: name.clone(),
             kind: kind.to_string(),
             inputs: members.len(),
-            min_hz: band.map(|b| b.min_hz),
-            max_hz: band.map(|b| b.max_hz),
+            min_hz: band.and_then(|b| b.min_hz),
+            max_hz: band.and_then(|b| b.max_hz),
+            min_wavelength_m: band.and_then(|b| b.min_wavelength_m),
+            max_wavelength_m: band.and_then(|b| b.max_wavelength_m),
+            min_cycles_per_m: band.and_then(|b| b.min_cycles_per_m),
+            max_cycles_per_m: band.and_then(|b| b.max_cycles_per_m),
+            coverage: None,
         },
         group: Group { name, members },
     }
@@ -265,23 +272,41 @@ fn vbi_model(
     let speed_min = SPEED.check_at(errors, "model.speed.min".into(), m.speed.min);
     let speed_max = SPEED.check_at(errors, "model.speed.max".into(), m.speed.max);
     let speed_ok = SPEED.contains(speed_min) && SPEED.contains(speed_max);
-    if speed_ok && speed_min >= speed_max {
+    if speed_ok && speed_min > speed_max {
         errors.push(
             "model.speed.max",
             format!(
-                "must exceed model.speed.min = {} m/s, got {} m/s",
+                "must be at least model.speed.min = {} m/s, got {} m/s",
                 m.speed.min, m.speed.max
             ),
         );
     }
-    let bands_ok = check_bands(&m.bands, errors);
+    let resolved = bands::resolve(&m.bands, errors);
+    let checked = resolved
+        .as_ref()
+        .and_then(|(list, paths)| bands::check(list, *paths, errors));
     // Scenario, then the road's grid.
-    let scenario = match StudyScenario::from_value(&m.scenario, "model.scenario") {
-        Ok(s) => s,
+    let scenario = match ScenarioDocument::from_value(&m.scenario, "model.scenario") {
+        Ok(doc) if doc.speed.is_some() => {
+            errors.push(
+                "model.scenario.speed",
+                "must be absent in a study: the speed is an input, drawn from model.speed",
+            );
+            return None;
+        }
+        Ok(doc) => doc.scenario,
         Err(e) => {
             errors.extend_prefixed("", e);
             return None;
         }
+    };
+    let RoadSpec::Random(road) = scenario.road() else {
+        errors.push(
+            "model.scenario.road",
+            "a study needs a random road (a class or gd_n0 with its temporal or spatial \
+             frequency grid), whose harmonics are the inputs",
+        );
+        return None;
     };
     let (Ok(min), Ok(max)) = (
         Speed::new(speed_min, "model.speed.min"),
@@ -289,10 +314,10 @@ fn vbi_model(
     ) else {
         return None;
     };
-    if min >= max {
+    if min > max {
         return None;
     }
-    let simulator = match Simulator::for_study(&scenario, max) {
+    let simulator = match Simulator::with_design_speed(&scenario, max) {
         Ok(s) => s,
         Err(e) => {
             let field = e.field().map_or("model.scenario".to_string(), |f| {
@@ -316,62 +341,114 @@ fn vbi_model(
         );
         return None;
     }
-    let Some(grid) = simulator.road_grid() else {
-        // StudyScenario holds a random temporal road, whose grid the simulator always has.
-        errors.push(
-            "model.scenario.road",
-            "a study needs a random temporal road (a class or gd_n0 with its frequency grid), \
-             whose harmonics are the inputs",
-        );
-        return None;
-    };
-    if !bands_ok {
+    let (Some((bands, paths)), Some(edges)) = (resolved, checked) else {
         // Which harmonics a band holds means nothing while the bands themselves are wrong.
         return None;
-    }
-    if grid.count > MAX_HARMONICS {
+    };
+    if road.frequencies() > MAX_HARMONICS {
         errors.push(
             "model.scenario.road.frequencies",
             format!(
                 "a study samples at most {MAX_HARMONICS} harmonics, got {}",
-                grid.count
+                road.frequencies()
             ),
         );
         return None;
     }
-    let k = grid.count;
-    let (f_lo, f_hi) = (grid.frequency_hz(0), grid.frequency_hz(k.saturating_sub(1)));
-    let mut owner: Vec<Option<usize>> = vec![None; k];
-    let mut members: Vec<Vec<usize>> = vec![Vec::new(); m.bands.len()];
-    for (h, slot) in owner.iter_mut().enumerate() {
-        let f = grid.frequency_hz(h);
-        if let Some(b) = m.bands.iter().position(|b| f >= b.min_hz && f < b.max_hz) {
-            *slot = Some(b);
-            members[b].push(1 + h);
+    let grid = match road.formulation() {
+        Formulation::Temporal => {
+            let Some(grid) = simulator.road_grid() else {
+                errors.push(
+                    "model.scenario.road",
+                    "the road has no temporal harmonic grid",
+                );
+                return None;
+            };
+            RoadGrid::temporal(&grid)
+        }
+        Formulation::Spatial => {
+            let (lo, hi) = road.grid();
+            RoadGrid::spatial(lo, hi, road.frequencies())
+        }
+    };
+    let k = grid.count();
+    let before = errors.errors.len();
+    for (i, e) in edges.iter().enumerate() {
+        if e.grid_kind() != grid.kind() {
+            let (given, wanted) = match grid.kind() {
+                GridKind::Temporal => (
+                    "wavelengths or cycles/m",
+                    "a temporal grid: give min_hz and max_hz, or make the road's formulation \
+                     \"spatial\"",
+                ),
+                GridKind::Spatial => (
+                    "Hz",
+                    "a spatial grid (formulation \"spatial\"): give min_wavelength_m and \
+                     max_wavelength_m, or min_cycles_per_m and max_cycles_per_m",
+                ),
+            };
+            errors.push(
+                paths.band(i),
+                format!("is given in {given}, but the road's harmonics lie on {wanted}"),
+            );
         }
     }
-    for (i, (b, mem)) in m.bands.iter().zip(&members).enumerate() {
-        if mem.is_empty() && b.min_hz < b.max_hz {
+    if errors.errors.len() > before {
+        return None;
+    }
+    let mut owner: Vec<Option<usize>> = vec![None; k];
+    let mut members: Vec<Vec<usize>> = vec![Vec::new(); bands.len()];
+    for (b, e) in edges.iter().enumerate() {
+        for h in grid.members(*e) {
+            if owner[h].is_none() {
+                owner[h] = Some(b);
+                members[b].push(h);
+            }
+        }
+    }
+    for (i, (b, mem)) in bands.iter().zip(&members).enumerate() {
+        if mem.is_empty() {
+            let (lo, hi) = edges[i].pair();
+            let unit = edges[i].unit();
+            let hint = match paths {
+                bands::Paths::List => "",
+                bands::Paths::Scan => {
+                    ": raise model.scenario.road.frequencies, lower per_octave or narrow the scan"
+                }
+            };
             errors.push(
-                format!("model.bands[{i}]"),
+                paths.band(i),
                 format!(
-                    "[{}, {}) Hz holds no harmonic of the road's grid ({} harmonics from \
-                     {f_lo:.4} to {f_hi:.4} Hz)",
-                    b.min_hz, b.max_hz, k
+                    "`{}` [{lo}, {hi}) {unit} holds no harmonic of the road's grid ({}){hint}",
+                    b.name,
+                    grid.describe()
                 ),
             );
         }
     }
+    let eigen = crate::physics::eigen::report(&scenario);
+    let cover = |mem: &[usize]| grid.coverage(mem, min.get(), max.get(), &eigen);
     let mut groups = vec![info("speed".to_string(), "speed", vec![0], None)];
-    for (b, mem) in m.bands.iter().zip(members) {
-        groups.push(info(b.name.clone(), "band", mem, Some(b)));
+    for (b, mem) in bands.iter().zip(members) {
+        let mut g = info(
+            b.name.clone(),
+            "band",
+            mem.iter().map(|h| 1 + h).collect(),
+            Some(b),
+        );
+        g.description.coverage = cover(&mem);
+        groups.push(g);
     }
-    let rest: Vec<usize> = (0..k)
-        .filter(|&h| owner[h].is_none())
-        .map(|h| 1 + h)
-        .collect();
+    let rest: Vec<usize> = (0..k).filter(|&h| owner[h].is_none()).collect();
     if !rest.is_empty() {
-        groups.push(info("rest".to_string(), "rest", rest, None));
+        let mut g = info(
+            "rest".to_string(),
+            "rest",
+            rest.iter().map(|h| 1 + h).collect(),
+            None,
+        );
+        g.description.coverage = cover(&rest);
+        groups.push(g);
     }
     if m.phases_as_group {
         groups.push(info(
@@ -381,10 +458,12 @@ fn vbi_model(
             None,
         ));
     }
-    let work_per_run = scenario.work_at(min, simulator.time_step());
+    let work_per_run = (steps as u64)
+        .saturating_mul(scenario.bridge().modes() as u64)
+        .saturating_mul(k.max(1) as u64);
     let model = VbiModel::new(
         simulator,
-        grid,
+        k,
         min.get(),
         max.get(),
         m.phases_as_group,
@@ -395,76 +474,4 @@ fn vbi_model(
         groups,
         work_per_run,
     })
-}
-
-/// The bands on their own: their count first (a longer list is not examined), then names and
-/// edges, then overlaps by one sort on the lower edge; linear in the bands apart from the sort.
-/// True when the bands are fine.
-fn check_bands(bands: &[Band], errors: &mut ValidationErrors) -> bool {
-    let before = errors.errors.len();
-    if bands.len() > MAX_GROUPS {
-        errors.push(
-            "model.bands",
-            format!("at most {MAX_GROUPS} bands, got {}", bands.len()),
-        );
-        return false;
-    }
-    let reserved = ["speed", "rest", "phases"];
-    let mut names = std::collections::HashMap::new();
-    for (i, b) in bands.iter().enumerate() {
-        let field = format!("model.bands[{i}]");
-        let chars = b.name.chars().count();
-        if b.name.trim().is_empty() || reserved.contains(&b.name.as_str()) {
-            errors.push(
-                format!("{field}.name"),
-                "must be a non-empty name other than speed, rest and phases",
-            );
-        } else if chars > MAX_BAND_NAME_CHARS {
-            errors.push(
-                format!("{field}.name"),
-                format!("must be at most {MAX_BAND_NAME_CHARS} characters, got {chars}"),
-            );
-        } else if let Some(j) = names.insert(b.name.as_str(), i) {
-            errors.push(
-                format!("{field}.name"),
-                format!("`{}` names two bands (model.bands[{j}] too)", b.name),
-            );
-        }
-        errors.range(format!("{field}.min_hz"), b.min_hz, 0.0, 1e4);
-        errors.range(format!("{field}.max_hz"), b.max_hz, 0.0, 1e4);
-        if b.min_hz.is_finite() && b.max_hz.is_finite() && b.min_hz >= b.max_hz {
-            errors.push(
-                format!("{field}.max_hz"),
-                format!("must exceed min_hz = {} Hz, got {} Hz", b.min_hz, b.max_hz),
-            );
-        }
-    }
-    // Sorted by lower edge, a band overlaps an earlier one exactly when it starts below the
-    // largest upper edge so far; each is reported against the band that reaches furthest.
-    let mut order: Vec<usize> = (0..bands.len())
-        .filter(|&i| bands[i].min_hz < bands[i].max_hz)
-        .collect();
-    order.sort_by(|&a, &b| bands[a].min_hz.total_cmp(&bands[b].min_hz).then(a.cmp(&b)));
-    let mut reach: Option<usize> = None;
-    for &i in &order {
-        let b = &bands[i];
-        if let Some(j) = reach {
-            let o = &bands[j];
-            if b.min_hz < o.max_hz {
-                let (first, later) = if j < i { (j, i) } else { (i, j) };
-                let (f, l) = (&bands[first], &bands[later]);
-                errors.push(
-                    format!("model.bands[{later}]"),
-                    format!(
-                        "[{}, {}) Hz overlaps model.bands[{first}] `{}` [{}, {}) Hz",
-                        l.min_hz, l.max_hz, f.name, f.min_hz, f.max_hz
-                    ),
-                );
-            }
-        }
-        if reach.is_none_or(|j| b.max_hz > bands[j].max_hz) {
-            reach = Some(i);
-        }
-    }
-    errors.errors.len() == before
 }

@@ -33,10 +33,27 @@ pub struct StudyResults {
     pub groups: Vec<GroupDescription>,
     /// What the numbers mean and do not mean, for a person.
     pub notes: Vec<String>,
-    /// Indices per analysed output; empty while no phase set is complete.
+    /// Indices per analysed output; empty while no phase set is complete, and for a study of
+    /// variants, whose indices are each variant's.
     pub outputs: BTreeMap<String, OutputResults>,
+    /// A study of variants: each variant's own results, in the order of its values
+    /// (docs/statistics.md §1.2).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub variants: Option<Vec<VariantResults>>,
     /// The study definition, echoed.
     pub definition: StudyDefinition,
+}
+
+/// One variant of a study of variants.
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct VariantResults {
+    /// The scenario field that varies (`road.class`).
+    pub field: String,
+    /// Its value in this variant.
+    pub value: serde_json::Value,
+    /// The variant's results, as a study of that value alone would give them.
+    pub results: StudyResults,
 }
 
 /// What one group holds.
@@ -54,6 +71,78 @@ pub struct GroupDescription {
     /// A band's upper edge (Hz).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_hz: Option<f64>,
+    /// A wavelength band's shortest wavelength (m).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_wavelength_m: Option<f64>,
+    /// A wavelength band's longest wavelength (m).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_wavelength_m: Option<f64>,
+    /// A spatial band's lower spatial frequency (cycles/m).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_cycles_per_m: Option<f64>,
+    /// A spatial band's upper spatial frequency (cycles/m).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_cycles_per_m: Option<f64>,
+    /// What a group of road harmonics (a band or `rest`) covers in both units over the study's
+    /// speeds, and the modes inside it (docs/statistics.md §1.1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub coverage: Option<Coverage>,
+}
+
+/// The temporal frequencies (Hz) and wavelengths (m) a group's harmonics cover over the speed
+/// range, `lambda = v / f`; each harmonic stands for its grid cell `[x_k, x_k + step)`
+/// (docs/statistics.md §1.1).
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Coverage {
+    /// Harmonics in the group.
+    pub harmonics: usize,
+    /// Lowest temporal frequency at any speed of the range (Hz).
+    pub min_hz: f64,
+    /// Highest temporal frequency at any speed of the range (Hz).
+    pub max_hz: f64,
+    /// Shortest wavelength at any speed of the range (m).
+    pub min_wavelength_m: f64,
+    /// Longest wavelength at any speed of the range (m).
+    pub max_wavelength_m: f64,
+    /// At the slowest speed.
+    pub slowest: CoverageAtSpeed,
+    /// At the fastest speed.
+    pub fastest: CoverageAtSpeed,
+}
+
+/// What a group's harmonics cover at one speed.
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CoverageAtSpeed {
+    /// The speed (m/s).
+    pub speed: f64,
+    /// Lowest temporal frequency (Hz).
+    pub min_hz: f64,
+    /// Highest temporal frequency (Hz).
+    pub max_hz: f64,
+    /// Shortest wavelength (m).
+    pub min_wavelength_m: f64,
+    /// Longest wavelength (m).
+    pub max_wavelength_m: f64,
+    /// The vehicle's and the bridge's natural frequencies that lie in the group's cells at
+    /// this speed (from the eigen-analysis, `vbi-worker eigen`).
+    pub modes: Vec<ModeInBand>,
+}
+
+/// A natural frequency that a band excites.
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ModeInBand {
+    /// `vehicle` or `bridge`.
+    pub body: String,
+    /// Mode number, 1 for the lowest.
+    pub mode: usize,
+    /// Undamped natural frequency (Hz).
+    pub frequency_hz: f64,
+    /// A vehicle mode's dominant degree of freedom (`body_bounce`, ...).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dof: Option<String>,
 }
 
 /// The indices of one output.
@@ -72,6 +161,29 @@ pub struct OutputResults {
     pub sanity: Sanity,
     /// Each complete phase set's own indices.
     pub per_phase_set: Vec<PhaseSetIndices>,
+    /// A band scan's bands by decreasing `ST` (mean of ratios): which bands carry the variance
+    /// (docs/statistics.md §1.1); absent for bands given as a list.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ranking: Option<Vec<BandRank>>,
+}
+
+/// One band of a scan in the ranking.
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[allow(non_snake_case)]
+pub struct BandRank {
+    /// 1 for the band with the largest `ST`.
+    pub rank: usize,
+    /// The band's name.
+    pub name: String,
+    /// First-order index (mean of ratios).
+    pub S1: f64,
+    /// Its bootstrap half-width.
+    pub S1_conf: f64,
+    /// Total index (mean of ratios).
+    pub ST: f64,
+    /// Its bootstrap half-width.
+    pub ST_conf: f64,
 }
 
 /// The spread of the indices over phase sets.

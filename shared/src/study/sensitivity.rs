@@ -199,6 +199,7 @@ impl SensitivityStudy {
             groups: self.groups.iter().map(|g| g.description.clone()).collect(),
             notes: self.notes(),
             outputs: per_output,
+            variants: None,
             definition: self.definition.clone(),
         })
     }
@@ -252,13 +253,50 @@ impl SensitivityStudy {
                 }
             })
             .collect();
+        let ranking = self.is_scan().then(|| self.ranking(&mean_of_ratios));
         OutputResults {
             mean_of_ratios,
             pooled,
             between_set,
             sanity,
             per_phase_set,
+            ranking,
         }
+    }
+
+    /// Whether the study's bands come from a scan.
+    fn is_scan(&self) -> bool {
+        matches!(
+            &self.definition.model,
+            ModelDefinition::Vbi(VbiDefinition {
+                bands: Bands::Scan(_),
+                ..
+            })
+        )
+    }
+
+    /// The bands of `table` by decreasing `ST`, ties in report order.
+    fn ranking(&self, table: &IndexTable) -> Vec<BandRank> {
+        let mut bands: Vec<_> = table
+            .groups
+            .iter()
+            .zip(&self.groups)
+            .filter(|(_, g)| g.description.kind == "band")
+            .map(|(i, _)| i)
+            .collect();
+        bands.sort_by(|a, b| b.ST.total_cmp(&a.ST));
+        bands
+            .into_iter()
+            .enumerate()
+            .map(|(r, g)| BandRank {
+                rank: r + 1,
+                name: g.name.clone(),
+                S1: g.S1,
+                S1_conf: g.S1_conf,
+                ST: g.ST,
+                ST_conf: g.ST_conf,
+            })
+            .collect()
     }
 
     /// The values of every complete phase set, rows in order; checks every batch output.

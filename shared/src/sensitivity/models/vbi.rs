@@ -6,7 +6,7 @@
 //! amplitudes depend on the speed.
 
 use super::{Input, Law, Model, ModelError};
-use crate::physics::{HarmonicGrid, RoadInput, Simulator};
+use crate::physics::{RoadInput, Simulator};
 use std::f64::consts::PI;
 
 /// An analysed output of a crossing.
@@ -55,18 +55,18 @@ pub struct VbiModel {
 }
 
 impl VbiModel {
-    /// The model over `grid`'s harmonics with speeds uniform on `[speed_min, speed_max]` (m/s),
+    /// The model over the road's `harmonics` (temporal or spatial grid) with speeds uniform on
+    /// `[speed_min, speed_max]` (m/s; one speed when they are equal),
     /// analysing `selected`; with `phases_are_inputs` each run draws its own phases (a group of
     /// their own) instead of sharing its phase set's.
     pub fn new(
         simulator: Simulator,
-        grid: HarmonicGrid,
+        harmonics: usize,
         speed_min: f64,
         speed_max: f64,
         phases_are_inputs: bool,
         selected: Vec<Output>,
     ) -> Self {
-        let harmonics = grid.count;
         let mut inputs = vec![Input {
             name: "speed".to_string(),
             law: Law::Uniform {
