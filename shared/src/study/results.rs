@@ -45,7 +45,6 @@ pub struct StudyResults {
 }
 
 /// One variant of a study of variants.
-#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct VariantResults {
     /// The scenario field that varies (`road.class`).
