@@ -15,3 +15,4 @@ mod manifests;
 mod netns;
 mod simulations;
 mod slurm;
+mod wavelengths;

@@ -14,7 +14,6 @@ use vbi_shared::batch::BatchOutput;
 use vbi_shared::plot;
 use vbi_shared::sensitivity::salib::{column_text, matrix_text};
 use vbi_shared::study::{ResultsDocument, Study};
-use vbi_shared::sweep::results::SweepResults;
 
 /// Flags of `vbi-worker study`.
 #[derive(Debug, clap::Args)]
@@ -32,8 +31,9 @@ pub struct Args {
     /// set `phase_set_<r>/X.txt`, `Y_<output>.txt` (and `phases.txt`, rad).
     #[arg(long, value_name = "DIR")]
     pub salib_dir: Option<PathBuf>,
-    /// For a speed sweep: also write the paper's Fig. 5 picture of each output to this
-    /// directory, `<output>.svg` (docs/physics.md §6.1).
+    /// Also write the study's pictures to this directory: for a speed sweep the paper's Fig. 5
+    /// of each output, `<output>.svg` (docs/physics.md §6.1); for a sensitivity study the S1/ST
+    /// bars of each output, `indices_<output>.svg` (docs/statistics.md §4).
     #[arg(long, value_name = "DIR")]
     pub plot: Option<PathBuf>,
 }
@@ -44,9 +44,6 @@ pub fn execute(args: Args) -> anyhow::Result<()> {
         .with_context(|| format!("cannot read study file {}", args.file.display()))?;
     let study = Study::from_json_str(&text)
         .map_err(|e| anyhow::anyhow!("{} is not a valid study:\n{e}", args.file.display()))?;
-    if args.plot.is_some() && study.speed_sweep().is_none() {
-        anyhow::bail!("--plot draws a speed_sweep study's Fig. 5; this is a sensitivity study");
-    }
     if args.salib_dir.is_some() && study.speed_sweep().is_some() {
         anyhow::bail!("--salib-dir exports a sensitivity design; a speed_sweep study has none");
     }
@@ -70,17 +67,26 @@ pub fn execute(args: Args) -> anyhow::Result<()> {
     if let Some(dir) = &args.salib_dir {
         write_salib(&study, &outputs, dir)?;
     }
-    if let (Some(dir), ResultsDocument::SpeedSweep(sweep)) = (&args.plot, &results) {
-        write_plots(sweep, dir)?;
+    if let Some(dir) = &args.plot {
+        write_plots(&results, dir)?;
     }
     print(&results)
 }
 
-/// Writes the Fig. 5 picture of every output of a sweep under `dir`, `<output>.svg`.
-fn write_plots(results: &SweepResults, dir: &Path) -> anyhow::Result<()> {
+/// Writes every picture of a study's results under `dir`: a sweep's Fig. 5 of each output,
+/// `<output>.svg`; a sensitivity study's indices of each output, `indices_<output>.svg`.
+fn write_plots(results: &ResultsDocument, dir: &Path) -> anyhow::Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    for name in plot::names(results) {
-        let Some(svg) = plot::fig5_svg(results, &name) else {
+    let names = match results {
+        ResultsDocument::SpeedSweep(sweep) => plot::names(sweep),
+        ResultsDocument::Sensitivity(study) => plot::index_plot_names(study),
+    };
+    for name in names {
+        let svg = match results {
+            ResultsDocument::SpeedSweep(sweep) => plot::fig5_svg(sweep, &name),
+            ResultsDocument::Sensitivity(study) => plot::indices_svg(study, &name),
+        };
+        let Some(svg) = svg else {
             continue;
         };
         let path = dir.join(format!("{name}.svg"));
@@ -237,6 +243,21 @@ mod tests {
         let one = text(1, 1);
         assert_eq!(one, text(3, 2));
         assert_eq!(one, text(7, 3));
+    }
+
+    #[test]
+    fn a_sensitivity_study_writes_its_indices_pictures() {
+        let s = study();
+        let results = s
+            .aggregate_document(&run_batches(&s, 50, 1).unwrap())
+            .unwrap();
+        let dir = std::env::temp_dir().join(format!("vbi-plots-{}", std::process::id()));
+        write_plots(&results, &dir).unwrap();
+        let svg = std::fs::read_to_string(dir.join("indices_y.svg")).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert!(svg.starts_with("<svg"));
+        // 3 groups x (S1, ST) x 2 phase sets.
+        assert_eq!(svg.matches("<circle").count(), 12);
     }
 
     #[test]

@@ -1,5 +1,6 @@
-//! Pictures of a finished speed sweep (docs/physics.md §6.1): the list of its plots and each
-//! one's SVG, drawn from the stored results document.
+//! Pictures of a finished study, drawn from its stored results document: a speed sweep's Fig. 5
+//! per output (docs/physics.md §6.1), a sensitivity study's S1/ST bars per output
+//! (docs/statistics.md §4); the list of its plots and each one's SVG.
 
 use super::path_id;
 use crate::problem::ApiError;
@@ -12,10 +13,37 @@ use axum::Json;
 use uuid::Uuid;
 use vbi_shared::api::Problem;
 use vbi_shared::plot;
+use vbi_shared::study::StudyResults;
 use vbi_shared::sweep::results::SweepResults;
 
-/// The final results of a speed sweep, or why there are none to draw.
-async fn sweep_results(state: &AppState, id: Uuid) -> Result<SweepResults, ApiError> {
+/// A finished study's results, of either kind.
+enum Drawable {
+    /// A speed sweep's.
+    Sweep(Box<SweepResults>),
+    /// A sensitivity study's.
+    Indices(Box<StudyResults>),
+}
+
+impl Drawable {
+    /// The names of its plots.
+    fn names(&self) -> Vec<String> {
+        match self {
+            Drawable::Sweep(r) => plot::names(r),
+            Drawable::Indices(r) => plot::index_plot_names(r),
+        }
+    }
+
+    /// Plot `name` as SVG; `None` when there is no such plot.
+    fn svg(&self, name: &str) -> Option<Result<String, plot::PlotError>> {
+        match self {
+            Drawable::Sweep(r) => plot::fig5_svg(r, name),
+            Drawable::Indices(r) => plot::indices_svg(r, name),
+        }
+    }
+}
+
+/// The final results of a study, or why there are none to draw.
+async fn final_results(state: &AppState, id: Uuid) -> Result<Drawable, ApiError> {
     let source = state
         .store
         .readers
@@ -31,15 +59,16 @@ async fn sweep_results(state: &AppState, id: Uuid) -> Result<SweepResults, ApiEr
             ),
         ));
     };
-    serde_json::from_str(&text).map_err(|_| {
-        ApiError::not_found(format!(
-            "study {id} is not a speed_sweep study: only speed sweeps have plots"
-        ))
-    })
+    if let Ok(sweep) = serde_json::from_str::<SweepResults>(&text) {
+        return Ok(Drawable::Sweep(Box::new(sweep)));
+    }
+    serde_json::from_str::<StudyResults>(&text)
+        .map(|r| Drawable::Indices(Box::new(r)))
+        .map_err(|_| ApiError::not_found(format!("study {id} has no results to draw")))
 }
 
-/// The plots of a finished speed sweep: `{"plots": [{"name", "href"}]}`, one Fig. 5 picture per
-/// analysed output.
+/// The plots of a finished study: `{"plots": [{"name", "href"}]}`, per analysed output a speed
+/// sweep's Fig. 5 picture or a sensitivity study's indices (`indices_<output>`).
 #[utoipa::path(get, path = "/v1/studies/{id}/plots", tag = "studies",
     params(("id" = Uuid, Path, description = "Study id")),
     responses((status = 200, body = Object, description = "The plots' names and addresses"),
@@ -50,8 +79,9 @@ pub async fn list(
     Path(id): Path<String>,
 ) -> Result<Json<serde_json::Value>, ApiError> {
     let id: Uuid = path_id(&id, "study")?;
-    let results = sweep_results(&state, id).await?;
-    let plots: Vec<serde_json::Value> = plot::names(&results)
+    let results = final_results(&state, id).await?;
+    let plots: Vec<serde_json::Value> = results
+        .names()
         .into_iter()
         .map(|name| {
             let href = format!("/v1/studies/{id}/plots/{name}.svg");
@@ -61,11 +91,12 @@ pub async fn list(
     Ok(Json(serde_json::json!({ "plots": plots })))
 }
 
-/// One plot of a finished speed sweep as SVG: `…/plots/{output}.svg`, the output over
-/// (omega_b, omega_s) with its maxima and critical lines (the paper's Fig. 5).
+/// One plot of a finished study as SVG: a speed sweep's `…/plots/{output}.svg`, the output over
+/// (omega_b, omega_s) with its maxima and critical lines (the paper's Fig. 5), or a sensitivity
+/// study's `…/plots/indices_{output}.svg`, its S1/ST bars with intervals and phase-set points.
 #[utoipa::path(get, path = "/v1/studies/{id}/plots/{file}", tag = "studies",
     params(("id" = Uuid, Path, description = "Study id"),
-           ("file" = String, Path, description = "`<output>.svg`, e.g. `dif_displacement.svg`")),
+           ("file" = String, Path, description = "`<output>.svg` (a sweep) or `indices_<output>.svg` (a sensitivity study), e.g. `dif_displacement.svg`")),
     responses((status = 200, content_type = "image/svg+xml", description = "The picture"),
               (status = 404, body = Problem, content_type = "application/problem+json"),
               (status = 409, body = Problem, content_type = "application/problem+json")))]
@@ -76,12 +107,12 @@ pub async fn svg(
     let id: Uuid = path_id(&id, "study")?;
     let Some(name) = file.strip_suffix(".svg") else {
         return Err(ApiError::not_found(format!(
-            "no plot {file:?}: plots are named <output>.svg"
+            "no plot {file:?}: plots are named <output>.svg or indices_<output>.svg"
         )));
     };
     let name = name.to_string();
-    let results = sweep_results(&state, id).await?;
-    let svg = tokio::task::spawn_blocking(move || match plot::fig5_svg(&results, &name) {
+    let results = final_results(&state, id).await?;
+    let svg = tokio::task::spawn_blocking(move || match results.svg(&name) {
         None => Err(ApiError::not_found(format!(
             "study {id} has no output {name:?} to plot"
         ))),

@@ -100,8 +100,11 @@ fn a_sweep_runs_in_batches_and_serves_its_plots() {
             .status,
         404
     );
-    // A sensitivity study has no plots.
-    let other = app.submit(&vbi_tests::ishigami("no plots", 8, 1));
+    // A sensitivity study has its indices' bars instead.
+    let other = app.submit(&vbi_tests::ishigami("indices", 8, 1));
     app.wait_finished(&other, Duration::from_secs(60));
-    assert_eq!(app.get(&format!("/v1/studies/{other}/plots")).status, 404);
+    let list = app.get(&format!("/v1/studies/{other}/plots")).json();
+    assert_eq!(list["plots"][0]["name"], "indices_y", "{list}");
+    let svg = app.get(&format!("/v1/studies/{other}/plots/indices_y.svg"));
+    assert!(svg.body.starts_with("<svg"), "{}", svg.body);
 }

@@ -6,6 +6,9 @@
 //! the SVG names the `sans-serif` family and the viewer renders it.
 
 mod colour;
+mod indices;
+
+pub use indices::{index_plot_names, indices_svg};
 
 use crate::sweep::results::{SweepOutput, SweepResults};
 use plotters::prelude::*;
