@@ -84,6 +84,10 @@ fn draw(
             }
         }
     }
+    // Noisy estimates of small studies can reach far outside [0, 1]: the axis stops at
+    // [-0.5, 1.5] and what lies beyond is drawn at its edge.
+    let (lo, hi) = (lo.max(-0.5), hi.min(1.5));
+    let clip = |v: f64| v.clamp(lo, hi);
     // Room below the bars for the group names.
     let label_room = 0.08 * (hi - lo);
     let (y0, y1) = (lo - 1.5 * label_room, hi + 0.05 * (hi - lo));
@@ -110,9 +114,8 @@ fn draw(
         root.fill(&WHITE)?;
         let r = series[0].1.per_phase_set.len();
         let title = format!(
-            "{}: {output}, S1 (light) and ST (dark) per group; mean of {r} phase set{} \
-             ± {} % interval, points: each phase set",
-            results.name,
+            "{output}: S1 (light) and ST (dark) per group, mean of {r} phase set{} with {} % \
+             intervals; points: each phase set",
             if r == 1 { "" } else { "s" },
             (100.0 * results.conf_level).round()
         );
@@ -161,7 +164,7 @@ fn draw(
                 chart
                     .draw_series(o.mean_of_ratios.groups.iter().enumerate().map(|(g, i)| {
                         let x = g as f64 + sl.offset;
-                        let (v, _) = value(i);
+                        let v = clip(value(i).0);
                         Rectangle::new(
                             [(x - 0.5 * sl.width, 0.0), (x + 0.5 * sl.width, v)],
                             colour.filled(),
@@ -175,15 +178,16 @@ fn draw(
                 chart.draw_series(o.mean_of_ratios.groups.iter().enumerate().map(|(g, i)| {
                     let x = g as f64 + sl.offset;
                     let (v, c) = value(i);
+                    let (a, b) = (clip(v - c), clip(v + c));
                     let cap = 0.3 * sl.width;
                     PathElement::new(
                         [
-                            (x - cap, v - c),
-                            (x + cap, v - c),
-                            (x, v - c),
-                            (x, v + c),
-                            (x - cap, v + c),
-                            (x + cap, v + c),
+                            (x - cap, a),
+                            (x + cap, a),
+                            (x, a),
+                            (x, b),
+                            (x - cap, b),
+                            (x + cap, b),
                         ],
                         BLACK.stroke_width(1),
                     )
@@ -191,7 +195,7 @@ fn draw(
                 // Each phase set's own value.
                 chart.draw_series(o.per_phase_set.iter().flat_map(|p| {
                     p.indices.groups.iter().enumerate().map(move |(g, i)| {
-                        let (v, _) = value(i);
+                        let v = clip(value(i).0);
                         Circle::new((g as f64 + sl.offset, v), 3, BLACK.stroke_width(1))
                     })
                 }))?;
