@@ -44,7 +44,7 @@ pub(crate) fn body(state: AppState, id: Uuid, study: Arc<Study>) -> Result<Body,
             return;
         }
         let mut first = true;
-        for r in 0..study.definition().phase_sets {
+        for r in 0..study.plan_phase_sets() {
             let read = state
                 .store
                 .readers

@@ -17,3 +17,4 @@ mod manifests;
 mod netns;
 mod simulations;
 mod slurm;
+mod wavelengths;

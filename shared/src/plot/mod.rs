@@ -6,8 +6,11 @@
 //! the SVG names the `sans-serif` family and the viewer renders it.
 
 mod colour;
+mod indices;
 pub mod road;
 pub mod simulation;
+
+pub use indices::{index_plot_names, indices_svg};
 
 use crate::sweep::results::{SweepOutput, SweepResults};
 use plotters::prelude::*;
