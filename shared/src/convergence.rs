@@ -12,7 +12,7 @@
 use crate::batch::BatchSpec;
 use crate::physics::road::seeded_variates;
 use crate::physics::{time_step_of, RoadInput, RunSummary, SimulationError, Simulator};
-use crate::scenario::{RoadSpec, ScenarioDocument, SimulationScenario, StudyScenario};
+use crate::scenario::{RoadSpec, ScenarioDocument, SimulationScenario};
 use crate::study::ResultsDocument;
 use crate::study::{EvaluationError, Study};
 use crate::validation::ValidationErrors;
@@ -463,12 +463,10 @@ pub fn check_study(
             let parsed = ScenarioDocument::from_value(&first, path)?.scenario;
             settings_of(&parsed, time_step_of(&parsed, design_speed))
         }
+        // The study has validated its scenario (temporal or spatial road) already.
         None => {
-            let parsed = StudyScenario::from_value(scenario, path)?;
-            settings_of(
-                parsed.scenario(),
-                time_step_of(parsed.scenario(), design_speed),
-            )
+            let parsed = ScenarioDocument::from_value(scenario, path)?.scenario;
+            settings_of(&parsed, time_step_of(&parsed, design_speed))
         }
     };
     let mut changes = Vec::new();
