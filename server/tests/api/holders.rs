@@ -150,6 +150,15 @@ fn the_secret_is_checked_before_the_body_is_read() {
     assert_eq!(answer_without_body(&server.url, &path, own, 1000), "");
     // And a body over the limit (16 KiB) from the holder is a 413, as before.
     let body = json!({"attempt": mine["attempt"], "message": "A".repeat(32 << 10)});
-    let too_big = post_with_secret(&server, &path, &body.to_string(), Some(own));
+    // The server answers 413 once it has read 16 KiB and closes the connection, so the client
+    // may still be writing the rest and see a broken pipe (status 0) instead of the answer: such
+    // a transport failure is tried again; the answer, when it comes, must be the 413.
+    let mut too_big = post_with_secret(&server, &path, &body.to_string(), Some(own));
+    for _ in 0..5 {
+        if too_big.status != 0 {
+            break;
+        }
+        too_big = post_with_secret(&server, &path, &body.to_string(), Some(own));
+    }
     assert_eq!(too_big.status, 413, "{}", too_big.body);
 }
