@@ -194,20 +194,7 @@ impl Api {
             "--server must be an http:// or https:// URL, got {:?}",
             c.server
         );
-        let token = match (&c.token, &c.token_file) {
-            (Some(t), _) => Some(t.trim().to_string()),
-            (None, Some(path)) => Some(
-                std::fs::read_to_string(path)
-                    .with_context(|| format!("reading --token-file {}", path.display()))?
-                    .lines()
-                    .next()
-                    .unwrap_or("")
-                    .trim()
-                    .to_string(),
-            ),
-            (None, None) => None,
-        }
-        .filter(|t| !t.is_empty());
+        let token = crate::token::resolve(c.token.as_deref(), c.token_file.as_deref())?;
         Ok(Api {
             agent: ureq::AgentBuilder::new()
                 .timeout_connect(Duration::from_secs(10))

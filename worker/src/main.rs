@@ -10,6 +10,7 @@ mod format;
 mod run;
 mod simulate;
 mod study;
+mod token;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;

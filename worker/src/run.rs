@@ -72,20 +72,7 @@ pub fn execute(args: Args) -> anyhow::Result<()> {
             "{flag} must be a number of seconds in [0.001, 86400], got {value}"
         );
     }
-    let token = match (&args.token, &args.token_file) {
-        (Some(t), _) => Some(t.trim().to_string()),
-        (None, Some(path)) => Some(
-            std::fs::read_to_string(path)
-                .with_context(|| format!("reading --token-file {}", path.display()))?
-                .lines()
-                .next()
-                .unwrap_or("")
-                .trim()
-                .to_string(),
-        ),
-        (None, None) => None,
-    }
-    .filter(|t| !t.is_empty());
+    let token = crate::token::resolve(args.token.as_deref(), args.token_file.as_deref())?;
     let client = Client::new(&args.server, token)?;
     let stop = Arc::new(AtomicBool::new(false));
     for signal in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
