@@ -50,8 +50,6 @@ pub const KINDS: &[ProblemKind] = &[
           running one, a lease no longer held)."),
     kind(409, "no-results", "No results",
          "The study's data do not allow these results or this export (yet): see `detail`."),
-    kind(409, "not-finished", "Study not finished",
-         "Plots are drawn once the speed study has succeeded; poll the study and retry."),
     kind(422, "rejected", "Request rejected",
          "A well-formed request the queue refuses: an Idempotency-Key reused with another body, a \
           result of the wrong shape, a different result for an attempt already committed."),

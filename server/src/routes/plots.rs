@@ -1,13 +1,12 @@
-//! Pictures of a finished study, drawn from its stored results document: a speed sweep's Fig. 5
+//! Pictures of a study, drawn from its results document (partial while it runs): a speed sweep's Fig. 5
 //! per output (docs/physics.md §6.1), a sensitivity study's S1/ST bars per output
 //! (docs/statistics.md §4); the list of its plots and each one's SVG.
 
 use super::path_id;
 use crate::problem::ApiError;
 use crate::state::AppState;
-use crate::views;
 use axum::extract::{Path, State};
-use axum::http::{header, StatusCode};
+use axum::http::header;
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 use uuid::Uuid;
@@ -16,7 +15,7 @@ use vbi_shared::plot;
 use vbi_shared::study::StudyResults;
 use vbi_shared::sweep::results::SweepResults;
 
-/// A finished study's results, of either kind.
+/// A study's results, of either kind.
 enum Drawable {
     /// A speed sweep's.
     Sweep(Box<SweepResults>),
@@ -42,39 +41,28 @@ impl Drawable {
     }
 }
 
-/// The final results of a study, or why there are none to draw.
-async fn final_results(state: &AppState, id: Uuid) -> Result<Drawable, ApiError> {
-    let source = state
-        .store
-        .readers
-        .read(move |c| views::results_head(c, id))
-        .await?;
-    let Some(text) = source.results else {
-        return Err(ApiError::new(
-            StatusCode::CONFLICT,
-            "not-finished",
-            "Study not finished",
-            format!(
-                "study {id} has not succeeded (yet): its plots are drawn from its final results"
-            ),
-        ));
-    };
-    // The stored document carries its convergence check beside the results' own fields.
+/// A study's results to draw: the final ones, or while it runs its partial results (the phase
+/// sets complete so far); `partial` says which.
+async fn drawable(state: &AppState, id: Uuid) -> Result<(Drawable, bool), ApiError> {
+    let text = super::studies::results_text(state, id).await?;
+    // The document carries its convergence check beside the results' own fields.
     let mut document: serde_json::Value =
         serde_json::from_str(&text).map_err(ApiError::internal)?;
     if let Some(fields) = document.as_object_mut() {
         fields.remove("convergence");
     }
+    let partial = document["partial"] == true;
     if let Ok(sweep) = serde_json::from_value::<SweepResults>(document.clone()) {
-        return Ok(Drawable::Sweep(Box::new(sweep)));
+        return Ok((Drawable::Sweep(Box::new(sweep)), partial));
     }
     serde_json::from_value::<StudyResults>(document)
-        .map(|r| Drawable::Indices(Box::new(r)))
+        .map(|r| (Drawable::Indices(Box::new(r)), partial))
         .map_err(|_| ApiError::not_found(format!("study {id} has no results to draw")))
 }
 
-/// The plots of a finished study: `{"plots": [{"name", "href"}]}`, per analysed output a speed
-/// sweep's Fig. 5 picture or a sensitivity study's indices (`indices_<output>`).
+/// The plots of a study: `{"partial", "plots": [{"name", "href"}]}`, per analysed output a speed
+/// sweep's Fig. 5 picture or a sensitivity study's indices (`indices_<output>`); while the
+/// study runs, drawn from its partial results and marked `"partial": true`.
 #[utoipa::path(get, path = "/v1/studies/{id}/plots", tag = "studies", operation_id = "list_plots",
     params(("id" = Uuid, Path, description = "Study id")),
     responses((status = 200, body = Object, description = "The plots' names and addresses"),
@@ -85,7 +73,7 @@ pub async fn list(
     Path(id): Path<String>,
 ) -> Result<Json<serde_json::Value>, ApiError> {
     let id: Uuid = path_id(&id, "study")?;
-    let results = final_results(&state, id).await?;
+    let (results, partial) = drawable(&state, id).await?;
     let plots: Vec<serde_json::Value> = results
         .names()
         .into_iter()
@@ -94,10 +82,12 @@ pub async fn list(
             serde_json::json!({"name": name, "href": href})
         })
         .collect();
-    Ok(Json(serde_json::json!({ "plots": plots })))
+    Ok(Json(
+        serde_json::json!({ "partial": partial, "plots": plots }),
+    ))
 }
 
-/// One plot of a finished study as SVG: a speed sweep's `…/plots/{output}.svg`, the output over
+/// One plot of a study as SVG (from its partial results while it runs): a speed sweep's `…/plots/{output}.svg`, the output over
 /// (omega_b, omega_s) with its maxima and critical lines (the paper's Fig. 5), or a sensitivity
 /// study's `…/plots/indices_{output}.svg`, its S1/ST bars with intervals and phase-set points.
 #[utoipa::path(get, path = "/v1/studies/{id}/plots/{file}", tag = "studies",
@@ -117,7 +107,7 @@ pub async fn svg(
         )));
     };
     let name = name.to_string();
-    let results = final_results(&state, id).await?;
+    let (results, _) = drawable(&state, id).await?;
     let svg = tokio::task::spawn_blocking(move || match results.svg(&name) {
         None => Err(ApiError::not_found(format!(
             "study {id} has no output {name:?} to plot"

@@ -309,16 +309,27 @@ pub async fn results(
     Path(id): Path<String>,
 ) -> Result<Response, ApiError> {
     let id: Uuid = path_id(&id, "study")?;
+    let text = results_text(&state, id).await?;
+    Ok((
+        [(header::CONTENT_TYPE, "application/json")],
+        text.as_str().to_owned(),
+    )
+        .into_response())
+}
+
+/// A study's results document as served (JSON text): the stored one once it succeeded, else
+/// its partial results. Partial results are computed once per version of the done batches,
+/// off the async threads; concurrent readers of one version wait for the same computation
+/// (docs/service.md §3.5).
+pub(super) async fn results_text(state: &AppState, id: Uuid) -> Result<Arc<String>, ApiError> {
     let head = state
         .store
         .readers
         .read(move |c| views::results_head(c, id))
         .await?;
     if let Some(text) = head.results {
-        return Ok(([(header::CONTENT_TYPE, "application/json")], text).into_response());
+        return Ok(Arc::new(text));
     }
-    // Partial results: computed once per version of the done batches, off the async threads;
-    // concurrent readers of one version wait for the same computation (docs/service.md §3.5).
     let slot = state.results.slot(id, head.version);
     let text = slot
         .get_or_try_init(|| async {
@@ -347,11 +358,7 @@ pub async fn results(
             .map_err(ApiError::internal)?
         })
         .await?;
-    Ok((
-        [(header::CONTENT_TYPE, "application/json")],
-        text.as_str().to_owned(),
-    )
-        .into_response())
+    Ok(text.clone())
 }
 
 /// Cancels a study: queued batches at once, leased ones on their next heartbeat.

@@ -6,9 +6,10 @@ use crate::helpers::spawn_app;
 use serde_json::{json, Value};
 use std::ops::ControlFlow;
 use std::time::Duration;
+use vbi_shared::batch::BatchSpec;
 use vbi_shared::convergence::{PublishedResults, StudyConvergence};
 use vbi_shared::study::Study;
-use vbi_tests::Api;
+use vbi_tests::{ishigami, Api};
 
 fn sweep(speed_count: u32) -> Value {
     json!({
@@ -118,4 +119,41 @@ fn a_sweep_runs_in_batches_and_serves_its_plots() {
     assert_eq!(list["plots"][0]["name"], "indices_y", "{list}");
     let svg = app.get(&format!("/v1/studies/{other}/plots/indices_y.svg"));
     assert!(svg.body.starts_with("<svg"), "{}", svg.body);
+}
+
+#[test]
+fn a_running_study_serves_the_plots_of_its_complete_phase_sets_marked_partial() {
+    // One batch per phase set; no workers but the test, which hands in phase set 0 only.
+    let app = spawn_app(&["--rows-per-batch", "16"]);
+    let definition = ishigami("partial plots", 16, 2);
+    let id = app.submit(&definition);
+    let none = app.get(&format!("/v1/studies/{id}/plots")).json();
+    assert_eq!(
+        (&none["partial"], &none["plots"]),
+        (&json!(true), &json!([]))
+    );
+    let lease = app
+        .post("/v1/leases", &json!({"worker": "w"}).to_string(), None)
+        .json();
+    let spec: BatchSpec = serde_json::from_value(lease["spec"].clone()).unwrap();
+    assert_eq!(spec.phase_set, 0, "{lease}");
+    let study = Study::from_value(&definition).unwrap();
+    let output = study
+        .evaluate(&spec, &mut |_| ControlFlow::Continue(()))
+        .unwrap()
+        .unwrap();
+    let body = json!({"attempt": lease["attempt"], "output": output}).to_string();
+    let path = format!("/v1/batches/{}/result", lease["batch_id"]);
+    assert_eq!(app.post_held(&path, &body, &lease).status, 200);
+    // Phase set 0 is complete: its indices are drawn, marked partial.
+    let list = app.get(&format!("/v1/studies/{id}/plots")).json();
+    assert_eq!(list["partial"], true, "{list}");
+    assert_eq!(list["plots"][0]["name"], "indices_y", "{list}");
+    let svg = app.get(list["plots"][0]["href"].as_str().unwrap());
+    assert_eq!(
+        (svg.status, svg.content_type.as_str()),
+        (200, "image/svg+xml")
+    );
+    assert!(svg.body.starts_with("<svg") && svg.body.contains("x1"));
+    assert_eq!(app.study(&id)["state"], "running");
 }
