@@ -15,8 +15,8 @@ use vbi_shared::convergence::StudyConvergence;
 /// The window over which rates are measured (ms).
 const RATE_WINDOW_MS: i64 = 60_000;
 
-const STUDY_COLUMNS: &str = "id, name, state, error, definition, runs_per_row, runs_total, \
-                             created_at, started_at, finished_at, convergence";
+const STUDY_COLUMNS: &str = "id, name, state, error, definition, runs_total, created_at, \
+                             started_at, finished_at, convergence";
 
 /// One study's status.
 pub fn study(conn: &Connection, id: Uuid, now: i64) -> Result<StudyStatus, QueueError> {
@@ -88,11 +88,11 @@ fn study_row(r: &Row<'_>) -> Result<Partial, QueueError> {
     let id: String = r.get(0)?;
     let state: String = r.get(2)?;
     let definition: String = r.get(4)?;
-    let runs_total: i64 = r.get(6)?;
-    let created_at: i64 = r.get(7)?;
-    let started_at: Option<i64> = r.get(8)?;
-    let finished_at: Option<i64> = r.get(9)?;
-    let convergence: Option<String> = r.get(10)?;
+    let runs_total: i64 = r.get(5)?;
+    let created_at: i64 = r.get(6)?;
+    let started_at: Option<i64> = r.get(7)?;
+    let finished_at: Option<i64> = r.get(8)?;
+    let convergence: Option<String> = r.get(9)?;
     Ok(Partial {
         status: StudyStatus {
             id: parse_id(&id)?,
@@ -266,12 +266,22 @@ pub fn results_head(conn: &Connection, id: Uuid) -> Result<ResultsHead, QueueErr
 
 /// The outputs of every done batch of a study, in plan order.
 pub fn outputs(conn: &Connection, id: Uuid) -> Result<Vec<BatchOutput>, QueueError> {
+    done_outputs(conn, id, None)
+}
+
+/// The outputs of the done batches of a study, of phase set `phase_set` only when given, in
+/// plan order.
+fn done_outputs(
+    conn: &Connection,
+    id: Uuid,
+    phase_set: Option<u32>,
+) -> Result<Vec<BatchOutput>, QueueError> {
     let outputs = conn
         .prepare_cached(
             "SELECT phase_set, row_start, row_end, output FROM batches
-             WHERE study_id = ?1 AND state = ?2 ORDER BY seq",
+             WHERE study_id = ?1 AND state = ?2 AND (?3 IS NULL OR phase_set = ?3) ORDER BY seq",
         )?
-        .query_map(params![id.to_string(), BatchState::Done], |r| {
+        .query_map(params![id.to_string(), BatchState::Done, phase_set], |r| {
             let bytes: Vec<u8> = r.get(3)?;
             Ok(BatchOutput {
                 batch: BatchSpec {
@@ -346,24 +356,7 @@ pub fn phase_set_outputs(
     id: Uuid,
     r: u32,
 ) -> Result<Vec<BatchOutput>, QueueError> {
-    let outputs = conn
-        .prepare_cached(
-            "SELECT phase_set, row_start, row_end, output FROM batches
-             WHERE study_id = ?1 AND state = ?2 AND phase_set = ?3 ORDER BY seq",
-        )?
-        .query_map(params![id.to_string(), BatchState::Done, r], |r| {
-            let bytes: Vec<u8> = r.get(3)?;
-            Ok(BatchOutput {
-                batch: BatchSpec {
-                    phase_set: r.get(0)?,
-                    row_start: r.get(1)?,
-                    row_end: r.get(2)?,
-                },
-                values: decode_values(&bytes),
-            })
-        })?
-        .collect::<Result<_, _>>()?;
-    Ok(outputs)
+    done_outputs(conn, id, Some(r))
 }
 
 /// A study's definition (JSON text) (404 for no such study).

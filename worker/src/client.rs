@@ -188,19 +188,10 @@ struct Api {
 
 impl Api {
     fn new(c: &Connection) -> anyhow::Result<Api> {
-        let base = c.server.trim_end_matches('/').to_string();
-        anyhow::ensure!(
-            base.starts_with("http://") || base.starts_with("https://"),
-            "--server must be an http:// or https:// URL, got {:?}",
-            c.server
-        );
-        let token = crate::token::resolve(c.token.as_deref(), c.token_file.as_deref())?;
+        let token = crate::connection::token(c.token.as_deref(), c.token_file.as_deref())?;
         Ok(Api {
-            agent: ureq::AgentBuilder::new()
-                .timeout_connect(Duration::from_secs(10))
-                .timeout(Duration::from_secs(300))
-                .build(),
-            base,
+            agent: crate::connection::agent(),
+            base: crate::connection::base_url(&c.server)?,
             authorization: token.map(|t| format!("Bearer {t}")),
         })
     }

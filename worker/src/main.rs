@@ -5,12 +5,12 @@
 mod analyze;
 mod check;
 mod client;
+mod connection;
 mod eigen;
 mod format;
 mod run;
 mod simulate;
 mod study;
-mod token;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;

@@ -72,7 +72,7 @@ pub fn execute(args: Args) -> anyhow::Result<()> {
             "{flag} must be a number of seconds in [0.001, 86400], got {value}"
         );
     }
-    let token = crate::token::resolve(args.token.as_deref(), args.token_file.as_deref())?;
+    let token = crate::connection::token(args.token.as_deref(), args.token_file.as_deref())?;
     let client = Client::new(&args.server, token)?;
     let stop = Arc::new(AtomicBool::new(false));
     for signal in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {

@@ -52,11 +52,14 @@ async fn drawable(state: &AppState, id: Uuid) -> Result<(Drawable, bool), ApiErr
         fields.remove("convergence");
     }
     let partial = document["partial"] == true;
-    if let Ok(sweep) = serde_json::from_value::<SweepResults>(document.clone()) {
-        return Ok((Drawable::Sweep(Box::new(sweep)), partial));
-    }
-    serde_json::from_value::<StudyResults>(document)
-        .map(|r| (Drawable::Indices(Box::new(r)), partial))
+    // A sweep's document says its kind; a sensitivity study's has none.
+    let drawable = if document["kind"] == "speed_sweep" {
+        serde_json::from_value(document).map(|r| Drawable::Sweep(Box::new(r)))
+    } else {
+        serde_json::from_value(document).map(|r| Drawable::Indices(Box::new(r)))
+    };
+    drawable
+        .map(|d| (d, partial))
         .map_err(|_| ApiError::not_found(format!("study {id} has no results to draw")))
 }
 

@@ -42,18 +42,9 @@ pub struct Client {
 impl Client {
     /// A client of the server at `url` (`http://host:port` or `https://...`).
     pub fn new(url: &str, token: Option<String>) -> anyhow::Result<Client> {
-        let base = url.trim_end_matches('/').to_string();
-        anyhow::ensure!(
-            base.starts_with("http://") || base.starts_with("https://"),
-            "--server must be an http:// or https:// URL, got {url:?}"
-        );
-        let agent = ureq::AgentBuilder::new()
-            .timeout_connect(Duration::from_secs(10))
-            .timeout(Duration::from_secs(300))
-            .build();
         Ok(Client {
-            agent,
-            base,
+            agent: crate::connection::agent(),
+            base: crate::connection::base_url(url)?,
             authorization: token.map(|t| format!("Bearer {t}")),
         })
     }
