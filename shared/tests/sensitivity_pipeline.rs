@@ -205,36 +205,67 @@ fn results_round_trip_through_json_exactly() {
 }
 
 #[test]
-fn incomplete_phase_sets_are_left_out_and_marked_partial() {
-    let s = study(
-        json!({"name": "partial", "model": {"kind": "ishigami"}, "samples": 40,
-        "phase_sets": 3, "sampler": "random"}),
-    );
+fn a_running_phase_set_gives_the_indices_of_its_done_rows_marked_partial() {
+    let definition = |samples: u32| {
+        json!({"name": "partial", "model": {"kind": "ishigami"}, "samples": samples,
+        "phase_sets": 3, "sampler": "random"})
+    };
+    let s = study(definition(40));
     let all = run_all(&s, 10);
-    // Drop one batch of phase set 1.
+    // Drop the last batch of phase set 1: its rows 0..30 are done.
     let some: Vec<BatchOutput> = all
         .iter()
-        .filter(|b| !(b.batch.phase_set == 1 && b.batch.row_start == 10))
+        .filter(|b| !(b.batch.phase_set == 1 && b.batch.row_start == 30))
         .cloned()
         .collect();
     let r = s.aggregate(&some).unwrap();
     assert!(r.partial);
     assert_eq!(r.phase_sets_complete, [0, 2]);
-    let ps: Vec<u32> = r.outputs["y"]
+    let y = &r.outputs["y"];
+    let ps: Vec<(u32, Option<u32>)> = y
         .per_phase_set
         .iter()
-        .map(|p| p.phase_set)
+        .map(|p| (p.phase_set, p.rows_done))
         .collect();
-    assert_eq!(ps, [0, 2]);
-    // The mean of ratios is the mean of the two complete sets.
-    let y = &r.outputs["y"];
-    let mean =
-        (y.per_phase_set[0].indices.groups[1].S1 + y.per_phase_set[1].indices.groups[1].S1) / 2.0;
+    assert_eq!(ps, [(0, None), (1, Some(30)), (2, None)]);
+    // Second method: the random sampler's rows do not depend on the sample count, so the
+    // estimator on those 30 rows is phase set 1 of the same study with 30 samples, bootstrap
+    // included.
+    let short = study(definition(30));
+    let whole = short.aggregate(&run_all(&short, 10)).unwrap();
+    let mut expected = whole.outputs["y"].per_phase_set[1].clone();
+    expected.rows_done = Some(30);
+    assert_eq!(y.per_phase_set[1], expected);
+    // The mean of ratios is the mean over the three sets.
+    let mean = y
+        .per_phase_set
+        .iter()
+        .map(|p| p.indices.groups[1].S1)
+        .sum::<f64>()
+        / 3.0;
     assert!((y.mean_of_ratios.groups[1].S1 - mean).abs() < 1e-15);
-    // Nothing complete yet: no indices, still a valid document.
-    let none = s.aggregate(&all[..2]).unwrap();
+    // The done rows need not be contiguous: rows 0..10 and 20..40 of phase set 1.
+    let gap: Vec<BatchOutput> = all
+        .iter()
+        .filter(|b| b.batch.phase_set == 1 && b.batch.row_start != 10)
+        .cloned()
+        .collect();
+    let gap = s.aggregate(&gap).unwrap();
+    assert_eq!(gap.outputs["y"].per_phase_set[0].rows_done, Some(30));
+    // Nothing done, or a single row, gives no indices yet: still a valid document.
+    let none = s.aggregate(&[]).unwrap();
     assert!(none.partial && none.outputs.is_empty() && none.phase_sets_complete.is_empty());
-    assert_eq!(none.runs_completed, 2 * 10 * 5);
+    let one_row = run_all(&s, 1);
+    let one = s.aggregate(&one_row[..1]).unwrap();
+    assert!(one.outputs.is_empty());
+    assert_eq!(one.runs_completed, 5);
+    // Once every batch is in, nothing is marked.
+    let full = s.aggregate(&all).unwrap();
+    assert!(!full.partial);
+    assert!(full.outputs["y"]
+        .per_phase_set
+        .iter()
+        .all(|p| p.rows_done.is_none()));
 }
 
 #[test]

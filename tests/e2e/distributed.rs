@@ -85,6 +85,7 @@ fn partial_results_cover_the_phase_sets_done_so_far() {
     assert_eq!(before["partial"], true, "{before}");
     // Hand in the two batches of phase set 0 by hand (computed with the shared library).
     let study = vbi_shared::study::Study::from_value(&definition).unwrap();
+    let mut handed = Vec::new();
     for _ in 0..2 {
         let lease = server
             .post("/v1/leases", r#"{"worker":"test"}"#, None)
@@ -101,6 +102,15 @@ fn partial_results_cover_the_phase_sets_done_so_far() {
             server.post_held(&path, &body.to_string(), &lease).status,
             200
         );
+        handed.push(output);
+        if handed.len() == 1 {
+            // Half of phase set 0: its indices on the 32 rows done, as the library computes them.
+            let half = server.results(&id);
+            let expected = serde_json::to_value(study.aggregate(&handed).unwrap()).unwrap();
+            assert_eq!(half["outputs"], expected["outputs"], "{half}");
+            assert_eq!(half["outputs"]["y"]["per_phase_set"][0]["rows_done"], 32);
+            assert_eq!(half["phase_sets_complete"], serde_json::json!([]));
+        }
     }
     let partial = server.results(&id);
     assert_eq!(partial["partial"], true);

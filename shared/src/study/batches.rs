@@ -54,12 +54,22 @@ pub fn plan(shape: Shape, rows_per_batch: u32) -> Vec<BatchSpec> {
         .collect()
 }
 
-/// The values of every complete phase set, rows in order; checks every batch output (range,
-/// length, finite values, overlaps).
-pub fn complete_phase_sets(
+/// The rows of one phase set that done batches cover.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DoneRows {
+    /// Base rows covered (the phase set is complete when they are all of its rows).
+    pub rows: u32,
+    /// Their values, rows in order (runs, then outputs, within a row).
+    pub values: Vec<f64>,
+}
+
+/// The rows done of every phase set that has any, rows in order; checks every batch output
+/// (range, length, finite values, overlaps). A phase set's rows need not be contiguous: the
+/// estimators take any set of base rows (docs/statistics.md §4).
+pub fn done_rows(
     outputs: &[BatchOutput],
     shape: Shape,
-) -> Result<BTreeMap<u32, Vec<f64>>, AggregationError> {
+) -> Result<BTreeMap<u32, DoneRows>, AggregationError> {
     let per_row = shape.runs_per_row as usize * shape.outputs;
     let mut sorted: Vec<&BatchOutput> = outputs.iter().collect();
     for b in &sorted {
@@ -83,33 +93,35 @@ pub fn complete_phase_sets(
         }
     }
     sorted.sort_by_key(|b| (b.batch.phase_set, b.batch.row_start));
-    let mut complete = BTreeMap::new();
-    let n = shape.rows;
-    let mut i = 0;
-    while i < sorted.len() {
-        let r = sorted[i].batch.phase_set;
-        let mut next_row = 0u32;
-        let mut contiguous = true;
-        let mut values = Vec::new();
-        while i < sorted.len() && sorted[i].batch.phase_set == r {
-            let b = sorted[i];
-            if b.batch.row_start < next_row {
-                return Err(AggregationError::Overlap {
-                    batch: BatchLabel(b.batch),
-                });
-            }
-            if b.batch.row_start > next_row {
-                contiguous = false;
-            }
-            next_row = b.batch.row_end;
-            if contiguous {
-                values.extend_from_slice(&b.values);
-            }
-            i += 1;
+    let mut done: BTreeMap<u32, DoneRows> = BTreeMap::new();
+    let mut last: Option<(u32, u32)> = None;
+    for b in sorted {
+        let r = b.batch.phase_set;
+        if matches!(last, Some((p, end)) if p == r && b.batch.row_start < end) {
+            return Err(AggregationError::Overlap {
+                batch: BatchLabel(b.batch),
+            });
         }
-        if contiguous && next_row == n {
-            complete.insert(r, values);
-        }
+        last = Some((r, b.batch.row_end));
+        let set = done.entry(r).or_insert(DoneRows {
+            rows: 0,
+            values: Vec::new(),
+        });
+        set.rows += b.batch.row_end - b.batch.row_start;
+        set.values.extend_from_slice(&b.values);
     }
-    Ok(complete)
+    Ok(done)
+}
+
+/// The values of every complete phase set, rows in order; checks every batch output as
+/// [`done_rows`] does.
+pub fn complete_phase_sets(
+    outputs: &[BatchOutput],
+    shape: Shape,
+) -> Result<BTreeMap<u32, Vec<f64>>, AggregationError> {
+    Ok(done_rows(outputs, shape)?
+        .into_iter()
+        .filter(|(_, set)| set.rows == shape.rows)
+        .map(|(r, set)| (r, set.values))
+        .collect())
 }

@@ -222,6 +222,10 @@ pub struct GroupSpread {
 pub struct PhaseSetIndices {
     /// Phase set index.
     pub phase_set: u32,
+    /// Base rows done so far, for a phase set still running (its indices are the estimator on
+    /// those rows); absent once the set is complete.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rows_done: Option<u32>,
     /// Mean of all the set's outputs (output units).
     pub mean: f64,
     /// Population standard deviation of all the set's outputs (output units).

@@ -1,7 +1,7 @@
 //! Sensitivity studies: grouped Sobol' indices of the simulator or an analytic model by the
 //! Saltelli design, averaged over phase sets (docs/statistics.md §2, §4).
 
-use super::batches::{check_spec, complete_phase_sets, Shape};
+use super::batches::{check_spec, complete_phase_sets, done_rows, DoneRows, Shape};
 use super::prepare::{self, GroupInfo};
 use super::*;
 use crate::batch::{BatchOutput, BatchSpec};
@@ -14,6 +14,14 @@ use crate::sensitivity::report::{pair_matrix, IndexTable};
 use crate::validation::ValidationErrors;
 use std::collections::BTreeMap;
 use std::ops::ControlFlow;
+
+/// One phase set's analysis of one output.
+struct SetAnalysis {
+    phase_set: u32,
+    /// Base rows done, for a phase set still running.
+    rows_done: Option<u32>,
+    analysis: DesignAnalysis,
+}
 
 /// A validated sensitivity study, prepared to evaluate batches (docs/statistics.md §2, §4).
 #[derive(Debug)]
@@ -163,19 +171,32 @@ impl SensitivityStudy {
     /// Combines batch outputs given in any order into the results document; phase sets whose
     /// batches are not all present are left out and the results marked partial.
     pub fn aggregate(&self, outputs: &[BatchOutput]) -> Result<StudyResults, AggregationError> {
-        let complete = self.complete_phase_sets(outputs)?;
+        let done = done_rows(outputs, self.shape())?;
+        let rows = self.definition.samples;
+        // A phase set still running contributes the base rows done so far, as soon as there are
+        // enough for a variance (docs/statistics.md §4).
+        let used: BTreeMap<u32, &DoneRows> = done
+            .iter()
+            .filter(|(_, set)| set.rows >= MIN_SAMPLES)
+            .map(|(&r, set)| (r, set))
+            .collect();
         let layout = self.layout();
         let names = self.group_names();
         let z = self.settings.z();
         let n_out = self.model.outputs().len();
         let mut per_output = BTreeMap::new();
-        if !complete.is_empty() {
+        if !used.is_empty() {
             for (o, output) in self.model.outputs().iter().enumerate() {
-                let analyses: Vec<(u32, DesignAnalysis)> = complete
+                let analyses: Vec<SetAnalysis> = used
                     .iter()
-                    .map(|(&r, values)| {
-                        let y: Vec<f64> = values.iter().skip(o).step_by(n_out).copied().collect();
-                        (r, DesignAnalysis::new(&y, layout, &self.settings, r))
+                    .map(|(&r, set)| {
+                        let y: Vec<f64> =
+                            set.values.iter().skip(o).step_by(n_out).copied().collect();
+                        SetAnalysis {
+                            phase_set: r,
+                            rows_done: (set.rows < rows).then_some(set.rows),
+                            analysis: DesignAnalysis::new(&y, layout, &self.settings, r),
+                        }
                     })
                     .collect();
                 per_output.insert(output.clone(), self.output_results(&analyses, &names, z));
@@ -187,9 +208,14 @@ impl SensitivityStudy {
             .sum();
         Ok(StudyResults {
             name: self.definition.name.clone(),
-            partial: complete.len() < self.definition.phase_sets as usize,
+            partial: done.values().filter(|set| set.rows == rows).count()
+                < self.definition.phase_sets as usize,
             phase_sets: self.definition.phase_sets,
-            phase_sets_complete: complete.keys().copied().collect(),
+            phase_sets_complete: done
+                .iter()
+                .filter(|(_, set)| set.rows == rows)
+                .map(|(&r, _)| r)
+                .collect(),
             samples: self.definition.samples,
             runs_per_row: self.runs_per_row(),
             runs_completed,
@@ -204,15 +230,10 @@ impl SensitivityStudy {
         })
     }
 
-    /// The indices of one output from the analyses of its complete phase sets.
-    fn output_results(
-        &self,
-        analyses: &[(u32, DesignAnalysis)],
-        names: &[String],
-        z: f64,
-    ) -> OutputResults {
+    /// The indices of one output from the analyses of its phase sets.
+    fn output_results(&self, analyses: &[SetAnalysis], names: &[String], z: f64) -> OutputResults {
         let layout = self.layout();
-        let sets: Vec<&DesignAnalysis> = analyses.iter().map(|(_, a)| a).collect();
+        let sets: Vec<&DesignAnalysis> = analyses.iter().map(|s| &s.analysis).collect();
         let constant = sets.iter().all(|s| s.std == 0.0);
         let (mor_point, mor_resamples) = mean_of_ratios(&sets, layout);
         let sanity = Sanity::check(&mor_point, &mor_resamples, z, names, constant);
@@ -240,12 +261,14 @@ impl SensitivityStudy {
         });
         let per_phase_set = analyses
             .iter()
-            .map(|(r, a)| {
+            .map(|set| {
+                let a = &set.analysis;
                 let point = a.indices(layout);
                 let resamples = a.resampled_indices(layout);
                 let sanity = Sanity::check(&point, &resamples, z, names, a.std == 0.0);
                 PhaseSetIndices {
-                    phase_set: *r,
+                    phase_set: set.phase_set,
+                    rows_done: set.rows_done,
                     mean: a.mean,
                     std: a.std,
                     indices: IndexTable::new(names, &Estimate::new(point, &resamples, z), layout),
