@@ -1,0 +1,344 @@
+//! The README's printed outputs, true by construction: every block between
+//! `<!-- generated: NAME -->` and `<!-- end: NAME -->` is rendered here from real runs, the cheap
+//! ones run now by the real `vbi-worker`, the studies from their results committed in
+//! `examples/results/` (which `.ci/readme-results` recomputes with a release build). The test
+//! fails when the README's text differs from the rendering; `VBI_WRITE_README=1` rewrites the
+//! blocks instead.
+
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use vbi_tests::binaries;
+
+/// The repository's root.
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("the tests crate lives in the workspace")
+        .to_path_buf()
+}
+
+/// Runs `vbi-worker ARGS` in the repository and parses its standard output.
+fn worker_json(args: &[&str]) -> Value {
+    let out = Command::new(&binaries().worker)
+        .args(args)
+        .current_dir(root())
+        .output()
+        .expect("vbi-worker runs");
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("JSON output")
+}
+
+/// A committed results document of `examples/results/`, checked to be the results of the
+/// example study of the same name as that file stands (every field it sets is the one used).
+fn committed_results(name: &str) -> Value {
+    let read = |path: PathBuf| -> Value {
+        let text = std::fs::read_to_string(&path)
+            .unwrap_or_else(|e| panic!("{}: {e} (run .ci/readme-results)", path.display()));
+        serde_json::from_str(&text).unwrap()
+    };
+    let results = read(root().join(format!("examples/results/{name}.json")));
+    let example = read(root().join(format!("examples/{name}.json")));
+    assert!(
+        contains(&results["definition"], &example),
+        "examples/results/{name}.json is not the results of examples/{name}.json as it stands: \
+         run .ci/readme-results"
+    );
+    results
+}
+
+/// Whether `whole` has every field of `part` with the same value (objects recursively).
+fn contains(whole: &Value, part: &Value) -> bool {
+    match (whole, part) {
+        (Value::Object(w), Value::Object(p)) => p
+            .iter()
+            .all(|(k, v)| w.get(k).is_some_and(|x| contains(x, v))),
+        _ => whole == part,
+    }
+}
+
+/// Two decimals, as the README's tables print indices (a negative estimate that rounds to zero
+/// prints as 0.00).
+fn d2(x: f64) -> String {
+    let text = format!("{x:.2}");
+    if text == "-0.00" {
+        "0.00".to_string()
+    } else {
+        text
+    }
+}
+
+/// `value`, followed by `± se` unless the error rounds to 0.00.
+fn with_se(value: f64, se: f64) -> String {
+    if d2(se) == "0.00" {
+        d2(value)
+    } else {
+        format!("{} ± {}", d2(value), d2(se))
+    }
+}
+
+/// The README's name of an output.
+fn output_label(output: &str) -> &'static str {
+    match output {
+        "dif_displacement" => "DIF_u",
+        "dif_strain" => "DIF_e",
+        "normalized_acceleration" => "acceleration",
+        other => panic!("no README label for {other}"),
+    }
+}
+
+/// The abridged output of `vbi-worker simulate examples/scenario-pirton-lane.json`.
+fn simulate_block() -> String {
+    let s = worker_json(&["simulate", "examples/scenario-pirton-lane.json"]);
+    let forces = |key: &str| {
+        let list: Vec<String> = s[key]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|f| format!("{:.1}", f.as_f64().unwrap()))
+            .collect();
+        format!("[{}]", list.join(", "))
+    };
+    let pair = |a: &str, b: &str| format!("    \"{a}\": {}, \"{b}\": {},", s[a], s[b]);
+    [
+        pair("dif_displacement", "dif_strain"),
+        pair("max_deflection", "static_deflection"),
+        pair("normalized_acceleration", "lift_off"),
+        format!("    \"peak_tyre_force\": {},", forces("peak_tyre_force")),
+        format!("    \"static_axle_load\": {},", forces("static_axle_load")),
+        format!(
+            "    \"steps\": {}, \"time_step\": {}",
+            s["steps"], s["time_step"]
+        ),
+    ]
+    .join("\n")
+}
+
+/// The eigenfrequencies `vbi-worker eigen examples/scenario-pirton-lane.json` prints (Hz).
+fn eigen_block() -> String {
+    let e = worker_json(&["eigen", "examples/scenario-pirton-lane.json"]);
+    let list = |v: &Value| {
+        let f: Vec<String> = v
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|f| d2(f.as_f64().unwrap()))
+            .collect();
+        f.join(", ")
+    };
+    format!(
+        "    vehicle (Hz): {}\n    bridge (Hz):  {}",
+        list(&e["vehicle"]["frequencies_hz"]),
+        list(&e["bridge"]["frequencies_hz"])
+    )
+}
+
+/// The paper's Table IV (S1 / ST of each output and group), the published values the README
+/// sets beside the study's.
+const PAPER_TABLE_IV: [(&str, [(f64, f64); 4]); 3] = [
+    (
+        "dif_displacement",
+        [(0.71, 0.81), (0.19, 0.28), (0.0, 0.0), (0.0, 0.0)],
+    ),
+    (
+        "dif_strain",
+        [(0.81, 0.89), (0.11, 0.18), (0.0, 0.0), (0.0, 0.0)],
+    ),
+    (
+        "normalized_acceleration",
+        [(0.78, 0.84), (0.08, 0.11), (0.02, 0.04), (0.04, 0.08)],
+    ),
+];
+
+/// The README's Table IV: mean of ratios ± between-set error, pooled, and the paper's values.
+fn table_iv_block() -> String {
+    let r = committed_results("paper-table-iv");
+    let mut lines = vec![
+        "| output | group | S1 | ST | pooled S1 / ST | paper S1 / ST |".to_string(),
+        "|---|---|---|---|---|---|".to_string(),
+    ];
+    for (output, paper) in PAPER_TABLE_IV {
+        let o = &r["outputs"][output];
+        let groups = o["groups"].as_array().unwrap();
+        assert_eq!(groups.len(), paper.len(), "speed and three bands");
+        for (g, (p1, pt)) in groups.iter().zip(paper) {
+            let se = o["between_set"]["groups"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|s| s["name"] == g["name"])
+                .unwrap();
+            let pooled = o["pooled"]["groups"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|s| s["name"] == g["name"])
+                .unwrap();
+            let f = |v: &Value, k: &str| v[k].as_f64().unwrap();
+            let name = g["name"].as_str().unwrap().replace('-', "–");
+            lines.push(format!(
+                "| {} | {name} | {} | {} | {} / {} | {} / {} |",
+                output_label(output),
+                with_se(f(g, "S1"), f(se, "S1_se")),
+                with_se(f(g, "ST"), f(se, "ST_se")),
+                d2(f(pooled, "S1")),
+                d2(f(pooled, "ST")),
+                d2(p1),
+                d2(pt),
+            ));
+        }
+    }
+    lines.join("\n")
+}
+
+/// The README's tables of the wavelength study: per output, S1 / ST ± between-set error of ST
+/// of every band, one column per road-class variant.
+fn wavelengths_block() -> String {
+    let r = committed_results("paper-wavelengths");
+    let variants = r["variants"].as_array().unwrap();
+    let mut tables = Vec::new();
+    for output in ["dif_displacement", "dif_strain", "normalized_acceleration"] {
+        let classes: Vec<String> = variants
+            .iter()
+            .map(|v| format!("class {}", v["value"].as_str().unwrap()))
+            .collect();
+        let mut lines = vec![
+            format!(
+                "| {}: S1 / ST | {} |",
+                output_label(output),
+                classes.join(" | ")
+            ),
+            format!("|---|{}", "---|".repeat(classes.len())),
+        ];
+        let first = &variants[0]["results"]["outputs"][output]["groups"];
+        for (g, group) in first.as_array().unwrap().iter().enumerate() {
+            let cells: Vec<String> = variants
+                .iter()
+                .map(|v| {
+                    let o = &v["results"]["outputs"][output];
+                    let i = &o["groups"][g];
+                    let se = &o["between_set"]["groups"][g];
+                    assert_eq!(i["name"], group["name"]);
+                    let f = |v: &Value, k: &str| v[k].as_f64().unwrap();
+                    format!(
+                        "{} / {}",
+                        d2(f(i, "S1")),
+                        with_se(f(i, "ST"), f(se, "ST_se"))
+                    )
+                })
+                .collect();
+            lines.push(format!(
+                "| {} | {} |",
+                group["name"].as_str().unwrap(),
+                cells.join(" | ")
+            ));
+        }
+        tables.push(lines.join("\n"));
+    }
+    tables.join("\n\n")
+}
+
+/// The README's Table III: the paper's critical ratios beside the fitted ones of the truck
+/// (coupled) and of its axle loads as moving forces.
+fn table_iii_block() -> String {
+    let truck = committed_results("paper-fig5");
+    let forces = committed_results("paper-fig5-moving-forces");
+    let mut lines = vec![
+        "| FR_c | paper (Table III) | this truck, coupled | ratio | truck's axle loads as moving \
+         forces |"
+            .to_string(),
+        "|---|---|---|---|---|".to_string(),
+    ];
+    for output in ["dif_displacement", "dif_strain"] {
+        let o = &truck["outputs"][output];
+        let mf = forces["outputs"][output]["paper_table_iii"]
+            .as_array()
+            .unwrap();
+        // Upper (the larger paper ratio) first.
+        let mut rows: Vec<(&Value, &Value)> = o["paper_table_iii"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .zip(mf)
+            .collect();
+        let paper = |row: &Value| row["paper"].as_f64().unwrap();
+        rows.sort_by(|a, b| paper(b.0).total_cmp(&paper(a.0)));
+        for (i, (row, mf)) in rows.into_iter().enumerate() {
+            let fitted = row["fitted"].as_f64().expect("every paper ratio is found");
+            let ridge = o["critical_ratios"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|c| c["slope"].as_f64() == Some(fitted))
+                .unwrap();
+            let (maxima, scatter) = (&ridge["maxima"], ridge["scatter"].as_f64().unwrap());
+            let ridge = if i == 0 && output == "dif_displacement" {
+                format!("{maxima} maxima, scatter {scatter:.4}")
+            } else {
+                format!("{maxima}, {scatter:.4}")
+            };
+            lines.push(format!(
+                "| {}, {} | {:.3} | {fitted:.4} ({ridge}) | {:.2} | {:.4} |",
+                output_label(output),
+                ["upper", "lower"][i],
+                row["paper"].as_f64().unwrap(),
+                row["ratio"].as_f64().unwrap(),
+                mf["fitted"].as_f64().unwrap(),
+            ));
+        }
+    }
+    lines.join("\n")
+}
+
+/// Replaces (or, with `write`, rewrites) the block `name` of `readme`; returns the mismatch.
+fn check_block(readme: &mut String, name: &str, rendered: &str, write: bool) -> Option<String> {
+    let begin = format!("<!-- generated: {name} -->\n");
+    let end = format!("<!-- end: {name} -->");
+    let start = readme
+        .find(&begin)
+        .unwrap_or_else(|| panic!("README has no block {name}"))
+        + begin.len();
+    let stop = start
+        + readme[start..]
+            .find(&end)
+            .unwrap_or_else(|| panic!("README block {name} has no end"));
+    let want = format!("\n{rendered}\n\n");
+    if readme[start..stop] == want {
+        return None;
+    }
+    let found = readme[start..stop].to_string();
+    if write {
+        readme.replace_range(start..stop, &want);
+        return None;
+    }
+    Some(format!(
+        "README block {name} differs from a real run (VBI_WRITE_README=1 rewrites it)\n\
+         --- README\n{found}\n--- rendered\n{want}"
+    ))
+}
+
+#[test]
+fn the_readmes_printed_outputs_are_those_of_real_runs() {
+    let path = root().join("README.md");
+    let mut readme = std::fs::read_to_string(&path).unwrap();
+    let write = std::env::var_os("VBI_WRITE_README").is_some();
+    let blocks = [
+        ("simulate", simulate_block()),
+        ("eigen", eigen_block()),
+        ("table-iv", table_iv_block()),
+        ("wavelengths", wavelengths_block()),
+        ("table-iii", table_iii_block()),
+    ];
+    let mismatches: Vec<String> = blocks
+        .iter()
+        .filter_map(|(name, text)| check_block(&mut readme, name, text, write))
+        .collect();
+    if write {
+        std::fs::write(&path, readme).unwrap();
+    }
+    assert!(mismatches.is_empty(), "{}", mismatches.join("\n"));
+}
