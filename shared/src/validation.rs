@@ -168,7 +168,12 @@ pub fn from_value<T: DeserializeOwned>(
             break;
         }
         errors.push(field, structural.message);
-        if errors.is_full() || !structural::repair(&mut copy, &steps, structural.placeholder) {
+        // A field no placeholder can stand in for is taken out instead: a defaulted field then
+        // reads past it, a required one comes back as missing and ends the report.
+        if errors.is_full()
+            || !(structural::repair(&mut copy, &steps, structural.placeholder)
+                || structural::repair(&mut copy, &steps, structural::Repair::Remove))
+        {
             break;
         }
         match serde_path_to_error::deserialize::<_, T>(&copy) {
@@ -318,6 +323,11 @@ mod structural {
             "a string" => ("a string".into(), Repair::Replace(Value::from(""))),
             "a sequence" => ("an array".into(), Repair::Stop),
             e if e.starts_with("struct ") || e == "a map" => ("an object".into(), Repair::Stop),
+            // An enum of names (serde's externally tagged enums).
+            "string or map" => (
+                "one of its allowed names, as a string (docs/schemas/ lists them)".into(),
+                Repair::Stop,
+            ),
             e => (e.to_string(), Repair::Stop),
         }
     }

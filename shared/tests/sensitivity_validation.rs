@@ -37,6 +37,30 @@ fn every_bad_field_is_reported_at_once() {
 }
 
 #[test]
+fn wrong_types_of_the_study_do_not_hide_those_of_its_model() {
+    let e = Study::from_value(&json!({"name": "x", "samples": "many", "sampler": 3,
+        "model": {"kind": "ishigami", "a": "seven", "b": 0.1}}))
+    .unwrap_err();
+    let mut f: Vec<&str> = e.errors.iter().map(|e| e.field.as_str()).collect();
+    f.sort();
+    assert_eq!(f, ["model.a", "sampler", "samples"]);
+    // An enum given the wrong kind of value is taken out, so the fields after it are read.
+    let sampler = e.errors.iter().find(|e| e.field == "sampler").unwrap();
+    assert!(
+        sampler
+            .message
+            .starts_with("must be one of its allowed names, as a string"),
+        "{}",
+        sampler.message
+    );
+    // A bad model with a sound study around it is reported as before.
+    assert_eq!(
+        fields(json!({"name": "x", "samples": 8, "model": {"kind": "ishigami", "a": "seven"}})),
+        ["model.a"]
+    );
+}
+
+#[test]
 fn unknown_fields_and_wrong_types_name_their_path() {
     // Inside the tagged `model` the path goes on to the field itself.
     let e = Study::from_value(&json!({"name": "x", "model": {"kind": "ishigami", "c": 1},
