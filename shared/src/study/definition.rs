@@ -126,24 +126,20 @@ impl StudyDefinition {
     /// Reads a definition from JSON, naming the path of any unknown field, wrong type or missing
     /// field (`model.speed.min`); ranges are checked when the study is prepared.
     pub fn from_value(value: &serde_json::Value) -> Result<Self, ValidationErrors> {
-        // The model is read even when the rest fails, so that every bad field of both levels
-        // is reported at once.
-        let doc = from_value::<DefinitionDoc>(value, "");
-        let model = value
-            .get("model")
-            .map(|m| ModelDefinition::from_value(m, "model"));
-        let (doc, model) = match (doc, model) {
-            (Ok(doc), Some(Ok(model))) => (doc, model),
-            (doc, model) => {
-                let mut errors = doc.err().unwrap_or_default();
-                match model {
-                    Some(Err(more)) => errors.extend_prefixed("", more),
-                    None if errors.is_empty() => errors.push("model", "missing field `model`"),
-                    _ => {}
+        let doc: DefinitionDoc = match from_value(value, "") {
+            Ok(doc) => doc,
+            Err(mut errors) => {
+                // The model is read even so, to report every bad field of both levels at once.
+                if let Some(Err(more)) = value
+                    .get("model")
+                    .map(|m| ModelDefinition::from_value(m, "model"))
+                {
+                    errors.extend_prefixed("", more);
                 }
                 return Err(errors);
             }
         };
+        let model = ModelDefinition::from_value(&doc.model, "model")?;
         let samples = if matches!(model, ModelDefinition::SpeedSweep(_)) {
             let given = doc.sampling_fields();
             if !given.is_empty() {
