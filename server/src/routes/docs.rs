@@ -14,6 +14,7 @@ use axum::response::{Html, IntoResponse, Response};
 use axum::Json;
 use serde_json::{json, Map, Value};
 use utoipa::OpenApi;
+use vbi_shared::api::Problem;
 use vbi_shared::scenario::schema::{json_schema, ScenarioKind};
 
 /// The API reference page: renders `/openapi.json` in the browser with its own script.
@@ -101,11 +102,15 @@ fn merge_tags(schema: &mut Value, components: &Map<String, Value>) {
 }
 
 /// `GET /openapi.json`.
+#[utoipa::path(get, path = "/openapi.json", tag = "documentation",
+    responses((status = 200, description = "This OpenAPI 3.1 document", content_type = "application/json")))]
 pub async fn openapi() -> Json<Value> {
     Json(document())
 }
 
 /// `GET /docs`: the API reference, drawn from `/openapi.json` by the page's own script.
+#[utoipa::path(get, path = "/docs", tag = "documentation",
+    responses((status = 200, description = "The API reference as a page, served from the binary", content_type = "text/html")))]
 pub async fn page() -> Html<&'static str> {
     Html(PAGE)
 }
@@ -161,6 +166,11 @@ fn collect_refs(schema: &Value, into: &mut Vec<String>) {
 }
 
 /// `GET /v1/schemas/{file}`: the JSON Schema of the study or scenario document, for editors.
+#[utoipa::path(get, path = "/v1/schemas/{file}", tag = "documentation",
+    params(("file" = String, Path, description = "`study.json` or `scenario.json`")),
+    responses((status = 200, description = "The document's JSON Schema (draft 2020-12)", content_type = "application/schema+json"),
+              (status = 404, body = Problem, content_type = "application/problem+json",
+               description = "No such schema")))]
 pub async fn schema(Path(file): Path<String>) -> Result<Response, ApiError> {
     let schema = json_schema_file(&file).ok_or_else(|| {
         ApiError::not_found(format!(
@@ -176,6 +186,11 @@ pub async fn schema(Path(file): Path<String>) -> Result<Response, ApiError> {
 }
 
 /// `GET /problems/{slug}`: what a problem type means and what to do, where its `type` points.
+#[utoipa::path(get, path = "/problems/{slug}", tag = "documentation",
+    params(("slug" = String, Path, description = "The last segment of a problem's `type`")),
+    responses((status = 200, description = "What the problem type means and what to do", content_type = "text/html"),
+              (status = 404, body = Problem, content_type = "application/problem+json",
+               description = "No such problem type")))]
 pub async fn problem(Path(slug): Path<String>) -> Result<Html<String>, ApiError> {
     let kind = KINDS
         .iter()

@@ -33,7 +33,8 @@ use utoipa::OpenApi;
         studies::cancel, simulations::simulate,
         plots::list, plots::svg,
         studies::delete, work::lease, work::heartbeat, work::result, work::failure,
-        work::release, ops::workers, ops::healthz, ops::metrics
+        work::release, ops::workers, ops::healthz, ops::metrics,
+        docs::openapi, docs::page, docs::schema, docs::problem
     ),
     components(schemas(
         vbi_shared::api::StudyStatus, vbi_shared::api::StudyList, vbi_shared::api::StudyState,
