@@ -409,17 +409,36 @@ pub async fn delete(
     Ok(StatusCode::NO_CONTENT)
 }
 
+/// Query of `GET /v1/studies/{id}/export`.
+#[derive(Debug, Deserialize, utoipa::IntoParams)]
+#[into_params(parameter_in = Query)]
+pub struct ExportQuery {
+    /// `json` (default): the `SalibExport` document; `csv`: one line per run (phase_set, row,
+    /// run label, the inputs and the outputs by name), numbers in their shortest exact form.
+    #[param(inline, value_type = Option<crate::export::ExportFormat>)]
+    format: Option<String>,
+}
+
 /// The design's inputs and outputs in SALib's layout (problem dictionary, and per complete
-/// phase set X and each output's Y in SALib's row order), for re-analysis with SALib.
+/// phase set X and each output's Y in SALib's row order), for re-analysis with SALib; as JSON
+/// or CSV, gzip-compressed when `Accept-Encoding` allows it.
 #[utoipa::path(get, path = "/v1/studies/{id}/export", tag = "studies",
-    params(("id" = Uuid, Path, description = "Study id")),
-    responses((status = 200, body = SalibExport, description = "The SalibExport document, streamed a phase set at a time"),
-              (status = 404, body = Problem, content_type = "application/problem+json")))]
+    params(("id" = Uuid, Path, description = "Study id"), ExportQuery,
+           ("Accept-Encoding" = Option<String>, Header, description = "`gzip` compresses the streamed body (`Content-Encoding: gzip`)")),
+    responses((status = 200, description = "The SalibExport document (`format=json`) or its runs as CSV (`format=csv`), streamed a phase set at a time",
+                content((SalibExport = "application/json"), (String = "text/csv"))),
+              (status = 400, body = Problem, content_type = "application/problem+json", description = "An unknown `format`"),
+              (status = 404, body = Problem, content_type = "application/problem+json"),
+              (status = 409, body = Problem, content_type = "application/problem+json", description = "The study's outputs do not make an export")))]
 pub async fn export(
     State(state): State<AppState>,
     Path(id): Path<String>,
+    query: Result<Query<ExportQuery>, QueryRejection>,
+    headers: HeaderMap,
 ) -> Result<Response, ApiError> {
     let id: Uuid = path_id(&id, "study")?;
+    let Query(q) = query.map_err(|e| ApiError::bad_parameter("query", e.body_text()))?;
+    let format = crate::export::ExportFormat::parse(q.format.as_deref())?;
     let definition = state
         .store
         .readers
@@ -428,7 +447,20 @@ pub async fn export(
     let study = state
         .study(id, &definition)
         .map_err(aggregate::ResultsError::Definition)?;
+    let gzip = crate::export::accepts_gzip(&headers);
     // Streamed one phase set at a time (docs/service.md §2).
-    let body = crate::export::body(state.clone(), id, study)?;
-    Ok(([(header::CONTENT_TYPE, "application/json")], body).into_response())
+    let body = crate::export::body(state.clone(), id, study, format, gzip)?;
+    let mut response = ([(header::CONTENT_TYPE, format.content_type())], body).into_response();
+    let h = response.headers_mut();
+    h.insert(
+        header::VARY,
+        header::HeaderValue::from_static("accept-encoding"),
+    );
+    if gzip {
+        h.insert(
+            header::CONTENT_ENCODING,
+            header::HeaderValue::from_static("gzip"),
+        );
+    }
+    Ok(response)
 }

@@ -4,6 +4,7 @@
 
 mod auth;
 mod convergence;
+mod export;
 mod helpers;
 mod holders;
 mod leases;
