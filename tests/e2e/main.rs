@@ -15,6 +15,7 @@ mod fuzz;
 mod hardening;
 mod manifests;
 mod netns;
+mod python;
 mod simulations;
 mod slurm;
 mod wavelengths;

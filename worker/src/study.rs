@@ -1,8 +1,10 @@
-//! `vbi-worker study FILE [--threads N] [--plot DIR]`: runs a whole study (sensitivity or speed
-//! sweep) on this machine and prints its results JSON — the same document the server returns,
-//! with the convergence check of its pilot runs (docs/physics.md §8).
+//! `vbi-worker study FILE [--threads N] [--plot DIR] [--format json|table|csv]`: runs a whole
+//! study (sensitivity or speed sweep) on this machine and prints its results JSON — the same
+//! document the server returns, with the convergence check of its pilot runs
+//! (docs/physics.md §8) — or the table or CSV `vbi-worker results` prints of it.
 //! Batches are spread over threads; the results do not depend on how many.
 
+use crate::format::{render, Format};
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::{IsTerminal, Write};
@@ -39,6 +41,10 @@ pub struct Args {
     /// bars of each output, `indices_<output>.svg` (docs/statistics.md §4).
     #[arg(long, value_name = "DIR")]
     pub plot: Option<PathBuf>,
+    /// How the results are printed: the JSON document (default), an aligned table of the
+    /// indices (4 decimals), or CSV with every number in its shortest exact form.
+    #[arg(long, value_enum, default_value_t = Format::Json)]
+    pub format: Format,
 }
 
 /// Runs `vbi-worker study`.
@@ -76,10 +82,13 @@ pub fn execute(args: Args) -> anyhow::Result<()> {
     if let Some(dir) = &args.plot {
         write_plots(&results, dir)?;
     }
-    print(&PublishedResults {
-        results: &results,
-        convergence: &convergence,
-    })
+    print(
+        &PublishedResults {
+            results: &results,
+            convergence: &convergence,
+        },
+        args.format,
+    )
 }
 
 /// Tells the user on stderr what the convergence check of the pilot runs found.
@@ -125,9 +134,12 @@ fn write_plots(results: &ResultsDocument, dir: &Path) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Prints the results document.
-fn print(results: &PublishedResults) -> anyhow::Result<()> {
-    print_json(&serde_json::to_string_pretty(results)?)
+/// Prints the results document in `format` (JSON: the document itself, pretty-printed).
+fn print(results: &PublishedResults, format: Format) -> anyhow::Result<()> {
+    match format {
+        Format::Json => print_json(&serde_json::to_string_pretty(results)?),
+        _ => print_json(render(&serde_json::to_value(results)?, format)?.trim_end()),
+    }
 }
 
 /// Writes a document to stdout; a reader that went away (`| head`) is not an error.
