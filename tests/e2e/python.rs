@@ -21,6 +21,22 @@ fn package_dir() -> PathBuf {
         .join("python")
 }
 
+/// A copy of the package's sources (pyproject.toml, README.md, vbi_client/*.py) under `dest`.
+fn copy_package(dest: &Path) -> PathBuf {
+    let module = dest.join("vbi_client");
+    std::fs::create_dir_all(&module).unwrap();
+    for file in ["pyproject.toml", "README.md"] {
+        std::fs::copy(package_dir().join(file), dest.join(file)).unwrap();
+    }
+    for entry in std::fs::read_dir(package_dir().join("vbi_client")).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "py") {
+            std::fs::copy(&path, module.join(path.file_name().unwrap())).unwrap();
+        }
+    }
+    dest.to_path_buf()
+}
+
 /// True when `python3` imports pandas, SALib and what `pip install` builds with; otherwise a
 /// loud skip, or a failure under CI.
 fn python_ready(test: &str) -> bool {
@@ -63,7 +79,9 @@ fn the_python_client_runs_a_study_and_salib_on_its_export_gives_the_servers_indi
     }
     let dir = tempfile::tempdir().unwrap();
     let site = dir.path().join("site");
-    // Installed as a user would, but into a directory of its own: nothing else is touched.
+    // Installed as a user would, from a copy (the build leaves build/ and egg-info beside the
+    // sources) into a directory of its own: nothing else is touched.
+    let source = copy_package(&dir.path().join("source"));
     run(Command::new("python3")
         .args([
             "-m",
@@ -75,7 +93,7 @@ fn the_python_client_runs_a_study_and_salib_on_its_export_gives_the_servers_indi
         ])
         .arg("--target")
         .arg(&site)
-        .arg(package_dir()));
+        .arg(&source));
     assert!(site.join("vbi_client").join("client.py").is_file());
 
     let server = Server::start(&["--local-workers", "2"]);
