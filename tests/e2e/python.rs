@@ -191,10 +191,25 @@ fn the_python_client_runs_a_study_and_salib_on_its_export_gives_the_servers_indi
     for (name, y) in out["export"]["first_y"].as_object().unwrap() {
         assert_eq!(y, &phase_sets[0]["y"][name][0]);
     }
-    // What the example prints: SALib's indices beside the server's.
-    assert!(
-        printed.contains("S1 server") && printed.contains("S1 SALib"),
-        "{printed}"
+    // What the example prints, SALib's indices beside the server's, is what the README shows
+    // (but for the last column, numpy's summation error).
+    let table = |text: &str| -> Vec<Vec<String>> {
+        text.lines()
+            .skip_while(|l| !l.contains("S1 server"))
+            .take_while(|l| !l.trim().is_empty())
+            .map(|l| {
+                let mut words: Vec<String> = l.split_whitespace().map(String::from).collect();
+                words.pop();
+                words
+            })
+            .collect()
+    };
+    let readme = std::fs::read_to_string(package_dir().join("../../README.md")).unwrap();
+    assert!(!table(&printed).is_empty(), "{printed}");
+    assert_eq!(
+        table(&printed),
+        table(&readme),
+        "the README's SALib table differs from a run:\n{printed}"
     );
 }
 
