@@ -11,8 +11,9 @@
 //! bits (tested); a caller's flag can stop a run every 1024 steps ([`SimulationError::Cancelled`]).
 
 use super::bridge::Bridge;
-use super::coupling::{Geometry, Loads, Scheme, Scratch, System, MAX_TYRES};
-use super::recorder::{Recorder, Sample};
+use super::bridge::StaticResidual;
+use super::coupling::{Coupled, Geometry, Loads, Scheme, Scratch, System, MAX_TYRES};
+use super::recorder::{Recorder, Sample, SummaryRecorder};
 use super::road::SampledProfile;
 use super::SimulationError;
 use rustfft::num_complex::Complex64;
@@ -21,7 +22,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Steps between two checks of the cancellation flag and of a finite state, and between two
 /// re-synchronisations of the mode-shape phasors.
-const CHECK_EVERY: usize = 1024;
+pub(crate) const CHECK_EVERY: usize = 1024;
 
 /// The instruction set a crossing's time loop runs on, chosen at run time (a worker runs on
 /// machines the build did not know). A set beyond the baseline comes only from [`Isa::detect`],
@@ -106,6 +107,27 @@ pub fn step_count(span: f64, length: f64, approach: f64, speed: f64, tail: f64, 
     (t_end / dt - 1e-9).ceil().max(1.0) as usize
 }
 
+/// Road height (m) and rate `v dr/dx` (m/s) under each tyre of `sys`, with the axles at `x` (m)
+/// moving at `speed` (m/s) over `road` (`None`: smooth); padding tyres get zero.
+#[inline(always)]
+pub(crate) fn road_under_tyres(
+    sys: &System,
+    road: Option<&SampledProfile>,
+    speed: f64,
+    x: &[f64],
+    height: &mut [f64; MAX_TYRES],
+    rate: &mut [f64; MAX_TYRES],
+) {
+    for t in 0..sys.tyres {
+        let (r, dr) = match road {
+            Some(p) => p.eval(x[sys.tyre_axle[t]]),
+            None => (0.0, 0.0),
+        };
+        height[t] = r;
+        rate[t] = speed * dr;
+    }
+}
+
 impl<'a> Crossing<'a> {
     /// The crossing of `system`'s axles under `loads` at `speed` (m/s), starting `approach` (m)
     /// before the left support and ending `tail` (s) after the last axle has left the deck: it
@@ -175,12 +197,65 @@ impl<'a> Crossing<'a> {
         self.time_loop(scheme, recorder)
     }
 
+    /// Runs `L` crossings at this speed together with the coupled `scheme` on instruction set
+    /// `isa`, lane `l` over `roads[l]` feeding `recs[l]` (docs/physics.md §6); every set gives
+    /// the same bits, and each lane those of its run alone.
+    pub(crate) fn run_lanes_on<const L: usize>(
+        &self,
+        isa: Isa,
+        scheme: &Coupled,
+        roads: &[Option<&SampledProfile>; L],
+        residual: Option<&StaticResidual>,
+        recs: &mut [SummaryRecorder; L],
+    ) -> Result<[Option<SimulationError>; L], SimulationError> {
+        match isa.0 {
+            IsaKind::Baseline => self.lane_loop(scheme, roads, residual, recs),
+            // SAFETY: an `Isa` holds AVX2 only when `Isa::detect` found it on this CPU.
+            #[cfg(target_arch = "x86_64")]
+            IsaKind::Avx2 => unsafe { self.lane_loop_avx2(scheme, roads, residual, recs) },
+        }
+    }
+
+    /// The lane loop compiled with AVX2 (and without FMA).
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn lane_loop_avx2<const L: usize>(
+        &self,
+        scheme: &Coupled,
+        roads: &[Option<&SampledProfile>; L],
+        residual: Option<&StaticResidual>,
+        recs: &mut [SummaryRecorder; L],
+    ) -> Result<[Option<SimulationError>; L], SimulationError> {
+        self.lane_loop(scheme, roads, residual, recs)
+    }
+
     /// Axles on the deck, mode shapes and slopes under each tyre and axle from the phasors `z`,
     /// and the road under each tyre (docs/physics.md §4).
     #[inline(always)]
     fn update(&self, geo: &mut Geometry, z: &[Complex64], wave: &[f64]) {
+        self.update_modes(geo, z, wave);
+        let (mut road, mut rate) = ([0.0; MAX_TYRES], [0.0; MAX_TYRES]);
+        road_under_tyres(
+            self.system,
+            self.road,
+            self.speed,
+            &geo.x,
+            &mut road,
+            &mut rate,
+        );
+        (geo.road, geo.road_rate) = (road, rate);
+    }
+
+    /// The part of [`Crossing::update`] that does not depend on the road: axles on the deck, and
+    /// mode shapes and slopes under each tyre and axle from the phasors `z`. Runs at one speed
+    /// share it (docs/physics.md §6).
+    #[inline(always)]
+    pub(crate) fn update_modes(&self, geo: &mut Geometry, z: &[Complex64], wave: &[f64]) {
         let sys = self.system;
-        let (na, nb, l, v) = (sys.axles(), sys.modes(), sys.bridge.span, self.speed);
+        let (na, nb, l) = (sys.axles(), sys.modes(), sys.bridge.span);
         for i in 0..na {
             geo.on[i] = (0.0..=l).contains(&geo.x[i]);
         }
@@ -211,14 +286,6 @@ impl<'a> Crossing<'a> {
             } else {
                 row.fill(0.0);
             }
-        }
-        for t in 0..sys.tyres {
-            let (r, dr) = match self.road {
-                Some(p) => p.eval(geo.x[sys.tyre_axle[t]]),
-                None => (0.0, 0.0),
-            };
-            geo.road[t] = r;
-            geo.road_rate[t] = v * dr;
         }
     }
 

@@ -12,6 +12,7 @@ pub mod coupling;
 pub mod crossing;
 pub mod eigen;
 mod error;
+mod lanes;
 pub mod newmark;
 pub mod recorder;
 pub mod road;
@@ -439,22 +440,8 @@ impl Simulator {
         rec: &mut R,
         how: Run<'_>,
     ) -> Result<usize, SimulationError> {
-        if !(speed.is_finite() && speed > 0.0 && speed <= self.design_speed * (1.0 + 1e-12)) {
-            return Err(SimulationError::SpeedOutOfRange {
-                speed,
-                max: self.design_speed,
-            });
-        }
-        let mut crossing = Crossing::new(system, loads, speed, self.approach, self.tail);
+        let mut crossing = self.crossing(system, loads, speed)?;
         let steps = crossing.steps;
-        if steps > MAX_STEPS {
-            return Err(SimulationError::TooManySteps {
-                speed,
-                time_step: self.time_step(),
-                steps,
-                max: MAX_STEPS,
-            });
-        }
         let (lo, hi) = crossing.road_range();
         let profile = self.profile(speed, input, road, lo, hi)?;
         crossing.road = profile.as_ref();
@@ -469,6 +456,32 @@ impl Simulator {
             None => drive(scheme, &crossing, how.isa, rec)?,
         }
         Ok(steps)
+    }
+
+    /// The crossing of `system` under `loads` at `speed` (m/s), once the speed is within the
+    /// design speed and the step count within [`MAX_STEPS`]; its road is still smooth.
+    fn crossing<'s>(
+        &self,
+        system: &'s System,
+        loads: Loads<'s>,
+        speed: f64,
+    ) -> Result<Crossing<'s>, SimulationError> {
+        if !(speed.is_finite() && speed > 0.0 && speed <= self.design_speed * (1.0 + 1e-12)) {
+            return Err(SimulationError::SpeedOutOfRange {
+                speed,
+                max: self.design_speed,
+            });
+        }
+        let crossing = Crossing::new(system, loads, speed, self.approach, self.tail);
+        if crossing.steps > MAX_STEPS {
+            return Err(SimulationError::TooManySteps {
+                speed,
+                time_step: self.time_step(),
+                steps: crossing.steps,
+                max: MAX_STEPS,
+            });
+        }
+        Ok(crossing)
     }
 
     /// The road of one run, sampled over `[lo, hi]` (m).

@@ -174,3 +174,80 @@ fn a_flag_set_before_or_by_another_thread_cancels_and_a_clear_one_does_not() {
     });
     assert_eq!(result, Err(SimulationError::Cancelled));
 }
+
+/// Up to six roads for runs at one speed of `sim`: seeded random ones (and the scenario's own)
+/// on a harmonic road, the scenario's own road otherwise.
+fn lane_roads(sim: &Simulator, count: usize) -> Vec<(Vec<f64>, Vec<f64>)> {
+    let harmonics = sim.road_grid().map_or(0, |g| g.count);
+    (0..count as u64)
+        .map(|seed| {
+            road::seeded_variates(11 + seed, harmonics, crate::scenario::Amplitudes::Rayleigh)
+        })
+        .collect()
+}
+
+#[test]
+fn runs_stepped_together_give_the_bits_of_each_run_alone() {
+    let mut cases = scenarios();
+    cases.push((
+        json!({"bridge": {"static_correction": false}, "road": {"class": "B"}, "speed": 20.0}),
+        20.0,
+    ));
+    for (doc, speed) in cases {
+        let sim = simulator(doc.clone());
+        let variates = lane_roads(&sim, 6);
+        let random = sim.road_grid().is_some();
+        for count in 1..=6 {
+            // Lane 1 keeps the scenario's own road; the others draw their own when it is random.
+            let roads: Vec<RoadInput<'_>> = variates[..count]
+                .iter()
+                .enumerate()
+                .map(|(l, (rayleigh, phases))| match random && l != 1 {
+                    true => RoadInput::Variates { rayleigh, phases },
+                    false => RoadInput::Scenario,
+                })
+                .collect();
+            for isa in Isa::available() {
+                let together = sim.lanes_run(speed, &roads, isa);
+                assert_eq!(together.len(), count);
+                for (l, (run, road)) in together.iter().zip(&roads).enumerate() {
+                    let alone = sim.summary_run(speed, *road, Run { isa, cancel: None });
+                    assert!(alone.is_ok(), "{doc}: lane {l} runs alone");
+                    assert_eq!(
+                        format!("{run:?}"),
+                        format!("{alone:?}"),
+                        "{doc}: lane {l} of {count} on {isa:?}"
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn a_group_keeps_each_runs_own_error() {
+    let smooth = simulator(json!({"speed": 20.0}));
+    let (rayleigh, phases) = road::seeded_variates(1, 710, crate::scenario::Amplitudes::Rayleigh);
+    let variates = RoadInput::Variates {
+        rayleigh: &rayleigh,
+        phases: &phases,
+    };
+    let roads = [RoadInput::Scenario, variates, RoadInput::Scenario];
+    let runs = smooth.simulate_lanes(20.0, &roads);
+    assert_eq!(runs[1], Err(SimulationError::NotHarmonicRoad));
+    for l in [0, 2] {
+        assert_eq!(runs[l], smooth.simulate(20.0, RoadInput::Scenario));
+        assert!(runs[l].is_ok());
+    }
+    let too_fast = smooth.simulate_lanes(21.0, &roads[..2]);
+    assert_eq!(
+        too_fast,
+        vec![
+            Err(SimulationError::SpeedOutOfRange {
+                speed: 21.0,
+                max: 20.0
+            });
+            2
+        ]
+    );
+}

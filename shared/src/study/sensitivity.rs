@@ -118,26 +118,31 @@ impl SensitivityStudy {
         let n_out = self.model.outputs().len();
         let rows = (batch.row_end - batch.row_start) as usize;
         let mut values = Vec::with_capacity(rows * runs * n_out);
-        let (mut a, mut b, mut x) = (vec![0.0; d], vec![0.0; d], vec![0.0; d]);
-        let mut out = vec![0.0; n_out];
+        let (mut a, mut b) = (vec![0.0; d], vec![0.0; d]);
+        // The row's runs, one after the other, handed to the model at once (runs that share a
+        // speed cross together, docs/physics.md §6).
+        let (mut xs, mut out) = (vec![0.0; runs * d], vec![0.0; runs * n_out]);
         let mut done = 0u64;
         for row in batch.row_start..batch.row_end {
             ps.base_row(row, &mut a, &mut b);
             ps.to_inputs(&mut a);
             ps.to_inputs(&mut b);
-            for t in 0..runs {
-                ps.mix(t, &a, &b, &mut x);
+            for (t, x) in xs.chunks_exact_mut(d).enumerate() {
+                ps.mix(t, &a, &b, x);
+            }
+            let failed = self.model.evaluate_many(&xs, ps.phases(), &mut out).err();
+            for (t, out) in out.chunks_exact(n_out).enumerate() {
                 let place = || RunPlace {
                     phase_set: batch.phase_set,
                     row,
                     run: self.run_label(t),
                 };
-                self.model
-                    .evaluate(&x, ps.phases(), &mut out)
-                    .map_err(|source| EvaluationError::Model {
+                if let Some(failed) = failed.as_ref().filter(|f| f.run == t) {
+                    return Err(EvaluationError::Model {
                         place: place(),
-                        source,
-                    })?;
+                        source: failed.error.clone(),
+                    });
+                }
                 for (o, v) in out.iter().enumerate() {
                     if !v.is_finite() {
                         return Err(EvaluationError::NonFiniteOutput {
@@ -147,7 +152,7 @@ impl SensitivityStudy {
                         });
                     }
                 }
-                values.extend_from_slice(&out);
+                values.extend_from_slice(out);
                 done += 1;
             }
             if observer(done).is_break() {

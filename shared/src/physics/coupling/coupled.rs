@@ -23,16 +23,16 @@ use crate::physics::vehicle::VehicleError;
 #[derive(Debug, Clone)]
 pub struct Coupled {
     /// Tyre-free vehicle effective matrix `A_s = K_s + a1 C_s + a0 M`: `A_s^-1 M`.
-    free_x: Square,
+    pub(super) free_x: Square,
     /// `A_s^-1 C_s`.
-    free_y: Square,
+    pub(super) free_y: Square,
     /// `A_s^-1 E` (E selects the tyre DOFs).
-    free_z: ByTyre,
+    pub(super) free_z: ByTyre,
     /// The constant part of the contact matrix, `I + T E^T A_s^-1 E` with `T = k_t + a1 c_t`;
     /// padding tyres get an identity row, so a fixed 5 x 5 solve gives them F = 0.
-    contact_base: [[f64; MAX_TYRES]; MAX_TYRES],
+    pub(super) contact_base: [[f64; MAX_TYRES]; MAX_TYRES],
     /// `T = k_t + a1 c_t` per tyre (N/m).
-    contact_stiffness: [f64; MAX_TYRES],
+    pub(super) contact_stiffness: [f64; MAX_TYRES],
 }
 
 impl Coupled {

@@ -9,6 +9,7 @@
 //! `P_t = W_t - F_t` (perfect contact, paper eqs. 7, 10, 11).
 
 pub mod coupled;
+pub mod lanes;
 mod linalg;
 pub mod staggered;
 mod state;
@@ -17,6 +18,7 @@ mod system;
 use nalgebra::{SMatrix, SVector};
 
 pub use coupled::Coupled;
+pub use lanes::{LaneRoad, LaneScratch, LaneState, MAX_LANES};
 pub(crate) use linalg::{mat_vec, solve_small};
 pub use staggered::Staggered;
 pub use state::{Geometry, Loads, Scratch, State};

@@ -83,6 +83,29 @@ pub trait Model: Send + Sync + Debug {
     /// Runs the model on inputs `x` (one per [`Model::inputs`], in their units) with the phase
     /// set's fixed `phases` (rad), writing one value per output to `out`.
     fn evaluate(&self, x: &[f64], phases: &[f64], out: &mut [f64]) -> Result<(), ModelError>;
+    /// Runs the model on several runs' inputs at once: `xs` holds one run after the other
+    /// ([`Model::inputs`] values each), `out` their outputs the same way. The outputs are those
+    /// of [`Model::evaluate`] of each run, bit for bit; on failure, the error is that of the
+    /// first run (in order) that fails, and the outputs of the runs before it are written.
+    /// A model overrides it when runs evaluated together cost less (the simulator steps runs
+    /// that share a speed together, docs/physics.md §6).
+    fn evaluate_many(&self, xs: &[f64], phases: &[f64], out: &mut [f64]) -> Result<(), FailedRun> {
+        let (d, n) = (self.inputs().len(), self.outputs().len());
+        for (run, (x, o)) in xs.chunks_exact(d).zip(out.chunks_exact_mut(n)).enumerate() {
+            self.evaluate(x, phases, o)
+                .map_err(|error| FailedRun { run, error })?;
+        }
+        Ok(())
+    }
+}
+
+/// The first failing run of a [`Model::evaluate_many`] call.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FailedRun {
+    /// Its position among the runs handed in (0-based).
+    pub run: usize,
+    /// Why it failed.
+    pub error: ModelError,
 }
 
 #[cfg(test)]

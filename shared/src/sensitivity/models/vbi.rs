@@ -5,8 +5,8 @@
 //! speed (docs/statistics.md §1): the design's inputs stay independent although the road's
 //! amplitudes depend on the speed.
 
-use super::{Input, Law, Model, ModelError};
-use crate::physics::{RoadInput, Simulator};
+use super::{FailedRun, Input, Law, Model, ModelError};
+use crate::physics::{RoadInput, RunSummary, Simulator};
 use std::f64::consts::PI;
 
 /// An analysed output of a crossing.
@@ -117,6 +117,55 @@ impl Model for VbiModel {
     }
 
     fn evaluate(&self, x: &[f64], phases: &[f64], out: &mut [f64]) -> Result<(), ModelError> {
+        let summary = self.simulator.simulate(x[0], self.road(x, phases))?;
+        self.write(&summary, out);
+        Ok(())
+    }
+
+    /// The runs grouped by speed (bitwise equal: in a Saltelli row, A and its band mixes, and B
+    /// and its speed mix), each group crossing the bridge together
+    /// ([`Simulator::simulate_lanes`], docs/physics.md §6).
+    fn evaluate_many(&self, xs: &[f64], phases: &[f64], out: &mut [f64]) -> Result<(), FailedRun> {
+        let (d, n) = (self.inputs.len(), self.outputs.len());
+        let runs: Vec<&[f64]> = xs.chunks_exact(d).collect();
+        // Each run's result with its position, groups in order of their first run.
+        let mut results: Vec<(usize, Result<RunSummary, ModelError>)> =
+            Vec::with_capacity(runs.len());
+        let mut grouped = vec![false; runs.len()];
+        for r in 0..runs.len() {
+            if grouped[r] {
+                continue;
+            }
+            let speed = runs[r][0];
+            let group: Vec<usize> = (r..runs.len())
+                .filter(|&s| runs[s][0].to_bits() == speed.to_bits())
+                .collect();
+            let roads: Vec<RoadInput<'_>> = group
+                .iter()
+                .map(|&s| {
+                    grouped[s] = true;
+                    self.road(runs[s], phases)
+                })
+                .collect();
+            let summaries = self.simulator.simulate_lanes(speed, &roads);
+            for (&s, summary) in group.iter().zip(summaries) {
+                results.push((s, summary.map_err(ModelError::from)));
+            }
+        }
+        results.sort_by_key(|(run, _)| *run);
+        for ((run, result), o) in results.into_iter().zip(out.chunks_exact_mut(n)) {
+            match result {
+                Ok(summary) => self.write(&summary, o),
+                Err(error) => return Err(FailedRun { run, error }),
+            }
+        }
+        Ok(())
+    }
+}
+
+impl VbiModel {
+    /// The road of the run with inputs `x`, given its phase set's fixed `phases` (rad).
+    fn road<'a>(&self, x: &'a [f64], phases: &'a [f64]) -> RoadInput<'a> {
         let k = self.harmonics;
         let rayleigh = &x[1..1 + k];
         let phases = if self.phases_are_inputs {
@@ -124,9 +173,11 @@ impl Model for VbiModel {
         } else {
             phases
         };
-        let summary = self
-            .simulator
-            .simulate(x[0], RoadInput::Variates { rayleigh, phases })?;
+        RoadInput::Variates { rayleigh, phases }
+    }
+
+    /// The selected outputs of `summary`, into `out`.
+    fn write(&self, summary: &RunSummary, out: &mut [f64]) {
         for (o, which) in out.iter_mut().zip(&self.selected) {
             *o = match which {
                 Output::DifDisplacement => summary.dif_displacement,
@@ -134,6 +185,104 @@ impl Model for VbiModel {
                 Output::NormalizedAcceleration => summary.normalized_acceleration,
             };
         }
-        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::SimulationScenario;
+    use crate::sensitivity::design::{Design, Group, SamplerKind};
+
+    /// The Table IV model on the paper's 710 harmonics, speeds 10-36 m/s, every output.
+    fn model() -> VbiModel {
+        let doc = serde_json::json!({"road": {"class": "A"}, "speed": 36.0});
+        let scenario = SimulationScenario::from_value(&doc, "").expect("valid scenario");
+        let sim = Simulator::new(&scenario).expect("scenario prepares");
+        VbiModel::new(sim, 710, 10.0, 36.0, false, Output::ALL.to_vec())
+    }
+
+    /// Speed and three bands of harmonics, as in Table IV.
+    fn groups() -> Vec<Group> {
+        let band = |name: &str, k: std::ops::Range<usize>| Group {
+            name: name.to_string(),
+            members: k.map(|k| 1 + k).collect(),
+        };
+        vec![
+            Group {
+                name: "speed".to_string(),
+                members: vec![0],
+            },
+            band("low", 0..200),
+            band("mid", 200..400),
+            band("high", 400..710),
+        ]
+    }
+
+    #[test]
+    fn a_row_evaluated_at_once_gives_the_bits_of_its_runs_one_by_one() {
+        let model = model();
+        let laws = model.inputs().iter().map(|i| i.law).collect::<Vec<_>>();
+        let (d, n) = (model.inputs().len(), model.outputs().len());
+        // First order (6 runs a row: 4 at A's speed, 2 at B's) and second order (10 runs).
+        for (second_order, rows) in [(false, 2), (true, 1)] {
+            let design = Design::new(
+                laws.clone(),
+                &groups(),
+                second_order,
+                SamplerKind::Sobol,
+                5,
+                710,
+            );
+            let runs = design.layout().runs_per_row();
+            let ps = design.phase_set(0);
+            let (mut a, mut b) = (vec![0.0; d], vec![0.0; d]);
+            for row in 0..rows {
+                ps.base_row(row, &mut a, &mut b);
+                let mut xs = vec![0.0; runs * d];
+                for (t, x) in xs.chunks_exact_mut(d).enumerate() {
+                    ps.run_inputs(t, &a, &b, x);
+                }
+                let mut together = vec![0.0; runs * n];
+                model
+                    .evaluate_many(&xs, ps.phases(), &mut together)
+                    .expect("the row runs");
+                for (t, (x, y)) in xs.chunks_exact(d).zip(together.chunks_exact(n)).enumerate() {
+                    let mut alone = vec![0.0; n];
+                    model
+                        .evaluate(x, ps.phases(), &mut alone)
+                        .expect("the run runs");
+                    let bits = |v: &[f64]| v.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(
+                        bits(y),
+                        bits(&alone),
+                        "row {row}, run {t}: {y:?} vs {alone:?}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_first_failing_run_of_a_row_is_reported_with_its_place() {
+        let model = model();
+        let (d, n) = (model.inputs().len(), model.outputs().len());
+        let (rayleigh, phases) =
+            crate::physics::road::seeded_variates(2, 710, crate::scenario::Amplitudes::Rayleigh);
+        // Runs 0 and 2 share a speed; run 1 is too fast, and so is run 3.
+        let speeds = [20.0, 40.0, 20.0, 41.0];
+        let xs: Vec<f64> = speeds
+            .iter()
+            .flat_map(|&v| std::iter::once(v).chain(rayleigh.iter().copied()))
+            .collect();
+        let mut out = vec![f64::NAN; speeds.len() * n];
+        let failed = model.evaluate_many(&xs, &phases, &mut out).unwrap_err();
+        assert_eq!(failed.run, 1);
+        assert_eq!(failed.error.field().as_deref(), Some("model.speed.max"));
+        let mut alone = vec![0.0; n];
+        model
+            .evaluate(&xs[..d], &phases, &mut alone)
+            .expect("run 0 runs");
+        assert_eq!(&out[..n], &alone[..]);
     }
 }
