@@ -198,7 +198,7 @@ impl<'a> Crossing<'a> {
     }
 
     /// Runs `L` crossings at this speed together with the coupled `scheme` on instruction set
-    /// `isa`, lane `l` over `roads[l]` feeding `recs[l]` (docs/physics.md §6); every set gives
+    /// `isa`, lane `l` over `roads[l]` feeding `recs[l]` (docs/physics.md §4.1); every set gives
     /// the same bits, and each lane those of its run alone.
     pub(crate) fn run_lanes_on<const L: usize>(
         &self,
@@ -251,7 +251,7 @@ impl<'a> Crossing<'a> {
 
     /// The part of [`Crossing::update`] that does not depend on the road: axles on the deck, and
     /// mode shapes and slopes under each tyre and axle from the phasors `z`. Runs at one speed
-    /// share it (docs/physics.md §6).
+    /// share it (docs/physics.md §4.1).
     #[inline(always)]
     pub(crate) fn update_modes(&self, geo: &mut Geometry, z: &[Complex64], wave: &[f64]) {
         let sys = self.system;

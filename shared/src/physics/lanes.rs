@@ -1,4 +1,4 @@
-//! Runs that share a speed, stepped together (docs/physics.md §6): the time loop over `L` lanes
+//! Runs that share a speed, stepped together (docs/physics.md §4.1): the time loop over `L` lanes
 //! and [`Simulator::simulate_lanes`].
 //!
 //! At one speed every run has the same axle positions, phasors, mode shapes under the tyres and
@@ -173,19 +173,37 @@ fn record_lanes<const L: usize>(
 }
 
 impl Crossing<'_> {
-    /// The road under every lane's tyres, each lane over its own `roads[l]`.
+    /// The road under every lane's tyres, each lane over its own `roads[l]`. When the lanes'
+    /// roads share one grid (as the roads of runs at one speed do), each tyre's place on it is
+    /// located once for all lanes; the lookups are those of [`SampledProfile::eval`].
     #[inline(always)]
     fn lane_roads<const L: usize>(
         &self,
         roads: &[Option<&SampledProfile>; L],
+        grid: Option<&SampledProfile>,
         x: &[f64],
         out: &mut LaneRoad<L>,
     ) {
-        for (l, road) in roads.iter().enumerate() {
-            let (mut height, mut rate) = ([0.0; MAX_TYRES], [0.0; MAX_TYRES]);
-            road_under_tyres(self.system, *road, self.speed, x, &mut height, &mut rate);
-            for t in 0..MAX_TYRES {
-                (out.height[t][l], out.rate[t][l]) = (height[t], rate[t]);
+        let sys = self.system;
+        let Some(grid) = grid else {
+            for (l, road) in roads.iter().enumerate() {
+                let (mut height, mut rate) = ([0.0; MAX_TYRES], [0.0; MAX_TYRES]);
+                road_under_tyres(sys, *road, self.speed, x, &mut height, &mut rate);
+                for t in 0..MAX_TYRES {
+                    (out.height[t][l], out.rate[t][l]) = (height[t], rate[t]);
+                }
+            }
+            return;
+        };
+        for t in 0..sys.tyres {
+            let spot = grid.locate(x[sys.tyre_axle[t]]);
+            for (l, road) in roads.iter().enumerate() {
+                let (r, dr) = match road {
+                    Some(p) => p.eval_at(&spot),
+                    None => (0.0, 0.0),
+                };
+                out.height[t][l] = r;
+                out.rate[t][l] = self.speed * dr;
             }
         }
     }
@@ -232,8 +250,14 @@ impl Crossing<'_> {
         let mut z: Vec<Complex64> = start.iter().map(|&x| phasor(x)).collect();
         let wave: Vec<f64> = (0..nb).map(|j| (j as f64 + 1.0) * PI / l).collect();
         self.update_modes(&mut geo, &z, &wave);
+        // The grid the lanes' roads share, when they do.
+        let mut profiles = roads.iter().flatten();
+        let grid = profiles
+            .next()
+            .filter(|first| profiles.all(|p| first.same_grid(p)))
+            .copied();
         let mut road = LaneRoad::<L>::default();
-        self.lane_roads(roads, &geo.x, &mut road);
+        self.lane_roads(roads, grid, &geo.x, &mut road);
         let initial: [State; L] = std::array::from_fn(|lane| {
             let mut own = geo.clone();
             for t in 0..MAX_TYRES {
@@ -255,7 +279,7 @@ impl Crossing<'_> {
                 z[i] = if resync { phasor(geo.x[i]) } else { z[i] * rot };
             }
             self.update_modes(&mut geo, &z, &wave);
-            self.lane_roads(roads, &geo.x, &mut road);
+            self.lane_roads(roads, grid, &geo.x, &mut road);
             scheme.step_lanes(sys, self.loads, &geo, &road, &mut state, &mut scratch);
             record_lanes(bridge, residual, &mut under, t, &geo, &road, &state, recs);
             // A diverging run is stopped where the one-run loop would stop it.

@@ -120,7 +120,7 @@ impl SensitivityStudy {
         let mut values = Vec::with_capacity(rows * runs * n_out);
         let (mut a, mut b) = (vec![0.0; d], vec![0.0; d]);
         // The row's runs, one after the other, handed to the model at once (runs that share a
-        // speed cross together, docs/physics.md §6).
+        // speed cross together, docs/physics.md §4.1).
         let (mut xs, mut out) = (vec![0.0; runs * d], vec![0.0; runs * n_out]);
         let mut done = 0u64;
         for row in batch.row_start..batch.row_end {

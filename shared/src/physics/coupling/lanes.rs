@@ -1,4 +1,4 @@
-//! The coupled scheme over `L` runs that share a speed (docs/physics.md §6).
+//! The coupled scheme over `L` runs that share a speed (docs/physics.md §4.1).
 //!
 //! Runs at one speed have the same axle positions, the same mode shapes and slopes under each
 //! tyre, and therefore the same contact matrix `I + T G + Q D Phi` at every step: only the road

@@ -2,6 +2,24 @@
 //! cubic Hermite interpolation (exact to `O(h^4)` in height, `O(h^3)` in slope). Every road kind
 //! is reduced to this once per run, so the time loop pays a few flops per axle per step.
 
+/// A position on a profile's grid ([`SampledProfile::locate`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Spot {
+    /// Before the first or after the last node: level continuation at node `i`.
+    Node(usize),
+    /// Between nodes `i` and `i + 1`, with the cubic Hermite weights of the two heights and
+    /// slopes for the height (`[y0, h g0, y1, h g1]`) and for the slope (`[y0 - y1, h g0, h g1]`,
+    /// before the division by `h`).
+    Between {
+        /// The node before.
+        i: usize,
+        /// Height weights.
+        height: [f64; 4],
+        /// Slope weights.
+        slope: [f64; 3],
+    },
+}
+
 /// Heights and slopes at `x0 + i h`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SampledProfile {
@@ -21,31 +39,70 @@ impl SampledProfile {
     /// Height (m) and slope (-) at `x` (m); level continuation outside the samples.
     #[inline(always)]
     pub fn eval(&self, x: f64) -> (f64, f64) {
+        self.eval_at(&self.locate(x))
+    }
+
+    /// True when `other` has this profile's grid (origin, spacing, length): a [`Spot`] located
+    /// on one is valid on the other.
+    pub fn same_grid(&self, other: &SampledProfile) -> bool {
+        self.x0.to_bits() == other.x0.to_bits()
+            && self.h.to_bits() == other.h.to_bits()
+            && self.inv_h.to_bits() == other.inv_h.to_bits()
+            && self.height.len() == other.height.len()
+    }
+
+    /// Where `x` (m) lies on the grid, with its interpolation weights: the part of
+    /// [`SampledProfile::eval`] that depends on the grid only, shared by the roads of runs at
+    /// one speed (docs/physics.md §4.1).
+    #[inline(always)]
+    pub fn locate(&self, x: f64) -> Spot {
         let s = (x - self.x0) * self.inv_h;
         let last = self.height.len() - 1;
         if s <= 0.0 {
-            return (self.height[0], 0.0);
+            return Spot::Node(0);
         }
         if s >= last as f64 {
-            return (self.height[last], 0.0);
+            return Spot::Node(last);
         }
         let i = s as usize;
         let t = s - i as f64;
-        // One bounds check per array for the two nodes around `x` (0 <= i < last).
-        let [y0, y1] = *self.height[i..].first_chunk::<2>().expect("i < last");
-        let [g0, g1] = *self.slope[i..].first_chunk::<2>().expect("i < last");
-        let (d0, d1) = (g0 * self.h, g1 * self.h);
         let t2 = t * t;
         let t3 = t2 * t;
-        let r = (2.0 * t3 - 3.0 * t2 + 1.0) * y0
-            + (t3 - 2.0 * t2 + t) * d0
-            + (-2.0 * t3 + 3.0 * t2) * y1
-            + (t3 - t2) * d1;
-        let dr = ((6.0 * t2 - 6.0 * t) * (y0 - y1)
-            + (3.0 * t2 - 4.0 * t + 1.0) * d0
-            + (3.0 * t2 - 2.0 * t) * d1)
-            * self.inv_h;
-        (r, dr)
+        Spot::Between {
+            i,
+            height: [
+                2.0 * t3 - 3.0 * t2 + 1.0,
+                t3 - 2.0 * t2 + t,
+                -2.0 * t3 + 3.0 * t2,
+                t3 - t2,
+            ],
+            slope: [
+                6.0 * t2 - 6.0 * t,
+                3.0 * t2 - 4.0 * t + 1.0,
+                3.0 * t2 - 2.0 * t,
+            ],
+        }
+    }
+
+    /// Height (m) and slope (-) at a spot located on this profile's grid.
+    #[inline(always)]
+    pub fn eval_at(&self, spot: &Spot) -> (f64, f64) {
+        match *spot {
+            Spot::Node(i) => (self.height[i], 0.0),
+            Spot::Between {
+                i,
+                height: w,
+                slope: dw,
+            } => {
+                // One bounds check per array for the two nodes around `x` (0 <= i < last).
+                let [y0, y1] = *self.height[i..].first_chunk::<2>().expect("i < last");
+                let [g0, g1] = *self.slope[i..].first_chunk::<2>().expect("i < last");
+                let (d0, d1) = (g0 * self.h, g1 * self.h);
+                let r = w[0] * y0 + w[1] * d0 + w[2] * y1 + w[3] * d1;
+                let dr = (dw[0] * (y0 - y1) + dw[1] * d0 + dw[2] * d1) * self.inv_h;
+                (r, dr)
+            }
+        }
     }
 
     /// Heights only, from linear interpolation of measured samples `(x, r)` onto a grid of

@@ -88,7 +88,7 @@ pub trait Model: Send + Sync + Debug {
     /// of [`Model::evaluate`] of each run, bit for bit; on failure, the error is that of the
     /// first run (in order) that fails, and the outputs of the runs before it are written.
     /// A model overrides it when runs evaluated together cost less (the simulator steps runs
-    /// that share a speed together, docs/physics.md §6).
+    /// that share a speed together, docs/physics.md §4.1).
     fn evaluate_many(&self, xs: &[f64], phases: &[f64], out: &mut [f64]) -> Result<(), FailedRun> {
         let (d, n) = (self.inputs().len(), self.outputs().len());
         for (run, (x, o)) in xs.chunks_exact(d).zip(out.chunks_exact_mut(n)).enumerate() {

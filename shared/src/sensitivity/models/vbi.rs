@@ -124,7 +124,7 @@ impl Model for VbiModel {
 
     /// The runs grouped by speed (bitwise equal: in a Saltelli row, A and its band mixes, and B
     /// and its speed mix), each group crossing the bridge together
-    /// ([`Simulator::simulate_lanes`], docs/physics.md §6).
+    /// ([`Simulator::simulate_lanes`], docs/physics.md §4.1).
     fn evaluate_many(&self, xs: &[f64], phases: &[f64], out: &mut [f64]) -> Result<(), FailedRun> {
         let (d, n) = (self.inputs.len(), self.outputs.len());
         let runs: Vec<&[f64]> = xs.chunks_exact(d).collect();
