@@ -68,11 +68,12 @@ async fn partial_results_are_aggregated_once_per_version_of_the_done_batches() {
     assert_eq!(aggregations(), 2);
     assert!(x.body == y.body, "both readers got the same document");
     assert_eq!(x.json()["runs_completed"], 60, "the new batch is counted");
-    assert_eq!(
-        x.json()["outputs"],
-        first.json()["outputs"],
-        "phase set 1 is not complete yet"
-    );
+    // Phase set 1 is not complete yet: it enters with its 4 rows done.
+    assert_eq!(x.json()["phase_sets_complete"], json!([0]));
+    let sets = &x.json()["outputs"]["y"]["per_phase_set"];
+    assert_eq!(sets[1]["phase_set"], 1);
+    assert_eq!(sets[1]["rows_done"], 4);
+    assert_eq!(sets[0], first.json()["outputs"]["y"]["per_phase_set"][0]);
     hand_in_next(&app).await;
     let third = app.get(&path).await;
     assert_eq!(aggregations(), 3);
