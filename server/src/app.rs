@@ -91,6 +91,8 @@ impl Application {
                     _ = shutdown => {},
                     _ = events.stopped() => {},
                 }
+                // Lease requests held waiting for work answer now, not at their bound.
+                events.drain();
             })
             .await;
         tracing::info!("shutting down: releasing local batches and checkpointing");

@@ -38,6 +38,18 @@ pub struct Limits {
     #[arg(long, env = "VBI_MAX_STUDY_WORK", default_value_t = 1e14)]
     pub max_study_work: f64,
 
+    /// Longest a worker may ask `POST /v1/leases?wait=S` to hold its request until a batch is
+    /// leasable (s); a longer `wait` gets 400 naming `wait`. 0 turns long polls off.
+    #[arg(long, env = "VBI_MAX_LEASE_WAIT_SECONDS", default_value_t = 30.0,
+          value_parser = lease_wait_seconds)]
+    pub max_lease_wait_seconds: f64,
+
+    /// Most lease requests held waiting for work at once; beyond them a request with `wait`
+    /// is answered at once (`204` when there is no work), as without it.
+    #[arg(long, env = "VBI_MAX_LEASE_WAITERS", default_value_t = 256,
+          value_parser = clap::value_parser!(u32).range(1..))]
+    pub max_lease_waiters: u32,
+
     /// Most unfinished (pending, running or cancelling) studies at once; more get 429 with
     /// `Retry-After`.
     #[arg(long, env = "VBI_MAX_PENDING_STUDIES", default_value_t = 100,
@@ -53,6 +65,8 @@ pub struct Gates {
     pub simulations: std::sync::Arc<tokio::sync::Semaphore>,
     /// One permit per spot check that may run.
     pub spot_checks: std::sync::Arc<tokio::sync::Semaphore>,
+    /// One permit per lease request that may wait for work.
+    pub lease_waits: std::sync::Arc<tokio::sync::Semaphore>,
 }
 
 impl Gates {
@@ -63,7 +77,20 @@ impl Gates {
         Gates {
             simulations: Arc::new(Semaphore::new(limits.max_concurrent_simulations as usize)),
             spot_checks: Arc::new(Semaphore::new(verification.verify_concurrency as usize)),
+            lease_waits: Arc::new(Semaphore::new(limits.max_lease_waiters as usize)),
         }
+    }
+}
+
+/// Most a server lets a lease request wait (s): beyond it, proxies and clients time out.
+pub const LEASE_WAIT_CEILING: f64 = 300.0;
+
+fn lease_wait_seconds(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(s) if s.is_finite() && (0.0..=LEASE_WAIT_CEILING).contains(&s) => Ok(s),
+        _ => Err(format!(
+            "must be a number of seconds in [0, {LEASE_WAIT_CEILING}], got {text:?}"
+        )),
     }
 }
 

@@ -11,8 +11,10 @@ use crate::results_cache::ResultsCache;
 use crate::store::Store;
 use crate::verify::Verification;
 use std::net::SocketAddr;
+use std::pin::Pin;
 use std::sync::{Arc, Condvar, Mutex, PoisonError};
 use std::time::Duration;
+use tokio::sync::futures::Notified;
 use tokio::sync::Notify;
 use tokio_util::sync::CancellationToken;
 use uuid::Uuid;
@@ -112,14 +114,19 @@ impl AppState {
     }
 }
 
-/// The server's events, one place for everything a background task waits for: embedded
-/// workers wait for work (or shutdown), the aggregator for complete studies (or shutdown), and
-/// every task for shutdown.
+/// The server's events, one place for everything a background task or a waiting request waits
+/// for: embedded workers and long polls of `POST /v1/leases` wait for work (or shutdown), the
+/// aggregator for complete studies (or shutdown), and every task for shutdown.
 #[derive(Debug, Default)]
 pub(crate) struct Events {
     /// Counts the times work may have appeared; embedded worker threads wait for it to change.
     work: Mutex<u64>,
     work_bell: Condvar,
+    /// Rung with `work_bell`, for the requests that wait for work (docs/service.md §3.3).
+    work_notify: Notify,
+    /// Cancelled once the listener stops accepting: waiting lease requests answer at once, so
+    /// that they do not hold up the graceful shutdown.
+    draining: CancellationToken,
     /// Rung when a study may be complete.
     complete: Notify,
     /// Rung when a study was accepted and waits for its convergence check.
@@ -129,10 +136,35 @@ pub(crate) struct Events {
 }
 
 impl Events {
-    /// Work was submitted, released or requeued: wakes idle embedded workers.
+    /// Work was submitted, released or requeued: wakes idle embedded workers and waiting lease
+    /// requests.
     pub(crate) fn work_available(&self) {
         *self.work.lock().unwrap_or_else(PoisonError::into_inner) += 1;
         self.work_bell.notify_all();
+        self.work_notify.notify_waiters();
+    }
+
+    /// A ticket for the next ring of [`Events::work_available`], for a request that looks for
+    /// work and waits if there is none: taken (and enabled) *before* looking, it completes on
+    /// any ring after it was taken, so work that appears between the look and the wait is not
+    /// missed.
+    pub(crate) fn next_work(&self) -> Pin<Box<Notified<'_>>> {
+        let mut ticket = Box::pin(self.work_notify.notified());
+        ticket.as_mut().enable();
+        ticket
+    }
+
+    /// The listener has stopped accepting: waiting lease requests answer now.
+    pub(crate) fn drain(&self) {
+        self.draining.cancel();
+    }
+
+    /// Resolves once the listener has stopped accepting, or shutdown has begun.
+    pub(crate) async fn draining(&self) {
+        tokio::select! {
+            _ = self.draining.cancelled() => {},
+            _ = self.shutdown.cancelled() => {},
+        }
     }
 
     /// Waits (blocking the thread) until work may be available, shutdown begins, or `timeout`.
@@ -212,6 +244,24 @@ mod tests {
             "shutdown ends waits"
         );
         assert!(events.stopping());
+    }
+
+    #[tokio::test]
+    async fn a_work_ticket_taken_before_a_ring_completes_and_draining_ends_waits() {
+        let events = Events::default();
+        let ticket = events.next_work();
+        // Rung after the ticket was taken, before anyone awaits it: not missed.
+        events.work_available();
+        let rung = tokio::time::timeout(Duration::from_secs(30), ticket).await;
+        assert!(rung.is_ok(), "the ring was missed");
+        // A ticket taken after the ring waits for the next one.
+        let later = events.next_work();
+        let waited = tokio::time::timeout(Duration::from_millis(50), later).await;
+        assert!(waited.is_err(), "completed without a ring");
+        events.drain();
+        let drained = tokio::time::timeout(Duration::from_secs(30), events.draining()).await;
+        assert!(drained.is_ok());
+        assert!(!events.stopping(), "draining is not shutdown");
     }
 
     #[tokio::test]

@@ -18,6 +18,9 @@ use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 use vbi_shared::lease::{self, StudyCache};
 
+/// Longest long poll a worker asks for (s): the connection's whole-request timeout is 300 s.
+const MAX_LEASE_WAIT_SECONDS: f64 = 240.0;
+
 /// Parsed studies a worker keeps (the least recently used is parsed again when needed).
 const CACHED_STUDIES: usize = 64;
 
@@ -48,7 +51,14 @@ pub struct Args {
     #[arg(long, env = "VBI_MAX_BACKOFF_SECONDS", default_value_t = 30.0)]
     pub max_backoff_seconds: f64,
 
-    /// Wait between lease requests when the server has no work (s).
+    /// Longest the server may hold a lease request while it has no work (s): a long poll,
+    /// answered as soon as a batch is leasable, so an idle worker starts new work at once. An
+    /// idle worker stops within this long of SIGTERM. 0 polls instead (--idle-poll-seconds).
+    #[arg(long, env = "VBI_LEASE_WAIT_SECONDS", default_value_t = 5.0)]
+    pub lease_wait_seconds: f64,
+
+    /// Wait between lease requests when the server has no work and did not hold the request
+    /// (--lease-wait-seconds 0, or a server without long polls) (s).
     #[arg(long, env = "VBI_IDLE_POLL_SECONDS", default_value_t = 1.0)]
     pub idle_poll_seconds: f64,
 
@@ -72,6 +82,11 @@ pub fn execute(args: Args) -> anyhow::Result<()> {
             "{flag} must be a number of seconds in [0.001, 86400], got {value}"
         );
     }
+    let wait = args.lease_wait_seconds;
+    anyhow::ensure!(
+        wait.is_finite() && (0.0..=MAX_LEASE_WAIT_SECONDS).contains(&wait),
+        "--lease-wait-seconds must be a number of seconds in [0, {MAX_LEASE_WAIT_SECONDS}], got {wait}"
+    );
     let token = crate::connection::token(args.token.as_deref(), args.token_file.as_deref())?;
     let client = Client::new(&args.server, token)?;
     let stop = Arc::new(AtomicBool::new(false));

@@ -8,12 +8,14 @@ use crate::queue::{self, QueueError};
 use crate::state::AppState;
 use crate::time::now_ms;
 use axum::body::Bytes;
-use axum::extract::rejection::BytesRejection;
-use axum::extract::{FromRequest, Path, Request, State};
+use axum::extract::rejection::{BytesRejection, QueryRejection};
+use axum::extract::{FromRequest, Path, Query, Request, State};
 use axum::http::{HeaderMap, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
+use serde::Deserialize;
 use std::sync::Arc;
+use std::time::Duration;
 use vbi_shared::api::{
     FailureReport, Heartbeat, HeartbeatAnswer, Lease, LeaseRequest, LeaseSecret, Problem, Release,
     ResultAck, ResultSubmission, LEASE_SECRET_HEADER,
@@ -66,10 +68,50 @@ async fn body_after_check(
 /// The OpenAPI description of the `Lease-Secret` header.
 const SECRET_DOC: &str = "The lease's `secret` from the lease answer";
 
-/// Leases the next batch (fair across studies, in order within one); `204` when none.
+/// Query of `POST /v1/leases`.
+#[derive(Debug, Deserialize, utoipa::IntoParams)]
+#[into_params(parameter_in = Query)]
+#[serde(deny_unknown_fields)]
+pub struct LeaseQuery {
+    /// Seconds the server may hold the request while no batch is leasable: it answers as soon
+    /// as one is (`200`), or with `204` once this has passed. From 0 (the default: answer at
+    /// once) to the server's `--max-lease-wait-seconds` (30 s unless configured).
+    #[param(value_type = Option<f64>, minimum = 0)]
+    wait: Option<String>,
+}
+
+/// The `wait` of a lease request, checked against the server's bound: 400 naming `wait` with
+/// the allowed range otherwise (docs/service.md §3.3).
+fn lease_wait(
+    query: Result<Query<LeaseQuery>, QueryRejection>,
+    most: f64,
+) -> Result<Duration, ApiError> {
+    let Query(q) = query.map_err(|e| ApiError::bad_parameter("query", e.body_text()))?;
+    let Some(text) = q.wait else {
+        return Ok(Duration::ZERO);
+    };
+    text.trim()
+        .parse::<f64>()
+        .ok()
+        .filter(|s| (0.0..=most).contains(s))
+        .map(Duration::from_secs_f64)
+        .ok_or_else(|| {
+            ApiError::bad_parameter(
+                "wait",
+                format!("must be a number of seconds in [0, {most}] (this server's --max-lease-wait-seconds)"),
+            )
+        })
+}
+
+/// Leases the next batch (fair across studies, in order within one); `204` when none. With
+/// `wait`, a long poll: the request is held until a batch is leasable, answered at once when
+/// one is submitted, released or requeued, or `204` when `wait` has passed (or the server is
+/// stopping). At most `--max-lease-waiters` requests wait at once; beyond them, `wait` is
+/// ignored.
 #[utoipa::path(post, path = "/v1/leases", tag = "workers", request_body = LeaseRequest,
-    responses((status = 200, body = Lease), (status = 204, description = "No work now"),
-              (status = 400, body = Problem, content_type = "application/problem+json", description = "Malformed JSON or a bad parameter"),
+    params(LeaseQuery),
+    responses((status = 200, body = Lease), (status = 204, description = "No work now (or none within `wait`)"),
+              (status = 400, body = Problem, content_type = "application/problem+json", description = "Malformed JSON or a bad parameter (e.g. `wait` out of range)"),
               (status = 403, body = Problem, content_type = "application/problem+json", description = "Quarantined worker, or the wrong token"),
               (status = 413, body = Problem, content_type = "application/problem+json", description = "Body over the route's limit"),
               (status = 415, body = Problem, content_type = "application/problem+json", description = "Not `Content-Type: application/json`"),
@@ -77,8 +119,10 @@ const SECRET_DOC: &str = "The lease's `secret` from the lease answer";
     security(("bearer" = [])))]
 pub async fn lease(
     State(state): State<AppState>,
+    query: Result<Query<LeaseQuery>, QueryRejection>,
     raw: Result<Bytes, BytesRejection>,
 ) -> Result<Response, ApiError> {
+    let wait = lease_wait(query, state.limits.max_lease_wait_seconds)?;
     let request: LeaseRequest = json(&body(raw, control_limit(&state))?, "lease request")?;
     let chars = request.worker.chars().count();
     if !(1..=MAX_WORKER_CHARS).contains(&chars) || request.worker.chars().any(char::is_control) {
@@ -96,12 +140,32 @@ pub async fn lease(
     if let Some(reason) = quarantined {
         return Err(crate::verify::quarantined(&request.worker, &reason));
     }
+    let deadline = tokio::time::Instant::now() + wait;
+    // Held only while this request waits; none left: answered at once.
+    let permit = match wait.is_zero() {
+        true => None,
+        false => state.gates.lease_waits.clone().try_acquire_owned().ok(),
+    };
     let leasing = state.leasing;
-    let claimed = state
-        .store
-        .writer
-        .write(move |c| queue::claim(c, &request.worker, now_ms(), leasing))
-        .await?;
+    let claimed = loop {
+        // Taken before the claim, so work that appears between the claim and the wait wakes it.
+        let ticket = state.events.next_work();
+        let worker = request.worker.clone();
+        let claimed = state
+            .store
+            .writer
+            .write(move |c| queue::claim(c, &worker, now_ms(), leasing))
+            .await?;
+        if claimed.is_some() || permit.is_none() {
+            break claimed;
+        }
+        tokio::select! {
+            _ = ticket => {}
+            _ = tokio::time::sleep_until(deadline) => break None,
+            _ = state.events.draining() => break None,
+        }
+    };
+    drop(permit);
     let Some(c) = claimed else {
         return Ok(StatusCode::NO_CONTENT.into_response());
     };

@@ -8,6 +8,7 @@ mod helpers;
 mod holders;
 mod leases;
 mod lifecycle;
+mod long_poll;
 mod observability;
 mod openapi;
 mod sweep;

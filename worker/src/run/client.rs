@@ -49,12 +49,20 @@ impl Client {
         })
     }
 
-    /// Asks for a batch; `None` when the server has no work now.
-    pub fn lease(&self, worker: &str) -> Result<Option<Lease>, Refusal> {
+    /// Asks for a batch, letting the server hold the request up to `wait` while it has none
+    /// (a long poll; zero asks for an answer at once); `None` when it had no work.
+    pub fn lease(&self, worker: &str, wait: Duration) -> Result<Option<Lease>, Refusal> {
         let request = LeaseRequest {
             worker: worker.to_string(),
         };
-        let response = self.post("/v1/leases", &request)?;
+        let response = if wait.is_zero() {
+            self.post("/v1/leases", &request)?
+        } else {
+            let path = format!("/v1/leases?wait={}", wait.as_secs_f64());
+            // The answer may take the whole wait; beyond it, the usual slack of a request.
+            let timeout = wait + Duration::from_secs(30);
+            self.send(self.request(&path).timeout(timeout), &request)?
+        };
         if response.status() == 204 {
             return Ok(None);
         }

@@ -1,6 +1,6 @@
 //! The HTTP API as a work source for one worker thread: leases with backoff while the server is
-//! away and polling while it has no work; results handed in with retries while the lease may
-//! still be alive.
+//! away and long polls while it has no work; results handed in with retries while the lease
+//! may still be alive.
 
 use super::backoff::Backoff;
 use super::client::{Client, Refusal};
@@ -27,17 +27,21 @@ pub(super) struct Remote {
     name: String,
     backoff: RefCell<Backoff>,
     away: Cell<bool>,
+    /// The long poll asked of the server; zero once the server refused it (polling instead).
+    wait: Cell<Duration>,
 }
 
 impl Remote {
     /// The source of thread `name`; `seed` decorrelates its retry jitter from other threads'.
     pub(super) fn new(shared: Arc<Shared>, name: String, seed: u64) -> Remote {
         let backoff = Backoff::new(shared.args.max_backoff_seconds, seed);
+        let wait = Duration::from_secs_f64(shared.args.lease_wait_seconds);
         Remote {
             shared,
             name,
             backoff: RefCell::new(backoff),
             away: Cell::new(false),
+            wait: Cell::new(wait),
         }
     }
 
@@ -71,26 +75,52 @@ impl WorkSource for Remote {
 
     fn lease(&self) -> Result<Option<Assignment>, Refusal> {
         let idle_since = Instant::now();
+        let exit_after = self
+            .shared
+            .args
+            .exit_when_idle_seconds
+            .map(Duration::from_secs_f64);
         while !self.stopping() {
-            match self.shared.client.lease(&self.name) {
+            // A long poll, never past the time to exit when idle.
+            let wait = match exit_after {
+                Some(limit) => self
+                    .wait
+                    .get()
+                    .min(limit.saturating_sub(idle_since.elapsed())),
+                None => self.wait.get(),
+            };
+            let asked = Instant::now();
+            match self.shared.client.lease(&self.name, wait) {
                 Ok(Some(lease)) => {
                     self.reachable();
                     return Ok(Some(assignment(lease)));
                 }
                 Ok(None) => {
                     self.reachable();
-                    if let Some(limit) = self.shared.args.exit_when_idle_seconds {
-                        if idle_since.elapsed().as_secs_f64() >= limit {
-                            return Ok(None);
-                        }
+                    if exit_after.is_some_and(|limit| idle_since.elapsed() >= limit) {
+                        return Ok(None);
                     }
-                    let poll = self.shared.args.idle_poll_seconds;
-                    let jitter = 0.75 + 0.5 * self.backoff.borrow_mut().unit();
-                    self.sleep(Duration::from_secs_f64(poll * jitter));
+                    // A server that held the request has waited already: ask again at once.
+                    // One that answered early (no long polls, none left, or stopping) is
+                    // polled.
+                    if asked.elapsed() < wait / 2 || wait.is_zero() {
+                        let poll = self.shared.args.idle_poll_seconds;
+                        let jitter = 0.75 + 0.5 * self.backoff.borrow_mut().unit();
+                        self.sleep(Duration::from_secs_f64(poll * jitter));
+                    }
                 }
                 Err(refusal @ Refusal::Auth(_)) => {
                     self.shared.stop.store(true, Ordering::SeqCst);
                     return Err(refusal);
+                }
+                Err(Refusal::Rejected(e)) if !self.wait.get().is_zero() => {
+                    // E.g. a `wait` over the server's bound: poll instead.
+                    eprintln!(
+                        "{}: the server refused a long poll ({e}); polling every \
+                         --idle-poll-seconds instead",
+                        self.name
+                    );
+                    self.wait.set(Duration::ZERO);
                 }
                 Err(e) => {
                     if !self.away.replace(true) {
