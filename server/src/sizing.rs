@@ -1,10 +1,11 @@
 //! Batch sizes from the scenario's own cost: a simulator study's batches are cut so that one
-//! takes about `--batch-seconds` of one core, from the work of its slowest run
-//! (`Study::work_per_run`: time steps × modes × road harmonics) and a measured cost per work
-//! unit (`--work-unit-nanoseconds`). Short batches keep every worker busy to the end of a study
-//! and make progress and partial results fine-grained; the lease round trip per batch is
-//! small beside seconds of work (docs/service.md §3.1). Analytic models keep the study's own
-//! size (their runs cost nanoseconds). Results do not depend on the batching.
+//! takes at most `--batch-seconds` of one core, in as few batches as that allows, from the work
+//! of its slowest run (`Study::work_per_run`: time steps × modes × road harmonics) and a
+//! measured cost per work unit (`--work-unit-nanoseconds`). Short batches keep every worker
+//! busy to the end of a study and make progress and partial results fine-grained; the lease
+//! round trip per batch is small beside seconds of work (docs/service.md §3.1). Analytic models
+//! keep the study's own size (their runs cost nanoseconds). Results do not depend on the
+//! batching.
 
 use vbi_shared::study::{ModelDefinition, Study};
 
@@ -20,7 +21,10 @@ pub(crate) struct BatchSizing {
 }
 
 impl BatchSizing {
-    /// Base rows per batch for `study`, in [1, samples].
+    /// Base rows per batch for `study`, in [1, samples]: of a simulator study, the fewest
+    /// batches per phase set whose runs each take at most the batch duration, with the rows
+    /// spread evenly over them (so no phase set ends on a batch of a row or two, a lease round
+    /// trip for nearly no work).
     pub(crate) fn rows(&self, study: &Study) -> u32 {
         if let Some(rows) = self.rows_per_batch {
             return rows;
@@ -32,13 +36,13 @@ impl BatchSizing {
             * f64::from(study.runs_per_row())
             * self.work_unit_ns
             * 1e-9;
-        let rows = (self.batch_seconds / row_seconds).floor();
+        let most = (self.batch_seconds / row_seconds).floor();
         let samples = study.definition().samples;
-        if rows.is_finite() {
-            (rows as u32).clamp(1, samples)
-        } else {
-            samples
+        if !most.is_finite() {
+            return samples;
         }
+        let most = (most as u32).clamp(1, samples);
+        samples.div_ceil(samples.div_ceil(most))
     }
 }
 
@@ -68,8 +72,26 @@ mod tests {
             * study.work_per_run() as f64
             * 0.3e-9;
         assert!(seconds <= 3.0, "{rows} rows take {seconds} s");
-        let one_more = seconds / f64::from(rows) * f64::from(rows + 1);
-        assert!(one_more > 3.0, "{rows} rows is the most that fit");
+        // The most rows that fit in 3 s, counted independently; as few batches as with them.
+        let row_seconds = seconds / f64::from(rows);
+        let most = (1..=1024)
+            .take_while(|&r| f64::from(r) * row_seconds <= 3.0)
+            .last()
+            .unwrap();
+        assert!(f64::from(most + 1) * row_seconds > 3.0);
+        let plan = study.plan(rows);
+        let per_phase_set = plan.iter().filter(|b| b.phase_set == 0).count() as u32;
+        assert_eq!(
+            per_phase_set,
+            1024u32.div_ceil(most),
+            "{rows} rows, at most {most}"
+        );
+        // Spread evenly: no batch is much shorter than the others.
+        let shortest = plan.iter().map(|b| b.row_end - b.row_start).min().unwrap();
+        assert!(
+            shortest + per_phase_set >= rows,
+            "{shortest} rows of {rows}"
+        );
         // Clamped to the study's rows, and at least one.
         assert_eq!(SIZING.rows(&table_iv(16)), 16);
         let slow = BatchSizing {
