@@ -94,7 +94,7 @@ fn lease_wait(
         .parse::<f64>()
         .ok()
         .filter(|s| (0.0..=most).contains(s))
-        .map(Duration::from_secs_f64)
+        .and_then(|s| Duration::try_from_secs_f64(s).ok())
         .ok_or_else(|| {
             ApiError::bad_parameter(
                 "wait",
@@ -142,9 +142,10 @@ pub async fn lease(
     }
     let deadline = tokio::time::Instant::now() + wait;
     // Held only while this request waits; none left: answered at once.
-    let permit = match wait.is_zero() {
-        true => None,
-        false => state.gates.lease_waits.clone().try_acquire_owned().ok(),
+    let permit = if wait.is_zero() {
+        None
+    } else {
+        state.gates.lease_waits.clone().try_acquire_owned().ok()
     };
     let leasing = state.leasing;
     let claimed = loop {

@@ -69,7 +69,7 @@ fn a_long_poll_with_nothing_to_do_answers_204_at_its_bound() {
 #[test]
 fn waits_beyond_the_bound_or_not_numbers_are_refused_naming_wait() {
     let server = spawn_app(&["--max-lease-wait-seconds", "5"]);
-    for wait in ["5.5", "-1", "many", "NaN", "inf"] {
+    for wait in ["5.5", "-1", "-1e-9", "many", "NaN", "inf", "1e400"] {
         let (reply, _) = long_poll(&server.url, wait);
         assert_eq!(reply.status, 400, "wait={wait}: {}", reply.body);
         assert_eq!(reply.content_type, "application/problem+json");
