@@ -189,10 +189,24 @@ fn lane_roads(sim: &Simulator, count: usize) -> Vec<(Vec<f64>, Vec<f64>)> {
 #[test]
 fn runs_stepped_together_give_the_bits_of_each_run_alone() {
     let mut cases = scenarios();
-    cases.push((
-        json!({"bridge": {"static_correction": false}, "road": {"class": "B"}, "speed": 20.0}),
-        20.0,
-    ));
+    // Five modes, the count the lane loop is compiled for (and the paper's), with and without
+    // the static correction.
+    cases.extend([
+        (
+            json!({"bridge": {"static_correction": false}, "road": {"class": "B"}, "speed": 20.0}),
+            20.0,
+        ),
+        (
+            json!({"bridge": {"modes": 5}, "road": {"class": "A"}, "speed": 36.0}),
+            36.0,
+        ),
+        (
+            json!({"bridge": {"modes": 5, "static_correction": false},
+                "vehicle": {"kind": "sprung_mass", "mass": 20e3, "stiffness": 4e6,
+                            "damping": 2e4}, "road": {"class": "C"}, "speed": 11.0}),
+            11.0,
+        ),
+    ]);
     for (doc, speed) in cases {
         let sim = simulator(doc.clone());
         let variates = lane_roads(&sim, 6);
