@@ -14,7 +14,8 @@ use vbi_shared::scenario::SimulationScenario;
 
 fn simulator(road: serde_json::Value, scheme: &str) -> Simulator {
     let scenario = SimulationScenario::from_value(
-        &json!({"road": road, "speed": 25.0, "solver": {"scheme": scheme}}),
+        &json!({"bridge": {"modes": 5}, "road": road, "speed": 25.0,
+                "solver": {"scheme": scheme}}),
         "",
     )
     .expect("benchmark scenario is valid");
