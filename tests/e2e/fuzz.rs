@@ -19,7 +19,9 @@ fn schemathesis_finds_no_server_error_and_no_schema_violation() {
         eprintln!("SKIPPED: schemathesis is not installed (pip install schemathesis)");
         return;
     }
-    let server = Server::start(&["--local-workers", "0"]);
+    // Long polls are bounded to 0.2 s so that a valid `wait` stays far within the request
+    // timeout.
+    let server = Server::start(&["--local-workers", "0", "--max-lease-wait-seconds", "0.2"]);
     let out = Command::new("schemathesis")
         .arg("run")
         .arg(format!("{}/openapi.json", server.url))
