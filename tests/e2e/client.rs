@@ -4,7 +4,7 @@
 
 use serde_json::Value;
 use std::process::{Command, Output, Stdio};
-use vbi_tests::{binaries, ishigami, request, Server};
+use vbi_tests::{assert_csv_is_the_indices, binaries, ishigami, request, Server};
 
 /// Runs `vbi-worker ARGS` against `server` with `token` in the environment.
 fn client(server: &Server, token: &str, args: &[&str]) -> Output {
@@ -57,15 +57,7 @@ fn submit_wait_prints_the_servers_indices_and_the_other_commands_show_the_api() 
         &[],
     )
     .json();
-    let groups = results["outputs"]["y"]["groups"].as_array().unwrap();
-    let rows: Vec<&str> = csv.lines().skip(1).collect();
-    assert_eq!(rows.len(), groups.len(), "{csv}");
-    for (row, g) in rows.iter().zip(groups) {
-        let f: Vec<&str> = row.split(',').collect();
-        assert_eq!(f[1], g["name"]);
-        assert_eq!(f[2].parse::<f64>().unwrap(), g["S1"].as_f64().unwrap());
-        assert_eq!(f[4].parse::<f64>().unwrap(), g["ST"].as_f64().unwrap());
-    }
+    assert_csv_is_the_indices(&csv, &results);
 
     let json: Value =
         serde_json::from_str(&stdout(&client(&server, token, &["results", id]))).unwrap();

@@ -11,7 +11,7 @@ use serde_json::Value;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
-use vbi_tests::{binaries, reference_results, Api, Server};
+use vbi_tests::{assert_csv_is_the_indices, binaries, reference_results, Api, Server};
 
 /// The repository's `examples/python`.
 fn package_dir() -> PathBuf {
@@ -269,17 +269,7 @@ fn study_format_prints_the_table_and_csv_of_the_results_command() {
     }
     // The CSV's numbers are the served JSON's, exactly.
     let csv = worker(&["study", path, "--format", "csv"]);
-    let results = server.results(&id);
-    let groups = results["outputs"]["y"]["groups"].as_array().unwrap();
-    let rows: Vec<&str> = csv.lines().skip(1).collect();
-    assert_eq!(rows.len(), groups.len(), "{csv}");
-    for (row, g) in rows.iter().zip(groups) {
-        let f: Vec<&str> = row.split(',').collect();
-        assert_eq!(f[1], g["name"]);
-        for (i, key) in ["S1", "S1_conf", "ST", "ST_conf"].iter().enumerate() {
-            assert_eq!(f[2 + i].parse::<f64>().unwrap(), g[*key].as_f64().unwrap());
-        }
-    }
+    assert_csv_is_the_indices(&csv, &server.results(&id));
     // JSON stays the default: the document `vbi-worker study` always printed.
     let json: Value = serde_json::from_str(&worker(&["study", path, "--format", "json"])).unwrap();
     assert_eq!(json, reference_results(&definition));

@@ -403,6 +403,23 @@ pub fn reference_results(definition: &Value) -> Value {
     serde_json::from_slice(&out.stdout).expect("vbi-worker study prints JSON")
 }
 
+/// Asserts that `csv`, the indices table of `--format csv` (`output,group,S1,S1_conf,ST,ST_conf`
+/// after a header), holds exactly the indices of output `y` of the served `results`.
+pub fn assert_csv_is_the_indices(csv: &str, results: &Value) {
+    let groups = results["outputs"]["y"]["groups"]
+        .as_array()
+        .expect("indices of output y");
+    let rows: Vec<&str> = csv.lines().skip(1).collect();
+    assert_eq!(rows.len(), groups.len(), "{csv}");
+    for (row, g) in rows.iter().zip(groups) {
+        let f: Vec<&str> = row.split(',').collect();
+        assert_eq!((f[0], f[1]), ("y", g["name"].as_str().unwrap()), "{row}");
+        for (i, key) in ["S1", "S1_conf", "ST", "ST_conf"].iter().enumerate() {
+            assert_eq!(f[2 + i].parse::<f64>().unwrap(), g[*key].as_f64().unwrap());
+        }
+    }
+}
+
 /// An Ishigami study definition: `samples` base rows, `phase_sets` replicates.
 pub fn ishigami(name: &str, samples: u32, phase_sets: u32) -> Value {
     serde_json::json!({
