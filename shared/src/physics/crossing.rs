@@ -22,7 +22,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Steps between two checks of the cancellation flag and of a finite state, and between two
 /// re-synchronisations of the mode-shape phasors.
-pub(crate) const CHECK_EVERY: usize = 1024;
+const CHECK_EVERY: usize = 1024;
 
 /// The instruction set a crossing's time loop runs on, chosen at run time (a worker runs on
 /// machines the build did not know). A set beyond the baseline comes only from [`Isa::detect`],
@@ -101,6 +101,49 @@ pub struct Crossing<'a> {
     pub cancel: Option<&'a AtomicBool>,
 }
 
+/// The axles' motion along a crossing: their start, and the phasors `e^{i pi x / L}` under
+/// them, rotated by `e^{i pi v dt / L}` per step and re-synchronised every [`CHECK_EVERY`] steps.
+#[derive(Debug)]
+pub(crate) struct Motion {
+    /// Each axle's position at t = 0 (m).
+    start: Vec<f64>,
+    /// The phasor under each axle.
+    pub(crate) z: Vec<Complex64>,
+    /// The rotation of one step.
+    rot: Complex64,
+    /// `(j + 1) pi / L` per mode j (1/m): the slope factor of each mode shape.
+    pub(crate) wave: Vec<f64>,
+    span: f64,
+    speed: f64,
+    dt: f64,
+}
+
+impl Motion {
+    /// `e^{i pi x / L}`.
+    #[inline(always)]
+    fn phasor(&self, x: f64) -> Complex64 {
+        let (s, c) = (PI * x / self.span).sin_cos();
+        Complex64::new(c, s)
+    }
+
+    /// Moves the axles of `geo` and their phasors to step `n`; true when the phasors were
+    /// re-synchronised (every [`CHECK_EVERY`] steps, when the loops also check their state).
+    #[inline(always)]
+    pub(crate) fn advance(&mut self, n: usize, geo: &mut Geometry) -> bool {
+        let t = n as f64 * self.dt;
+        let resync = n % CHECK_EVERY == 0;
+        for i in 0..self.start.len() {
+            geo.x[i] = self.start[i] + self.speed * t;
+            self.z[i] = if resync {
+                self.phasor(geo.x[i])
+            } else {
+                self.z[i] * self.rot
+            };
+        }
+        resync
+    }
+}
+
 /// Number of steps (and the end time) of a crossing of a vehicle of `length` (m).
 pub fn step_count(span: f64, length: f64, approach: f64, speed: f64, tail: f64, dt: f64) -> usize {
     let t_end = (approach + span + length) / speed + tail;
@@ -145,6 +188,38 @@ impl<'a> Crossing<'a> {
             road: None,
             cancel: None,
         }
+    }
+
+    /// The axles' motion and their geometry at t = 0, before the mode shapes and the road
+    /// under them are filled in (the one-run and the lane loops start alike).
+    #[inline(always)]
+    pub(crate) fn start(&self) -> (Motion, Geometry) {
+        let sys = self.system;
+        let (na, nb, l) = (sys.axles(), sys.modes(), sys.bridge.span);
+        let (v, dt) = (self.speed, sys.newmark.dt);
+        let start: Vec<f64> = sys.offsets.iter().map(|o| -self.approach - o).collect();
+        let geo = Geometry {
+            speed: v,
+            x: start.clone(),
+            on: vec![false; na],
+            tyre_phi: vec![[0.0; MAX_TYRES]; nb],
+            tyre_dphi: vec![[0.0; MAX_TYRES]; nb],
+            loose_phi: vec![0.0; na * nb],
+            road: [0.0; MAX_TYRES],
+            road_rate: [0.0; MAX_TYRES],
+        };
+        let (rs, rc) = (PI * v * dt / l).sin_cos();
+        let mut motion = Motion {
+            start,
+            z: Vec::new(),
+            rot: Complex64::new(rc, rs),
+            wave: (0..nb).map(|j| (j as f64 + 1.0) * PI / l).collect(),
+            span: l,
+            speed: v,
+            dt,
+        };
+        motion.z = motion.start.iter().map(|&x| motion.phasor(x)).collect();
+        (motion, geo)
     }
 
     /// Road range the axles visit (m): from behind the last axle at t = 0 to past the front one
@@ -302,30 +377,9 @@ impl<'a> Crossing<'a> {
         }
         let sys = self.system;
         let nb = sys.modes();
-        let na = sys.axles();
-        let l = sys.bridge.span;
         let dt = sys.newmark.dt;
-        let v = self.speed;
-        let start: Vec<f64> = sys.offsets.iter().map(|o| -self.approach - o).collect();
-        let mut geo = Geometry {
-            speed: v,
-            x: start.clone(),
-            on: vec![false; na],
-            tyre_phi: vec![[0.0; MAX_TYRES]; nb],
-            tyre_dphi: vec![[0.0; MAX_TYRES]; nb],
-            loose_phi: vec![0.0; na * nb],
-            road: [0.0; MAX_TYRES],
-            road_rate: [0.0; MAX_TYRES],
-        };
-        let (rs, rc) = (PI * v * dt / l).sin_cos();
-        let rot = Complex64::new(rc, rs);
-        let phasor = |x: f64| {
-            let (s, c) = (PI * x / l).sin_cos();
-            Complex64::new(c, s)
-        };
-        let mut z: Vec<Complex64> = start.iter().map(|&x| phasor(x)).collect();
-        let wave: Vec<f64> = (0..nb).map(|j| (j as f64 + 1.0) * PI / l).collect();
-        self.update(&mut geo, &z, &wave);
+        let (mut motion, mut geo) = self.start();
+        self.update(&mut geo, &motion.z, &motion.wave);
         let mut state = sys.initial_state(self.loads, &geo);
         let mut scratch = Scratch::new(nb);
         let bridge = &sys.bridge;
@@ -342,12 +396,8 @@ impl<'a> Crossing<'a> {
         });
         for n in 1..=self.steps {
             let t = n as f64 * dt;
-            let resync = n % CHECK_EVERY == 0;
-            for i in 0..na {
-                geo.x[i] = start[i] + v * t;
-                z[i] = if resync { phasor(geo.x[i]) } else { z[i] * rot };
-            }
-            self.update(&mut geo, &z, &wave);
+            let resync = motion.advance(n, &mut geo);
+            self.update(&mut geo, &motion.z, &motion.wave);
             scheme.step(sys, self.loads, &geo, &mut state, &mut scratch);
             let (u, e, a) = midspan(bridge, &state.q, &state.qdd);
             recorder.record(&Sample {

@@ -10,12 +10,10 @@ use super::bridge::{Bridge, StaticResidual};
 use super::coupling::{
     Coupled, Geometry, LaneRoad, LaneScratch, LaneState, State, MAX_LANES, MAX_TYRES,
 };
-use super::crossing::{road_under_tyres, Crossing, Isa, CHECK_EVERY};
+use super::crossing::{road_under_tyres, Crossing, Isa};
 use super::recorder::{Recorder, Sample, SummaryRecorder};
 use super::road::SampledProfile;
 use super::{Run, RunSummary, SchemeChoice, SimulationError, Simulator};
-use rustfft::num_complex::Complex64;
-use std::f64::consts::PI;
 use std::sync::atomic::Ordering;
 
 impl Simulator {
@@ -227,29 +225,9 @@ impl Crossing<'_> {
         let sys = self.system;
         let nb = sys.modes();
         let na = sys.axles();
-        let l = sys.bridge.span;
         let dt = sys.newmark.dt;
-        let v = self.speed;
-        let start: Vec<f64> = sys.offsets.iter().map(|o| -self.approach - o).collect();
-        let mut geo = Geometry {
-            speed: v,
-            x: start.clone(),
-            on: vec![false; na],
-            tyre_phi: vec![[0.0; MAX_TYRES]; nb],
-            tyre_dphi: vec![[0.0; MAX_TYRES]; nb],
-            loose_phi: vec![0.0; na * nb],
-            road: [0.0; MAX_TYRES],
-            road_rate: [0.0; MAX_TYRES],
-        };
-        let (rs, rc) = (PI * v * dt / l).sin_cos();
-        let rot = Complex64::new(rc, rs);
-        let phasor = |x: f64| {
-            let (s, c) = (PI * x / l).sin_cos();
-            Complex64::new(c, s)
-        };
-        let mut z: Vec<Complex64> = start.iter().map(|&x| phasor(x)).collect();
-        let wave: Vec<f64> = (0..nb).map(|j| (j as f64 + 1.0) * PI / l).collect();
-        self.update_modes(&mut geo, &z, &wave);
+        let (mut motion, mut geo) = self.start();
+        self.update_modes(&mut geo, &motion.z, &motion.wave);
         // The grid the lanes' roads share, when they do.
         let mut profiles = roads.iter().flatten();
         let grid = profiles
@@ -273,12 +251,8 @@ impl Crossing<'_> {
         let mut failed: [Option<SimulationError>; L] = std::array::from_fn(|_| None);
         for n in 1..=self.steps {
             let t = n as f64 * dt;
-            let resync = n % CHECK_EVERY == 0;
-            for i in 0..na {
-                geo.x[i] = start[i] + v * t;
-                z[i] = if resync { phasor(geo.x[i]) } else { z[i] * rot };
-            }
-            self.update_modes(&mut geo, &z, &wave);
+            let resync = motion.advance(n, &mut geo);
+            self.update_modes(&mut geo, &motion.z, &motion.wave);
             self.lane_roads(roads, grid, &geo.x, &mut road);
             scheme.step_lanes(sys, self.loads, &geo, &road, &mut state, &mut scratch);
             record_lanes(bridge, residual, &mut under, t, &geo, &road, &state, recs);
