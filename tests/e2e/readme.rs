@@ -154,6 +154,16 @@ const PAPER_TABLE_IV: [(&str, [(f64, f64); 4]); 3] = [
     ),
 ];
 
+/// The entry of `table`'s `groups` named `name`.
+fn group<'a>(table: &'a Value, name: &Value) -> &'a Value {
+    table["groups"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|s| &s["name"] == name)
+        .unwrap()
+}
+
 /// The README's Table IV: mean of ratios ± between-set error, pooled, and the paper's values.
 fn table_iv_block() -> String {
     let r = committed_results("paper-table-iv");
@@ -166,18 +176,8 @@ fn table_iv_block() -> String {
         let groups = o["groups"].as_array().unwrap();
         assert_eq!(groups.len(), paper.len(), "speed and three bands");
         for (g, (p1, pt)) in groups.iter().zip(paper) {
-            let se = o["between_set"]["groups"]
-                .as_array()
-                .unwrap()
-                .iter()
-                .find(|s| s["name"] == g["name"])
-                .unwrap();
-            let pooled = o["pooled"]["groups"]
-                .as_array()
-                .unwrap()
-                .iter()
-                .find(|s| s["name"] == g["name"])
-                .unwrap();
+            let se = group(&o["between_set"], &g["name"]);
+            let pooled = group(&o["pooled"], &g["name"]);
             let f = |v: &Value, k: &str| v[k].as_f64().unwrap();
             let name = g["name"].as_str().unwrap().replace('-', "–");
             lines.push(format!(

@@ -131,7 +131,7 @@ impl Motion {
     #[inline(always)]
     pub(crate) fn advance(&mut self, n: usize, geo: &mut Geometry) -> bool {
         let t = n as f64 * self.dt;
-        let resync = n % CHECK_EVERY == 0;
+        let resync = n.is_multiple_of(CHECK_EVERY);
         for i in 0..self.start.len() {
             geo.x[i] = self.start[i] + self.speed * t;
             self.z[i] = if resync {

@@ -207,20 +207,20 @@ impl SensitivityStudy {
                 per_output.insert(output.clone(), self.output_results(&analyses, &names, z));
             }
         }
+        let complete: Vec<u32> = done
+            .iter()
+            .filter(|(_, set)| set.rows == rows)
+            .map(|(&r, _)| r)
+            .collect();
         let runs_completed = outputs
             .iter()
             .map(|b| (b.values.len() / n_out) as u64)
             .sum();
         Ok(StudyResults {
             name: self.definition.name.clone(),
-            partial: done.values().filter(|set| set.rows == rows).count()
-                < self.definition.phase_sets as usize,
+            partial: complete.len() < self.definition.phase_sets as usize,
             phase_sets: self.definition.phase_sets,
-            phase_sets_complete: done
-                .iter()
-                .filter(|(_, set)| set.rows == rows)
-                .map(|(&r, _)| r)
-                .collect(),
+            phase_sets_complete: complete,
             samples: self.definition.samples,
             runs_per_row: self.runs_per_row(),
             runs_completed,
