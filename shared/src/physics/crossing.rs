@@ -12,8 +12,8 @@
 
 use super::bridge::Bridge;
 use super::bridge::StaticResidual;
-use super::coupling::{Coupled, Geometry, Loads, Scheme, Scratch, System, MAX_TYRES};
-use super::recorder::{Recorder, Sample, SummaryRecorder};
+use super::coupling::{Coupled, Geometry, Loads, Scheme, Scratch, Sizes, System, MAX_TYRES};
+use super::recorder::{LaneSummaryRecorder, Recorder, Sample};
 use super::road::SampledProfile;
 use super::SimulationError;
 use rustfft::num_complex::Complex64;
@@ -119,29 +119,34 @@ pub(crate) struct Motion {
 }
 
 impl Motion {
-    /// `e^{i pi x / L}`.
+    /// Moves the `axles` axles of `geo` and their phasors to step `n`; true when the phasors
+    /// were re-synchronised (every [`CHECK_EVERY`] steps, when the loops also check their state).
     #[inline(always)]
-    fn phasor(&self, x: f64) -> Complex64 {
-        let (s, c) = (PI * x / self.span).sin_cos();
-        Complex64::new(c, s)
-    }
-
-    /// Moves the axles of `geo` and their phasors to step `n`; true when the phasors were
-    /// re-synchronised (every [`CHECK_EVERY`] steps, when the loops also check their state).
-    #[inline(always)]
-    pub(crate) fn advance(&mut self, n: usize, geo: &mut Geometry) -> bool {
+    pub(crate) fn advance(&mut self, axles: usize, n: usize, geo: &mut Geometry) -> bool {
         let t = n as f64 * self.dt;
         let resync = n.is_multiple_of(CHECK_EVERY);
-        for i in 0..self.start.len() {
-            geo.x[i] = self.start[i] + self.speed * t;
-            self.z[i] = if resync {
-                self.phasor(geo.x[i])
+        let (start, z, x) = (
+            &self.start[..axles],
+            &mut self.z[..axles],
+            &mut geo.x[..axles],
+        );
+        for i in 0..axles {
+            x[i] = start[i] + self.speed * t;
+            z[i] = if resync {
+                phasor(self.span, x[i])
             } else {
-                self.z[i] * self.rot
+                z[i] * self.rot
             };
         }
         resync
     }
+}
+
+/// `e^{i pi x / L}` at `x` (m) on a span `L` (m).
+#[inline(always)]
+fn phasor(span: f64, x: f64) -> Complex64 {
+    let (s, c) = (PI * x / span).sin_cos();
+    Complex64::new(c, s)
 }
 
 /// Number of steps (and the end time) of a crossing of a vehicle of `length` (m).
@@ -218,7 +223,7 @@ impl<'a> Crossing<'a> {
             speed: v,
             dt,
         };
-        motion.z = motion.start.iter().map(|&x| motion.phasor(x)).collect();
+        motion.z = motion.start.iter().map(|&x| phasor(l, x)).collect();
         (motion, geo)
     }
 
@@ -273,7 +278,7 @@ impl<'a> Crossing<'a> {
     }
 
     /// Runs `L` crossings at this speed together with the coupled `scheme` on instruction set
-    /// `isa`, lane `l` over `roads[l]` feeding `recs[l]` (docs/physics.md §4.1); every set gives
+    /// `isa`, lane `l` over `roads[l]` feeding lane `l` of `recs` (docs/physics.md §4.1); every set gives
     /// the same bits, and each lane those of its run alone.
     pub(crate) fn run_lanes_on<const L: usize>(
         &self,
@@ -281,7 +286,7 @@ impl<'a> Crossing<'a> {
         scheme: &Coupled,
         roads: &[Option<&SampledProfile>; L],
         residual: Option<&StaticResidual>,
-        recs: &mut [SummaryRecorder; L],
+        recs: &mut LaneSummaryRecorder<L>,
     ) -> Result<[Option<SimulationError>; L], SimulationError> {
         match isa.0 {
             IsaKind::Baseline => self.lane_loop(scheme, roads, residual, recs),
@@ -302,7 +307,7 @@ impl<'a> Crossing<'a> {
         scheme: &Coupled,
         roads: &[Option<&SampledProfile>; L],
         residual: Option<&StaticResidual>,
-        recs: &mut [SummaryRecorder; L],
+        recs: &mut LaneSummaryRecorder<L>,
     ) -> Result<[Option<SimulationError>; L], SimulationError> {
         self.lane_loop(scheme, roads, residual, recs)
     }
@@ -311,7 +316,7 @@ impl<'a> Crossing<'a> {
     /// and the road under each tyre (docs/physics.md §4).
     #[inline(always)]
     fn update(&self, geo: &mut Geometry, z: &[Complex64], wave: &[f64]) {
-        self.update_modes(geo, z, wave);
+        self.update_modes(self.system.sizes(), geo, z, wave);
         let (mut road, mut rate) = ([0.0; MAX_TYRES], [0.0; MAX_TYRES]);
         road_under_tyres(
             self.system,
@@ -326,27 +331,33 @@ impl<'a> Crossing<'a> {
 
     /// The part of [`Crossing::update`] that does not depend on the road: axles on the deck, and
     /// mode shapes and slopes under each tyre and axle from the phasors `z`. Runs at one speed
-    /// share it (docs/physics.md §4.1).
+    /// share it (docs/physics.md §4.1). `n` is the system's sizes, which a caller may give as
+    /// constants ([`Sizes`]).
     #[inline(always)]
-    pub(crate) fn update_modes(&self, geo: &mut Geometry, z: &[Complex64], wave: &[f64]) {
+    pub(crate) fn update_modes(&self, n: Sizes, geo: &mut Geometry, z: &[Complex64], wave: &[f64]) {
         let sys = self.system;
-        let (na, nb, l) = (sys.axles(), sys.modes(), sys.bridge.span);
-        for i in 0..na {
-            geo.on[i] = (0.0..=l).contains(&geo.x[i]);
+        let (nb, l) = (n.modes, sys.bridge.span);
+        for (on, x) in geo.on[..n.axles].iter_mut().zip(&geo.x[..n.axles]) {
+            *on = (0.0..=l).contains(x);
         }
-        for t in 0..sys.tyres {
+        let (phi, dphi, wave) = (
+            &mut geo.tyre_phi[..nb],
+            &mut geo.tyre_dphi[..nb],
+            &wave[..nb],
+        );
+        for t in 0..n.tyres {
             let i = sys.tyre_axle[t];
             if geo.on[i] {
                 let mut p = z[i];
-                for ((phi, dphi), k) in geo.tyre_phi.iter_mut().zip(&mut geo.tyre_dphi).zip(wave) {
-                    phi[t] = p.im;
-                    dphi[t] = k * p.re;
+                for j in 0..nb {
+                    phi[j][t] = p.im;
+                    dphi[j][t] = wave[j] * p.re;
                     p *= z[i];
                 }
             } else {
-                for (phi, dphi) in geo.tyre_phi.iter_mut().zip(&mut geo.tyre_dphi) {
-                    phi[t] = 0.0;
-                    dphi[t] = 0.0;
+                for j in 0..nb {
+                    phi[j][t] = 0.0;
+                    dphi[j][t] = 0.0;
                 }
             }
         }
@@ -396,7 +407,7 @@ impl<'a> Crossing<'a> {
         });
         for n in 1..=self.steps {
             let t = n as f64 * dt;
-            let resync = motion.advance(n, &mut geo);
+            let resync = motion.advance(sys.axles(), n, &mut geo);
             self.update(&mut geo, &motion.z, &motion.wave);
             scheme.step(sys, self.loads, &geo, &mut state, &mut scratch);
             let (u, e, a) = midspan(bridge, &state.q, &state.qdd);

@@ -6,12 +6,17 @@
 //! state and the recorders are per run. Each run's results are bit for bit those of
 //! [`Simulator::simulate`] of that run alone, on every instruction set (tested).
 
+// Lane loops index several arrays by the same lane: written as plain index loops they read like
+// the one-run loop they mirror, and vectorise over the lanes.
+#![allow(clippy::needless_range_loop)]
+
 use super::bridge::{Bridge, StaticResidual};
 use super::coupling::{
-    Coupled, Geometry, LaneRoad, LaneScratch, LaneState, State, MAX_LANES, MAX_TYRES,
+    Coupled, Geometry, LaneRoad, LaneScratch, LaneState, Sizes, State, MAX_LANES, MAX_TYRES,
 };
 use super::crossing::{road_under_tyres, Crossing, Isa};
-use super::recorder::{Recorder, Sample, SummaryRecorder};
+use super::recorder::LaneSummaryRecorder;
+use super::road::profile::LaneProfiles;
 use super::road::SampledProfile;
 use super::{Run, RunSummary, SchemeChoice, SimulationError, Simulator};
 use std::sync::atomic::Ordering;
@@ -38,57 +43,64 @@ impl Simulator {
         roads: &[super::RoadInput<'_>],
         isa: Isa,
     ) -> Vec<Result<RunSummary, SimulationError>> {
-        let one = |road| self.summary_run(speed, road, Run { isa, cancel: None });
+        let how = Run { isa, cancel: None };
         let SchemeChoice::Coupled(scheme) = &self.scheme else {
-            return roads.iter().map(|&r| one(r)).collect();
+            return roads
+                .iter()
+                .map(|&r| self.summary_run(speed, r, how))
+                .collect();
         };
         let mut out = Vec::with_capacity(roads.len());
         for group in roads.chunks(MAX_LANES) {
             match group.len() {
-                2 => self.group::<2>(scheme, speed, group, isa, &mut out),
-                3 => self.group::<3>(scheme, speed, group, isa, &mut out),
-                4 => self.group::<4>(scheme, speed, group, isa, &mut out),
-                _ => out.extend(group.iter().map(|&r| one(r))),
+                1 => self.group::<1>(scheme, speed, group, how, &mut out),
+                2 => self.group::<2>(scheme, speed, group, how, &mut out),
+                3 => self.group::<3>(scheme, speed, group, how, &mut out),
+                _ => self.group::<4>(scheme, speed, group, how, &mut out),
             }
         }
         out
     }
 
-    /// `L` runs at `speed` through one lane loop, their results appended to `out`.
-    fn group<const L: usize>(
+    /// `L` runs at `speed` through one lane loop run as `how` says, their results appended to
+    /// `out`. A lone coupled run is a group of one: the lane loop is the faster copy of the
+    /// coupled time loop, with the same bits (docs/physics.md §4.1).
+    pub(super) fn group<const L: usize>(
         &self,
         scheme: &Coupled,
         speed: f64,
         roads: &[super::RoadInput<'_>],
-        isa: Isa,
+        how: Run<'_>,
         out: &mut Vec<Result<RunSummary, SimulationError>>,
     ) {
-        let crossing = match self.crossing(&self.system, self.weights(), speed) {
+        let mut crossing = match self.crossing(&self.system, self.weights(), speed) {
             Ok(c) => c,
             Err(e) => return out.extend(roads.iter().map(|_| Err(e.clone()))),
         };
+        crossing.cancel = how.cancel;
         let (lo, hi) = crossing.road_range();
-        let profiles = roads
-            .iter()
-            .map(|&r| self.profile(speed, r, &self.road, lo, hi))
-            .collect::<Result<Vec<_>, _>>();
-        let Ok(profiles) = profiles else {
+        let profiles = match self.profiles(speed, roads, lo, hi) {
+            Ok(profiles) => profiles,
             // A road that does not fit the scenario is that run's error: one by one, each run
             // gets its own result.
-            let how = Run { isa, cancel: None };
-            return out.extend(roads.iter().map(|&r| self.summary_run(speed, r, how)));
+            Err(_) if L > 1 => {
+                for &road in roads {
+                    self.group::<1>(scheme, speed, &[road], how, out);
+                }
+                return;
+            }
+            Err(e) => return out.push(Err(e)),
         };
         let roads: [Option<&SampledProfile>; L] = std::array::from_fn(|l| profiles[l].as_ref());
-        let mut recs: [SummaryRecorder; L] =
-            std::array::from_fn(|_| SummaryRecorder::new(self.system.axles()));
+        let mut recs = LaneSummaryRecorder::<L>::new(self.system.axles());
         let residual = self.bridge.residual.as_ref();
-        match crossing.run_lanes_on(isa, scheme, &roads, residual, &mut recs) {
-            Err(e) => out.extend(recs.iter().map(|_| Err(e.clone()))),
+        match crossing.run_lanes_on(how.isa, scheme, &roads, residual, &mut recs) {
+            Err(e) => out.extend(roads.iter().map(|_| Err(e.clone()))),
             Ok(failed) => {
-                for (rec, failed) in recs.iter().zip(failed) {
+                for (l, failed) in failed.into_iter().enumerate() {
                     out.push(match failed {
                         Some(e) => Err(e),
-                        None => self.summary(rec, crossing.steps),
+                        None => self.summary(&recs.lane(l), crossing.steps),
                     });
                 }
             }
@@ -100,90 +112,82 @@ impl Simulator {
 /// with the one-run sums' order of operations.
 #[inline(always)]
 fn midspan_lanes<const L: usize>(
+    nb: usize,
     bridge: &Bridge,
     st: &LaneState<L>,
 ) -> ([f64; L], [f64; L], [f64; L]) {
     let (mut u, mut e, mut a) = ([0.0; L], [0.0; L], [0.0; L]);
-    for (((phi, strain), q), qdd) in bridge
-        .phi_mid
-        .iter()
-        .zip(&bridge.strain_mid)
-        .zip(&st.q)
-        .zip(&st.qdd)
-    {
+    let (phi, strain) = (&bridge.phi_mid[..nb], &bridge.strain_mid[..nb]);
+    let (q, qdd) = (&st.q[..nb], &st.qdd[..nb]);
+    for j in 0..nb {
         for l in 0..L {
-            u[l] += phi * q[l];
-            e[l] += strain * q[l];
-            a[l] += phi * qdd[l];
+            u[l] += phi[j] * q[j][l];
+            e[l] += strain[j] * q[j][l];
+            a[l] += phi[j] * qdd[j][l];
         }
     }
-    (u.map(|u| -u), e, a)
+    for u in &mut u {
+        *u = -*u;
+    }
+    (u, e, a)
 }
 
-/// Feeds each lane's sample at `time` (s) to its recorder, with the static residual of its axle
-/// forces added as [`super::recorder::Corrected`] adds it (the residual under each axle looked up
-/// once for all lanes, into `under`).
+/// Feeds every lane's sample at `time` (s) to the recorder, with the static residual of its
+/// axle forces added as [`super::recorder::Corrected`] adds it (the residual under each axle
+/// looked up once for all lanes, into `under`).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn record_lanes<const L: usize>(
+    n: Sizes,
     bridge: &Bridge,
     residual: Option<&StaticResidual>,
     under: &mut [(f64, f64)],
     time: f64,
     geo: &Geometry,
-    road: &LaneRoad<L>,
     st: &LaneState<L>,
-    recs: &mut [SummaryRecorder; L],
+    recs: &mut LaneSummaryRecorder<L>,
 ) {
-    let (u, e, a) = midspan_lanes(bridge, st);
+    let (mut u, mut e, a) = midspan_lanes(n.modes, bridge, st);
     if let Some(residual) = residual {
-        for ((r, &x), &on) in under.iter_mut().zip(&geo.x).zip(&geo.on) {
+        let (mut du, mut de) = ([0.0; L], [0.0; L]);
+        let (under, x, on, force) = (
+            &mut under[..n.axles],
+            &geo.x[..n.axles],
+            &geo.on[..n.axles],
+            &st.force[..n.axles],
+        );
+        for ((r, &x), (&on, p)) in under.iter_mut().zip(x).zip(on.iter().zip(force)) {
             if on {
                 *r = residual.at(x);
-            }
-        }
-    }
-    for (l, rec) in recs.iter_mut().enumerate() {
-        let force = &st.force[l];
-        let (mut deflection, mut strain) = (u[l], e[l]);
-        if residual.is_some() {
-            let (mut du, mut de) = (0.0, 0.0);
-            for ((&(ru, re), &on), p) in under.iter().zip(&geo.on).zip(force) {
-                if on {
-                    du += p * ru;
-                    de += p * re;
+                for l in 0..L {
+                    du[l] += p[l] * r.0;
+                    de[l] += p[l] * r.1;
                 }
             }
-            (deflection, strain) = (deflection + du, strain + de);
         }
-        let lane_road: [f64; MAX_TYRES] = std::array::from_fn(|t| road.height[t][l]);
-        rec.record(&Sample {
-            time,
-            deflection,
-            strain,
-            acceleration: a[l],
-            x: &geo.x,
-            on: &geo.on,
-            force,
-            road: &lane_road,
-        });
+        for l in 0..L {
+            (u[l], e[l]) = (u[l] + du[l], e[l] + de[l]);
+        }
     }
+    recs.record(time, &u, &e, &a, &geo.on[..n.axles], &st.force[..n.axles]);
 }
 
 impl Crossing<'_> {
-    /// The road under every lane's tyres, each lane over its own `roads[l]`. When the lanes'
-    /// roads share one grid (as the roads of runs at one speed do), each tyre's place on it is
-    /// located once for all lanes; the lookups are those of [`SampledProfile::eval`].
+    /// The road under every lane's tyres, each lane over its own `roads[l]`; when the lanes'
+    /// roads share one grid (as the roads of runs at one speed do), `shared` holds them
+    /// interleaved and each tyre's place on it is located once for all lanes. The lookups are
+    /// those of [`SampledProfile::eval`].
     #[inline(always)]
     fn lane_roads<const L: usize>(
         &self,
+        n: Sizes,
         roads: &[Option<&SampledProfile>; L],
-        grid: Option<&SampledProfile>,
+        shared: Option<&LaneProfiles<L>>,
         x: &[f64],
         out: &mut LaneRoad<L>,
     ) {
         let sys = self.system;
-        let Some(grid) = grid else {
+        let Some(shared) = shared else {
             for (l, road) in roads.iter().enumerate() {
                 let (mut height, mut rate) = ([0.0; MAX_TYRES], [0.0; MAX_TYRES]);
                 road_under_tyres(sys, *road, self.speed, x, &mut height, &mut rate);
@@ -193,21 +197,17 @@ impl Crossing<'_> {
             }
             return;
         };
-        for t in 0..sys.tyres {
-            let spot = grid.locate(x[sys.tyre_axle[t]]);
-            for (l, road) in roads.iter().enumerate() {
-                let (r, dr) = match road {
-                    Some(p) => p.eval_at(&spot),
-                    None => (0.0, 0.0),
-                };
-                out.height[t][l] = r;
-                out.rate[t][l] = self.speed * dr;
+        for t in 0..n.tyres {
+            let (r, dr) = shared.eval_at(&shared.locate(x[sys.tyre_axle[t]]));
+            out.height[t] = r;
+            for l in 0..L {
+                out.rate[t][l] = self.speed * dr[l];
             }
         }
     }
 
     /// The time loop of [`Crossing::time_loop`](super::crossing) for `L` runs at this crossing's
-    /// speed with the coupled `scheme`, run `l` over `roads[l]` feeding `recs[l]` (corrected by
+    /// speed with the coupled `scheme`, run `l` over `roads[l]` feeding lane `l` of `recs` (corrected by
     /// `residual` when there is one). Returns per lane its divergence, if it diverged; a
     /// cancelled crossing cancels every lane.
     #[inline(always)]
@@ -216,26 +216,38 @@ impl Crossing<'_> {
         scheme: &Coupled,
         roads: &[Option<&SampledProfile>; L],
         residual: Option<&StaticResidual>,
-        recs: &mut [SummaryRecorder; L],
+        recs: &mut LaneSummaryRecorder<L>,
+    ) -> Result<[Option<SimulationError>; L], SimulationError> {
+        // The paper's system gets a copy of the loop in which its sizes are constants.
+        match self.system.sizes() {
+            Sizes::PAPER => self.lane_loop_sized(Sizes::PAPER, scheme, roads, residual, recs),
+            n => self.lane_loop_sized(n, scheme, roads, residual, recs),
+        }
+    }
+
+    /// [`Crossing::lane_loop`] of a system of sizes `n`.
+    #[inline(always)]
+    fn lane_loop_sized<const L: usize>(
+        &self,
+        n: Sizes,
+        scheme: &Coupled,
+        roads: &[Option<&SampledProfile>; L],
+        residual: Option<&StaticResidual>,
+        recs: &mut LaneSummaryRecorder<L>,
     ) -> Result<[Option<SimulationError>; L], SimulationError> {
         let cancelled = || self.cancel.is_some_and(|c| c.load(Ordering::Relaxed));
         if cancelled() {
             return Err(SimulationError::Cancelled);
         }
         let sys = self.system;
-        let nb = sys.modes();
-        let na = sys.axles();
         let dt = sys.newmark.dt;
         let (mut motion, mut geo) = self.start();
-        self.update_modes(&mut geo, &motion.z, &motion.wave);
-        // The grid the lanes' roads share, when they do.
-        let mut profiles = roads.iter().flatten();
-        let grid = profiles
-            .next()
-            .filter(|first| profiles.all(|p| first.same_grid(p)))
-            .copied();
+        self.update_modes(n, &mut geo, &motion.z, &motion.wave);
+        // The lanes' roads interleaved, when every lane has one on a shared grid.
+        let every: Option<Vec<&SampledProfile>> = roads.iter().copied().collect();
+        let shared = every.and_then(|p| LaneProfiles::new(std::array::from_fn(|l| p[l])));
         let mut road = LaneRoad::<L>::default();
-        self.lane_roads(roads, grid, &geo.x, &mut road);
+        self.lane_roads(n, roads, shared.as_ref(), &geo.x, &mut road);
         let initial: [State; L] = std::array::from_fn(|lane| {
             let mut own = geo.clone();
             for t in 0..MAX_TYRES {
@@ -244,23 +256,23 @@ impl Crossing<'_> {
             sys.initial_state(self.loads, &own)
         });
         let mut state = LaneState::new(&initial);
-        let mut scratch = LaneScratch::<L>::new(nb);
-        let mut under = vec![(0.0, 0.0); na];
+        let mut scratch = LaneScratch::<L>::new(n.modes);
+        let mut under = vec![(0.0, 0.0); n.axles];
         let bridge = &sys.bridge;
-        record_lanes(bridge, residual, &mut under, 0.0, &geo, &road, &state, recs);
+        record_lanes(n, bridge, residual, &mut under, 0.0, &geo, &state, recs);
         let mut failed: [Option<SimulationError>; L] = std::array::from_fn(|_| None);
-        for n in 1..=self.steps {
-            let t = n as f64 * dt;
-            let resync = motion.advance(n, &mut geo);
-            self.update_modes(&mut geo, &motion.z, &motion.wave);
-            self.lane_roads(roads, grid, &geo.x, &mut road);
-            scheme.step_lanes(sys, self.loads, &geo, &road, &mut state, &mut scratch);
-            record_lanes(bridge, residual, &mut under, t, &geo, &road, &state, recs);
+        for step in 1..=self.steps {
+            let t = step as f64 * dt;
+            let resync = motion.advance(n.axles, step, &mut geo);
+            self.update_modes(n, &mut geo, &motion.z, &motion.wave);
+            self.lane_roads(n, roads, shared.as_ref(), &geo.x, &mut road);
+            scheme.step_lanes(n, sys, self.loads, &geo, &road, &mut state, &mut scratch);
+            record_lanes(n, bridge, residual, &mut under, t, &geo, &state, recs);
             // A diverging run is stopped where the one-run loop would stop it.
-            if resync || n == self.steps {
+            if resync || step == self.steps {
                 for (lane, failed) in failed.iter_mut().enumerate() {
                     if failed.is_none() && !state.is_finite(lane) {
-                        *failed = Some(SimulationError::Diverged { step: n, time: t });
+                        *failed = Some(SimulationError::Diverged { step, time: t });
                     }
                 }
                 if failed.iter().all(Option::is_some) {

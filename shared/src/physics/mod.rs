@@ -27,7 +27,8 @@ use coupling::{Coupled, Loads, Staggered, System};
 use crossing::{step_count, Crossing, Isa};
 pub use error::SimulationError;
 use recorder::{Corrected, HistoryRecorder, Recorder, SummaryRecorder, TimeHistory};
-use road::{Road, SampledProfile};
+use road::harmonic::SpeedTerms;
+use road::{HarmonicRoad, Road, SampledProfile};
 use serde::Serialize;
 use std::sync::atomic::AtomicBool;
 use vehicle::{MovingForces, VehicleModel, GRAVITY};
@@ -332,6 +333,11 @@ impl Simulator {
         road: RoadInput<'_>,
         how: Run<'_>,
     ) -> Result<RunSummary, SimulationError> {
+        if let SchemeChoice::Coupled(scheme) = &self.scheme {
+            let mut out = Vec::with_capacity(1);
+            self.group::<1>(scheme, speed, &[road], how, &mut out);
+            return out.pop().expect("a group of one has one result");
+        }
         let mut rec = SummaryRecorder::new(self.system.axles());
         let steps = self.run_own(speed, road, &mut rec, how)?;
         self.summary(&rec, steps)
@@ -508,18 +514,70 @@ impl Simulator {
                 Ok(Some(Road::measured_profile(x, r, *envelope, lo, hi)))
             }
             (RoadInput::Variates { rayleigh, phases }, Road::Harmonic { road, .. }) => {
-                let n = road.count();
-                if rayleigh.len() != n || phases.len() != n {
-                    return Err(SimulationError::VariatesMismatch {
-                        harmonics: n,
-                        rayleigh: rayleigh.len(),
-                        phases: phases.len(),
-                    });
-                }
+                self.profile_check(road, rayleigh, phases)?;
                 Ok(Some(road.profile(speed, rayleigh, phases, x_ref, lo, hi)))
             }
             (RoadInput::Variates { .. }, _) => Err(SimulationError::NotHarmonicRoad),
         }
+    }
+
+    /// The roads of runs at one `speed` (m/s), each sampled over `[lo, hi]` (m) as
+    /// [`Simulator::profile`] samples it; harmonic roads from variates over one phase set share
+    /// the terms of their speed and phases (docs/physics.md §4.1).
+    fn profiles(
+        &self,
+        speed: f64,
+        inputs: &[RoadInput<'_>],
+        lo: f64,
+        hi: f64,
+    ) -> Result<Vec<Option<SampledProfile>>, SimulationError> {
+        let Road::Harmonic { road, .. } = &self.road else {
+            return inputs
+                .iter()
+                .map(|&input| self.profile(speed, input, &self.road, lo, hi))
+                .collect();
+        };
+        let x_ref = -self.approach;
+        let mut shared: Option<(&[f64], SpeedTerms)> = None;
+        let mut out = Vec::with_capacity(inputs.len());
+        for &input in inputs {
+            let RoadInput::Variates { rayleigh, phases } = input else {
+                out.push(self.profile(speed, input, &self.road, lo, hi)?);
+                continue;
+            };
+            // Checked as the one-run path checks them.
+            self.profile_check(road, rayleigh, phases)?;
+            let same = |p: &[f64]| {
+                p.len() == phases.len()
+                    && p.iter()
+                        .zip(phases)
+                        .all(|(a, b)| a.to_bits() == b.to_bits())
+            };
+            if !shared.as_ref().is_some_and(|(p, _)| same(p)) {
+                shared = Some((phases, road.speed_terms(speed, phases, x_ref, lo, hi)));
+            }
+            let (_, terms) = shared.as_ref().expect("set above");
+            out.push(Some(road.profile_with(terms, rayleigh)));
+        }
+        Ok(out)
+    }
+
+    /// A run's variates fit the scenario's harmonic road.
+    fn profile_check(
+        &self,
+        road: &HarmonicRoad,
+        rayleigh: &[f64],
+        phases: &[f64],
+    ) -> Result<(), SimulationError> {
+        let n = road.count();
+        if rayleigh.len() != n || phases.len() != n {
+            return Err(SimulationError::VariatesMismatch {
+                harmonics: n,
+                rayleigh: rayleigh.len(),
+                phases: phases.len(),
+            });
+        }
+        Ok(())
     }
 
     fn summary(&self, rec: &SummaryRecorder, steps: usize) -> Result<RunSummary, SimulationError> {

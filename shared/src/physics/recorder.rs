@@ -150,6 +150,100 @@ impl Recorder for SummaryRecorder {
     }
 }
 
+/// [`SummaryRecorder`] of `L` runs that share a speed (docs/physics.md §4.1), each quantity kept
+/// as `[f64; L]` so that one step's bookkeeping of every run is a few vector operations. The
+/// runs' axles are at the same places, so when an axle is on the deck is shared; each lane
+/// takes exactly the values [`SummaryRecorder`] would take for its run alone.
+#[derive(Debug, Clone)]
+pub struct LaneSummaryRecorder<const L: usize> {
+    max_deflection: [f64; L],
+    max_deflection_time: [f64; L],
+    max_strain: [f64; L],
+    max_acceleration: [f64; L],
+    peak_force: Vec<[f64; L]>,
+    min_force: Vec<[f64; L]>,
+    sum: Vec<[f64; L]>,
+    sum_sq: Vec<[f64; L]>,
+    count: Vec<usize>,
+    min_force_overall: [f64; L],
+}
+
+// Lane loops index several arrays by the same lane, and vectorise over the lanes.
+#[allow(clippy::needless_range_loop)]
+impl<const L: usize> LaneSummaryRecorder<L> {
+    /// A recorder of `L` runs of a vehicle with `axles` axles.
+    pub fn new(axles: usize) -> Self {
+        Self {
+            max_deflection: [f64::NEG_INFINITY; L],
+            max_deflection_time: [0.0; L],
+            max_strain: [f64::NEG_INFINITY; L],
+            max_acceleration: [0.0; L],
+            peak_force: vec![[f64::NEG_INFINITY; L]; axles],
+            min_force: vec![[f64::INFINITY; L]; axles],
+            sum: vec![[0.0; L]; axles],
+            sum_sq: vec![[0.0; L]; axles],
+            count: vec![0; axles],
+            min_force_overall: [f64::INFINITY; L],
+        }
+    }
+
+    /// Records every run's sample at `time` (s): mid-span deflection (m, downward), strain (-)
+    /// and acceleration (m/s²) per run, whether each axle is on the deck, and each axle's
+    /// downward force (N) per run.
+    #[inline(always)]
+    pub fn record(
+        &mut self,
+        time: f64,
+        deflection: &[f64; L],
+        strain: &[f64; L],
+        acceleration: &[f64; L],
+        on: &[bool],
+        force: &[[f64; L]],
+    ) {
+        for l in 0..L {
+            if deflection[l] > self.max_deflection[l] {
+                self.max_deflection[l] = deflection[l];
+                self.max_deflection_time[l] = time;
+            }
+            self.max_strain[l] = self.max_strain[l].max(strain[l]);
+            self.max_acceleration[l] = self.max_acceleration[l].max(acceleration[l].abs());
+        }
+        for (i, p) in force.iter().enumerate() {
+            for l in 0..L {
+                self.min_force_overall[l] = self.min_force_overall[l].min(p[l]);
+            }
+            if on[i] {
+                let (peak, min) = (&mut self.peak_force[i], &mut self.min_force[i]);
+                let (sum, sum_sq) = (&mut self.sum[i], &mut self.sum_sq[i]);
+                for l in 0..L {
+                    peak[l] = peak[l].max(p[l]);
+                    min[l] = min[l].min(p[l]);
+                    sum[l] += p[l];
+                    sum_sq[l] += p[l] * p[l];
+                }
+                self.count[i] += 1;
+            }
+        }
+    }
+
+    /// The [`SummaryRecorder`] of run `l`.
+    pub fn lane(&self, l: usize) -> SummaryRecorder {
+        let per_axle = |v: &[[f64; L]]| v.iter().map(|x| x[l]).collect();
+        SummaryRecorder {
+            max_deflection: self.max_deflection[l],
+            max_deflection_time: self.max_deflection_time[l],
+            max_strain: self.max_strain[l],
+            max_acceleration: self.max_acceleration[l],
+            peak_force: per_axle(&self.peak_force),
+            min_force: per_axle(&self.min_force),
+            sum: per_axle(&self.sum),
+            sum_sq: per_axle(&self.sum_sq),
+            count: self.count.clone(),
+            min_force_overall: self.min_force_overall[l],
+        }
+    }
+}
+
 /// Time histories of one crossing (docs/physics.md §5).
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]

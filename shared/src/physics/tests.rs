@@ -163,6 +163,10 @@ fn a_flag_set_before_or_by_another_thread_cancels_and_a_clear_one_does_not() {
         sim.simulate_with_history_cancellable(25.0, RoadInput::Scenario, &set),
         Err(SimulationError::Cancelled)
     );
+    assert_eq!(
+        sim.simulate_cancellable(25.0, RoadInput::Scenario, &set),
+        Err(SimulationError::Cancelled)
+    );
     // A slow, fine crossing of about 1.3 million steps, stopped from another thread.
     let slow = simulator(json!({"speed": 0.5, "solver": {"time_step": 1e-4}}));
     let flag = AtomicBool::new(false);
@@ -225,12 +229,20 @@ fn runs_stepped_together_give_the_bits_of_each_run_alone() {
                 let together = sim.lanes_run(speed, &roads, isa);
                 assert_eq!(together.len(), count);
                 for (l, (run, road)) in together.iter().zip(&roads).enumerate() {
-                    let alone = sim.summary_run(speed, *road, Run { isa, cancel: None });
+                    // The reference is the one-run time loop, which the history runs take.
+                    let how = Run { isa, cancel: None };
+                    let alone = sim.history_run(speed, *road, how).map(|(summary, _)| summary);
                     assert!(alone.is_ok(), "{doc}: lane {l} runs alone");
                     assert_eq!(
                         format!("{run:?}"),
                         format!("{alone:?}"),
                         "{doc}: lane {l} of {count} on {isa:?}"
+                    );
+                    // A lone summary run is a group of one.
+                    assert_eq!(
+                        format!("{:?}", sim.summary_run(speed, *road, how)),
+                        format!("{alone:?}"),
+                        "{doc}: lane {l} alone on {isa:?}"
                     );
                 }
             }

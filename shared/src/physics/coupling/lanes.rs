@@ -12,7 +12,7 @@
 // read like the one-run step they mirror, and vectorise over the lanes.
 #![allow(clippy::needless_range_loop)]
 
-use super::{Coupled, Geometry, Loads, State, System, MAX_DOFS, MAX_TYRES};
+use super::{Coupled, Geometry, Loads, Sizes, State, System, MAX_DOFS, MAX_TYRES};
 
 /// Most runs stepped together: four `f64` fill one AVX2 register.
 pub const MAX_LANES: usize = 4;
@@ -52,8 +52,8 @@ pub struct LaneState<const L: usize> {
     pub qdd: Vec<[f64; L]>,
     /// Dynamic tyre force per tyre, per run (N).
     pub tyre_force: [[f64; L]; MAX_TYRES],
-    /// Per run: the downward force of each axle (N), axle after axle, as a recorder reads it.
-    pub force: [Vec<f64>; L],
+    /// Per axle, per run: the downward force (N).
+    pub force: Vec<[f64; L]>,
 }
 
 impl<const L: usize> LaneState<L> {
@@ -68,7 +68,9 @@ impl<const L: usize> LaneState<L> {
             qd: vec![[0.0; L]; modes],
             qdd: vec![[0.0; L]; modes],
             tyre_force: [[0.0; L]; MAX_TYRES],
-            force: std::array::from_fn(|l| runs[l].force.clone()),
+            force: (0..runs[0].force.len())
+                .map(|i| std::array::from_fn(|l| runs[l].force[i]))
+                .collect(),
         };
         for (l, run) in runs.iter().enumerate() {
             for d in 0..MAX_DOFS {
@@ -101,6 +103,12 @@ pub struct LaneScratch<const L: usize> {
     qnew: Vec<[f64; L]>,
     /// `flex_j sum_i W_i phi_j(x_i)` per mode: the same for every run.
     weight_load: Vec<f64>,
+    /// Per mode, per tyre: `Q_j = T phi_j + v c_t phi_j'`, the same for every run.
+    q_mode: Vec<[f64; MAX_TYRES]>,
+    /// Per mode, per tyre: `c_t phi_j`.
+    c_mode: Vec<[f64; MAX_TYRES]>,
+    /// Per mode, per tyre: `Q_j D_j`, the mode's row factor in the contact matrix.
+    row_mode: Vec<[f64; MAX_TYRES]>,
 }
 
 impl<const L: usize> LaneScratch<L> {
@@ -111,6 +119,9 @@ impl<const L: usize> LaneScratch<L> {
             qw: vec![[0.0; L]; modes],
             qnew: vec![[0.0; L]; modes],
             weight_load: vec![0.0; modes],
+            q_mode: vec![[0.0; MAX_TYRES]; modes],
+            c_mode: vec![[0.0; MAX_TYRES]; modes],
+            row_mode: vec![[0.0; MAX_TYRES]; modes],
         }
     }
 }
@@ -184,10 +195,13 @@ fn solve_small_lanes<const N: usize, const L: usize>(a: &mut [[f64; N]; N], b: &
 
 impl Coupled {
     /// [`super::Scheme::step`] of `L` runs at one speed: `geo` is their shared geometry at
-    /// t + dt (its road fields unused), `road` the road under each run's tyres.
+    /// t + dt (its road fields unused), `road` the road under each run's tyres; `n` is the
+    /// system's sizes, which a caller may give as constants ([`Sizes`]).
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     pub fn step_lanes<const L: usize>(
         &self,
+        n: Sizes,
         sys: &System,
         loads: Loads<'_>,
         geo: &Geometry,
@@ -196,7 +210,8 @@ impl Coupled {
         sc: &mut LaneScratch<L>,
     ) {
         let nm = sys.newmark;
-        sys.bridge_predictor_lanes(loads, geo, st, sc);
+        let nb = n.modes;
+        sys.bridge_predictor_lanes(n, loads, geo, st, sc);
         let mut v1 = [[0.0; L]; MAX_DOFS];
         let mut v2 = [[0.0; L]; MAX_DOFS];
         for d in 0..MAX_DOFS {
@@ -213,45 +228,61 @@ impl Coupled {
                 ustar[d][l] = x[d][l] + y[d][l];
             }
         }
-        if sys.tyres == 0 {
+        if n.tyres == 0 {
             sc.qnew.copy_from_slice(&sc.qw);
-            sys.finish_lanes(loads, &ustar, st, sc);
+            sys.finish_lanes(n, loads, &ustar, st, sc);
             return;
         }
         let (kt, ct, tt) = (&sys.kt, &sys.ct, &self.contact_stiffness);
-        let mut b = [[0.0; L]; MAX_TYRES];
+        // The contact terms of each mode, shared by every run.
+        let (phi, dphi, flex) = (
+            &geo.tyre_phi[..nb],
+            &geo.tyre_dphi[..nb],
+            &sys.modal_flexibility[..nb],
+        );
+        let (q_mode, c_mode, row_mode) = (
+            &mut sc.q_mode[..nb],
+            &mut sc.c_mode[..nb],
+            &mut sc.row_mode[..nb],
+        );
         let mut vc = [0.0; MAX_TYRES];
         for t in 0..MAX_TYRES {
+            vc[t] = geo.speed * ct[t];
+        }
+        for j in 0..nb {
+            for t in 0..MAX_TYRES {
+                let qj = tt[t] * phi[j][t] + vc[t] * dphi[j][t];
+                q_mode[j][t] = qj;
+                c_mode[j][t] = ct[t] * phi[j][t];
+                row_mode[j][t] = qj * flex[j];
+            }
+        }
+        // Per tyre, per run: the right-hand side, its mode terms added mode after mode as the
+        // one-run step adds them.
+        let (hist, qw) = (&sc.hist[..nb], &sc.qw[..nb]);
+        let mut b = [[0.0; L]; MAX_TYRES];
+        for (t, b) in b.iter_mut().enumerate() {
             let dof = sys.tyre_dof[t];
             for l in 0..L {
-                b[t][l] = tt[t] * ustar[dof][l]
+                b[l] = tt[t] * ustar[dof][l]
                     - ct[t] * (nm.a1 * st.u[dof][l] + st.ud[dof][l])
                     - kt[t] * road.height[t][l]
                     - ct[t] * road.rate[t][l];
             }
-            vc[t] = geo.speed * ct[t];
-        }
-        let mut a = self.contact_base;
-        for ((((p, dp), h), qw), f) in geo
-            .tyre_phi
-            .iter()
-            .zip(&geo.tyre_dphi)
-            .zip(&sc.hist)
-            .zip(&sc.qw)
-            .zip(&sys.modal_flexibility)
-        {
-            let mut row = [0.0; MAX_TYRES];
-            for t in 0..MAX_TYRES {
-                let qj = tt[t] * p[t] + vc[t] * dp[t];
-                let cp = ct[t] * p[t];
+            for j in 0..nb {
+                let (cp, qj) = (c_mode[j][t], q_mode[j][t]);
                 for l in 0..L {
-                    b[t][l] += cp * h[l] - qj * qw[l];
+                    b[l] += cp * hist[j][l] - qj * qw[j][l];
                 }
-                row[t] = qj * f;
             }
-            for t in 0..MAX_TYRES {
+        }
+        // The contact matrix, each entry summed mode after mode as the one-run step sums it.
+        let mut a = self.contact_base;
+        for (t, row) in a.iter_mut().enumerate() {
+            for j in 0..nb {
+                let r = row_mode[j][t];
                 for s in 0..MAX_TYRES {
-                    a[t][s] += row[t] * p[s];
+                    row[s] += r * phi[j][s];
                 }
             }
         }
@@ -264,79 +295,70 @@ impl Coupled {
                 u_new[d][l] = ustar[d][l] - z[d][l];
             }
         }
-        for (((q, qw), p), f) in sc
-            .qnew
-            .iter_mut()
-            .zip(&sc.qw)
-            .zip(&geo.tyre_phi)
-            .zip(&sys.modal_flexibility)
-        {
+        let qnew = &mut sc.qnew[..nb];
+        for j in 0..nb {
             let mut load = [0.0; L];
             for t in 0..MAX_TYRES {
                 for l in 0..L {
-                    load[l] += p[t] * b[t][l];
+                    load[l] += phi[j][t] * b[t][l];
                 }
             }
             for l in 0..L {
-                q[l] = qw[l] + f * load[l];
+                qnew[j][l] = qw[j][l] + flex[j] * load[l];
             }
         }
-        sys.finish_lanes(loads, &u_new, st, sc);
+        sys.finish_lanes(n, loads, &u_new, st, sc);
     }
 }
 
 impl System {
-    /// [`System::bridge_predictor`] of every lane; the static loads' modal share is computed
+    /// [`System::bridge_predictor`] of every lane, of a system of sizes `n`; the static loads' modal share is computed
     /// once, as every run has the same axles at the same places.
     #[inline(always)]
     fn bridge_predictor_lanes<const L: usize>(
         &self,
+        n: Sizes,
         loads: Loads<'_>,
         geo: &Geometry,
         st: &LaneState<L>,
         sc: &mut LaneScratch<L>,
     ) {
-        let nm = &self.newmark;
-        let flex = &self.modal_flexibility;
-        let weight_load = &mut sc.weight_load;
+        let (nm, nb) = (&self.newmark, n.modes);
+        let flex = &self.modal_flexibility[..nb];
+        let weight_load = &mut sc.weight_load[..nb];
         self.modal_load(geo, loads.weights, |j, f| weight_load[j] = flex[j] * f);
-        for j in 0..self.modes() {
-            let (c, k, w) = (
-                self.modal_damping[j],
-                self.modal_compliance[j],
-                sc.weight_load[j],
-            );
-            let (q, qd, qdd) = (&st.q[j], &st.qd[j], &st.qdd[j]);
-            let (hist, qw) = (&mut sc.hist[j], &mut sc.qw[j]);
+        let (c, k) = (&self.modal_damping[..nb], &self.modal_compliance[..nb]);
+        let (q, qd, qdd) = (&st.q[..nb], &st.qd[..nb], &st.qdd[..nb]);
+        let (hist, qw) = (&mut sc.hist[..nb], &mut sc.qw[..nb]);
+        for j in 0..nb {
             for l in 0..L {
-                hist[l] = nm.a1 * q[l] + qd[l];
-                let qstar = (nm.a0 * q[l] + nm.a2 * qd[l] + qdd[l] + c * hist[l]) * k;
-                qw[l] = qstar - w;
+                hist[j][l] = nm.a1 * q[j][l] + qd[j][l];
+                let qstar =
+                    (nm.a0 * q[j][l] + nm.a2 * qd[j][l] + qdd[j][l] + c[j] * hist[j][l]) * k[j];
+                qw[j][l] = qstar - weight_load[j];
             }
         }
     }
 
-    /// [`System::finish`] of every lane.
+    /// [`System::finish`] of every lane, of a system of sizes `n`.
     #[inline(always)]
     fn finish_lanes<const L: usize>(
         &self,
+        n: Sizes,
         loads: Loads<'_>,
         u_new: &[[f64; L]; MAX_DOFS],
         st: &mut LaneState<L>,
         sc: &LaneScratch<L>,
     ) {
-        let nm = &self.newmark;
-        for (((q, qd), qdd), new) in
-            st.q.iter_mut()
-                .zip(&mut st.qd)
-                .zip(&mut st.qdd)
-                .zip(&sc.qnew)
-        {
+        let (nm, nb) = (&self.newmark, n.modes);
+        let (q, qd, qdd) = (&mut st.q[..nb], &mut st.qd[..nb], &mut st.qdd[..nb]);
+        let new = &sc.qnew[..nb];
+        for j in 0..nb {
             for l in 0..L {
-                let a = nm.acceleration(new[l], q[l], qd[l], qdd[l]);
-                qd[l] = nm.velocity(qd[l], qdd[l], a);
-                qdd[l] = a;
-                q[l] = new[l];
+                let a = nm.acceleration(new[j][l], q[j][l], qd[j][l], qdd[j][l]);
+                qd[j][l] = nm.velocity(qd[j][l], qdd[j][l], a);
+                qdd[j][l] = a;
+                q[j][l] = new[j][l];
             }
         }
         let half_dt = 0.5 * nm.dt;
@@ -348,10 +370,16 @@ impl System {
                 st.u[d][l] = u_new[d][l];
             }
         }
-        for (l, force) in st.force.iter_mut().enumerate() {
-            force.copy_from_slice(loads.weights);
-            for t in 0..self.tyres {
-                force[self.tyre_axle[t]] -= st.tyre_force[t][l];
+        for (force, &w) in st.force[..n.axles]
+            .iter_mut()
+            .zip(&loads.weights[..n.axles])
+        {
+            *force = [w; L];
+        }
+        for t in 0..n.tyres {
+            let force = &mut st.force[self.tyre_axle[t]];
+            for l in 0..L {
+                force[l] -= st.tyre_force[t][l];
             }
         }
     }

@@ -22,7 +22,7 @@ pub use lanes::{LaneRoad, LaneScratch, LaneState, MAX_LANES};
 pub(crate) use linalg::{mat_vec, solve_small};
 pub use staggered::Staggered;
 pub use state::{Geometry, Loads, Scratch, State};
-pub use system::System;
+pub use system::{Sizes, System};
 
 /// Most vehicle DOFs of any model (the tractor–semitrailer's 8).
 pub const MAX_DOFS: usize = 8;

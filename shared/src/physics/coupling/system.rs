@@ -11,6 +11,28 @@ use crate::physics::newmark::Newmark;
 use crate::physics::vehicle::{VehicleError, VehicleModel};
 use nalgebra::DMatrix;
 
+/// A system's sizes. The time loops take them as a value so that a caller can give constants for
+/// a common system, in a copy of the loop in which every loop over modes, axles and tyres is
+/// unrolled; the operations are the same.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Sizes {
+    /// Bridge modes.
+    pub modes: usize,
+    /// Axles.
+    pub axles: usize,
+    /// Tyres.
+    pub tyres: usize,
+}
+
+impl Sizes {
+    /// The paper's tractor–semitrailer (five axles, five tyres) on five bridge modes.
+    pub const PAPER: Sizes = Sizes {
+        modes: 5,
+        axles: 5,
+        tyres: 5,
+    };
+}
+
 /// Everything about vehicle, bridge and time step that does not change during a run.
 #[derive(Debug, Clone)]
 pub struct System {
@@ -145,6 +167,15 @@ impl System {
     /// Number of axles.
     pub fn axles(&self) -> usize {
         self.offsets.len()
+    }
+
+    /// Modes, axles and tyres.
+    pub fn sizes(&self) -> Sizes {
+        Sizes {
+            modes: self.modes(),
+            axles: self.axles(),
+            tyres: self.tyres,
+        }
     }
 
     /// The vehicle's tyre-free damping and stiffness `C_s`, `K_s` (the tyre dampers and springs

@@ -19,12 +19,22 @@ use std::cell::RefCell;
 use std::f64::consts::PI;
 use std::sync::Arc;
 
-/// FFT buffers reused by every run on a thread: a study's runs allocate no FFT memory.
+/// FFT buffers reused by every run on a thread: a study's runs allocate no FFT memory. The
+/// inputs beyond the first `written` entries are zero and stay so (the transforms only read
+/// them), so a run writes its harmonics and clears only what a road with more harmonics left.
 #[derive(Default)]
 struct FftWork {
+    /// Height coefficients, then zeros.
     a: Vec<Complex64>,
+    /// Slope coefficients, then zeros.
     b: Vec<Complex64>,
+    /// The transformed heights.
+    ea: Vec<Complex64>,
+    /// The transformed slopes.
+    eb: Vec<Complex64>,
     scratch: Vec<Complex64>,
+    /// How many leading entries of `a` and `b` may be nonzero.
+    written: usize,
 }
 
 thread_local! {
@@ -58,6 +68,29 @@ impl std::fmt::Debug for HarmonicRoad {
             .field("fft_len", &self.fft.len())
             .finish()
     }
+}
+
+/// The per-harmonic terms of a harmonic road at one speed over one phase set and stretch
+/// ([`HarmonicRoad::speed_terms`]).
+#[derive(Debug, Clone)]
+pub struct SpeedTerms {
+    /// `kappa_0` (rad/m).
+    k0: f64,
+    /// Grid spacing (m).
+    h: f64,
+    /// The stretch's start in road coordinates (m).
+    xi_lo: f64,
+    /// The stretch (m, bridge coordinates).
+    lo: f64,
+    hi: f64,
+    /// Per harmonic: `beta_k(v)` (m).
+    scaled: Vec<f64>,
+    /// Per harmonic: the envelope's factor, when there is an envelope.
+    envelope: Option<Vec<f64>>,
+    /// Per harmonic: `sin` and `cos` of `Phi_k + (kappa_k - kappa_0) xi_lo`.
+    turn: Vec<(f64, f64)>,
+    /// Per harmonic: `kappa_k` (rad/m).
+    kappa: Vec<f64>,
 }
 
 impl HarmonicRoad {
@@ -158,49 +191,95 @@ impl HarmonicRoad {
         lo: f64,
         hi: f64,
     ) -> SampledProfile {
-        let n = self.fft.len();
+        self.profile_with(&self.speed_terms(v, phases, x_ref, lo, hi), rayleigh)
+    }
+
+    /// What [`HarmonicRoad::profile`] computes from the speed `v` (m/s), the phases (rad), the
+    /// reference `x_ref` and the stretch `[lo, hi]` (m) alone: the runs at one speed over one
+    /// phase set share it and differ only in their amplitudes (docs/physics.md §4.1).
+    pub fn speed_terms(&self, v: f64, phases: &[f64], x_ref: f64, lo: f64, hi: f64) -> SpeedTerms {
         let (k0, dk) = self.wavenumbers(v);
-        let h = 2.0 * PI / (n as f64 * dk);
         let xi_lo = lo - x_ref;
         let scale = self.speed_scale(v);
+        let kappa: Vec<f64> = (0..self.count).map(|k| k0 + k as f64 * dk).collect();
+        SpeedTerms {
+            k0,
+            h: 2.0 * PI / (self.fft.len() as f64 * dk),
+            xi_lo,
+            lo,
+            hi,
+            scaled: self.base.iter().map(|b| b * scale).collect(),
+            envelope: (self.envelope > 0.0).then(|| {
+                kappa
+                    .iter()
+                    .map(|&k| harmonic_factor(k, self.envelope))
+                    .collect()
+            }),
+            turn: (0..self.count)
+                .map(|k| (phases[k] + k as f64 * dk * xi_lo).sin_cos())
+                .collect(),
+            kappa,
+        }
+    }
+
+    /// [`HarmonicRoad::profile`] from the terms of its speed and phases and the run's own
+    /// standard Rayleigh variates `rayleigh`.
+    pub fn profile_with(&self, terms: &SpeedTerms, rayleigh: &[f64]) -> SampledProfile {
+        let n = self.fft.len();
         FFT_WORK.with_borrow_mut(|work| {
             let zero = Complex64::new(0.0, 0.0);
-            let FftWork { a, b, scratch } = work;
-            // The harmonics fill a[..count] and b[..count]; the rest of the grid stays zero.
+            let FftWork {
+                a,
+                b,
+                ea,
+                eb,
+                scratch,
+                written,
+            } = work;
+            // The harmonics fill a[..count] and b[..count]; the rest of the grid is zero.
             for buffer in [&mut *a, &mut *b] {
+                if buffer.len() != n {
+                    buffer.clear();
+                    buffer.resize(n, zero);
+                } else if *written > self.count {
+                    buffer[self.count..*written].fill(zero);
+                }
+            }
+            *written = self.count;
+            for buffer in [&mut *ea, &mut *eb] {
                 buffer.resize(n, zero);
-                buffer[self.count..].fill(zero);
             }
             for k in 0..self.count {
-                let kappa = k0 + k as f64 * dk;
-                let mut amp = self.base[k] * scale * rayleigh[k];
-                if self.envelope > 0.0 {
-                    amp *= harmonic_factor(kappa, self.envelope);
+                let kappa = terms.kappa[k];
+                let mut amp = terms.scaled[k] * rayleigh[k];
+                if let Some(envelope) = &terms.envelope {
+                    amp *= envelope[k];
                 }
-                let (s, c) = (phases[k] + k as f64 * dk * xi_lo).sin_cos();
+                let (s, c) = terms.turn[k];
                 a[k] = Complex64::new(amp * c, amp * s);
                 b[k] = Complex64::new(-kappa * amp * s, kappa * amp * c);
             }
-            scratch.resize(self.fft.get_inplace_scratch_len(), zero);
-            self.fft.process_with_scratch(&mut a[..n], scratch);
-            self.fft.process_with_scratch(&mut b[..n], scratch);
-            self.sample(k0, h, xi_lo, lo, hi, &a[..n], &b[..n])
+            // Out of place from inputs left intact: the same arithmetic as the in-place
+            // transform, without its copy back or a refill of the zeros.
+            scratch.resize(self.fft.get_immutable_scratch_len(), zero);
+            self.fft.process_immutable_with_scratch(a, ea, scratch);
+            self.fft.process_immutable_with_scratch(b, eb, scratch);
+            self.sample(terms, ea, eb)
         })
     }
 
-    /// Heights and slopes over `[lo, hi]` (m) from the transformed coefficients `a` (height) and
-    /// `b` (slope): `r(xi_lo + m h) = Re[e^{i kappa_0 xi_m} a_m]`, periodic in `m` with the grid.
-    #[allow(clippy::too_many_arguments)]
-    fn sample(
-        &self,
-        k0: f64,
-        h: f64,
-        xi_lo: f64,
-        lo: f64,
-        hi: f64,
-        a: &[Complex64],
-        b: &[Complex64],
-    ) -> SampledProfile {
+    /// Heights and slopes over the terms' stretch `[lo, hi]` (m) from the transformed
+    /// coefficients `a` (height) and `b` (slope): `r(xi_lo + m h) = Re[e^{i kappa_0 xi_m} a_m]`,
+    /// periodic in `m` with the grid.
+    fn sample(&self, terms: &SpeedTerms, a: &[Complex64], b: &[Complex64]) -> SampledProfile {
+        let SpeedTerms {
+            k0,
+            h,
+            xi_lo,
+            lo,
+            hi,
+            ..
+        } = *terms;
         let n = a.len();
         let samples = ((hi - lo) / h).ceil() as usize + 2;
         let mut height = Vec::with_capacity(samples);
@@ -231,6 +310,37 @@ impl HarmonicRoad {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_road_after_one_with_more_harmonics_gets_the_bits_of_fresh_buffers() {
+        // The thread's FFT inputs keep their zeros between runs; a road with fewer harmonics on
+        // the same grid length must not see the longer road's coefficients.
+        let psd = RoadPsd {
+            gd_n0: 64e-6,
+            waviness: 2.0,
+        };
+        let long = HarmonicRoad::new(Formulation::Temporal, 1.74, 75.54, 710, psd, 0.24);
+        let short = HarmonicRoad::new(Formulation::Temporal, 1.74, 75.54, 600, psd, 0.24);
+        assert_eq!(long.fft.len(), short.fft.len());
+        let variates = |n: usize| -> (Vec<f64>, Vec<f64>) {
+            let u = (0..n).map(|k| 1.0 + (k as f64 * 0.37).sin()).collect();
+            let phi = (0..n).map(|k| (k as f64 * 1.93) % (2.0 * PI)).collect();
+            (u, phi)
+        };
+        let ((ul, pl), (us, ps)) = (variates(710), variates(600));
+        let fresh = {
+            let short = short.clone();
+            let (us, ps) = (us.clone(), ps.clone());
+            std::thread::spawn(move || short.profile(25.0, &us, &ps, -10.0, -23.0, 45.0))
+                .join()
+                .expect("a fresh thread")
+        };
+        let _ = long.profile(25.0, &ul, &pl, -10.0, -23.0, 45.0);
+        let after = short.profile(25.0, &us, &ps, -10.0, -23.0, 45.0);
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&after.height), bits(&fresh.height));
+        assert_eq!(bits(&after.slope), bits(&fresh.slope));
+    }
 
     #[test]
     fn fft_profile_equals_the_direct_cosine_sum() {

@@ -56,32 +56,7 @@ impl SampledProfile {
     /// one speed (docs/physics.md §4.1).
     #[inline(always)]
     pub fn locate(&self, x: f64) -> Spot {
-        let s = (x - self.x0) * self.inv_h;
-        let last = self.height.len() - 1;
-        if s <= 0.0 {
-            return Spot::Node(0);
-        }
-        if s >= last as f64 {
-            return Spot::Node(last);
-        }
-        let i = s as usize;
-        let t = s - i as f64;
-        let t2 = t * t;
-        let t3 = t2 * t;
-        Spot::Between {
-            i,
-            height: [
-                2.0 * t3 - 3.0 * t2 + 1.0,
-                t3 - 2.0 * t2 + t,
-                -2.0 * t3 + 3.0 * t2,
-                t3 - t2,
-            ],
-            slope: [
-                6.0 * t2 - 6.0 * t,
-                3.0 * t2 - 4.0 * t + 1.0,
-                3.0 * t2 - 2.0 * t,
-            ],
-        }
+        locate(self.x0, self.inv_h, self.height.len(), x)
     }
 
     /// Height (m) and slope (-) at a spot located on this profile's grid.
@@ -144,6 +119,105 @@ impl SampledProfile {
             inv_h: 1.0 / h,
             height,
             slope,
+        }
+    }
+}
+
+/// Where `x` (m) lies on the grid of `nodes` nodes from `x0` (m), `1 / inv_h` (m) apart, with
+/// its cubic Hermite weights.
+#[inline(always)]
+fn locate(x0: f64, inv_h: f64, nodes: usize, x: f64) -> Spot {
+    let s = (x - x0) * inv_h;
+    let last = nodes - 1;
+    if s <= 0.0 {
+        return Spot::Node(0);
+    }
+    if s >= last as f64 {
+        return Spot::Node(last);
+    }
+    let i = s as usize;
+    let t = s - i as f64;
+    let t2 = t * t;
+    let t3 = t2 * t;
+    Spot::Between {
+        i,
+        height: [
+            2.0 * t3 - 3.0 * t2 + 1.0,
+            t3 - 2.0 * t2 + t,
+            -2.0 * t3 + 3.0 * t2,
+            t3 - t2,
+        ],
+        slope: [
+            6.0 * t2 - 6.0 * t,
+            3.0 * t2 - 4.0 * t + 1.0,
+            3.0 * t2 - 2.0 * t,
+        ],
+    }
+}
+
+/// The profiles of `L` runs on one grid (the roads of runs at one speed), interleaved node by
+/// node so that one lookup serves every run with a few vector operations: each lane's height
+/// and slope are bit for bit [`SampledProfile::eval_at`] of its own profile.
+#[derive(Debug, Clone)]
+pub struct LaneProfiles<const L: usize> {
+    x0: f64,
+    h: f64,
+    inv_h: f64,
+    /// Per node, per run: height (m).
+    height: Vec<[f64; L]>,
+    /// Per node, per run: slope (-).
+    slope: Vec<[f64; L]>,
+}
+
+// Lane loops index several arrays by the same lane, and vectorise over the lanes.
+#[allow(clippy::needless_range_loop)]
+impl<const L: usize> LaneProfiles<L> {
+    /// The profiles interleaved, or `None` unless they all share the first one's grid.
+    pub fn new(profiles: [&SampledProfile; L]) -> Option<Self> {
+        let first = profiles.first()?;
+        if !profiles.iter().all(|p| first.same_grid(p)) {
+            return None;
+        }
+        let interleave = |of: fn(&SampledProfile) -> &[f64]| {
+            (0..first.height.len())
+                .map(|i| std::array::from_fn(|l| of(profiles[l])[i]))
+                .collect()
+        };
+        Some(Self {
+            x0: first.x0,
+            h: first.h,
+            inv_h: first.inv_h,
+            height: interleave(|p| &p.height),
+            slope: interleave(|p| &p.slope),
+        })
+    }
+
+    /// [`SampledProfile::locate`] on the shared grid.
+    #[inline(always)]
+    pub fn locate(&self, x: f64) -> Spot {
+        locate(self.x0, self.inv_h, self.height.len(), x)
+    }
+
+    /// Every run's height (m) and slope (-) at `spot`.
+    #[inline(always)]
+    pub fn eval_at(&self, spot: &Spot) -> ([f64; L], [f64; L]) {
+        match *spot {
+            Spot::Node(i) => (self.height[i], [0.0; L]),
+            Spot::Between {
+                i,
+                height: w,
+                slope: dw,
+            } => {
+                let [y0, y1] = *self.height[i..].first_chunk::<2>().expect("i < last");
+                let [g0, g1] = *self.slope[i..].first_chunk::<2>().expect("i < last");
+                let (mut r, mut dr) = ([0.0; L], [0.0; L]);
+                for l in 0..L {
+                    let (d0, d1) = (g0[l] * self.h, g1[l] * self.h);
+                    r[l] = w[0] * y0[l] + w[1] * d0 + w[2] * y1[l] + w[3] * d1;
+                    dr[l] = (dw[0] * (y0[l] - y1[l]) + dw[1] * d0 + dw[2] * d1) * self.inv_h;
+                }
+                (r, dr)
+            }
         }
     }
 }
