@@ -13,7 +13,7 @@
 use super::bridge::Bridge;
 use super::bridge::StaticResidual;
 use super::coupling::{Coupled, Geometry, Loads, Scheme, Scratch, Sizes, System, MAX_TYRES};
-use super::recorder::{LaneSummaryRecorder, Recorder, Sample};
+use super::recorder::{LaneRecorder, Recorder, Sample};
 use super::road::SampledProfile;
 use super::SimulationError;
 use rustfft::num_complex::Complex64;
@@ -280,13 +280,13 @@ impl<'a> Crossing<'a> {
     /// Runs `L` crossings at this speed together with the coupled `scheme` on instruction set
     /// `isa`, lane `l` over `roads[l]` feeding lane `l` of `recs` (docs/physics.md §4.1); every set gives
     /// the same bits, and each lane those of its run alone.
-    pub(crate) fn run_lanes_on<const L: usize>(
+    pub(crate) fn run_lanes_on<const L: usize, R: LaneRecorder<L>>(
         &self,
         isa: Isa,
         scheme: &Coupled,
         roads: &[Option<&SampledProfile>; L],
         residual: Option<&StaticResidual>,
-        recs: &mut LaneSummaryRecorder<L>,
+        recs: &mut R,
     ) -> Result<[Option<SimulationError>; L], SimulationError> {
         match isa.0 {
             IsaKind::Baseline => self.lane_loop(scheme, roads, residual, recs),
@@ -302,12 +302,12 @@ impl<'a> Crossing<'a> {
     /// The CPU must support AVX2.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn lane_loop_avx2<const L: usize>(
+    unsafe fn lane_loop_avx2<const L: usize, R: LaneRecorder<L>>(
         &self,
         scheme: &Coupled,
         roads: &[Option<&SampledProfile>; L],
         residual: Option<&StaticResidual>,
-        recs: &mut LaneSummaryRecorder<L>,
+        recs: &mut R,
     ) -> Result<[Option<SimulationError>; L], SimulationError> {
         self.lane_loop(scheme, roads, residual, recs)
     }

@@ -1,5 +1,5 @@
-//! Runs that share a speed, stepped together (docs/physics.md §4.1): the time loop over `L` lanes
-//! and [`Simulator::simulate_lanes`].
+//! Runs that share a speed, stepped together (docs/physics.md §4.1): the coupled time loop over
+//! `L` lanes, and [`Simulator::simulate_lanes`]. A lone coupled run is a loop of one lane.
 //!
 //! At one speed every run has the same axle positions, phasors, mode shapes under the tyres and
 //! contact matrix; those are computed once per step for the group, and the road lookups, the
@@ -7,7 +7,7 @@
 //! [`Simulator::simulate`] of that run alone, on every instruction set (tested).
 
 // Lane loops index several arrays by the same lane: written as plain index loops they read like
-// the one-run loop they mirror, and vectorise over the lanes.
+// the arithmetic of one run, and vectorise over the lanes.
 #![allow(clippy::needless_range_loop)]
 
 use super::bridge::{Bridge, StaticResidual};
@@ -15,7 +15,7 @@ use super::coupling::{
     Coupled, Geometry, LaneRoad, LaneScratch, LaneState, Sizes, State, MAX_LANES, MAX_TYRES,
 };
 use super::crossing::{road_under_tyres, Crossing, Isa};
-use super::recorder::LaneSummaryRecorder;
+use super::recorder::{LaneRecorder, LaneSample, LaneSummaryRecorder};
 use super::road::profile::LaneProfiles;
 use super::road::SampledProfile;
 use super::{Run, RunSummary, SchemeChoice, SimulationError, Simulator};
@@ -53,7 +53,7 @@ impl Simulator {
         let mut out = Vec::with_capacity(roads.len());
         for group in roads.chunks(MAX_LANES) {
             match group.len() {
-                1 => self.group::<1>(scheme, speed, group, how, &mut out),
+                1 => out.push(self.summary_run(speed, group[0], how)),
                 2 => self.group::<2>(scheme, speed, group, how, &mut out),
                 3 => self.group::<3>(scheme, speed, group, how, &mut out),
                 _ => self.group::<4>(scheme, speed, group, how, &mut out),
@@ -63,9 +63,8 @@ impl Simulator {
     }
 
     /// `L` runs at `speed` through one lane loop run as `how` says, their results appended to
-    /// `out`. A lone coupled run is a group of one: the lane loop is the faster copy of the
-    /// coupled time loop, with the same bits (docs/physics.md §4.1).
-    pub(super) fn group<const L: usize>(
+    /// `out`.
+    fn group<const L: usize>(
         &self,
         scheme: &Coupled,
         speed: f64,
@@ -83,13 +82,9 @@ impl Simulator {
             Ok(profiles) => profiles,
             // A road that does not fit the scenario is that run's error: one by one, each run
             // gets its own result.
-            Err(_) if L > 1 => {
-                for &road in roads {
-                    self.group::<1>(scheme, speed, &[road], how, out);
-                }
-                return;
+            Err(_) => {
+                return out.extend(roads.iter().map(|&r| self.summary_run(speed, r, how)));
             }
-            Err(e) => return out.push(Err(e)),
         };
         let roads: [Option<&SampledProfile>; L] = std::array::from_fn(|l| profiles[l].as_ref());
         let mut recs = LaneSummaryRecorder::<L>::new(self.system.axles());
@@ -137,26 +132,22 @@ fn midspan_lanes<const L: usize>(
 /// looked up once for all lanes, into `under`).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn record_lanes<const L: usize>(
+fn record_lanes<const L: usize, R: LaneRecorder<L>>(
     n: Sizes,
     bridge: &Bridge,
     residual: Option<&StaticResidual>,
     under: &mut [(f64, f64)],
     time: f64,
     geo: &Geometry,
+    road: &LaneRoad<L>,
     st: &LaneState<L>,
-    recs: &mut LaneSummaryRecorder<L>,
+    recs: &mut R,
 ) {
     let (mut u, mut e, a) = midspan_lanes(n.modes, bridge, st);
+    let (x, on, force) = (&geo.x[..n.axles], &geo.on[..n.axles], &st.force[..n.axles]);
     if let Some(residual) = residual {
         let (mut du, mut de) = ([0.0; L], [0.0; L]);
-        let (under, x, on, force) = (
-            &mut under[..n.axles],
-            &geo.x[..n.axles],
-            &geo.on[..n.axles],
-            &st.force[..n.axles],
-        );
-        for ((r, &x), (&on, p)) in under.iter_mut().zip(x).zip(on.iter().zip(force)) {
+        for ((r, &x), (&on, p)) in under[..n.axles].iter_mut().zip(x).zip(on.iter().zip(force)) {
             if on {
                 *r = residual.at(x);
                 for l in 0..L {
@@ -169,7 +160,16 @@ fn record_lanes<const L: usize>(
             (u[l], e[l]) = (u[l] + du[l], e[l] + de[l]);
         }
     }
-    recs.record(time, &u, &e, &a, &geo.on[..n.axles], &st.force[..n.axles]);
+    recs.record_lanes(&LaneSample {
+        time,
+        deflection: u,
+        strain: e,
+        acceleration: a,
+        x,
+        on,
+        force,
+        road: &road.height,
+    });
 }
 
 impl Crossing<'_> {
@@ -211,12 +211,12 @@ impl Crossing<'_> {
     /// `residual` when there is one). Returns per lane its divergence, if it diverged; a
     /// cancelled crossing cancels every lane.
     #[inline(always)]
-    pub(super) fn lane_loop<const L: usize>(
+    pub(super) fn lane_loop<const L: usize, R: LaneRecorder<L>>(
         &self,
         scheme: &Coupled,
         roads: &[Option<&SampledProfile>; L],
         residual: Option<&StaticResidual>,
-        recs: &mut LaneSummaryRecorder<L>,
+        recs: &mut R,
     ) -> Result<[Option<SimulationError>; L], SimulationError> {
         // The paper's system gets a copy of the loop in which its sizes are constants.
         match self.system.sizes() {
@@ -227,13 +227,13 @@ impl Crossing<'_> {
 
     /// [`Crossing::lane_loop`] of a system of sizes `n`.
     #[inline(always)]
-    fn lane_loop_sized<const L: usize>(
+    fn lane_loop_sized<const L: usize, R: LaneRecorder<L>>(
         &self,
         n: Sizes,
         scheme: &Coupled,
         roads: &[Option<&SampledProfile>; L],
         residual: Option<&StaticResidual>,
-        recs: &mut LaneSummaryRecorder<L>,
+        recs: &mut R,
     ) -> Result<[Option<SimulationError>; L], SimulationError> {
         let cancelled = || self.cancel.is_some_and(|c| c.load(Ordering::Relaxed));
         if cancelled() {
@@ -259,7 +259,9 @@ impl Crossing<'_> {
         let mut scratch = LaneScratch::<L>::new(n.modes);
         let mut under = vec![(0.0, 0.0); n.axles];
         let bridge = &sys.bridge;
-        record_lanes(n, bridge, residual, &mut under, 0.0, &geo, &state, recs);
+        record_lanes(
+            n, bridge, residual, &mut under, 0.0, &geo, &road, &state, recs,
+        );
         let mut failed: [Option<SimulationError>; L] = std::array::from_fn(|_| None);
         for step in 1..=self.steps {
             let t = step as f64 * dt;
@@ -267,8 +269,10 @@ impl Crossing<'_> {
             self.update_modes(n, &mut geo, &motion.z, &motion.wave);
             self.lane_roads(n, roads, shared.as_ref(), &geo.x, &mut road);
             scheme.step_lanes(n, sys, self.loads, &geo, &road, &mut state, &mut scratch);
-            record_lanes(n, bridge, residual, &mut under, t, &geo, &state, recs);
-            // A diverging run is stopped where the one-run loop would stop it.
+            record_lanes(
+                n, bridge, residual, &mut under, t, &geo, &road, &state, recs,
+            );
+            // A diverging run is stopped where it would be stopped alone.
             if resync || step == self.steps {
                 for (lane, failed) in failed.iter_mut().enumerate() {
                     if failed.is_none() && !state.is_finite(lane) {

@@ -22,11 +22,11 @@ pub mod vehicle;
 use crate::scenario::{
     Formulation, Scenario, Scheme as SchemeKind, SimulationScenario, Speed, StudyScenario,
 };
-use bridge::Bridge;
+use bridge::{Bridge, StaticResidual};
 use coupling::{Coupled, Loads, Staggered, System};
 use crossing::{step_count, Crossing, Isa};
 pub use error::SimulationError;
-use recorder::{Corrected, HistoryRecorder, Recorder, SummaryRecorder, TimeHistory};
+use recorder::{Corrected, HistoryRecorder, OneLane, Recorder, SummaryRecorder, TimeHistory};
 use road::harmonic::SpeedTerms;
 use road::{HarmonicRoad, Road, SampledProfile};
 use serde::Serialize;
@@ -168,16 +168,28 @@ enum SchemeChoice {
     Staggered(Box<Staggered>),
 }
 
-/// Runs `crossing` with `scheme` on the instruction set `isa`.
+/// Runs `crossing` with `scheme` on the instruction set `isa`, feeding `rec` the samples
+/// corrected by `residual` when there is one. A coupled crossing is a lane loop of one lane
+/// (docs/physics.md §4.1); the staggered scheme has the one-run loop.
 fn drive<R: Recorder>(
     scheme: &SchemeChoice,
     crossing: &Crossing<'_>,
     isa: Isa,
+    residual: Option<&StaticResidual>,
     rec: &mut R,
 ) -> Result<(), SimulationError> {
-    match scheme {
-        SchemeChoice::Coupled(s) => crossing.run_on(isa, &**s, rec),
-        SchemeChoice::Staggered(s) => crossing.run_on(isa, &**s, rec),
+    match (scheme, residual) {
+        (SchemeChoice::Coupled(s), _) => {
+            let road = [crossing.road];
+            match crossing.run_lanes_on(isa, s, &road, residual, &mut OneLane(rec))? {
+                [Some(diverged)] => Err(diverged),
+                [None] => Ok(()),
+            }
+        }
+        (SchemeChoice::Staggered(s), Some(r)) => {
+            crossing.run_on(isa, &**s, &mut Corrected::new(r, rec))
+        }
+        (SchemeChoice::Staggered(s), None) => crossing.run_on(isa, &**s, rec),
     }
 }
 
@@ -333,11 +345,6 @@ impl Simulator {
         road: RoadInput<'_>,
         how: Run<'_>,
     ) -> Result<RunSummary, SimulationError> {
-        if let SchemeChoice::Coupled(scheme) = &self.scheme {
-            let mut out = Vec::with_capacity(1);
-            self.group::<1>(scheme, speed, &[road], how, &mut out);
-            return out.pop().expect("a group of one has one result");
-        }
         let mut rec = SummaryRecorder::new(self.system.axles());
         let steps = self.run_own(speed, road, &mut rec, how)?;
         self.summary(&rec, steps)
@@ -452,15 +459,8 @@ impl Simulator {
         let profile = self.profile(speed, input, road, lo, hi)?;
         crossing.road = profile.as_ref();
         crossing.cancel = how.cancel;
-        match &self.bridge.residual {
-            Some(residual) => drive(
-                scheme,
-                &crossing,
-                how.isa,
-                &mut Corrected::new(residual, rec),
-            )?,
-            None => drive(scheme, &crossing, how.isa, rec)?,
-        }
+        let residual = self.bridge.residual.as_ref();
+        drive(scheme, &crossing, how.isa, residual, rec)?;
         Ok(steps)
     }
 

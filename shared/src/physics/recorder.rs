@@ -150,6 +150,56 @@ impl Recorder for SummaryRecorder {
     }
 }
 
+/// What the lane loop of `L` runs at one speed hands its recorder after each step (and at t = 0),
+/// docs/physics.md §4.1: per lane the mid-span response (corrected as [`Corrected`] corrects it),
+/// the geometry the lanes share, and per lane the axle forces and the road under the tyres.
+#[derive(Debug, Clone, Copy)]
+pub struct LaneSample<'a, const L: usize> {
+    /// Time since the start (s).
+    pub time: f64,
+    /// Per lane: mid-span deflection (m, positive downward).
+    pub deflection: [f64; L],
+    /// Per lane: mid-span bottom-fibre strain (-, positive in tension).
+    pub strain: [f64; L],
+    /// Per lane: mid-span acceleration (m/s², positive upward).
+    pub acceleration: [f64; L],
+    /// Axle positions (m, from the left support).
+    pub x: &'a [f64],
+    /// Whether each axle is on the deck.
+    pub on: &'a [bool],
+    /// Per axle, per lane: downward force (N).
+    pub force: &'a [[f64; L]],
+    /// Per tyre, per lane: road height under it (m).
+    pub road: &'a [[f64; L]; MAX_TYRES],
+}
+
+/// Something that observes the `L` runs of a lane loop step by step.
+pub trait LaneRecorder<const L: usize> {
+    /// Called with the lanes' samples at t = 0 and after every step.
+    fn record_lanes(&mut self, sample: &LaneSample<'_, L>);
+}
+
+/// A [`Recorder`] of one run as the recorder of a lane loop of one lane: a lone coupled run
+/// feeds any recorder (summary, history, the Fig. 2 decomposition's) through it.
+pub struct OneLane<'a, R>(pub &'a mut R);
+
+impl<R: Recorder> LaneRecorder<1> for OneLane<'_, R> {
+    #[inline(always)]
+    fn record_lanes(&mut self, s: &LaneSample<'_, 1>) {
+        let road: [f64; MAX_TYRES] = std::array::from_fn(|t| s.road[t][0]);
+        self.0.record(&Sample {
+            time: s.time,
+            deflection: s.deflection[0],
+            strain: s.strain[0],
+            acceleration: s.acceleration[0],
+            x: s.x,
+            on: s.on,
+            force: s.force.as_flattened(),
+            road: &road,
+        });
+    }
+}
+
 /// [`SummaryRecorder`] of `L` runs that share a speed (docs/physics.md §4.1), each quantity kept
 /// as `[f64; L]` so that one step's bookkeeping of every run is a few vector operations. The
 /// runs' axles are at the same places, so when an axle is on the deck is shared; each lane
@@ -168,8 +218,6 @@ pub struct LaneSummaryRecorder<const L: usize> {
     min_force_overall: [f64; L],
 }
 
-// Lane loops index several arrays by the same lane, and vectorise over the lanes.
-#[allow(clippy::needless_range_loop)]
 impl<const L: usize> LaneSummaryRecorder<L> {
     /// A recorder of `L` runs of a vehicle with `axles` axles.
     pub fn new(axles: usize) -> Self {
@@ -187,45 +235,6 @@ impl<const L: usize> LaneSummaryRecorder<L> {
         }
     }
 
-    /// Records every run's sample at `time` (s): mid-span deflection (m, downward), strain (-)
-    /// and acceleration (m/s²) per run, whether each axle is on the deck, and each axle's
-    /// downward force (N) per run.
-    #[inline(always)]
-    pub fn record(
-        &mut self,
-        time: f64,
-        deflection: &[f64; L],
-        strain: &[f64; L],
-        acceleration: &[f64; L],
-        on: &[bool],
-        force: &[[f64; L]],
-    ) {
-        for l in 0..L {
-            if deflection[l] > self.max_deflection[l] {
-                self.max_deflection[l] = deflection[l];
-                self.max_deflection_time[l] = time;
-            }
-            self.max_strain[l] = self.max_strain[l].max(strain[l]);
-            self.max_acceleration[l] = self.max_acceleration[l].max(acceleration[l].abs());
-        }
-        for (i, p) in force.iter().enumerate() {
-            for l in 0..L {
-                self.min_force_overall[l] = self.min_force_overall[l].min(p[l]);
-            }
-            if on[i] {
-                let (peak, min) = (&mut self.peak_force[i], &mut self.min_force[i]);
-                let (sum, sum_sq) = (&mut self.sum[i], &mut self.sum_sq[i]);
-                for l in 0..L {
-                    peak[l] = peak[l].max(p[l]);
-                    min[l] = min[l].min(p[l]);
-                    sum[l] += p[l];
-                    sum_sq[l] += p[l] * p[l];
-                }
-                self.count[i] += 1;
-            }
-        }
-    }
-
     /// The [`SummaryRecorder`] of run `l`.
     pub fn lane(&self, l: usize) -> SummaryRecorder {
         let per_axle = |v: &[[f64; L]]| v.iter().map(|x| x[l]).collect();
@@ -240,6 +249,38 @@ impl<const L: usize> LaneSummaryRecorder<L> {
             sum_sq: per_axle(&self.sum_sq),
             count: self.count.clone(),
             min_force_overall: self.min_force_overall[l],
+        }
+    }
+}
+
+// Lane loops index several arrays by the same lane, and vectorise over the lanes.
+#[allow(clippy::needless_range_loop)]
+impl<const L: usize> LaneRecorder<L> for LaneSummaryRecorder<L> {
+    #[inline(always)]
+    fn record_lanes(&mut self, s: &LaneSample<'_, L>) {
+        for l in 0..L {
+            if s.deflection[l] > self.max_deflection[l] {
+                self.max_deflection[l] = s.deflection[l];
+                self.max_deflection_time[l] = s.time;
+            }
+            self.max_strain[l] = self.max_strain[l].max(s.strain[l]);
+            self.max_acceleration[l] = self.max_acceleration[l].max(s.acceleration[l].abs());
+        }
+        for (i, p) in s.force.iter().enumerate() {
+            for l in 0..L {
+                self.min_force_overall[l] = self.min_force_overall[l].min(p[l]);
+            }
+            if s.on[i] {
+                let (peak, min) = (&mut self.peak_force[i], &mut self.min_force[i]);
+                let (sum, sum_sq) = (&mut self.sum[i], &mut self.sum_sq[i]);
+                for l in 0..L {
+                    peak[l] = peak[l].max(p[l]);
+                    min[l] = min[l].min(p[l]);
+                    sum[l] += p[l];
+                    sum_sq[l] += p[l] * p[l];
+                }
+                self.count[i] += 1;
+            }
         }
     }
 }

@@ -229,9 +229,11 @@ fn runs_stepped_together_give_the_bits_of_each_run_alone() {
                 let together = sim.lanes_run(speed, &roads, isa);
                 assert_eq!(together.len(), count);
                 for (l, (run, road)) in together.iter().zip(&roads).enumerate() {
-                    // The reference is the one-run time loop, which the history runs take.
+                    // The reference is the run alone, its samples fed to the one-run recorders.
                     let how = Run { isa, cancel: None };
-                    let alone = sim.history_run(speed, *road, how).map(|(summary, _)| summary);
+                    let alone = sim
+                        .history_run(speed, *road, how)
+                        .map(|(summary, _)| summary);
                     assert!(alone.is_ok(), "{doc}: lane {l} runs alone");
                     assert_eq!(
                         format!("{run:?}"),

@@ -11,12 +11,13 @@
 //! This is the same solution as assembling and factoring the full `(n_v + n) x (n_v + n)`
 //! effective matrix every step, for a fraction of the cost: `I + T G` is constant, and only the
 //! rows of tyres on the deck get the `Q D Phi` term.
+//!
+//! The step itself is [`Coupled::step_lanes`] (`lanes.rs`): a lone run is a lane loop of one
+//! lane, and runs at one speed share one matrix (docs/physics.md §4.1).
 
 use super::linalg::{padded, padded_inverse};
 use super::MAX_TYRES;
-use super::{
-    mat_vec, solve_small, ByTyre, Geometry, Loads, Scheme, Scratch, Square, State, System,
-};
+use super::{ByTyre, Square, System};
 use crate::physics::vehicle::VehicleError;
 
 /// The coupled (monolithic) Newmark scheme, with the matrices it prepared for one system.
@@ -68,78 +69,5 @@ impl Coupled {
             contact_base,
             contact_stiffness,
         })
-    }
-}
-
-impl Scheme for Coupled {
-    #[inline(always)]
-    fn step(
-        &self,
-        sys: &System,
-        loads: Loads<'_>,
-        geo: &Geometry,
-        st: &mut State,
-        sc: &mut Scratch,
-    ) {
-        let nm = sys.newmark;
-        sys.bridge_predictor(loads, geo, st, sc);
-        let v1 = st.u * nm.a0 + st.ud * nm.a2 + st.udd;
-        let v2 = st.u * nm.a1 + st.ud;
-        let ustar = mat_vec(&self.free_x, &v1) + mat_vec(&self.free_y, &v2);
-        if sys.tyres == 0 {
-            sc.qnew.copy_from_slice(&sc.qw);
-            sys.finish(loads, ustar, st, sc);
-            return;
-        }
-        // Fixed-size loops over five (padded) tyres: independent accumulators, no bounds checks.
-        let (kt, ct, tt) = (&sys.kt, &sys.ct, &self.contact_stiffness);
-        let mut b = [0.0; MAX_TYRES];
-        let mut vc = [0.0; MAX_TYRES];
-        for t in 0..MAX_TYRES {
-            let dof = sys.tyre_dof[t];
-            b[t] = tt[t] * ustar[dof]
-                - ct[t] * (nm.a1 * st.u[dof] + st.ud[dof])
-                - kt[t] * geo.road[t]
-                - ct[t] * geo.road_rate[t];
-            vc[t] = geo.speed * ct[t];
-        }
-        let mut a = self.contact_base;
-        for ((((p, dp), h), qw), f) in geo
-            .tyre_phi
-            .iter()
-            .zip(&geo.tyre_dphi)
-            .zip(&sc.hist)
-            .zip(&sc.qw)
-            .zip(&sys.modal_flexibility)
-        {
-            let mut row = [0.0; MAX_TYRES];
-            for t in 0..MAX_TYRES {
-                let qj = tt[t] * p[t] + vc[t] * dp[t];
-                b[t] += ct[t] * p[t] * h - qj * qw;
-                row[t] = qj * f;
-            }
-            for t in 0..MAX_TYRES {
-                for s in 0..MAX_TYRES {
-                    a[t][s] += row[t] * p[s];
-                }
-            }
-        }
-        solve_small(&mut a, &mut b);
-        st.tyre_force = b;
-        let u_new = ustar - mat_vec(&self.free_z, &nalgebra::SVector::<f64, MAX_TYRES>::from(b));
-        for (((q, qw), p), f) in sc
-            .qnew
-            .iter_mut()
-            .zip(&sc.qw)
-            .zip(&geo.tyre_phi)
-            .zip(&sys.modal_flexibility)
-        {
-            let mut load = 0.0;
-            for t in 0..MAX_TYRES {
-                load += p[t] * b[t];
-            }
-            *q = qw + f * load;
-        }
-        sys.finish(loads, u_new, st, sc);
     }
 }

@@ -1,15 +1,16 @@
-//! The coupled scheme over `L` runs that share a speed (docs/physics.md §4.1).
+//! The coupled scheme's step (docs/physics.md §4), over `L` runs that share a speed (§4.1); a
+//! lone run is one lane.
 //!
 //! Runs at one speed have the same axle positions, the same mode shapes and slopes under each
 //! tyre, and therefore the same contact matrix `I + T G + Q D Phi` at every step: only the road
 //! under the tyres and the state differ. The matrix is assembled and eliminated once per step,
 //! with one right-hand side per run, and each run's state is kept in structure-of-arrays form
-//! (`[f64; L]` per quantity) so that the loops over the runs vectorise. Every run goes through
-//! exactly the floating-point operations of [`Coupled`]'s own step, in the same order, so each
-//! one's results are bit for bit those of the run alone.
+//! (`[f64; L]` per quantity) so that the loops over the runs vectorise. Every lane goes through
+//! exactly the floating-point operations of a lone run, in the same order (every sum over modes
+//! and tyres entry by entry), so each run's results are bit for bit those of the run alone.
 
 // Lane loops index several arrays by the same lane and quantity: written as plain index loops they
-// read like the one-run step they mirror, and vectorise over the lanes.
+// read like the arithmetic of one run, and vectorise over the lanes.
 #![allow(clippy::needless_range_loop)]
 
 use super::{Coupled, Geometry, Loads, Sizes, State, System, MAX_DOFS, MAX_TYRES};
@@ -126,7 +127,7 @@ impl<const L: usize> LaneScratch<L> {
     }
 }
 
-/// `m x` for every lane, with [`super::mat_vec`]'s order of operations.
+/// `m x` for every lane, with [`super::mat_vec`]'s order of operations (nalgebra's bits).
 #[inline(always)]
 fn mat_vec_lanes<const R: usize, const C: usize, const L: usize>(
     m: &nalgebra::SMatrix<f64, R, C>,
@@ -149,8 +150,11 @@ fn mat_vec_lanes<const R: usize, const C: usize, const L: usize>(
     y
 }
 
-/// [`super::solve_small`] with one right-hand side per lane: the same pivots and eliminations on
-/// the shared matrix `a`, and on each lane of `b` the operations of the one-run solve.
+/// Solves the `N x N` system `a x = b` in place for every lane of `b` (each becomes its `x`; `a`
+/// is overwritten) by Gaussian elimination with partial pivoting, the pivots and eliminations on
+/// the shared matrix done once. `N` is a constant, so every loop is unrolled and free of bounds
+/// checks; the operations and their order are those of the textbook loop on each lane, so the
+/// result does not depend on how the compiler vectorises it nor on the other lanes.
 #[inline(always)]
 fn solve_small_lanes<const N: usize, const L: usize>(a: &mut [[f64; N]; N], b: &mut [[f64; L]; N]) {
     for c in 0..N {
@@ -194,7 +198,7 @@ fn solve_small_lanes<const N: usize, const L: usize>(a: &mut [[f64; N]; N], b: &
 }
 
 impl Coupled {
-    /// [`super::Scheme::step`] of `L` runs at one speed: `geo` is their shared geometry at
+    /// Advances `L` runs at one speed from t to t + dt: `geo` is their shared geometry at
     /// t + dt (its road fields unused), `road` the road under each run's tyres; `n` is the
     /// system's sizes, which a caller may give as constants ([`Sizes`]).
     #[inline(always)]
@@ -380,6 +384,53 @@ impl System {
             let force = &mut st.force[self.tyre_axle[t]];
             for l in 0..L {
                 force[l] -= st.tyre_force[t][l];
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_small_solver_matches_nalgebra_on_every_lane_alike() {
+        let m = [
+            [0.0, 2.0, 1.0, 0.0, 0.0],
+            [1.0, 1.0, 0.0, 3.0, 0.0],
+            [4.0, 0.0, 1.0, 0.0, 1.0],
+            [0.0, 1.0, 0.0, 1.0, 2.0],
+            [1.0, 0.0, 2.0, 0.0, 1.0],
+        ];
+        let rhs = [1.0, -2.0, 0.5, 3.0, 0.25];
+        // Lane 0 the right-hand side, lane 1 its double, lane 2 the right-hand side again.
+        let mut b = rhs.map(|r| [r, 2.0 * r, r]);
+        let mut a = m;
+        solve_small_lanes(&mut a, &mut b);
+        let na = nalgebra::Matrix5::from_fn(|r, c| m[r][c]);
+        let x = na
+            .lu()
+            .solve(&nalgebra::Vector5::from_column_slice(&rhs))
+            .unwrap();
+        for i in 0..5 {
+            assert!((b[i][0] - x[i]).abs() < 1e-12);
+            assert!((b[i][1] - 2.0 * x[i]).abs() < 2e-12);
+            assert_eq!(b[i][0].to_bits(), b[i][2].to_bits());
+        }
+    }
+
+    #[test]
+    fn the_lanes_product_gives_nalgebras_bits_on_every_lane() {
+        let m = nalgebra::SMatrix::<f64, 8, 5>::from_fn(|r, c| {
+            ((r * 5 + c) as f64 * 0.731).sin() * 10f64.powi((r % 3) as i32 - 1)
+        });
+        let x = nalgebra::SVector::<f64, 5>::from_fn(|r, _| (r as f64 * 1.37).cos() / 3.0);
+        let lanes: [[f64; 3]; 5] = std::array::from_fn(|r| [x[r], -x[r], x[r] * 0.5]);
+        let y = mat_vec_lanes(&m, &lanes);
+        for (l, scale) in [1.0, -1.0, 0.5].into_iter().enumerate() {
+            let z = m * (x * scale);
+            for i in 0..8 {
+                assert_eq!(y[i][l].to_bits(), z[i].to_bits(), "row {i}, lane {l}");
             }
         }
     }

@@ -19,7 +19,7 @@ use nalgebra::{SMatrix, SVector};
 
 pub use coupled::Coupled;
 pub use lanes::{LaneRoad, LaneScratch, LaneState, MAX_LANES};
-pub(crate) use linalg::{mat_vec, solve_small};
+pub(crate) use linalg::mat_vec;
 pub use staggered::Staggered;
 pub use state::{Geometry, Loads, Scratch, State};
 pub use system::{Sizes, System};

@@ -70,12 +70,9 @@ impl SampledProfile {
                 slope: dw,
             } => {
                 // One bounds check per array for the two nodes around `x` (0 <= i < last).
-                let [y0, y1] = *self.height[i..].first_chunk::<2>().expect("i < last");
-                let [g0, g1] = *self.slope[i..].first_chunk::<2>().expect("i < last");
-                let (d0, d1) = (g0 * self.h, g1 * self.h);
-                let r = w[0] * y0 + w[1] * d0 + w[2] * y1 + w[3] * d1;
-                let dr = (dw[0] * (y0 - y1) + dw[1] * d0 + dw[2] * d1) * self.inv_h;
-                (r, dr)
+                let y = *self.height[i..].first_chunk::<2>().expect("i < last");
+                let g = *self.slope[i..].first_chunk::<2>().expect("i < last");
+                hermite(&w, &dw, y, g, self.h, self.inv_h)
             }
         }
     }
@@ -121,6 +118,23 @@ impl SampledProfile {
             slope,
         }
     }
+}
+
+/// Height (m) and slope (-) between two nodes `h` (m) apart (`inv_h = 1 / h`) with heights `y`
+/// (m) and slopes `g` (-), from a spot's weights: height `w`, slope `dw` ([`Spot::Between`]).
+#[inline(always)]
+fn hermite(
+    w: &[f64; 4],
+    dw: &[f64; 3],
+    y: [f64; 2],
+    g: [f64; 2],
+    h: f64,
+    inv_h: f64,
+) -> (f64, f64) {
+    let (d0, d1) = (g[0] * h, g[1] * h);
+    let r = w[0] * y[0] + w[1] * d0 + w[2] * y[1] + w[3] * d1;
+    let dr = (dw[0] * (y[0] - y[1]) + dw[1] * d0 + dw[2] * d1) * inv_h;
+    (r, dr)
 }
 
 /// Where `x` (m) lies on the grid of `nodes` nodes from `x0` (m), `1 / inv_h` (m) apart, with
@@ -212,9 +226,8 @@ impl<const L: usize> LaneProfiles<L> {
                 let [g0, g1] = *self.slope[i..].first_chunk::<2>().expect("i < last");
                 let (mut r, mut dr) = ([0.0; L], [0.0; L]);
                 for l in 0..L {
-                    let (d0, d1) = (g0[l] * self.h, g1[l] * self.h);
-                    r[l] = w[0] * y0[l] + w[1] * d0 + w[2] * y1[l] + w[3] * d1;
-                    dr[l] = (dw[0] * (y0[l] - y1[l]) + dw[1] * d0 + dw[2] * d1) * self.inv_h;
+                    let (y, g) = ([y0[l], y1[l]], [g0[l], g1[l]]);
+                    (r[l], dr[l]) = hermite(&w, &dw, y, g, self.h, self.inv_h);
                 }
                 (r, dr)
             }
