@@ -1,5 +1,7 @@
 //! The crossing driver: moves the axles over the bridge at constant speed, looks up deck modes
 //! and road under them, advances a [`Scheme`] and feeds a [`Recorder`] (docs/physics.md §4).
+//! This one-run loop is the staggered scheme's; the coupled scheme's loop, over one or more runs
+//! at one speed, is in `lanes.rs` and shares the motion and the mode shapes defined here.
 //!
 //! The front axle starts `approach` before the left support; the run ends when the last axle has
 //! left the deck (plus any free-vibration time). Mode shapes under each axle come from a phasor

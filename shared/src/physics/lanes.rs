@@ -15,7 +15,7 @@ use super::coupling::{
     Coupled, Geometry, LaneRoad, LaneScratch, LaneState, Sizes, State, MAX_LANES, MAX_TYRES,
 };
 use super::crossing::{road_under_tyres, Crossing, Isa};
-use super::recorder::{LaneRecorder, LaneSample, LaneSummaryRecorder};
+use super::recorder::{LaneRecorder, LaneSample, SummaryRecorder};
 use super::road::profile::LaneProfiles;
 use super::road::SampledProfile;
 use super::{Run, RunSummary, SchemeChoice, SimulationError, Simulator};
@@ -87,7 +87,7 @@ impl Simulator {
             }
         };
         let roads: [Option<&SampledProfile>; L] = std::array::from_fn(|l| profiles[l].as_ref());
-        let mut recs = LaneSummaryRecorder::<L>::new(self.system.axles());
+        let mut recs = SummaryRecorder::<L>::new(self.system.axles());
         let residual = self.bridge.residual.as_ref();
         match crossing.run_lanes_on(how.isa, scheme, &roads, residual, &mut recs) {
             Err(e) => out.extend(roads.iter().map(|_| Err(e.clone()))),
@@ -95,7 +95,7 @@ impl Simulator {
                 for (l, failed) in failed.into_iter().enumerate() {
                     out.push(match failed {
                         Some(e) => Err(e),
-                        None => self.summary(&recs.lane(l), crossing.steps),
+                        None => self.summary(&recs, l, crossing.steps),
                     });
                 }
             }
@@ -129,14 +129,13 @@ fn midspan_lanes<const L: usize>(
 
 /// Feeds every lane's sample at `time` (s) to the recorder, with the static residual of its
 /// axle forces added as [`super::recorder::Corrected`] adds it (the residual under each axle
-/// looked up once for all lanes, into `under`).
+/// looked up once for all lanes).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn record_lanes<const L: usize, R: LaneRecorder<L>>(
     n: Sizes,
     bridge: &Bridge,
     residual: Option<&StaticResidual>,
-    under: &mut [(f64, f64)],
     time: f64,
     geo: &Geometry,
     road: &LaneRoad<L>,
@@ -147,12 +146,12 @@ fn record_lanes<const L: usize, R: LaneRecorder<L>>(
     let (x, on, force) = (&geo.x[..n.axles], &geo.on[..n.axles], &st.force[..n.axles]);
     if let Some(residual) = residual {
         let (mut du, mut de) = ([0.0; L], [0.0; L]);
-        for ((r, &x), (&on, p)) in under[..n.axles].iter_mut().zip(x).zip(on.iter().zip(force)) {
+        for ((&x, &on), p) in x.iter().zip(on).zip(force) {
             if on {
-                *r = residual.at(x);
+                let (ru, re) = residual.at(x);
                 for l in 0..L {
-                    du[l] += p[l] * r.0;
-                    de[l] += p[l] * r.1;
+                    du[l] += p[l] * ru;
+                    de[l] += p[l] * re;
                 }
             }
         }
@@ -244,8 +243,7 @@ impl Crossing<'_> {
         let (mut motion, mut geo) = self.start();
         self.update_modes(n, &mut geo, &motion.z, &motion.wave);
         // The lanes' roads interleaved, when every lane has one on a shared grid.
-        let every: Option<Vec<&SampledProfile>> = roads.iter().copied().collect();
-        let shared = every.and_then(|p| LaneProfiles::new(std::array::from_fn(|l| p[l])));
+        let shared = LaneProfiles::new(roads);
         let mut road = LaneRoad::<L>::default();
         self.lane_roads(n, roads, shared.as_ref(), &geo.x, &mut road);
         let initial: [State; L] = std::array::from_fn(|lane| {
@@ -257,11 +255,8 @@ impl Crossing<'_> {
         });
         let mut state = LaneState::new(&initial);
         let mut scratch = LaneScratch::<L>::new(n.modes);
-        let mut under = vec![(0.0, 0.0); n.axles];
         let bridge = &sys.bridge;
-        record_lanes(
-            n, bridge, residual, &mut under, 0.0, &geo, &road, &state, recs,
-        );
+        record_lanes(n, bridge, residual, 0.0, &geo, &road, &state, recs);
         let mut failed: [Option<SimulationError>; L] = std::array::from_fn(|_| None);
         for step in 1..=self.steps {
             let t = step as f64 * dt;
@@ -269,9 +264,7 @@ impl Crossing<'_> {
             self.update_modes(n, &mut geo, &motion.z, &motion.wave);
             self.lane_roads(n, roads, shared.as_ref(), &geo.x, &mut road);
             scheme.step_lanes(n, sys, self.loads, &geo, &road, &mut state, &mut scratch);
-            record_lanes(
-                n, bridge, residual, &mut under, t, &geo, &road, &state, recs,
-            );
+            record_lanes(n, bridge, residual, t, &geo, &road, &state, recs);
             // A diverging run is stopped where it would be stopped alone.
             if resync || step == self.steps {
                 for (lane, failed) in failed.iter_mut().enumerate() {

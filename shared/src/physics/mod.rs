@@ -347,7 +347,7 @@ impl Simulator {
     ) -> Result<RunSummary, SimulationError> {
         let mut rec = SummaryRecorder::new(self.system.axles());
         let steps = self.run_own(speed, road, &mut rec, how)?;
-        self.summary(&rec, steps)
+        self.summary(&rec, 0, steps)
     }
 
     fn history_run(
@@ -361,7 +361,7 @@ impl Simulator {
             HistoryRecorder::new(&self.bridge, &self.system.weights, self.system.tyres),
         );
         let steps = self.run_own(speed, road, &mut rec, how)?;
-        Ok((self.summary(&rec.0, steps)?, rec.1.history))
+        Ok((self.summary(&rec.0, 0, steps)?, rec.1.history))
     }
 
     /// One crossing of the prepared vehicle with its own weights and road, feeding `rec`.
@@ -514,7 +514,7 @@ impl Simulator {
                 Ok(Some(Road::measured_profile(x, r, *envelope, lo, hi)))
             }
             (RoadInput::Variates { rayleigh, phases }, Road::Harmonic { road, .. }) => {
-                self.profile_check(road, rayleigh, phases)?;
+                variates_fit(road, rayleigh, phases)?;
                 Ok(Some(road.profile(speed, rayleigh, phases, x_ref, lo, hi)))
             }
             (RoadInput::Variates { .. }, _) => Err(SimulationError::NotHarmonicRoad),
@@ -546,7 +546,7 @@ impl Simulator {
                 continue;
             };
             // Checked as the one-run path checks them.
-            self.profile_check(road, rayleigh, phases)?;
+            variates_fit(road, rayleigh, phases)?;
             let same = |p: &[f64]| {
                 p.len() == phases.len()
                     && p.iter()
@@ -562,43 +562,32 @@ impl Simulator {
         Ok(out)
     }
 
-    /// A run's variates fit the scenario's harmonic road.
-    fn profile_check(
+    /// The summary of run `l` of `rec`, a crossing of `steps` steps.
+    fn summary<const L: usize>(
         &self,
-        road: &HarmonicRoad,
-        rayleigh: &[f64],
-        phases: &[f64],
-    ) -> Result<(), SimulationError> {
-        let n = road.count();
-        if rayleigh.len() != n || phases.len() != n {
-            return Err(SimulationError::VariatesMismatch {
-                harmonics: n,
-                rayleigh: rayleigh.len(),
-                phases: phases.len(),
-            });
-        }
-        Ok(())
-    }
-
-    fn summary(&self, rec: &SummaryRecorder, steps: usize) -> Result<RunSummary, SimulationError> {
+        rec: &SummaryRecorder<L>,
+        l: usize,
+        steps: usize,
+    ) -> Result<RunSummary, SimulationError> {
         let weights = &self.system.weights;
+        let per_axle = |v: &[[f64; L]]| v.iter().map(|x| x[l]).collect();
         let s = RunSummary {
-            dif_displacement: rec.max_deflection / self.static_deflection,
-            dif_strain: rec.max_strain / self.static_strain,
-            normalized_acceleration: rec.max_acceleration / GRAVITY,
-            max_deflection: rec.max_deflection,
-            max_deflection_time: rec.max_deflection_time,
+            dif_displacement: rec.max_deflection[l] / self.static_deflection,
+            dif_strain: rec.max_strain[l] / self.static_strain,
+            normalized_acceleration: rec.max_acceleration[l] / GRAVITY,
+            max_deflection: rec.max_deflection[l],
+            max_deflection_time: rec.max_deflection_time[l],
             static_deflection: self.static_deflection,
-            max_strain: rec.max_strain,
+            max_strain: rec.max_strain[l],
             static_strain: self.static_strain,
-            max_acceleration: rec.max_acceleration,
+            max_acceleration: rec.max_acceleration[l],
             time_step: self.time_step(),
             steps,
-            lift_off: rec.min_force_overall < 0.0,
-            min_tyre_force: rec.min_force_overall,
-            peak_tyre_force: rec.peak_force.clone(),
-            min_axle_force: rec.min_force.clone(),
-            dynamic_load_coefficient: rec.dynamic_load_coefficients(weights),
+            lift_off: rec.min_force_overall[l] < 0.0,
+            min_tyre_force: rec.min_force_overall[l],
+            peak_tyre_force: per_axle(&rec.peak_force),
+            min_axle_force: per_axle(&rec.min_force),
+            dynamic_load_coefficient: rec.dynamic_load_coefficients(l, weights),
             static_axle_load: weights.clone(),
         };
         let scalars = [
@@ -672,6 +661,23 @@ pub fn steps_of(scenario: &Scenario, speed: f64, dt: f64) -> usize {
         scenario.solver().free_vibration(),
         dt,
     )
+}
+
+/// Checks that a run's variates fit the scenario's harmonic road: one of each per harmonic.
+fn variates_fit(
+    road: &HarmonicRoad,
+    rayleigh: &[f64],
+    phases: &[f64],
+) -> Result<(), SimulationError> {
+    let n = road.count();
+    if rayleigh.len() != n || phases.len() != n {
+        return Err(SimulationError::VariatesMismatch {
+            harmonics: n,
+            rayleigh: rayleigh.len(),
+            phases: phases.len(),
+        });
+    }
+    Ok(())
 }
 
 #[cfg(test)]

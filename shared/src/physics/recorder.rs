@@ -72,84 +72,6 @@ impl<R: Recorder> Recorder for Corrected<'_, R> {
     }
 }
 
-/// Running maxima and tyre-force statistics of a crossing.
-#[derive(Debug, Clone)]
-pub struct SummaryRecorder {
-    /// Largest mid-span deflection (m, downward).
-    pub max_deflection: f64,
-    /// When it occurred (s).
-    pub max_deflection_time: f64,
-    /// Largest mid-span strain (-).
-    pub max_strain: f64,
-    /// Largest |mid-span acceleration| (m/s²).
-    pub max_acceleration: f64,
-    /// Per axle, while on the deck: peak force (N).
-    pub peak_force: Vec<f64>,
-    /// Per axle, while on the deck: least force (N).
-    pub min_force: Vec<f64>,
-    sum: Vec<f64>,
-    sum_sq: Vec<f64>,
-    count: Vec<usize>,
-    /// Least axle force over the whole run, approach included (N).
-    pub min_force_overall: f64,
-}
-
-impl SummaryRecorder {
-    /// A recorder for `axles` axles.
-    pub fn new(axles: usize) -> Self {
-        Self {
-            max_deflection: f64::NEG_INFINITY,
-            max_deflection_time: 0.0,
-            max_strain: f64::NEG_INFINITY,
-            max_acceleration: 0.0,
-            peak_force: vec![f64::NEG_INFINITY; axles],
-            min_force: vec![f64::INFINITY; axles],
-            sum: vec![0.0; axles],
-            sum_sq: vec![0.0; axles],
-            count: vec![0; axles],
-            min_force_overall: f64::INFINITY,
-        }
-    }
-
-    /// Dynamic load coefficient per axle: standard deviation of its force while on the deck over
-    /// its static load (-); 0 for an axle that never reached the deck.
-    pub fn dynamic_load_coefficients(&self, weights: &[f64]) -> Vec<f64> {
-        (0..weights.len())
-            .map(|i| {
-                let n = self.count[i] as f64;
-                if n < 2.0 {
-                    return 0.0;
-                }
-                let mean = self.sum[i] / n;
-                let var = (self.sum_sq[i] / n - mean * mean).max(0.0);
-                var.sqrt() / weights[i]
-            })
-            .collect()
-    }
-}
-
-impl Recorder for SummaryRecorder {
-    #[inline(always)]
-    fn record(&mut self, s: &Sample<'_>) {
-        if s.deflection > self.max_deflection {
-            self.max_deflection = s.deflection;
-            self.max_deflection_time = s.time;
-        }
-        self.max_strain = self.max_strain.max(s.strain);
-        self.max_acceleration = self.max_acceleration.max(s.acceleration.abs());
-        for (i, &p) in s.force.iter().enumerate() {
-            self.min_force_overall = self.min_force_overall.min(p);
-            if s.on[i] {
-                self.peak_force[i] = self.peak_force[i].max(p);
-                self.min_force[i] = self.min_force[i].min(p);
-                self.sum[i] += p;
-                self.sum_sq[i] += p * p;
-                self.count[i] += 1;
-            }
-        }
-    }
-}
-
 /// What the lane loop of `L` runs at one speed hands its recorder after each step (and at t = 0),
 /// docs/physics.md §4.1: per lane the mid-span response (corrected as [`Corrected`] corrects it),
 /// the geometry the lanes share, and per lane the axle forces and the road under the tyres.
@@ -200,25 +122,35 @@ impl<R: Recorder> LaneRecorder<1> for OneLane<'_, R> {
     }
 }
 
-/// [`SummaryRecorder`] of `L` runs that share a speed (docs/physics.md §4.1), each quantity kept
-/// as `[f64; L]` so that one step's bookkeeping of every run is a few vector operations. The
-/// runs' axles are at the same places, so when an axle is on the deck is shared; each lane
-/// takes exactly the values [`SummaryRecorder`] would take for its run alone.
+/// Running maxima and tyre-force statistics of a crossing, or of `L` runs at one speed stepped
+/// together (docs/physics.md §4.1): every quantity is kept as `[f64; L]`, so that one step's
+/// bookkeeping of every run is a few vector operations. The runs' axles are at the same places,
+/// so when an axle is on the deck is shared; each lane takes exactly the values it would take
+/// for its run alone.
 #[derive(Debug, Clone)]
-pub struct LaneSummaryRecorder<const L: usize> {
-    max_deflection: [f64; L],
-    max_deflection_time: [f64; L],
-    max_strain: [f64; L],
-    max_acceleration: [f64; L],
-    peak_force: Vec<[f64; L]>,
-    min_force: Vec<[f64; L]>,
+pub struct SummaryRecorder<const L: usize = 1> {
+    /// Per run: largest mid-span deflection (m, downward).
+    pub max_deflection: [f64; L],
+    /// Per run: when it occurred (s).
+    pub max_deflection_time: [f64; L],
+    /// Per run: largest mid-span strain (-).
+    pub max_strain: [f64; L],
+    /// Per run: largest |mid-span acceleration| (m/s²).
+    pub max_acceleration: [f64; L],
+    /// Per axle, per run, while on the deck: peak force (N).
+    pub peak_force: Vec<[f64; L]>,
+    /// Per axle, per run, while on the deck: least force (N).
+    pub min_force: Vec<[f64; L]>,
     sum: Vec<[f64; L]>,
     sum_sq: Vec<[f64; L]>,
     count: Vec<usize>,
-    min_force_overall: [f64; L],
+    /// Per run: least axle force over the whole run, approach included (N).
+    pub min_force_overall: [f64; L],
 }
 
-impl<const L: usize> LaneSummaryRecorder<L> {
+// Lane loops index several arrays by the same lane, and vectorise over the lanes.
+#[allow(clippy::needless_range_loop)]
+impl<const L: usize> SummaryRecorder<L> {
     /// A recorder of `L` runs of a vehicle with `axles` axles.
     pub fn new(axles: usize) -> Self {
         Self {
@@ -235,42 +167,47 @@ impl<const L: usize> LaneSummaryRecorder<L> {
         }
     }
 
-    /// The [`SummaryRecorder`] of run `l`.
-    pub fn lane(&self, l: usize) -> SummaryRecorder {
-        let per_axle = |v: &[[f64; L]]| v.iter().map(|x| x[l]).collect();
-        SummaryRecorder {
-            max_deflection: self.max_deflection[l],
-            max_deflection_time: self.max_deflection_time[l],
-            max_strain: self.max_strain[l],
-            max_acceleration: self.max_acceleration[l],
-            peak_force: per_axle(&self.peak_force),
-            min_force: per_axle(&self.min_force),
-            sum: per_axle(&self.sum),
-            sum_sq: per_axle(&self.sum_sq),
-            count: self.count.clone(),
-            min_force_overall: self.min_force_overall[l],
-        }
+    /// Dynamic load coefficient per axle of run `l`: standard deviation of its force while on
+    /// the deck over its static load (-); 0 for an axle that never reached the deck.
+    pub fn dynamic_load_coefficients(&self, l: usize, weights: &[f64]) -> Vec<f64> {
+        (0..weights.len())
+            .map(|i| {
+                let n = self.count[i] as f64;
+                if n < 2.0 {
+                    return 0.0;
+                }
+                let mean = self.sum[i][l] / n;
+                let var = (self.sum_sq[i][l] / n - mean * mean).max(0.0);
+                var.sqrt() / weights[i]
+            })
+            .collect()
     }
-}
 
-// Lane loops index several arrays by the same lane, and vectorise over the lanes.
-#[allow(clippy::needless_range_loop)]
-impl<const L: usize> LaneRecorder<L> for LaneSummaryRecorder<L> {
+    /// Records every run's sample at `time` (s): mid-span deflection (m, downward), strain (-)
+    /// and acceleration (m/s²) per run, whether each axle is on the deck, and `force(i)`, the
+    /// downward force (N) of axle `i` per run.
     #[inline(always)]
-    fn record_lanes(&mut self, s: &LaneSample<'_, L>) {
+    fn record_runs(
+        &mut self,
+        time: f64,
+        (deflection, strain, acceleration): (&[f64; L], &[f64; L], &[f64; L]),
+        on: &[bool],
+        force: impl Fn(usize) -> [f64; L],
+    ) {
         for l in 0..L {
-            if s.deflection[l] > self.max_deflection[l] {
-                self.max_deflection[l] = s.deflection[l];
-                self.max_deflection_time[l] = s.time;
+            if deflection[l] > self.max_deflection[l] {
+                self.max_deflection[l] = deflection[l];
+                self.max_deflection_time[l] = time;
             }
-            self.max_strain[l] = self.max_strain[l].max(s.strain[l]);
-            self.max_acceleration[l] = self.max_acceleration[l].max(s.acceleration[l].abs());
+            self.max_strain[l] = self.max_strain[l].max(strain[l]);
+            self.max_acceleration[l] = self.max_acceleration[l].max(acceleration[l].abs());
         }
-        for (i, p) in s.force.iter().enumerate() {
+        for (i, &on) in on.iter().enumerate() {
+            let p = force(i);
             for l in 0..L {
                 self.min_force_overall[l] = self.min_force_overall[l].min(p[l]);
             }
-            if s.on[i] {
+            if on {
                 let (peak, min) = (&mut self.peak_force[i], &mut self.min_force[i]);
                 let (sum, sum_sq) = (&mut self.sum[i], &mut self.sum_sq[i]);
                 for l in 0..L {
@@ -282,6 +219,22 @@ impl<const L: usize> LaneRecorder<L> for LaneSummaryRecorder<L> {
                 self.count[i] += 1;
             }
         }
+    }
+}
+
+impl<const L: usize> LaneRecorder<L> for SummaryRecorder<L> {
+    #[inline(always)]
+    fn record_lanes(&mut self, s: &LaneSample<'_, L>) {
+        let response = (&s.deflection, &s.strain, &s.acceleration);
+        self.record_runs(s.time, response, s.on, |i| s.force[i]);
+    }
+}
+
+impl Recorder for SummaryRecorder {
+    #[inline(always)]
+    fn record(&mut self, s: &Sample<'_>) {
+        let response = (&[s.deflection], &[s.strain], &[s.acceleration]);
+        self.record_runs(s.time, response, s.on, |i| [s.force[i]]);
     }
 }
 

@@ -240,7 +240,7 @@ fn runs_stepped_together_give_the_bits_of_each_run_alone() {
                         format!("{alone:?}"),
                         "{doc}: lane {l} of {count} on {isa:?}"
                     );
-                    // A lone summary run is a group of one.
+                    // A lone summary run gives the summary its history run gives.
                     assert_eq!(
                         format!("{:?}", sim.summary_run(speed, *road, how)),
                         format!("{alone:?}"),

@@ -2,7 +2,8 @@
 //! cubic Hermite interpolation (exact to `O(h^4)` in height, `O(h^3)` in slope). Every road kind
 //! is reduced to this once per run, so the time loop pays a few flops per axle per step.
 
-/// A position on a profile's grid ([`SampledProfile::locate`]).
+/// A position on a profile's grid, with its interpolation weights ([`LaneProfiles::locate`]):
+/// what a lookup computes from the grid alone, shared by every lane.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Spot {
     /// Before the first or after the last node: level continuation at node `i`.
@@ -39,30 +40,7 @@ impl SampledProfile {
     /// Height (m) and slope (-) at `x` (m); level continuation outside the samples.
     #[inline(always)]
     pub fn eval(&self, x: f64) -> (f64, f64) {
-        self.eval_at(&self.locate(x))
-    }
-
-    /// True when `other` has this profile's grid (origin, spacing, length): a [`Spot`] located
-    /// on one is valid on the other.
-    pub fn same_grid(&self, other: &SampledProfile) -> bool {
-        self.x0.to_bits() == other.x0.to_bits()
-            && self.h.to_bits() == other.h.to_bits()
-            && self.inv_h.to_bits() == other.inv_h.to_bits()
-            && self.height.len() == other.height.len()
-    }
-
-    /// Where `x` (m) lies on the grid, with its interpolation weights: the part of
-    /// [`SampledProfile::eval`] that depends on the grid only, shared by the roads of runs at
-    /// one speed (docs/physics.md §4.1).
-    #[inline(always)]
-    pub fn locate(&self, x: f64) -> Spot {
-        locate(self.x0, self.inv_h, self.height.len(), x)
-    }
-
-    /// Height (m) and slope (-) at a spot located on this profile's grid.
-    #[inline(always)]
-    pub fn eval_at(&self, spot: &Spot) -> (f64, f64) {
-        match *spot {
+        match locate(self.x0, self.inv_h, self.height.len(), x) {
             Spot::Node(i) => (self.height[i], 0.0),
             Spot::Between {
                 i,
@@ -171,7 +149,7 @@ fn locate(x0: f64, inv_h: f64, nodes: usize, x: f64) -> Spot {
 
 /// The profiles of `L` runs on one grid (the roads of runs at one speed), interleaved node by
 /// node so that one lookup serves every run with a few vector operations: each lane's height
-/// and slope are bit for bit [`SampledProfile::eval_at`] of its own profile.
+/// and slope are bit for bit [`SampledProfile::eval`] of its own profile.
 #[derive(Debug, Clone)]
 pub struct LaneProfiles<const L: usize> {
     x0: f64,
@@ -186,15 +164,24 @@ pub struct LaneProfiles<const L: usize> {
 // Lane loops index several arrays by the same lane, and vectorise over the lanes.
 #[allow(clippy::needless_range_loop)]
 impl<const L: usize> LaneProfiles<L> {
-    /// The profiles interleaved, or `None` unless they all share the first one's grid.
-    pub fn new(profiles: [&SampledProfile; L]) -> Option<Self> {
-        let first = profiles.first()?;
-        if !profiles.iter().all(|p| first.same_grid(p)) {
+    /// The profiles interleaved, or `None` unless every lane has one and all share the first
+    /// one's grid (origin, spacing, length), bit for bit.
+    pub fn new(profiles: &[Option<&SampledProfile>; L]) -> Option<Self> {
+        let first = (*profiles.first()?)?;
+        let same_grid = |p: &SampledProfile| {
+            p.x0.to_bits() == first.x0.to_bits()
+                && p.h.to_bits() == first.h.to_bits()
+                && p.inv_h.to_bits() == first.inv_h.to_bits()
+                && p.height.len() == first.height.len()
+        };
+        if !profiles.iter().all(|p| p.is_some_and(same_grid)) {
             return None;
         }
+        let every: [&SampledProfile; L] =
+            std::array::from_fn(|l| profiles[l].expect("every lane has a profile"));
         let interleave = |of: fn(&SampledProfile) -> &[f64]| {
             (0..first.height.len())
-                .map(|i| std::array::from_fn(|l| of(profiles[l])[i]))
+                .map(|i| std::array::from_fn(|l| of(every[l])[i]))
                 .collect()
         };
         Some(Self {
@@ -206,7 +193,7 @@ impl<const L: usize> LaneProfiles<L> {
         })
     }
 
-    /// [`SampledProfile::locate`] on the shared grid.
+    /// Where `x` (m) lies on the shared grid, as [`SampledProfile::eval`] locates it.
     #[inline(always)]
     pub fn locate(&self, x: f64) -> Spot {
         locate(self.x0, self.inv_h, self.height.len(), x)
