@@ -152,36 +152,23 @@ fn mat_vec_lanes<const R: usize, const C: usize, const L: usize>(
 
 /// Solves the `N x N` system `a x = b` in place for every lane of `b` (each becomes its `x`; `a`
 /// is overwritten) by Gaussian elimination with partial pivoting, the pivots and eliminations on
-/// the shared matrix done once. `N` is a constant, so every loop is unrolled and free of bounds
-/// checks; the operations and their order are those of the textbook loop on each lane, so the
-/// result does not depend on how the compiler vectorises it nor on the other lanes.
+/// the shared matrix done once. The operations and their order are those of the textbook loop
+/// on each lane, so the result does not depend on how the compiler vectorises it nor on the
+/// other lanes.
 #[inline(always)]
 fn solve_small_lanes<const N: usize, const L: usize>(a: &mut [[f64; N]; N], b: &mut [[f64; L]; N]) {
-    for c in 0..N {
-        let mut p = c;
-        for r in c + 1..N {
-            if a[r][c].abs() > a[p][c].abs() {
-                p = r;
-            }
-        }
-        if p != c {
-            a.swap(p, c);
-            b.swap(p, c);
-        }
-        let inv = 1.0 / a[c][c];
-        a[c][c] = inv;
-        let pivot = a[c];
-        let bc = b[c];
-        for r in c + 1..N {
-            let f = a[r][c] * inv;
-            if f != 0.0 {
-                for k in c + 1..N {
-                    a[r][k] -= f * pivot[k];
-                }
-                for l in 0..L {
-                    b[r][l] -= f * bc[l];
-                }
-            }
+    if L == 1 && N == 5 {
+        // A lone run's columns one by one, each with constant bounds and so unrolled: 1.5 % of
+        // a lone crossing. In the loop of several lanes the same unrolling costs 5 % (LLVM
+        // then unrolls less of the rest of the step), so there the columns stay a loop.
+        eliminate_column(a, b, 0);
+        eliminate_column(a, b, 1);
+        eliminate_column(a, b, 2);
+        eliminate_column(a, b, 3);
+        eliminate_column(a, b, 4);
+    } else {
+        for c in 0..N {
+            eliminate_column(a, b, c);
         }
     }
     for c in (0..N).rev() {
@@ -193,6 +180,41 @@ fn solve_small_lanes<const N: usize, const L: usize>(a: &mut [[f64; N]; N], b: &
         }
         for l in 0..L {
             b[c][l] = s[l] * a[c][c];
+        }
+    }
+}
+
+/// Column `c` of [`solve_small_lanes`]'s elimination: the row of the largest pivot (the first
+/// of equals) swapped up, its inverse kept on the diagonal, and the rows below cleared.
+#[inline(always)]
+fn eliminate_column<const N: usize, const L: usize>(
+    a: &mut [[f64; N]; N],
+    b: &mut [[f64; L]; N],
+    c: usize,
+) {
+    let (mut p, mut largest) = (c, a[c][c].abs());
+    for r in c + 1..N {
+        if a[r][c].abs() > largest {
+            (p, largest) = (r, a[r][c].abs());
+        }
+    }
+    if p != c {
+        a.swap(p, c);
+        b.swap(p, c);
+    }
+    let inv = 1.0 / a[c][c];
+    a[c][c] = inv;
+    let pivot = a[c];
+    let bc = b[c];
+    for r in c + 1..N {
+        let f = a[r][c] * inv;
+        if f != 0.0 {
+            for k in c + 1..N {
+                a[r][k] -= f * pivot[k];
+            }
+            for l in 0..L {
+                b[r][l] -= f * bc[l];
+            }
         }
     }
 }

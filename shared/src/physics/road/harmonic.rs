@@ -11,6 +11,7 @@
 
 use super::envelope::harmonic_factor;
 use super::profile::SampledProfile;
+use super::pruned_fft::PrunedInverse;
 use super::psd::RoadPsd;
 use crate::scenario::Formulation;
 use rustfft::num_complex::Complex64;
@@ -55,6 +56,8 @@ pub struct HarmonicRoad {
     base: Vec<f64>,
     envelope: f64,
     fft: Arc<dyn Fft<f64>>,
+    /// The same transform pruned to a run's harmonics and samples, where it applies.
+    pruned: Option<PrunedInverse>,
 }
 
 impl std::fmt::Debug for HarmonicRoad {
@@ -93,6 +96,13 @@ pub struct SpeedTerms {
     kappa: Vec<f64>,
 }
 
+impl SpeedTerms {
+    /// Grid nodes sampled over the stretch: it and one node beyond each end.
+    fn samples(&self) -> usize {
+        ((self.hi - self.lo) / self.h).ceil() as usize + 2
+    }
+}
+
 impl HarmonicRoad {
     /// A road with `count` harmonics from `lo` to `hi` (rad/s for the temporal formulation,
     /// cycles/m for the spatial one), PSD `psd`, envelope window `envelope` (m).
@@ -123,6 +133,7 @@ impl HarmonicRoad {
         // would give different bits; scalar code rounds alike on every machine (docs/physics.md
         // §3). The FFT is a few per cent of a run.
         let fft = FftPlannerScalar::new().plan_fft_inverse(n);
+        let pruned = PrunedInverse::new(n).filter(|p| p.fits(count));
         Self {
             formulation,
             lo,
@@ -132,6 +143,7 @@ impl HarmonicRoad {
             base,
             envelope,
             fft,
+            pruned,
         }
     }
 
@@ -259,11 +271,18 @@ impl HarmonicRoad {
                 a[k] = Complex64::new(amp * c, amp * s);
                 b[k] = Complex64::new(-kappa * amp * s, kappa * amp * c);
             }
-            // Out of place from inputs left intact: the same arithmetic as the in-place
-            // transform, without its copy back or a refill of the zeros.
-            scratch.resize(self.fft.get_immutable_scratch_len(), zero);
-            self.fft.process_immutable_with_scratch(a, ea, scratch);
-            self.fft.process_immutable_with_scratch(b, eb, scratch);
+            if let Some(pruned) = &self.pruned {
+                // rustfft's transform of what the run has, to the samples it reads.
+                let wanted = terms.samples();
+                pruned.process(a, ea, wanted);
+                pruned.process(b, eb, wanted);
+            } else {
+                // Out of place from inputs left intact: the same arithmetic as the in-place
+                // transform, without its copy back or a refill of the zeros.
+                scratch.resize(self.fft.get_immutable_scratch_len(), zero);
+                self.fft.process_immutable_with_scratch(a, ea, scratch);
+                self.fft.process_immutable_with_scratch(b, eb, scratch);
+            }
             self.sample(terms, ea, eb)
         })
     }
@@ -273,15 +292,10 @@ impl HarmonicRoad {
     /// periodic in `m` with the grid.
     fn sample(&self, terms: &SpeedTerms, a: &[Complex64], b: &[Complex64]) -> SampledProfile {
         let SpeedTerms {
-            k0,
-            h,
-            xi_lo,
-            lo,
-            hi,
-            ..
+            k0, h, xi_lo, lo, ..
         } = *terms;
         let n = a.len();
-        let samples = ((hi - lo) / h).ceil() as usize + 2;
+        let samples = terms.samples();
         let mut height = Vec::with_capacity(samples);
         let mut slope = Vec::with_capacity(samples);
         let (rs, rc) = (k0 * h).sin_cos();

@@ -5,6 +5,7 @@
 pub mod envelope;
 pub mod harmonic;
 pub mod profile;
+mod pruned_fft;
 pub mod psd;
 
 pub use harmonic::HarmonicRoad;
