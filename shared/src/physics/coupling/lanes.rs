@@ -304,13 +304,16 @@ impl Coupled {
         }
         // The contact matrix, each entry summed mode after mode as the one-run step sums it.
         let mut a = self.contact_base;
-        for (t, row) in a.iter_mut().enumerate() {
+        for (t, out) in a.iter_mut().enumerate() {
+            // Summed in a copy of the row, which stays in registers.
+            let mut row = *out;
             for j in 0..nb {
                 let r = row_mode[j][t];
                 for s in 0..MAX_TYRES {
                     row[s] += r * phi[j][s];
                 }
             }
+            *out = row;
         }
         solve_small_lanes(&mut a, &mut b);
         st.tyre_force = b;
