@@ -276,12 +276,14 @@ impl Coupled {
             vc[t] = geo.speed * ct[t];
         }
         for j in 0..nb {
+            // Formed in registers, then stored whole.
+            let (mut qj, mut cj, mut rj) = ([0.0; MAX_TYRES], [0.0; MAX_TYRES], [0.0; MAX_TYRES]);
             for t in 0..MAX_TYRES {
-                let qj = tt[t] * phi[j][t] + vc[t] * dphi[j][t];
-                q_mode[j][t] = qj;
-                c_mode[j][t] = ct[t] * phi[j][t];
-                row_mode[j][t] = qj * flex[j];
+                qj[t] = tt[t] * phi[j][t] + vc[t] * dphi[j][t];
+                cj[t] = ct[t] * phi[j][t];
+                rj[t] = qj[t] * flex[j];
             }
+            (q_mode[j], c_mode[j], row_mode[j]) = (qj, cj, rj);
         }
         // Per tyre, per run: the right-hand side, its mode terms added mode after mode as the
         // one-run step adds them.
