@@ -197,7 +197,7 @@ impl Crossing<'_> {
             return;
         };
         for t in 0..n.tyres {
-            let (r, dr) = shared.eval_at(&shared.locate(x[sys.tyre_axle[t]]));
+            let (r, dr) = shared.eval(x[sys.tyre_axle[t]]);
             out.height[t] = r;
             for l in 0..L {
                 out.rate[t][l] = self.speed * dr[l];

@@ -2,10 +2,10 @@
 //! cubic Hermite interpolation (exact to `O(h^4)` in height, `O(h^3)` in slope). Every road kind
 //! is reduced to this once per run, so the time loop pays a few flops per axle per step.
 
-/// A position on a profile's grid, with its interpolation weights ([`LaneProfiles::locate`]):
-/// what a lookup computes from the grid alone, shared by every lane.
+/// A position on a profile's grid, with its interpolation weights: what a lookup computes from
+/// the grid alone, shared by every lane of [`LaneProfiles`].
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Spot {
+enum Spot {
     /// Before the first or after the last node: level continuation at node `i`.
     Node(usize),
     /// Between nodes `i` and `i + 1`, with the cubic Hermite weights of the two heights and
@@ -193,16 +193,11 @@ impl<const L: usize> LaneProfiles<L> {
         })
     }
 
-    /// Where `x` (m) lies on the shared grid, as [`SampledProfile::eval`] locates it.
+    /// Every run's height (m) and slope (-) at `x` (m): the place on the grid and its weights
+    /// found once, as [`SampledProfile::eval`] finds them, and applied to every lane.
     #[inline(always)]
-    pub fn locate(&self, x: f64) -> Spot {
-        locate(self.x0, self.inv_h, self.height.len(), x)
-    }
-
-    /// Every run's height (m) and slope (-) at `spot`.
-    #[inline(always)]
-    pub fn eval_at(&self, spot: &Spot) -> ([f64; L], [f64; L]) {
-        match *spot {
+    pub fn eval(&self, x: f64) -> ([f64; L], [f64; L]) {
+        match locate(self.x0, self.inv_h, self.height.len(), x) {
             Spot::Node(i) => (self.height[i], [0.0; L]),
             Spot::Between {
                 i,
