@@ -41,10 +41,9 @@ pub struct Bridge {
 pub struct StaticResidual {
     /// Grid spacing (m).
     step: f64,
-    /// Per node: residual mid-span deflection per newton (m/N, positive downward).
-    deflection: Vec<f64>,
-    /// Per node: residual mid-span bottom-fibre strain per newton (1/N).
-    strain: Vec<f64>,
+    /// Per node: residual mid-span deflection per newton (m/N, positive downward) and
+    /// bottom-fibre strain per newton (1/N), side by side so that a lookup reads one place.
+    table: Vec<[f64; 2]>,
 }
 
 /// Intervals of the residual's grid (even, so that mid-span is a node).
@@ -54,19 +53,15 @@ impl StaticResidual {
     fn new(bridge: &Bridge, flexural_rigidity: f64, fibre: f64) -> Self {
         let l = bridge.span;
         let step = l / RESIDUAL_INTERVALS as f64;
-        let (deflection, strain) = (0..=RESIDUAL_INTERVALS)
+        let table = (0..=RESIDUAL_INTERVALS)
             .map(|g| {
                 let x = g as f64 * step;
                 let (u, e) = bridge.truncated_midspan(&[x], &[1.0]);
                 let (exact_u, exact_e) = exact_midspan(l, flexural_rigidity, fibre, x);
-                (exact_u + u, exact_e - e)
+                [exact_u + u, exact_e - e]
             })
-            .unzip();
-        Self {
-            step,
-            deflection,
-            strain,
-        }
+            .collect();
+        Self { step, table }
     }
 
     /// Residual mid-span deflection (m/N, positive downward) and strain (1/N) per newton of
@@ -79,8 +74,11 @@ impl StaticResidual {
         }
         let g = (s as usize).min(RESIDUAL_INTERVALS - 1);
         let f = s - g as f64;
-        let lerp = |v: &[f64]| v[g] + f * (v[g + 1] - v[g]);
-        (lerp(&self.deflection), lerp(&self.strain))
+        let [a, b] = *self.table[g..]
+            .first_chunk::<2>()
+            .expect("g < RESIDUAL_INTERVALS");
+        let lerp = |k: usize| a[k] + f * (b[k] - a[k]);
+        (lerp(0), lerp(1))
     }
 }
 
