@@ -52,6 +52,11 @@ impl Isa {
         Isa::BASELINE
     }
 
+    /// Whether this is the AVX2 set (which code compiled for it may then use).
+    pub(crate) fn is_avx2(self) -> bool {
+        self != Isa::BASELINE
+    }
+
     /// Every instruction set this CPU can run the time loop on, baseline first.
     pub fn available() -> Vec<Isa> {
         let mut all = vec![Isa::BASELINE];

@@ -11,8 +11,9 @@
 
 use super::envelope::harmonic_factor;
 use super::profile::SampledProfile;
-use super::pruned_fft::PrunedInverse;
+use super::pruned_fft::{PrunedInverse, Split};
 use super::psd::RoadPsd;
+use crate::physics::crossing::Isa;
 use crate::scenario::Formulation;
 use rustfft::num_complex::Complex64;
 use rustfft::{Fft, FftPlannerScalar};
@@ -29,10 +30,14 @@ struct FftWork {
     a: Vec<Complex64>,
     /// Slope coefficients, then zeros.
     b: Vec<Complex64>,
-    /// The transformed heights.
+    /// The transformed heights (rustfft's).
     ea: Vec<Complex64>,
-    /// The transformed slopes.
+    /// The transformed slopes (rustfft's).
     eb: Vec<Complex64>,
+    /// The transformed heights (the pruned transform's).
+    sa: Split,
+    /// The transformed slopes (the pruned transform's).
+    sb: Split,
     scratch: Vec<Complex64>,
     /// How many leading entries of `a` and `b` may be nonzero.
     written: usize,
@@ -245,6 +250,8 @@ impl HarmonicRoad {
                 b,
                 ea,
                 eb,
+                sa,
+                sb,
                 scratch,
                 written,
             } = work;
@@ -258,9 +265,6 @@ impl HarmonicRoad {
                 }
             }
             *written = self.count;
-            for buffer in [&mut *ea, &mut *eb] {
-                buffer.resize(n, zero);
-            }
             for k in 0..self.count {
                 let kappa = terms.kappa[k];
                 let mut amp = terms.scaled[k] * rayleigh[k];
@@ -274,27 +278,37 @@ impl HarmonicRoad {
             if let Some(pruned) = &self.pruned {
                 // rustfft's transform of what the run has, to the samples it reads.
                 let wanted = terms.samples();
-                pruned.process(a, ea, wanted);
-                pruned.process(b, eb, wanted);
+                let isa = Isa::detect();
+                pruned.process(isa, a, sa, wanted);
+                pruned.process(isa, b, sb, wanted);
+                self.sample(terms, n, |i| sa.at(i), |i| sb.at(i))
             } else {
                 // Out of place from inputs left intact: the same arithmetic as the in-place
                 // transform, without its copy back or a refill of the zeros.
+                for buffer in [&mut *ea, &mut *eb] {
+                    buffer.resize(n, zero);
+                }
                 scratch.resize(self.fft.get_immutable_scratch_len(), zero);
                 self.fft.process_immutable_with_scratch(a, ea, scratch);
                 self.fft.process_immutable_with_scratch(b, eb, scratch);
+                self.sample(terms, n, |i| ea[i], |i| eb[i])
             }
-            self.sample(terms, ea, eb)
         })
     }
 
-    /// Heights and slopes over the terms' stretch `[lo, hi]` (m) from the transformed
-    /// coefficients `a` (height) and `b` (slope): `r(xi_lo + m h) = Re[e^{i kappa_0 xi_m} a_m]`,
-    /// periodic in `m` with the grid.
-    fn sample(&self, terms: &SpeedTerms, a: &[Complex64], b: &[Complex64]) -> SampledProfile {
+    /// Heights and slopes over the terms' stretch `[lo, hi]` (m) from the `n` transformed
+    /// coefficients `a(m)` (height) and `b(m)` (slope): `r(xi_lo + m h) = Re[e^{i kappa_0 xi_m}
+    /// a_m]`, periodic in `m` with the grid.
+    fn sample(
+        &self,
+        terms: &SpeedTerms,
+        n: usize,
+        a: impl Fn(usize) -> Complex64,
+        b: impl Fn(usize) -> Complex64,
+    ) -> SampledProfile {
         let SpeedTerms {
             k0, h, xi_lo, lo, ..
         } = *terms;
-        let n = a.len();
         let samples = terms.samples();
         let mut height = Vec::with_capacity(samples);
         let mut slope = Vec::with_capacity(samples);
@@ -307,8 +321,8 @@ impl HarmonicRoad {
                 w = Complex64::new(c, s);
             }
             let i = m % n;
-            height.push((w * a[i]).re);
-            slope.push((w * b[i]).re);
+            height.push((w * a(i)).re);
+            slope.push((w * b(i)).re);
             w *= rot;
         }
         SampledProfile {
