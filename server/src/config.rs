@@ -79,14 +79,16 @@ pub struct Config {
 
     /// Duration a simulator study's batch aims at on one core (s): its rows are the most whose
     /// runs take at most this long, by the study's work per run and --work-unit-nanoseconds.
-    #[arg(long, env = "VBI_BATCH_SECONDS", default_value_t = 3.0,
+    /// Short, so that the workers finish a study together (one idles at most a batch at the
+    /// end) for a lease round trip of a few milliseconds each.
+    #[arg(long, env = "VBI_BATCH_SECONDS", default_value_t = 0.3,
           value_parser = positive_seconds)]
     pub batch_seconds: f64,
 
     /// Cost of one work unit (a time step of one mode and one road harmonic) on one core
-    /// (ns); the default was measured on the paper's study (189 runs/s per core of 1.77e7
-    /// units). Only batch sizes depend on it, never results.
-    #[arg(long, env = "VBI_WORK_UNIT_NANOSECONDS", default_value_t = 0.3,
+    /// (ns); the default is from the paper's study (about 2 100 runs/s per core of 1.77e7
+    /// units: 0.027 ns). Only batch sizes depend on it, never results.
+    #[arg(long, env = "VBI_WORK_UNIT_NANOSECONDS", default_value_t = 0.03,
           value_parser = work_unit_ns)]
     pub work_unit_nanoseconds: f64,
 

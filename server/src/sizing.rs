@@ -58,8 +58,8 @@ mod tests {
     }
 
     const SIZING: BatchSizing = BatchSizing {
-        batch_seconds: 3.0,
-        work_unit_ns: 0.3,
+        batch_seconds: 0.3,
+        work_unit_ns: 0.03,
         rows_per_batch: None,
     };
 
@@ -70,15 +70,15 @@ mod tests {
         let seconds = f64::from(rows)
             * f64::from(study.runs_per_row())
             * study.work_per_run() as f64
-            * 0.3e-9;
-        assert!(seconds <= 3.0, "{rows} rows take {seconds} s");
+            * 0.03e-9;
+        assert!(seconds <= 0.3, "{rows} rows take {seconds} s");
         // The most rows that fit in 3 s, counted independently; as few batches as with them.
         let row_seconds = seconds / f64::from(rows);
         let most = (1..=1024)
-            .take_while(|&r| f64::from(r) * row_seconds <= 3.0)
+            .take_while(|&r| f64::from(r) * row_seconds <= 0.3)
             .last()
             .unwrap();
-        assert!(f64::from(most + 1) * row_seconds > 3.0);
+        assert!(f64::from(most + 1) * row_seconds > 0.3);
         let plan = study.plan(rows);
         let per_phase_set = plan.iter().filter(|b| b.phase_set == 0).count() as u32;
         assert_eq!(
