@@ -35,8 +35,9 @@ use speed_sweep::SweepStudy;
 use std::ops::ControlFlow;
 use variants::VariantStudy;
 
-/// Estimated cost of one simulator run (s; about 2-3 ms measured on the paper's scenario), used
-/// only to size batches.
+/// Estimated cost of one simulator run (s), used only to size batches: 2-3 ms was measured on
+/// the paper's scenario by an early build; runs now take about 0.5 ms a core, so these batches
+/// hold about a quarter of [`VBI_BATCH_SECONDS`].
 const VBI_RUN_SECONDS: f64 = 2e-3;
 /// Work a simulator batch should hold (s of one core).
 const VBI_BATCH_SECONDS: f64 = 20.0;
