@@ -245,16 +245,6 @@ impl<'a> Crossing<'a> {
         )
     }
 
-    /// Runs the crossing with `scheme`, feeding `recorder`, on the widest instruction set the CPU
-    /// offers.
-    pub fn run<S: Scheme, R: Recorder>(
-        &self,
-        scheme: &S,
-        recorder: &mut R,
-    ) -> Result<(), SimulationError> {
-        self.run_on(Isa::detect(), scheme, recorder)
-    }
-
     /// Runs the crossing on instruction set `isa`; every set gives the same bits.
     pub fn run_on<S: Scheme, R: Recorder>(
         &self,

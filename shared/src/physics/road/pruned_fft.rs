@@ -18,9 +18,10 @@
 //!
 //! Every operation kept is rustfft's, on the same operands in the same order, so the wanted
 //! outputs are rustfft's bits on every instruction set: a run's two transforms on the paper's
-//! grid take 0.24 M instructions against rustfft's 0.81 M. (A dropped zero
-//! could only change the sign of an output that is exactly zero.) The test compares the bits with
-//! rustfft's own plan, so a rustfft whose plan changed would fail it rather than drift.
+//! grid take 0.18 M instructions on average over Table IV's runs, against rustfft's 0.81 M. (A
+//! dropped zero could only change the sign of an output that is exactly zero.) The test compares
+//! the bits with rustfft's own plan, so a rustfft whose plan changed would fail it rather than
+//! drift.
 
 use crate::physics::crossing::Isa;
 use rustfft::num_complex::Complex64;
