@@ -10,16 +10,17 @@ WORKDIR /src
 # so the crates.io dependencies are built once and cached until Cargo.toml or Cargo.lock change.
 COPY Cargo.toml Cargo.lock ./
 COPY shared/Cargo.toml shared/
+COPY shared/workspace-hack/Cargo.toml shared/workspace-hack/
 COPY server/Cargo.toml server/
 COPY worker/Cargo.toml worker/
 COPY tests/Cargo.toml tests/
-RUN for crate in shared server tests; do mkdir -p "$crate/src" && touch "$crate/src/lib.rs"; done \
+RUN for crate in shared shared/workspace-hack server tests; do mkdir -p "$crate/src" && touch "$crate/src/lib.rs"; done \
  && for target in server/src/main worker/src/main tests/e2e/main shared/benches/simulate \
         shared/benches/study server/benches/roundtrip; do \
         mkdir -p "$(dirname "$target")" && echo 'fn main() {}' > "$target.rs"; \
     done \
  && cargo build --release --locked -p vbi-server -p vbi-worker \
- && rm -rf shared/src server/src worker/src tests/src tests/e2e shared/benches server/benches
+ && rm -rf shared/src shared/workspace-hack/src server/src worker/src tests/src tests/e2e shared/benches server/benches
 
 # The workspace itself; the entry points are touched so cargo rebuilds them over the stubs.
 COPY . .

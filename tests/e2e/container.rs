@@ -268,7 +268,13 @@ fn the_dependency_layer_is_a_workspace_that_builds_what_the_image_builds() {
     // crate that has them, and the benches and tests its manifest declares.
     let files = std::fs::read_to_string(shim.join("files")).unwrap();
     let stubs: Vec<&str> = files.lines().collect();
-    for member in ["shared", "server", "worker", "tests"] {
+    for member in [
+        "shared",
+        "shared/workspace-hack",
+        "server",
+        "worker",
+        "tests",
+    ] {
         for target in declared_targets(member) {
             let stub = dir.path().join(member).join(&target);
             assert!(
@@ -307,7 +313,13 @@ fn the_dependency_layer_is_a_workspace_that_builds_what_the_image_builds() {
     let final_args = final_args.split("&&").next().unwrap().trim();
     assert_eq!(layer_args.trim(), final_args);
     // The stubs are gone, so `COPY . .` brings only the real sources.
-    for stub in ["shared/src", "server/src", "worker/src", "tests/src"] {
+    for stub in [
+        "shared/src",
+        "shared/workspace-hack/src",
+        "server/src",
+        "worker/src",
+        "tests/src",
+    ] {
         assert!(!dir.path().join(stub).exists(), "{stub} left in the layer");
     }
 }
