@@ -3,11 +3,11 @@
 //! workers) until
 //! shutdown, joining every one of them before it returns.
 
-use crate::config::Config;
-use crate::queue::QueueError;
-use crate::state::AppState;
-use crate::store::{Store, StoreError};
-use crate::{aggregate, checks, local_workers, queue, routes, time};
+use crate::routes::state::AppState;
+use crate::services::checks;
+use crate::settings::config::Config;
+use crate::store::Store;
+use crate::{local_workers, queue, routes};
 use std::future::Future;
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -30,7 +30,7 @@ impl Application {
         let listener = TcpListener::bind(config.listen).await?;
         let address = listener.local_addr()?;
         let state = AppState::new(&config, store, address)?;
-        if let Err(e) = crate::health::probe_write(&state.store).await {
+        if let Err(e) = queue::probe_write(&state.store).await {
             tracing::error!(error = %e, database = %config.database.display(),
                             "the database cannot be written: /healthz answers 503 and every \
                              change is refused until it can");
@@ -74,9 +74,10 @@ impl Application {
             local_workers,
         } = self;
         let reaper = tokio::spawn(reaper(state.clone()));
-        let aggregator = tokio::spawn(aggregate::run(state.clone()));
-        let checker = tokio::spawn(checks::run(state.clone()));
-        let local = local_workers::start(state.clone(), local_workers);
+        let aggregator = tokio::spawn(state.results.clone().aggregate());
+        let checker = tokio::spawn(checks::run(state.store.clone(), state.events.clone()));
+        let runtime = tokio::runtime::Handle::current();
+        let local = local_workers::start(&state.leases, runtime, local_workers);
         tracing::info!(%address, database = %database.display(), local_workers,
                        "vbi-server listening");
         // Small request/answer pairs: without TCP_NODELAY, Nagle's algorithm meets delayed ACKs
@@ -131,7 +132,8 @@ pub async fn shutdown_signal() {
 
 /// Puts expired leases back in the queue, until shutdown.
 async fn reaper(state: AppState) {
-    let period = Duration::from_millis((state.leasing.lease_ms / 4).clamp(50, 1_000) as u64);
+    let lease_ms = state.leases.leasing().lease_ms;
+    let period = Duration::from_millis((lease_ms / 4).clamp(50, 1_000) as u64);
     let mut tick = tokio::time::interval(period);
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     loop {
@@ -139,23 +141,9 @@ async fn reaper(state: AppState) {
             _ = state.events.stopped() => return,
             _ = tick.tick() => {},
         }
-        let leasing = state.leasing;
-        let reaped = state
-            .store
-            .writer
-            .write(move |c| queue::reap(c, time::now_ms(), leasing))
-            .await;
-        match reaped {
-            Ok(ids) if !ids.is_empty() => {
-                tracing::warn!(batches = ?ids, "leases expired; batches requeued");
-                state
-                    .metrics
-                    .add(&state.metrics.leases_expired, ids.len() as u64);
-                state.events.work_available();
-                state.events.study_complete();
-            }
+        match state.leases.reap().await {
             Ok(_) => {}
-            Err(QueueError::Store(StoreError::Closed)) => return,
+            Err(e) if e.is_closed() => return,
             Err(e) => tracing::error!(error = %e, "reaper failed"),
         }
     }

@@ -2,36 +2,32 @@
 //! stays a thin `main` and the application can be run in-process by tests.
 //!
 //! The public surface is the composition root ([`Application`]) and its configuration
-//! ([`config::Config`]); everything else is private to the crate:
+//! ([`config::Config`]); everything else is private to the crate. Its floors, bottom to top
+//! (a file imports only from its own floor's files below it and from lower floors;
+//! docs/architecture.md §3):
 //!
-//! - `store`: SQLite, one writer thread with group commit, pooled readers, migrations.
-//! - `queue`: every state change of studies and batches (claims, fenced leases, results).
-//! - `views`: the read side (status, progress, outputs).
-//! - `routes`: the HTTP API; `problem`: its errors; `auth`: its tokens.
-//! - `aggregate`, `checks`, `local_workers`, `metrics`: background work and observability.
-//! - `state`: what handlers and background tasks share; `app`: wires it all together.
+//! 1. Ground: `settings` (configuration, limits, verification, leasing, sizing, storage),
+//!    `problem` (the API's problem type, one kind per failure), `time`, `metrics`, `events`.
+//! 2. Storage: `store` (SQLite, one writer thread with group commit, pooled readers,
+//!    migrations, backups) and `queue` (every SQL statement: studies, batches, workers, the read side).
+//! 3. Services: `services` (leases with their spot checks, studies, results, checks, export),
+//!    each given narrow handles.
+//! 4. Edges: `routes` (the HTTP API, its state and its answers to each domain error) and
+//!    `local_workers` (embedded workers over the same lease service).
+//! 5. Composition root: `app` (and the binary's `main`).
 
-mod aggregate;
 mod app;
-mod auth;
-pub mod backup;
-mod checks;
-pub mod config;
-mod export;
-mod guard;
-mod health;
-mod limits;
+mod events;
 mod local_workers;
 mod metrics;
 mod problem;
 mod queue;
-mod results_cache;
 mod routes;
-mod sizing;
-mod state;
+mod services;
+mod settings;
 mod store;
 mod time;
-mod verify;
-mod views;
 
 pub use app::{shutdown_signal, Application};
+pub use settings::config;
+pub use store::backup;

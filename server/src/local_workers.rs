@@ -1,13 +1,13 @@
 //! Embedded workers: threads of the server that compute batches like any `vbi-worker`, with the
-//! same lease runner, through the queue operations directly rather than HTTP, so one command
-//! gives a working system on one machine.
+//! same lease runner, through the same lease service as the HTTP routes rather than HTTP, so
+//! one command gives a working system on one machine.
 
-use crate::queue::{self, Claimed, QueueError};
-use crate::state::AppState;
-use crate::store::StoreError;
-use crate::time::now_ms;
+use crate::queue::{Claimed, QueueError, Refusal};
+use crate::services::leases::{LeaseError, Leases};
+use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
+use tokio::runtime::Handle;
 use vbi_shared::batch::BatchOutput;
 use vbi_shared::lease::{self, Assignment, Beat, Definition, WorkSource};
 
@@ -28,12 +28,13 @@ impl LocalWorkers {
     }
 }
 
-/// Starts `count` embedded worker threads.
-pub(crate) fn start(state: AppState, count: usize) -> LocalWorkers {
+/// Starts `count` embedded worker threads over `leases`, whose requests run on `runtime`.
+pub(crate) fn start(leases: &Leases, runtime: Handle, count: usize) -> LocalWorkers {
     let threads = (0..count)
         .filter_map(|i| {
-            let source = Queue {
-                state: state.clone(),
+            let source = Local {
+                leases: leases.clone(),
+                runtime: runtime.clone(),
                 name: format!("local-{}-{i}", std::process::id()),
             };
             std::thread::Builder::new()
@@ -45,15 +46,16 @@ pub(crate) fn start(state: AppState, count: usize) -> LocalWorkers {
     LocalWorkers { threads }
 }
 
-/// The queue as a work source for one embedded worker.
-struct Queue {
-    state: AppState,
+/// The lease service as a work source for one embedded worker.
+struct Local {
+    leases: Leases,
+    runtime: Handle,
     name: String,
 }
 
-impl Queue {
+impl Local {
     fn work(&self) {
-        let ended = lease::run_worker(self, &self.state.studies, |lease, outcome| {
+        let ended = lease::run_worker(self, self.leases.studies(), |lease, outcome| {
             if let Err(e) = outcome {
                 tracing::warn!(batch = lease.batch_id, study = %lease.study_id, error = %e,
                                "local batch not handed in");
@@ -63,29 +65,20 @@ impl Queue {
             tracing::error!(worker = %self.name, error = %e, "embedded worker stopped");
         }
     }
-
-    fn write<R: Send + 'static>(
-        &self,
-        f: impl FnOnce(&rusqlite::Connection) -> Result<R, QueueError> + Send + 'static,
-    ) -> Result<R, QueueError> {
-        self.state.store.writer.write_blocking(f)
-    }
 }
 
-impl WorkSource for Queue {
-    type Error = QueueError;
+impl WorkSource for Local {
+    type Error = LeaseError;
 
-    fn lease(&self) -> Result<Option<Assignment>, QueueError> {
-        let events = &self.state.events;
+    fn lease(&self) -> Result<Option<Assignment>, LeaseError> {
+        let events = self.leases.events();
         while !events.stopping() {
-            let (leasing, worker) = (self.state.leasing, self.name.clone());
-            match self.write(move |c| queue::claim(c, &worker, now_ms(), leasing)) {
+            match self.runtime.block_on(self.leases.claim(&self.name)) {
                 Ok(Some(batch)) => {
-                    self.state.metrics.inc(&self.state.metrics.leases);
-                    return Ok(Some(assignment(batch, leasing.lease_ms)));
+                    return Ok(Some(assignment(batch, self.leases.leasing().lease_ms)));
                 }
                 Ok(None) => events.wait_for_work(IDLE_POLL),
-                Err(QueueError::Store(StoreError::Closed)) => return Ok(None),
+                Err(e) if e.is_closed() => return Ok(None),
                 Err(e) => {
                     tracing::error!(error = %e, "local claim failed");
                     events.wait_for_work(IDLE_POLL);
@@ -95,71 +88,65 @@ impl WorkSource for Queue {
         Ok(None)
     }
 
-    fn heartbeat(&self, lease: &Assignment, runs_done: u64) -> Result<Beat, QueueError> {
-        let (id, attempt, leasing) = (lease.batch_id, lease.attempt, self.state.leasing);
-        let secret = lease.secret.clone();
-        let beat = self.write(move |c| {
-            queue::heartbeat(
-                c,
-                id,
-                attempt,
-                secret.as_str(),
-                runs_done,
-                now_ms(),
-                leasing,
-            )
-        });
+    fn heartbeat(&self, lease: &Assignment, runs_done: u64) -> Result<Beat, LeaseError> {
+        let beat = self.runtime.block_on(self.leases.heartbeat(
+            lease.batch_id,
+            lease.attempt,
+            lease.secret.clone(),
+            runs_done,
+        ));
         match beat {
             Ok(b) if b.cancel_requested => Ok(Beat::Cancelled),
-            Ok(_) => {
-                self.state.metrics.inc(&self.state.metrics.heartbeats);
-                Ok(Beat::Extended)
-            }
-            Err(QueueError::Conflict(_) | QueueError::NotFound(_) | QueueError::NotHolder(_)) => {
-                Ok(Beat::Lost)
-            }
-            Err(e) => Err(e),
+            Ok(_) => Ok(Beat::Extended),
+            Err(e) if lost(&e) => Ok(Beat::Lost),
+            Err(e) => Err(e.into()),
         }
     }
 
-    fn hand_in(&self, lease: &Assignment, output: BatchOutput) -> Result<(), QueueError> {
-        let (id, attempt, secret) = (lease.batch_id, lease.attempt, lease.secret.clone());
-        let committed = self.write(move |c| {
-            queue::commit_result(c, id, attempt, secret.as_str(), &output, now_ms())
-        })?;
-        self.state.metrics.inc(&self.state.metrics.results);
-        if committed.study_complete {
-            self.state.events.study_complete();
-        }
-        Ok(())
+    fn hand_in(&self, lease: &Assignment, output: BatchOutput) -> Result<(), LeaseError> {
+        self.runtime
+            .block_on(self.leases.hand_in(
+                lease.batch_id,
+                lease.attempt,
+                lease.secret.clone(),
+                Arc::new(output),
+                false,
+            ))
+            .map(drop)
     }
 
-    fn fail(&self, lease: &Assignment, message: &str) -> Result<(), QueueError> {
-        let (id, attempt, leasing) = (lease.batch_id, lease.attempt, self.state.leasing);
-        let (message, secret) = (message.to_string(), lease.secret.clone());
-        self.state.metrics.inc(&self.state.metrics.failures);
-        let failed = self.write(move |c| {
-            queue::report_failure(c, id, attempt, secret.as_str(), &message, now_ms(), leasing)
-        });
-        self.state.events.work_available();
-        failed
+    fn fail(&self, lease: &Assignment, message: &str) -> Result<(), LeaseError> {
+        Ok(self.runtime.block_on(self.leases.fail(
+            lease.batch_id,
+            lease.attempt,
+            lease.secret.clone(),
+            message.to_string(),
+        ))?)
     }
 
-    fn release(&self, lease: &Assignment) -> Result<(), QueueError> {
-        let (id, attempt, secret) = (lease.batch_id, lease.attempt, lease.secret.clone());
-        let released =
-            self.write(move |c| queue::release(c, id, attempt, secret.as_str(), now_ms()));
-        self.state.events.work_available();
-        released
+    fn release(&self, lease: &Assignment) -> Result<(), LeaseError> {
+        Ok(self.runtime.block_on(self.leases.release(
+            lease.batch_id,
+            lease.attempt,
+            lease.secret.clone(),
+        ))?)
     }
 
     fn stopping(&self) -> bool {
-        self.state.events.stopping()
+        self.leases.events().stopping()
     }
 
     fn now(&self) -> Instant {
         Instant::now()
     }
+}
+
+/// Whether a heartbeat's refusal means the lease is no longer this worker's.
+fn lost(e: &QueueError) -> bool {
+    matches!(
+        e.refusal(),
+        Some(Refusal::Conflict | Refusal::NotFound | Refusal::NotHolder)
+    )
 }
 
 /// A claimed batch as the lease runner sees it.

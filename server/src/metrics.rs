@@ -2,15 +2,13 @@
 //! requests with their latency per route), queue gauges read from the database at scrape time
 //! (every state listed, 0 when empty), and the build's version.
 
-use crate::state::AppState;
-use crate::views::Gauges;
 use axum::extract::{MatchedPath, Request, State};
 use axum::middleware::Next;
 use axum::response::Response;
 use std::collections::BTreeMap;
 use std::fmt::Write;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 use std::time::Instant;
 use vbi_shared::api::StudyState;
 
@@ -21,6 +19,16 @@ pub const LATENCY_BUCKETS: [f64; 10] = [
 
 /// Every batch state, as the database and `BatchCounts` name them.
 const BATCH_STATES: [&str; 5] = ["queued", "leased", "done", "failed", "cancelled"];
+
+/// Database counts shown by `/metrics`.
+pub struct Gauges {
+    /// Studies per state.
+    pub studies: Vec<(String, i64)>,
+    /// Batches per state.
+    pub batches: Vec<(String, i64)>,
+    /// Workers seen in the last minute.
+    pub workers_recent: i64,
+}
 
 /// What the queue's gauges read from the database at scrape time.
 pub struct Scrape {
@@ -112,7 +120,7 @@ fn escape(value: &str) -> String {
 
 /// Middleware: counts every answer and its latency under the route that matched (`unmatched`
 /// for the fallback).
-pub async fn track(State(state): State<AppState>, request: Request, next: Next) -> Response {
+pub async fn track(State(metrics): State<Arc<Metrics>>, request: Request, next: Next) -> Response {
     let method = request.method().to_string();
     let route = request
         .extensions()
@@ -121,7 +129,7 @@ pub async fn track(State(state): State<AppState>, request: Request, next: Next) 
         .to_string();
     let start = Instant::now();
     let response = next.run(request).await;
-    state.metrics.http.observe(
+    metrics.http.observe(
         &method,
         &route,
         response.status().as_u16(),

@@ -7,7 +7,7 @@
 //! schemas come from `vbi_shared::scenario::schema`, which reads the parser's own document types
 //! and bounds table, and are added here as components.
 
-use crate::problem::{ApiError, KINDS};
+use crate::problem::{ApiError, ProblemKind};
 use axum::extract::Path;
 use axum::http::header;
 use axum::response::{Html, IntoResponse, Response};
@@ -192,19 +192,17 @@ pub async fn schema(Path(file): Path<String>) -> Result<Response, ApiError> {
               (status = 404, body = Problem, content_type = "application/problem+json",
                description = "No such problem type")))]
 pub async fn problem(Path(slug): Path<String>) -> Result<Html<String>, ApiError> {
-    let kind = KINDS
-        .iter()
-        .find(|k| k.slug == slug)
+    let kind = ProblemKind::from_slug(&slug)
         .ok_or_else(|| ApiError::not_found(format!("no problem type {slug:?}")))?;
     Ok(Html(format!(
         "<!doctype html><html lang=\"en\"><head><meta charset=\"utf-8\"><title>{title}</title>\
          </head><body><h1>{title}</h1><p>HTTP {status}, <code>type</code> \
          <code>/problems/{slug}</code></p><p>{meaning}</p><p><a href=\"/docs\">API reference</a>\
          </p></body></html>\n",
-        title = escape(kind.title),
-        status = kind.status,
-        slug = kind.slug,
-        meaning = escape(kind.meaning),
+        title = escape(kind.title()),
+        status = kind.status().as_u16(),
+        slug = kind.slug(),
+        meaning = escape(kind.meaning()),
     )))
 }
 

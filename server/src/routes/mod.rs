@@ -1,17 +1,20 @@
 //! The HTTP API under `/v1`, plus `/healthz`, `/metrics` and `/openapi.json`.
 
+pub(crate) mod auth;
 mod dashboard;
 mod docs;
+mod fenced;
+pub(crate) mod guard;
 mod ops;
 mod plots;
+mod problems;
 mod simulations;
+pub(crate) mod state;
 mod studies;
 mod work;
 
-use crate::auth::Role;
-use crate::guard;
-use crate::problem::ApiError;
-use crate::state::AppState;
+use crate::problem::{ApiError, ProblemKind};
+use auth::Role;
 use axum::body::Bytes;
 use axum::extract::rejection::BytesRejection;
 use axum::extract::{DefaultBodyLimit, Request, State};
@@ -21,6 +24,7 @@ use axum::response::Response;
 use axum::routing::{get, post};
 use axum::Router;
 use serde::de::DeserializeOwned;
+use state::AppState;
 use utoipa::OpenApi;
 
 /// The OpenAPI document of the API, generated from the handlers and wire types.
@@ -137,7 +141,7 @@ pub fn router(state: AppState) -> Router {
             guard::browser_safety,
         ))
         .layer(middleware::from_fn_with_state(
-            state.clone(),
+            state.metrics.clone(),
             crate::metrics::track,
         ))
         .with_state(state)
@@ -168,9 +172,7 @@ async fn not_found() -> ApiError {
 
 async fn method_not_allowed() -> ApiError {
     ApiError::new(
-        StatusCode::METHOD_NOT_ALLOWED,
-        "method-not-allowed",
-        "Method not allowed",
+        ProblemKind::MethodNotAllowed,
         "this route does not take that method; see /openapi.json",
     )
 }

@@ -1,12 +1,11 @@
 //! Operations: the workers seen, health and metrics.
 
-use crate::metrics::Scrape;
-use crate::problem::ApiError;
-use crate::state::AppState;
+use super::state::AppState;
+use crate::problem::{ApiError, ProblemKind};
+use crate::queue::{self, views};
 use crate::time::now_ms;
-use crate::views;
 use axum::extract::State;
-use axum::http::{header, StatusCode};
+use axum::http::header;
 use axum::response::IntoResponse;
 use axum::Json;
 use vbi_shared::api::{Problem, WorkerList};
@@ -30,12 +29,10 @@ pub async fn workers(State(state): State<AppState>) -> Result<Json<WorkerList>, 
               (status = 503, body = Problem, content_type = "application/problem+json",
                description = "The database cannot be written")))]
 pub async fn healthz(State(state): State<AppState>) -> Result<impl IntoResponse, ApiError> {
-    if let Err(e) = crate::health::probe_write(&state.store).await {
+    if let Err(e) = queue::probe_write(&state.store).await {
         tracing::error!(error = %e, "health probe: the database cannot be written");
         return Err(ApiError::new(
-            StatusCode::SERVICE_UNAVAILABLE,
-            "not-ready",
-            "Not ready",
+            ProblemKind::NotReady,
             format!("the database cannot be written: {e}"),
         ));
     }
@@ -49,26 +46,7 @@ pub async fn metrics(State(state): State<AppState>) -> Result<impl IntoResponse,
     let scrape = state
         .store
         .readers
-        .read(|c| {
-            let quarantined: i64 = c.query_row(
-                "SELECT COUNT(*) FROM workers WHERE quarantined_at IS NOT NULL",
-                [],
-                |r| r.get(0),
-            )?;
-            // TOTAL, a float that cannot overflow; the cast saturates.
-            let runs_done = c
-                .query_row(
-                    "SELECT TOTAL(runs_done) FROM batches WHERE state = 'done'",
-                    [],
-                    |r| r.get::<_, f64>(0),
-                )?
-                .max(0.0) as i64;
-            Ok::<_, crate::queue::QueueError>(Scrape {
-                gauges: views::gauges(c, now_ms())?,
-                quarantined,
-                runs_done,
-            })
-        })
+        .read(|c| views::scrape(c, now_ms()))
         .await?;
     Ok((
         [(header::CONTENT_TYPE, "text/plain; version=0.0.4")],

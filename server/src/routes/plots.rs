@@ -3,8 +3,8 @@
 //! (docs/statistics.md §4); the list of its plots and each one's SVG.
 
 use super::path_id;
+use super::state::AppState;
 use crate::problem::ApiError;
-use crate::state::AppState;
 use axum::extract::{Path, State};
 use axum::http::header;
 use axum::response::{IntoResponse, Response};
@@ -44,7 +44,7 @@ impl Drawable {
 /// A study's results to draw: the final ones, or while it runs its partial results (the phase
 /// sets complete so far); `partial` says which.
 async fn drawable(state: &AppState, id: Uuid) -> Result<(Drawable, bool), ApiError> {
-    let text = super::studies::results_text(state, id).await?;
+    let text = state.results.text(id).await?;
     // The document carries its convergence check beside the results' own fields.
     let mut document: serde_json::Value =
         serde_json::from_str(&text).map_err(ApiError::internal)?;

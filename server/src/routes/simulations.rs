@@ -2,12 +2,11 @@
 //! one `vbi-worker simulate` takes) and answers the run summary `vbi-worker simulate` prints.
 
 use super::body;
-use crate::problem::ApiError;
-use crate::state::AppState;
+use super::state::AppState;
+use crate::problem::{ApiError, ProblemKind};
 use axum::body::Bytes;
 use axum::extract::rejection::{BytesRejection, QueryRejection};
 use axum::extract::{Query, State};
-use axum::http::{header, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 use serde::Deserialize;
@@ -60,7 +59,7 @@ pub async fn simulate(
         .simulations
         .clone()
         .try_acquire_owned()
-        .map_err(|_| busy(state.limits.max_concurrent_simulations))?;
+        .map_err(|_| busy(state.limits.max_concurrent_simulations).into_response())?;
     let max_work = state.limits.max_simulation_work;
     // Set when this request's future is dropped: the client went away.
     let cancel = CancelOnDrop::default();
@@ -79,17 +78,15 @@ pub async fn simulate(
 }
 
 /// 503 with `Retry-After`: every slot for synchronous simulations is taken.
-fn busy(slots: u32) -> Response {
-    let e = ApiError::new(
-        StatusCode::SERVICE_UNAVAILABLE,
-        "busy",
-        "Busy",
+fn busy(slots: u32) -> ApiError {
+    ApiError::new(
+        ProblemKind::Busy,
         format!(
             "{slots} synchronous simulations are running, the most allowed at once \
              (--max-concurrent-simulations); retry shortly, or submit a study"
         ),
-    );
-    ([(header::RETRY_AFTER, "1")], e).into_response()
+    )
+    .retry_after(1)
 }
 
 /// A flag raised when the request that owns it is dropped, so the blocking work it started
@@ -136,14 +133,7 @@ pub(super) fn run(
         }
         return Err(ApiError::invalid("scenario", errors));
     }
-    let gone = || {
-        ApiError::new(
-            StatusCode::SERVICE_UNAVAILABLE,
-            "cancelled",
-            "Cancelled",
-            "the client went away",
-        )
-    };
+    let gone = || ApiError::new(ProblemKind::Cancelled, "the client went away");
     if cancel.load(Ordering::Relaxed) {
         return Err(gone());
     }

@@ -1,13 +1,12 @@
 //! Studies: submit (validated whole before anything is queued), list, read, results, cancel,
 //! delete.
 
+use super::state::AppState;
 use super::{body, path_id};
 use crate::problem::ApiError;
-use crate::queue::{self, NewStudy, Submitted};
-use crate::state::AppState;
+use crate::queue::views;
+use crate::services::export::{self, ExportFormat};
 use crate::time::now_ms;
-use crate::views;
-use crate::{aggregate, checks};
 use axum::body::Bytes;
 use axum::extract::rejection::{BytesRejection, QueryRejection};
 use axum::extract::{Path, Query, State};
@@ -15,12 +14,9 @@ use axum::http::{header, HeaderMap, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 use serde::Deserialize;
-use std::sync::Arc;
 use uuid::Uuid;
 use vbi_shared::api::{ListView, Problem, ResultsDocument, StudyList, StudyState, StudyStatus};
-use vbi_shared::convergence::{PublishedResults, StudyConvergence};
-use vbi_shared::study::{SalibExport, Study, StudyDefinition};
-use vbi_shared::validation::ValidationErrors;
+use vbi_shared::study::{SalibExport, StudyDefinition};
 
 /// Longest `Idempotency-Key` accepted (characters).
 const MAX_KEY_LEN: usize = 255;
@@ -62,55 +58,7 @@ async fn accept(
     let text = std::str::from_utf8(&bytes)
         .map_err(|e| ApiError::malformed(format!("the body is not UTF-8: {e}")))?
         .to_string();
-    let sizing = state.sizing;
-    let max_work = state.limits.max_study_work;
-    // Validation and planning are CPU work: keep them off the async threads.
-    let prepared = tokio::task::spawn_blocking(move || prepare(&text, key, sizing, max_work))
-        .await
-        .map_err(ApiError::internal)?;
-    let (new, study) = prepared?;
-    let now = now_ms();
-    let most = i64::from(state.limits.max_pending_studies);
-    let submitted = state
-        .store
-        .writer
-        .write(move |c| {
-            let replay = match &new.idempotency_key {
-                Some(key) => c
-                    .prepare_cached(
-                        "SELECT EXISTS (SELECT 1 FROM studies WHERE idempotency_key = ?1)",
-                    )?
-                    .query_row([key], |r| r.get(0))?,
-                None => false,
-            };
-            let [a, b, d] = StudyState::UNFINISHED.map(StudyState::as_str);
-            let open: i64 = c
-                .prepare_cached("SELECT COUNT(*) FROM studies WHERE state IN (?1, ?2, ?3)")?
-                .query_row([a, b, d], |r| r.get(0))?;
-            if open >= most && !replay {
-                return Ok(Err(open));
-            }
-            queue::submit(c, &new, now).map(Ok)
-        })
-        .await?;
-    let submitted = match submitted {
-        Ok(submitted) => submitted,
-        Err(open) => {
-            state.metrics.inc(&state.metrics.studies_rejected);
-            return Ok(too_many_studies(open, most));
-        }
-    };
-    let id = match submitted {
-        Submitted::Created(id) => {
-            state.studies.insert(id, study.into());
-            state.metrics.inc(&state.metrics.studies_submitted);
-            state.events.work_available();
-            state.events.check_wanted();
-            tracing::info!(study = %id, "study queued");
-            id
-        }
-        Submitted::Replayed(id) => id,
-    };
+    let id = state.studies.submit(text, key).await?;
     let status = state
         .store
         .readers
@@ -122,70 +70,6 @@ async fn accept(
         Json(status),
     )
         .into_response())
-}
-
-/// 429 with `Retry-After`: too many unfinished studies.
-fn too_many_studies(open: i64, most: i64) -> Response {
-    let e = ApiError::new(
-        StatusCode::TOO_MANY_REQUESTS,
-        "too-many-studies",
-        "Too many unfinished studies",
-        format!(
-            "{open} studies are unfinished, the most allowed at once is {most} \
-             (--max-pending-studies): wait for some to finish, or cancel some"
-        ),
-    );
-    ([(header::RETRY_AFTER, "10")], e).into_response()
-}
-
-/// Parses, validates, bounds and plans a submitted definition.
-fn prepare(
-    text: &str,
-    idempotency_key: Option<String>,
-    sizing: crate::sizing::BatchSizing,
-    max_work: f64,
-) -> Result<(NewStudy, Study), ApiError> {
-    // Malformed JSON is a 400; valid JSON with a duplicate key or a bad field is a 422.
-    serde_json::from_str::<serde::de::IgnoredAny>(text)
-        .map_err(|e| ApiError::malformed(format!("the body is not valid JSON: {e}")))?;
-    let study = Study::from_json_slice(text.as_bytes())
-        .map_err(|e| ApiError::invalid("study definition", e))?;
-    let work = study.work() as f64;
-    if work > max_work {
-        return Err(ApiError::invalid(
-            "study definition",
-            ValidationErrors::single(
-                // The field that sets the number of runs, by the study's kind.
-                if study.speed_sweep().is_some() {
-                    "model.speed.count"
-                } else {
-                    "samples"
-                },
-                format!(
-                    "the study takes {} runs x {:.3e} work units per run = {work:.3e}, over the \
-                     server's limit of {max_work:.3e} (--max-study-work: runs x time steps x \
-                     modes x road harmonics): lower samples or phase_sets (a speed sweep: \
-                     model.speed.count, model.bridge_frequency.count or model.realisations), \
-                     bridge.modes or road.frequencies, or split it into several studies",
-                    study.total_runs(),
-                    study.work_per_run() as f64
-                ),
-            ),
-        ));
-    }
-    let rows = sizing.rows(&study);
-    let batches = study.plan(rows);
-    let new = NewStudy {
-        id: Uuid::now_v7(),
-        name: study.definition().name.clone(),
-        definition: text.to_string(),
-        runs_per_row: study.runs_per_row(),
-        values_per_row: u64::from(study.runs_per_row()) * study.output_names().len() as u64,
-        runs_total: study.total_runs(),
-        idempotency_key,
-        batches,
-    };
-    Ok((new, study))
 }
 
 fn idempotency_key(headers: &HeaderMap) -> Result<Option<String>, ApiError> {
@@ -309,56 +193,12 @@ pub async fn results(
     Path(id): Path<String>,
 ) -> Result<Response, ApiError> {
     let id: Uuid = path_id(&id, "study")?;
-    let text = results_text(&state, id).await?;
+    let text = state.results.text(id).await?;
     Ok((
         [(header::CONTENT_TYPE, "application/json")],
         text.as_str().to_owned(),
     )
         .into_response())
-}
-
-/// A study's results document as served (JSON text): the stored one once it succeeded, else
-/// its partial results. Partial results are computed once per version of the done batches,
-/// off the async threads; concurrent readers of one version wait for the same computation
-/// (docs/service.md §3.5).
-pub(super) async fn results_text(state: &AppState, id: Uuid) -> Result<Arc<String>, ApiError> {
-    let head = state
-        .store
-        .readers
-        .read(move |c| views::results_head(c, id))
-        .await?;
-    if let Some(text) = head.results {
-        return Ok(Arc::new(text));
-    }
-    let slot = state.results.slot(id, head.version);
-    let text = slot
-        .get_or_try_init(|| async {
-            let outputs = state
-                .store
-                .readers
-                .read(move |c| views::outputs(c, id))
-                .await?;
-            let st = state.clone();
-            let definition = head.definition;
-            let convergence = match &head.convergence {
-                Some(text) => checks::parse(text)?,
-                None => StudyConvergence::Pending,
-            };
-            tokio::task::spawn_blocking(move || {
-                st.metrics.inc(&st.metrics.partial_aggregations);
-                let partial = aggregate::partial(&st, id, &definition, &outputs)?;
-                serde_json::to_string(&PublishedResults {
-                    results: &partial,
-                    convergence: &convergence,
-                })
-                .map(Arc::new)
-                .map_err(ApiError::internal)
-            })
-            .await
-            .map_err(ApiError::internal)?
-        })
-        .await?;
-    Ok(text.clone())
 }
 
 /// Cancels a study: queued batches at once, leased ones on their next heartbeat.
@@ -373,12 +213,7 @@ pub async fn cancel(
     Path(id): Path<String>,
 ) -> Result<Json<StudyStatus>, ApiError> {
     let id: Uuid = path_id(&id, "study")?;
-    state
-        .store
-        .writer
-        .write(move |c| queue::cancel(c, id, now_ms()))
-        .await?;
-    tracing::info!(study = %id, "study cancelled");
+    state.studies.cancel(id).await?;
     let status = state
         .store
         .readers
@@ -399,13 +234,7 @@ pub async fn delete(
     Path(id): Path<String>,
 ) -> Result<StatusCode, ApiError> {
     let id: Uuid = path_id(&id, "study")?;
-    state
-        .store
-        .writer
-        .write(move |c| queue::delete(c, id))
-        .await?;
-    state.studies.forget(id);
-    state.results.forget(id);
+    state.studies.delete(id).await?;
     Ok(StatusCode::NO_CONTENT)
 }
 
@@ -415,7 +244,7 @@ pub async fn delete(
 pub struct ExportQuery {
     /// `json` (default): the `SalibExport` document; `csv`: one line per run (phase_set, row,
     /// run label, the inputs and the outputs by name), numbers in their shortest exact form.
-    #[param(inline, value_type = Option<crate::export::ExportFormat>)]
+    #[param(inline, value_type = Option<ExportFormat>)]
     format: Option<String>,
 }
 
@@ -438,18 +267,16 @@ pub async fn export(
 ) -> Result<Response, ApiError> {
     let id: Uuid = path_id(&id, "study")?;
     let Query(q) = query.map_err(|e| ApiError::bad_parameter("query", e.body_text()))?;
-    let format = crate::export::ExportFormat::parse(q.format.as_deref())?;
+    let format = export_format(q.format.as_deref())?;
     let definition = state
         .store
         .readers
         .read(move |c| views::definition(c, id))
         .await?;
-    let study = state
-        .study(id, &definition)
-        .map_err(aggregate::ResultsError::Definition)?;
-    let gzip = crate::export::accepts_gzip(&headers);
+    let study = state.results.study(id, &definition)?;
+    let gzip = export::accepts_gzip(&headers);
     // Streamed one phase set at a time (docs/service.md §2).
-    let body = crate::export::body(state.clone(), id, study, format, gzip)?;
+    let body = export::body(state.store.readers.clone(), id, study, format, gzip)?;
     let mut response = ([(header::CONTENT_TYPE, format.content_type())], body).into_response();
     let h = response.headers_mut();
     h.insert(
@@ -463,4 +290,27 @@ pub async fn export(
         );
     }
     Ok(response)
+}
+
+/// The format a `format` query value names (absent: JSON); 400 naming the allowed values.
+fn export_format(value: Option<&str>) -> Result<ExportFormat, ApiError> {
+    ExportFormat::parse(value).ok_or_else(|| {
+        ApiError::bad_parameter(
+            "format",
+            format!("must be json or csv, got {:?}", value.unwrap_or_default()),
+        )
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unknown_formats_are_bad_parameters() {
+        assert_eq!(export_format(None).unwrap(), ExportFormat::Json);
+        assert_eq!(export_format(Some("csv")).unwrap(), ExportFormat::Csv);
+        let e = export_format(Some("xml")).unwrap_err();
+        assert_eq!(e.into_response().status(), 400);
+    }
 }

@@ -8,8 +8,8 @@ mod results;
 mod simulations;
 mod verify;
 
-use crate::config::Config;
-use crate::state::AppState;
+use super::state::AppState;
+use crate::settings::config::Config;
 use crate::store::Store;
 use axum::body::Body;
 use axum::http::{header, HeaderMap, Method, Request, StatusCode};

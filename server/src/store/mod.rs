@@ -4,12 +4,14 @@
 //! WAL journal, `busy_timeout`, foreign keys, and `synchronous = FULL` by default: a write is
 //! answered only after its group is committed, so nothing acknowledged is lost even on power loss.
 
+pub mod backup;
 mod readers;
 mod writer;
 
 pub use readers::Readers;
 pub use writer::Writer;
 
+use crate::settings::Synchronous;
 use rusqlite::Connection;
 use rusqlite_migration::{Migrations, M};
 use std::path::{Path, PathBuf};
@@ -61,15 +63,6 @@ impl From<rusqlite::Error> for StoreError {
             e => StoreError::Sqlite(e),
         }
     }
-}
-
-/// How hard SQLite syncs a commit to disk.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum Synchronous {
-    /// Every commit reaches the disk before it is acknowledged (survives power loss).
-    Full,
-    /// Commits survive a crash of the process but maybe not a power loss (faster).
-    Normal,
 }
 
 /// The database: its writer and its readers.

@@ -56,21 +56,6 @@ impl Writer {
         receiver.await.unwrap_or(Err(E::from(StoreError::Closed)))
     }
 
-    /// [`Writer::write`] for a thread outside the async runtime (the embedded workers).
-    pub fn write_blocking<R, E>(
-        &self,
-        f: impl FnOnce(&Connection) -> Result<R, E> + Send + 'static,
-    ) -> Result<R, E>
-    where
-        R: Send + 'static,
-        E: From<StoreError> + Send + 'static,
-    {
-        let receiver = self.submit(f)?;
-        receiver
-            .blocking_recv()
-            .unwrap_or(Err(E::from(StoreError::Closed)))
-    }
-
     /// Checkpoints the WAL into the main database file.
     pub async fn checkpoint(&self) -> Result<(), StoreError> {
         let (tx, rx) = oneshot::channel();
@@ -226,26 +211,29 @@ mod tests {
     #[test]
     fn concurrent_requests_all_commit() {
         let w = writer();
+        // Eight threads outside the runtime, each waiting on its own writes.
+        let runtime = tokio::runtime::Runtime::new().unwrap();
         let threads: Vec<_> = (0..8)
             .map(|i| {
-                let w = w.clone();
+                let (w, handle) = (w.clone(), runtime.handle().clone());
                 std::thread::spawn(move || {
                     for j in 0..50 {
-                        w.write_blocking(move |c| {
-                            c.execute("INSERT INTO t VALUES (?1)", [i * 1000 + j])
-                                .map_err(StoreError::from)
-                        })
-                        .unwrap();
+                        handle
+                            .block_on(w.write(move |c| {
+                                c.execute("INSERT INTO t VALUES (?1)", [i * 1000 + j])
+                                    .map_err(StoreError::from)
+                            }))
+                            .unwrap();
                     }
                 })
             })
             .collect();
         threads.into_iter().for_each(|t| t.join().unwrap());
-        let n: i64 = w
-            .write_blocking(|c| {
+        let n: i64 = runtime
+            .block_on(w.write(|c| {
                 c.query_row("SELECT COUNT(*) FROM t", [], |r| r.get(0))
                     .map_err(StoreError::from)
-            })
+            }))
             .unwrap();
         assert_eq!(n, 400);
     }

@@ -1,4 +1,4 @@
-//! The convergence check of every accepted study (docs/physics.md §8), run by the server off the
+//! The convergence checker: the check of every accepted study (docs/physics.md §8), run off the
 //! request path: a background task takes the unfinished studies not yet checked, oldest first,
 //! checks each one's pilot runs on one blocking thread and stores the report, which the study's
 //! status shows at once and its results carry.
@@ -8,13 +8,12 @@
 //! every run within the document's own bounds. The report is the one `vbi-worker study` prints,
 //! because both call [`StudyConvergence::of_study`] on the same document.
 
-use crate::queue::QueueError;
-use crate::state::AppState;
-use crate::store::StoreError;
-use rusqlite::{params, Connection, OptionalExtension};
+use crate::events::Events;
+use crate::queue;
+use crate::store::Store;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 use uuid::Uuid;
-use vbi_shared::api::StudyState;
 use vbi_shared::convergence::StudyConvergence;
 
 /// Studies read per round (the rest wait for the next round).
@@ -22,9 +21,9 @@ const ROUND: usize = 16;
 
 /// Checks studies as they are submitted, and every few seconds in case a notification was lost
 /// (e.g. studies accepted before a restart); returns at shutdown.
-pub(crate) async fn run(state: AppState) {
-    while state.events.wait_for_check(Duration::from_secs(5)).await {
-        let waiting = match state.store.readers.read(unchecked).await {
+pub async fn run(store: Store, events: Arc<Events>) {
+    while events.wait_for_check(Duration::from_secs(5)).await {
+        let waiting = match store.readers.read(|c| queue::unchecked(c, ROUND)).await {
             Ok(waiting) => waiting,
             Err(e) => {
                 tracing::error!(error = %e, "listing studies to check failed");
@@ -32,7 +31,7 @@ pub(crate) async fn run(state: AppState) {
             }
         };
         for (id, definition) in waiting {
-            if state.events.stopping() {
+            if events.stopping() {
                 return;
             }
             let started = Instant::now();
@@ -50,9 +49,13 @@ pub(crate) async fn run(state: AppState) {
                     continue;
                 }
             };
-            match state.store.writer.write(move |c| store(c, id, &text)).await {
+            match store
+                .writer
+                .write(move |c| queue::store_check(c, id, &text))
+                .await
+            {
                 Ok(()) => {}
-                Err(QueueError::Store(StoreError::Closed)) => return,
+                Err(e) if e.is_closed() => return,
                 Err(e) => tracing::error!(study = %id, error = %e, "storing the check failed"),
             }
         }
@@ -60,7 +63,7 @@ pub(crate) async fn run(state: AppState) {
 }
 
 /// The check of a stored definition (JSON text).
-pub(crate) fn check(definition: &str) -> StudyConvergence {
+pub fn check(definition: &str) -> StudyConvergence {
     match vbi_shared::validation::parse_json(definition) {
         Ok(document) => StudyConvergence::of_study(&document),
         Err(e) => StudyConvergence::NotChecked {
@@ -85,54 +88,4 @@ fn log(id: Uuid, convergence: &StudyConvergence, took: Duration) {
         }
         StudyConvergence::Pending => {}
     }
-}
-
-/// Unfinished studies without a check, oldest first: their ids and definitions.
-fn unchecked(conn: &Connection) -> Result<Vec<(Uuid, String)>, QueueError> {
-    let rows: Vec<(String, String)> = conn
-        .prepare_cached(
-            "SELECT id, definition FROM studies
-             WHERE convergence IS NULL AND state IN (?1, ?2) ORDER BY id LIMIT ?3",
-        )?
-        .query_map(
-            params![
-                StudyState::Pending.as_str(),
-                StudyState::Running.as_str(),
-                ROUND as i64
-            ],
-            |r| Ok((r.get(0)?, r.get(1)?)),
-        )?
-        .collect::<Result<_, _>>()?;
-    rows.into_iter()
-        .map(|(id, d)| Ok((crate::queue::parse_id(&id)?, d)))
-        .collect()
-}
-
-/// Stores a study's check unless one is stored already (the first one stays: it is
-/// deterministic, so a second would be equal).
-pub(crate) fn store(conn: &Connection, id: Uuid, text: &str) -> Result<(), QueueError> {
-    conn.execute(
-        "UPDATE studies SET convergence = ?2 WHERE id = ?1 AND convergence IS NULL",
-        params![id.to_string(), text],
-    )?;
-    Ok(())
-}
-
-/// A study's stored check; `None` while it has not run (404 for no such study).
-pub(crate) fn stored(conn: &Connection, id: Uuid) -> Result<Option<StudyConvergence>, QueueError> {
-    let text: Option<String> = conn
-        .prepare_cached("SELECT convergence FROM studies WHERE id = ?1")?
-        .query_row([id.to_string()], |r| r.get(0))
-        .optional()?
-        .ok_or_else(|| QueueError::NotFound(format!("no study {id}")))?;
-    text.map(|t| parse(&t)).transpose()
-}
-
-/// Reads a stored check.
-pub(crate) fn parse(text: &str) -> Result<StudyConvergence, QueueError> {
-    serde_json::from_str(text).map_err(|e| {
-        QueueError::Store(StoreError::Corrupt(format!(
-            "unreadable convergence check: {e}"
-        )))
-    })
 }

@@ -51,7 +51,7 @@ mod tests {
     use super::*;
 
     fn table_iv(samples: u32) -> Study {
-        let text = include_str!("../../examples/paper-table-iv.json");
+        let text = include_str!("../../../examples/paper-table-iv.json");
         let mut v: serde_json::Value = serde_json::from_str(text).unwrap();
         v["samples"] = samples.into();
         Study::from_value(&v).unwrap()

@@ -11,16 +11,7 @@ use std::sync::{Arc, Mutex, PoisonError};
 use tokio::sync::OnceCell;
 use uuid::Uuid;
 
-/// What the done batches of a study look like: their number and the latest commit (Unix ms).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) struct Version {
-    /// Done batches.
-    pub(crate) done: i64,
-    /// When the last of them was committed (Unix ms; 0 when none is).
-    pub(crate) last_commit: i64,
-    /// Whether the study's convergence check has run (the document carries it).
-    pub(crate) checked: bool,
-}
+use crate::queue::views::Version;
 
 /// The partial results document of one version of a study, computed at most once.
 pub(crate) type Slot = Arc<OnceCell<Arc<String>>>;

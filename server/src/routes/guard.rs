@@ -9,9 +9,9 @@
 //!   origins without the browser asking first (and the server never says yes).
 //! - A query parameter given twice is refused rather than guessed at.
 
-use crate::problem::ApiError;
+use crate::problem::{ApiError, ProblemKind};
 use axum::extract::{Request, State};
-use axum::http::{header, HeaderMap, StatusCode};
+use axum::http::{header, HeaderMap};
 use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 use std::collections::HashSet;
@@ -63,7 +63,7 @@ impl Guard {
                 return Err(refused(format!(
                     "Host {:?} is not a name of this server; start it with --allowed-hosts to \
                      add one",
-                    crate::limits::log_text(host)
+                    crate::settings::log_text(host)
                 )));
             }
         }
@@ -81,7 +81,7 @@ impl Guard {
                 return Err(refused(format!(
                     "requests from pages of origin {:?} are refused; start the server with \
                      --allowed-origins to allow one",
-                    crate::limits::log_text(&origin)
+                    crate::settings::log_text(&origin)
                 )));
             }
         }
@@ -125,7 +125,7 @@ pub async fn browser_safety(
         for (key, _) in form_urlencoded::parse(query.as_bytes()) {
             if !seen.insert(key.clone()) {
                 return ApiError::bad_parameter(
-                    &crate::limits::log_text(&key),
+                    &crate::settings::log_text(&key),
                     "is given more than once; give each query parameter at most once",
                 )
                 .into_response();
@@ -146,9 +146,7 @@ pub async fn require_json(request: Request, next: Next) -> Response {
         .is_some_and(|t| t.trim().eq_ignore_ascii_case("application/json"));
     if !json {
         return ApiError::new(
-            StatusCode::UNSUPPORTED_MEDIA_TYPE,
-            "unsupported-media-type",
-            "Unsupported media type",
+            ProblemKind::UnsupportedMediaType,
             "this route takes a JSON body: send `Content-Type: application/json`",
         )
         .into_response();
@@ -159,7 +157,7 @@ pub async fn require_json(request: Request, next: Next) -> Response {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use axum::http::HeaderValue;
+    use axum::http::{HeaderValue, StatusCode};
 
     fn headers(host: Option<&str>, origin: Option<&str>) -> HeaderMap {
         let mut h = HeaderMap::new();

@@ -1,8 +1,10 @@
-//! The read side: studies, their progress and their outputs as the API shows them, read on a
-//! reader connection (one snapshot per request).
+//! The read side: studies, their progress and their outputs as the API shows them, the workers
+//! seen and the counts of `/metrics`, read on a reader connection (one snapshot per request).
 
-use crate::queue::{decode_values, parse_id, BatchState, QueueError};
-use crate::store::StoreError;
+use super::codec::{decode_values, parse_id, parse_study_state, BatchState};
+use super::error::QueueError;
+use super::studies::parse_check;
+use crate::metrics::{Gauges, Scrape};
 use crate::time::rfc3339;
 use rusqlite::{params, Connection, OptionalExtension, Row};
 use uuid::Uuid;
@@ -25,7 +27,7 @@ pub fn study(conn: &Connection, id: Uuid, now: i64) -> Result<StudyStatus, Queue
         .prepare_cached(&sql)?
         .query_row([id.to_string()], |r| Ok(study_row(r)))
         .optional()?
-        .ok_or_else(|| QueueError::NotFound(format!("no study {id}")))??;
+        .ok_or(QueueError::NoStudy(id))??;
     Ok(with_progress(conn, status, now)?.status)
 }
 
@@ -97,7 +99,7 @@ fn study_row(r: &Row<'_>) -> Result<Partial, QueueError> {
         status: StudyStatus {
             id: parse_id(&id)?,
             name: r.get(1)?,
-            state: study_state(&state)?,
+            state: parse_study_state(&state)?,
             progress: Progress {
                 batches: BatchCounts::default(),
                 runs_done: 0,
@@ -113,19 +115,12 @@ fn study_row(r: &Row<'_>) -> Result<Partial, QueueError> {
             finished_at: finished_at.map(rfc3339),
             error: r.get(3)?,
             convergence: match convergence {
-                Some(text) => crate::checks::parse(&text)?,
+                Some(text) => parse_check(&text)?,
                 None => StudyConvergence::Pending,
             },
             definition: serde_json::from_str(&definition).unwrap_or(serde_json::Value::Null),
         },
         started_at,
-    })
-}
-
-/// A study state read from the store.
-fn study_state(name: &str) -> Result<StudyState, QueueError> {
-    StudyState::parse(name).ok_or_else(|| {
-        QueueError::Store(StoreError::Corrupt(format!("unknown study state {name:?}")))
     })
 }
 
@@ -225,6 +220,19 @@ fn recent_rate(conn: &Connection, id: &str, since: i64, now: i64) -> Result<f64,
     Ok(runs * 1000.0 / (now - since) as f64)
 }
 
+/// What the done batches of a study look like: their number and the latest commit (Unix ms),
+/// and whether its convergence check has run; partial results are cached per version
+/// (docs/service.md §3.5).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Version {
+    /// Done batches.
+    pub done: i64,
+    /// When the last of them was committed (Unix ms; 0 when none is).
+    pub last_commit: i64,
+    /// Whether the study's convergence check has run (the document carries it).
+    pub checked: bool,
+}
+
 /// What `GET …/results` reads first: the definition, the stored results (once succeeded) and
 /// the version of the done batches, without their outputs.
 #[derive(Debug, Clone)]
@@ -236,7 +244,7 @@ pub struct ResultsHead {
     /// The stored convergence check (JSON text), once it has run.
     pub convergence: Option<String>,
     /// The done batches' count and latest commit.
-    pub version: crate::results_cache::Version,
+    pub version: Version,
 }
 
 /// Reads a study's [`ResultsHead`] (404 for no such study).
@@ -253,7 +261,7 @@ pub fn results_head(conn: &Connection, id: Uuid) -> Result<ResultsHead, QueueErr
             definition: r.get(0)?,
             results: r.get(1)?,
             convergence: r.get(2)?,
-            version: crate::results_cache::Version {
+            version: Version {
                 done: r.get(3)?,
                 last_commit: r.get(4)?,
                 checked: r.get::<_, Option<String>>(2)?.is_some(),
@@ -261,7 +269,7 @@ pub fn results_head(conn: &Connection, id: Uuid) -> Result<ResultsHead, QueueErr
         })
     })
     .optional()?
-    .ok_or_else(|| QueueError::NotFound(format!("no study {id}")))
+    .ok_or(QueueError::NoStudy(id))
 }
 
 /// The outputs of every done batch of a study, in plan order.
@@ -323,8 +331,28 @@ pub fn workers(conn: &Connection, now: i64) -> Result<WorkerList, QueueError> {
     Ok(WorkerList { workers })
 }
 
+/// What `/metrics` reads from the database: the gauges, the quarantined workers and the runs
+/// committed.
+pub fn scrape(conn: &Connection, now: i64) -> Result<Scrape, QueueError> {
+    let quarantined: i64 = conn.query_row(
+        "SELECT COUNT(*) FROM workers WHERE quarantined_at IS NOT NULL",
+        [],
+        |r| r.get(0),
+    )?;
+    // TOTAL, a float that cannot overflow; the cast saturates.
+    let runs_done = conn
+        .prepare_cached("SELECT TOTAL(runs_done) FROM batches WHERE state = ?1")?
+        .query_row([BatchState::Done], |r| r.get::<_, f64>(0))?
+        .max(0.0) as i64;
+    Ok(Scrape {
+        gauges: gauges(conn, now)?,
+        quarantined,
+        runs_done,
+    })
+}
+
 /// Counts for `/metrics`: studies by state, batches by state, workers seen in the window.
-pub fn gauges(conn: &Connection, now: i64) -> Result<Gauges, QueueError> {
+fn gauges(conn: &Connection, now: i64) -> Result<Gauges, QueueError> {
     let by_state = |sql: &str| -> Result<Vec<(String, i64)>, QueueError> {
         Ok(conn
             .prepare_cached(sql)?
@@ -338,16 +366,6 @@ pub fn gauges(conn: &Connection, now: i64) -> Result<Gauges, QueueError> {
             .prepare_cached("SELECT COUNT(*) FROM workers WHERE last_seen >= ?1")?
             .query_row([now - RATE_WINDOW_MS], |r| r.get(0))?,
     })
-}
-
-/// Database counts shown by `/metrics`.
-pub struct Gauges {
-    /// Studies per state.
-    pub studies: Vec<(String, i64)>,
-    /// Batches per state.
-    pub batches: Vec<(String, i64)>,
-    /// Workers seen in the last minute.
-    pub workers_recent: i64,
 }
 
 /// The outputs of the done batches of phase set `r` of a study, in plan order.
@@ -364,7 +382,7 @@ pub fn definition(conn: &Connection, id: Uuid) -> Result<String, QueueError> {
     conn.prepare_cached("SELECT definition FROM studies WHERE id = ?1")?
         .query_row([id.to_string()], |r| r.get(0))
         .optional()?
-        .ok_or_else(|| QueueError::NotFound(format!("no study {id}")))
+        .ok_or(QueueError::NoStudy(id))
 }
 
 /// A study's definition (JSON text) and the outputs of its done batches.
@@ -373,16 +391,15 @@ pub fn design(conn: &Connection, id: Uuid) -> Result<(String, Vec<BatchOutput>),
         .prepare_cached("SELECT definition FROM studies WHERE id = ?1")?
         .query_row([id.to_string()], |r| r.get(0))
         .optional()?
-        .ok_or_else(|| QueueError::NotFound(format!("no study {id}")))?;
+        .ok_or(QueueError::NoStudy(id))?;
     Ok((definition, outputs(conn, id)?))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::queue::{
-        cancel, claim, commit_result, heartbeat, release, submit, Leasing, NewStudy,
-    };
+    use crate::queue::{cancel, claim, commit_result, heartbeat, release, submit, NewStudy};
+    use crate::settings::Leasing;
     use crate::store::memory;
 
     const LEASING: Leasing = Leasing {

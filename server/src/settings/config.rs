@@ -1,8 +1,7 @@
 //! The server's configuration: every flag has an environment variable and a default, and
 //! `vbi-server --help` lists them all.
 
-use crate::limits::Limits;
-use crate::store::Synchronous;
+use super::{Limits, Synchronous, Verification};
 use std::net::SocketAddr;
 use std::path::PathBuf;
 
@@ -126,7 +125,7 @@ pub struct Config {
 
     /// How often handed-in results are recomputed.
     #[command(flatten)]
-    pub verification: crate::verify::Verification,
+    pub verification: Verification,
 
     /// Something other than serving.
     #[command(subcommand)]

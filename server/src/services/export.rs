@@ -12,10 +12,9 @@
 //! complete phase set in SALib's row order, every number in Rust's shortest round-trip form,
 //! so the CSV reads back to the JSON export's values bit for bit.
 
-use crate::aggregate::ResultsError;
-use crate::problem::ApiError;
-use crate::state::AppState;
-use crate::views;
+use super::results::ResultsError;
+use crate::queue::views;
+use crate::store::Readers;
 use axum::body::{Body, Bytes};
 use axum::http::{header, HeaderMap};
 use std::fmt::Write as _;
@@ -33,6 +32,31 @@ const CHUNKS_AHEAD: usize = 2;
 /// The end of the head: the empty `phase_sets` array, the last field of the export.
 const EMPTY_TAIL: &str = "[]}";
 
+/// Why an export stopped mid-stream (its body then ends in an error).
+#[derive(Debug, thiserror::Error)]
+enum ExportError {
+    /// A phase set's outputs could not be read.
+    #[error(transparent)]
+    Read(#[from] crate::queue::QueueError),
+    /// A phase set's outputs do not make an export.
+    #[error(transparent)]
+    Aggregation(#[from] vbi_shared::study::AggregationError),
+    /// A phase set does not serialise.
+    #[error(transparent)]
+    Serialise(#[from] serde_json::Error),
+    /// A phase set lacks an output the head names.
+    #[error("phase set {phase_set} has no output {name}")]
+    MissingOutput {
+        /// The phase set.
+        phase_set: u32,
+        /// The output.
+        name: String,
+    },
+    /// The compression failed.
+    #[error(transparent)]
+    Compression(#[from] std::io::Error),
+}
+
 /// The layout of an export, the `format` query parameter.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize, utoipa::ToSchema)]
 #[serde(rename_all = "lowercase")]
@@ -44,15 +68,12 @@ pub enum ExportFormat {
 }
 
 impl ExportFormat {
-    /// The format a `format` query value names (absent: JSON); 400 naming the allowed values.
-    pub(crate) fn parse(value: Option<&str>) -> Result<Self, ApiError> {
+    /// The format a `format` query value names (absent: JSON); `None` for an unknown one.
+    pub(crate) fn parse(value: Option<&str>) -> Option<Self> {
         match value {
-            None | Some("json") => Ok(Self::Json),
-            Some("csv") => Ok(Self::Csv),
-            Some(other) => Err(ApiError::bad_parameter(
-                "format",
-                format!("must be json or csv, got {other:?}"),
-            )),
+            None | Some("json") => Some(Self::Json),
+            Some("csv") => Some(Self::Csv),
+            Some(_) => None,
         }
     }
 
@@ -88,22 +109,22 @@ pub(crate) fn accepts_gzip(headers: &HeaderMap) -> bool {
 /// The export of study `id` in `format` as a streamed body, gzip-compressed when `gzip`; 409
 /// when the document's head cannot be made.
 pub(crate) fn body(
-    state: AppState,
+    readers: Readers,
     id: Uuid,
     study: Arc<Study>,
     format: ExportFormat,
     gzip: bool,
-) -> Result<Body, ApiError> {
-    let empty = study.salib_export(&[]).map_err(ResultsError::from)?;
+) -> Result<Body, ResultsError> {
+    let empty = study.salib_export(&[])?;
     let layout = Layout::new(format, &study, &empty)?;
     let (tx, rx) = mpsc::channel(CHUNKS_AHEAD);
     tokio::task::spawn_blocking(move || {
         let mut sink = Sink::new(tx.clone(), gzip);
-        let abort = |why: String| {
+        let abort = |why: ExportError| {
             tracing::error!(study = %id, error = %why, "export aborted");
-            let _ = tx.blocking_send(Err(std::io::Error::other(why)));
+            let _ = tx.blocking_send(Err(std::io::Error::other(why.to_string())));
         };
-        if let Err(e) = stream(&state, id, &study, &layout, &mut sink) {
+        if let Err(e) = stream(&readers, id, &study, &layout, &mut sink) {
             return abort(e);
         }
         if let Err(e) = sink.finish() {
@@ -116,26 +137,22 @@ pub(crate) fn body(
 /// Sends the head, each complete phase set and the tail into `sink`; `Ok` also when the client
 /// went away (nothing more to do), `Err` when a phase set cannot be read or laid out.
 fn stream(
-    state: &AppState,
+    readers: &Readers,
     id: Uuid,
     study: &Study,
     layout: &Layout,
     sink: &mut Sink,
-) -> Result<(), String> {
+) -> Result<(), ExportError> {
     if !sink.send(&layout.head)? {
         return Ok(());
     }
     let mut first = true;
     for r in 0..study.plan_phase_sets() {
-        let outputs = state
-            .store
-            .readers
-            .read_blocking(|c| views::phase_set_outputs(c, id, r))
-            .map_err(|e| e.to_string())?;
+        let outputs = readers.read_blocking(|c| views::phase_set_outputs(c, id, r))?;
         if outputs.is_empty() {
             continue;
         }
-        let export = study.salib_export(&outputs).map_err(|e| e.to_string())?;
+        let export = study.salib_export(&outputs)?;
         for set in &export.phase_sets {
             let chunk = layout.phase_set(set, first)?;
             first = false;
@@ -163,13 +180,14 @@ struct Layout {
 
 impl Layout {
     /// The layout of `study`'s export, from its export of no batch.
-    fn new(format: ExportFormat, study: &Study, empty: &SalibExport) -> Result<Self, ApiError> {
+    fn new(format: ExportFormat, study: &Study, empty: &SalibExport) -> Result<Self, ResultsError> {
         let runs = run_labels(study.runs_per_row() as usize, empty.second_order);
         let (head, tail) = match format {
             ExportFormat::Json => {
-                let text = serde_json::to_string(empty).map_err(ApiError::internal)?;
+                let text = serde_json::to_string(empty)
+                    .map_err(|e| ResultsError::Internal(e.to_string()))?;
                 let open = text.strip_suffix(EMPTY_TAIL).ok_or_else(|| {
-                    ApiError::internal("the export does not end with its phase sets")
+                    ResultsError::Internal("the export does not end with its phase sets".into())
                 })?;
                 (format!("{open}["), "]}")
             }
@@ -191,10 +209,10 @@ impl Layout {
     }
 
     /// One phase set's chunk; `first` when it is the first one sent.
-    fn phase_set(&self, set: &SalibPhaseSet, first: bool) -> Result<String, String> {
+    fn phase_set(&self, set: &SalibPhaseSet, first: bool) -> Result<String, ExportError> {
         match self.format {
             ExportFormat::Json => {
-                let text = serde_json::to_string(set).map_err(|e| e.to_string())?;
+                let text = serde_json::to_string(set)?;
                 Ok(if first { text } else { format!(",{text}") })
             }
             ExportFormat::Csv => self.csv_rows(set),
@@ -202,14 +220,15 @@ impl Layout {
     }
 
     /// The CSV lines of one phase set: one per run.
-    fn csv_rows(&self, set: &SalibPhaseSet) -> Result<String, String> {
+    fn csv_rows(&self, set: &SalibPhaseSet) -> Result<String, ExportError> {
         let columns: Vec<&Vec<f64>> = self
             .outputs
             .iter()
             .map(|name| {
-                set.y
-                    .get(name)
-                    .ok_or_else(|| format!("phase set {} has no output {name}", set.phase_set))
+                set.y.get(name).ok_or_else(|| ExportError::MissingOutput {
+                    phase_set: set.phase_set,
+                    name: name.clone(),
+                })
             })
             .collect::<Result<_, _>>()?;
         let mut out = String::new();
@@ -267,14 +286,13 @@ impl Sink {
 
     /// Sends `text` (compressed and flushed, so each phase set reaches the client as it is
     /// made); `Ok(false)` when the client went away.
-    fn send(&mut self, text: &str) -> Result<bool, String> {
+    fn send(&mut self, text: &str) -> Result<bool, ExportError> {
         let bytes = match &mut self.gzip {
             None => text.as_bytes().to_vec(),
             Some(encoder) => {
                 encoder
                     .write_all(text.as_bytes())
-                    .and_then(|()| encoder.flush())
-                    .map_err(|e| e.to_string())?;
+                    .and_then(|()| encoder.flush())?;
                 std::mem::take(encoder.as_inner_mut())
             }
         };
@@ -282,9 +300,9 @@ impl Sink {
     }
 
     /// Ends the gzip stream (its last block and trailer).
-    fn finish(self) -> Result<(), String> {
+    fn finish(self) -> Result<(), ExportError> {
         if let Some(encoder) = self.gzip {
-            let rest = encoder.finish().into_result().map_err(|e| e.to_string())?;
+            let rest = encoder.finish().into_result()?;
             let _ = self.tx.blocking_send(Ok(Bytes::from(rest)));
         }
         Ok(())
@@ -333,14 +351,5 @@ mod tests {
             run_labels(8, true),
             ["A", "AB_1", "AB_2", "AB_3", "BA_1", "BA_2", "BA_3", "B"]
         );
-    }
-
-    #[test]
-    fn unknown_formats_are_bad_parameters() {
-        use axum::response::IntoResponse;
-        assert_eq!(ExportFormat::parse(None).unwrap(), ExportFormat::Json);
-        assert_eq!(ExportFormat::parse(Some("csv")).unwrap(), ExportFormat::Csv);
-        let e = ExportFormat::parse(Some("xml")).unwrap_err();
-        assert_eq!(e.into_response().status(), 400);
     }
 }

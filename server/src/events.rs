@@ -1,124 +1,18 @@
-//! The state every request handler and background task shares, and the server's events: work
-//! may be available, a study may be complete or want its convergence check, shutdown has begun.
+//! The server's events: work may be available, a study may be complete or want its
+//! convergence check, shutdown has begun. A narrow handle every floor above may hold.
 
-use crate::auth::Tokens;
-use crate::config::Config;
-use crate::guard::Guard;
-use crate::limits::{Gates, Limits};
-use crate::metrics::Metrics;
-use crate::queue::Leasing;
-use crate::results_cache::ResultsCache;
-use crate::store::Store;
-use crate::verify::Verification;
-use std::net::SocketAddr;
 use std::pin::Pin;
-use std::sync::{Arc, Condvar, Mutex, PoisonError};
+use std::sync::{Condvar, Mutex, PoisonError};
 use std::time::Duration;
 use tokio::sync::futures::Notified;
 use tokio::sync::Notify;
 use tokio_util::sync::CancellationToken;
-use uuid::Uuid;
-use vbi_shared::lease::StudyCache;
-use vbi_shared::study::Study;
-use vbi_shared::validation::ValidationErrors;
-
-/// Parsed studies kept per process (the least recently used is parsed again when needed).
-const CACHED_STUDIES: usize = 256;
-
-/// Running studies whose partial results are kept (one document per study).
-const CACHED_RESULTS: usize = 32;
-
-/// Everything a request handler or background task needs; cheap to clone.
-#[derive(Clone)]
-pub(crate) struct AppState {
-    /// The database.
-    pub(crate) store: Store,
-    /// Lease length and attempts.
-    pub(crate) leasing: Leasing,
-    /// Client, worker and read tokens.
-    pub(crate) tokens: Arc<Tokens>,
-    /// Base rows per batch, when the operator fixed it.
-    pub(crate) sizing: crate::sizing::BatchSizing,
-    /// Body limit of client requests (bytes).
-    pub(crate) max_body_bytes: usize,
-    /// Body limit of worker results (bytes).
-    pub(crate) max_result_bytes: usize,
-    /// What one request may ask.
-    pub(crate) limits: Limits,
-    /// Allowed hosts and origins.
-    pub(crate) guard: Arc<Guard>,
-    /// How often handed-in results are recomputed.
-    pub(crate) verification: Verification,
-    /// Permits of the work that runs on blocking threads for one request.
-    pub(crate) gates: Arc<Gates>,
-    /// Parsed studies, by id, so a definition is validated once per process.
-    pub(crate) studies: Arc<StudyCache>,
-    /// Partial results of running studies, per study version.
-    pub(crate) results: Arc<ResultsCache>,
-    /// What background tasks wait for.
-    pub(crate) events: Arc<Events>,
-    /// Counters for `/metrics`.
-    pub(crate) metrics: Arc<Metrics>,
-}
-
-impl AppState {
-    /// The state of a server on `store` listening on `address`: tokens read and checked, limits
-    /// and browser guard from `config`, fresh caches, events and counters.
-    pub(crate) fn new(
-        config: &Config,
-        store: Store,
-        address: SocketAddr,
-    ) -> anyhow::Result<AppState> {
-        let tokens = Tokens::from_config(config)?;
-        if !config.listen.ip().is_loopback() && !tokens.complete() {
-            anyhow::bail!(
-                "refusing to listen on {} without tokens: beyond loopback both --client-token \
-                 and --worker-token (or their files or VBI_CLIENT_TOKEN / VBI_WORKER_TOKEN) are \
-                 required",
-                config.listen
-            );
-        }
-        Ok(AppState {
-            store,
-            leasing: Leasing {
-                lease_ms: (config.lease_seconds * 1000.0).round() as i64,
-                max_attempts: config.max_attempts,
-            },
-            tokens: Arc::new(tokens),
-            sizing: crate::sizing::BatchSizing {
-                batch_seconds: config.batch_seconds,
-                work_unit_ns: config.work_unit_nanoseconds,
-                rows_per_batch: config.rows_per_batch,
-            },
-            max_body_bytes: config.max_body_bytes,
-            max_result_bytes: config.max_result_bytes,
-            limits: config.limits,
-            guard: Arc::new(Guard::new(
-                &config.allowed_hosts,
-                &config.allowed_origins,
-                address,
-            )),
-            verification: config.verification,
-            gates: Arc::new(Gates::new(&config.limits, &config.verification)),
-            studies: Arc::new(StudyCache::new(CACHED_STUDIES)),
-            results: Arc::new(ResultsCache::new(CACHED_RESULTS)),
-            events: Arc::default(),
-            metrics: Arc::default(),
-        })
-    }
-
-    /// The parsed study of a stored definition (cached).
-    pub(crate) fn study(&self, id: Uuid, definition: &str) -> Result<Arc<Study>, ValidationErrors> {
-        self.studies
-            .get_or_parse(id, || Study::from_json_str(definition))
-    }
-}
 
 /// The server's events, one place for everything a background task or a waiting request waits
 /// for: embedded workers and long polls of `POST /v1/leases` wait for work (or shutdown), the
 /// aggregator for complete studies (or shutdown), and every task for shutdown.
 #[derive(Debug, Default)]
-pub(crate) struct Events {
+pub struct Events {
     /// Counts the times work may have appeared; embedded worker threads wait for it to change.
     work: Mutex<u64>,
     work_bell: Condvar,
@@ -138,7 +32,7 @@ pub(crate) struct Events {
 impl Events {
     /// Work was submitted, released or requeued: wakes idle embedded workers and waiting lease
     /// requests.
-    pub(crate) fn work_available(&self) {
+    pub fn work_available(&self) {
         *self.work.lock().unwrap_or_else(PoisonError::into_inner) += 1;
         self.work_bell.notify_all();
         self.work_notify.notify_waiters();
@@ -148,19 +42,19 @@ impl Events {
     /// work and waits if there is none: taken (and enabled) *before* looking, it completes on
     /// any ring after it was taken, so work that appears between the look and the wait is not
     /// missed.
-    pub(crate) fn next_work(&self) -> Pin<Box<Notified<'_>>> {
+    pub fn next_work(&self) -> Pin<Box<Notified<'_>>> {
         let mut ticket = Box::pin(self.work_notify.notified());
         ticket.as_mut().enable();
         ticket
     }
 
     /// The listener has stopped accepting: waiting lease requests answer now.
-    pub(crate) fn drain(&self) {
+    pub fn drain(&self) {
         self.draining.cancel();
     }
 
     /// Resolves once the listener has stopped accepting, or shutdown has begun.
-    pub(crate) async fn draining(&self) {
+    pub async fn draining(&self) {
         tokio::select! {
             _ = self.draining.cancelled() => {},
             _ = self.shutdown.cancelled() => {},
@@ -168,7 +62,7 @@ impl Events {
     }
 
     /// Waits (blocking the thread) until work may be available, shutdown begins, or `timeout`.
-    pub(crate) fn wait_for_work(&self, timeout: Duration) {
+    pub fn wait_for_work(&self, timeout: Duration) {
         let rings = self.work.lock().unwrap_or_else(PoisonError::into_inner);
         let seen = *rings;
         let _ = self.work_bell.wait_timeout_while(rings, timeout, |n| {
@@ -177,12 +71,12 @@ impl Events {
     }
 
     /// A study may be complete: wakes the aggregator.
-    pub(crate) fn study_complete(&self) {
+    pub fn study_complete(&self) {
         self.complete.notify_one();
     }
 
     /// Waits until a study may be complete, or `timeout`; `false` once shutdown has begun.
-    pub(crate) async fn wait_for_complete(&self, timeout: Duration) -> bool {
+    pub async fn wait_for_complete(&self, timeout: Duration) -> bool {
         tokio::select! {
             _ = self.shutdown.cancelled() => false,
             _ = tokio::time::timeout(timeout, self.complete.notified()) => true,
@@ -190,12 +84,12 @@ impl Events {
     }
 
     /// A study was accepted: wakes the convergence checker.
-    pub(crate) fn check_wanted(&self) {
+    pub fn check_wanted(&self) {
         self.check.notify_one();
     }
 
     /// Waits until a study may want its check, or `timeout`; `false` once shutdown has begun.
-    pub(crate) async fn wait_for_check(&self, timeout: Duration) -> bool {
+    pub async fn wait_for_check(&self, timeout: Duration) -> bool {
         tokio::select! {
             _ = self.shutdown.cancelled() => false,
             _ = tokio::time::timeout(timeout, self.check.notified()) => true,
@@ -203,18 +97,18 @@ impl Events {
     }
 
     /// Begins shutdown: every waiting task wakes and stops.
-    pub(crate) fn shut_down(&self) {
+    pub fn shut_down(&self) {
         self.shutdown.cancel();
         self.work_available();
     }
 
     /// Whether shutdown has begun.
-    pub(crate) fn stopping(&self) -> bool {
+    pub fn stopping(&self) -> bool {
         self.shutdown.is_cancelled()
     }
 
     /// Resolves once shutdown has begun.
-    pub(crate) async fn stopped(&self) {
+    pub async fn stopped(&self) {
         self.shutdown.cancelled().await
     }
 }
@@ -222,6 +116,7 @@ impl Events {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::sync::Arc;
     use std::time::Instant;
 
     #[test]

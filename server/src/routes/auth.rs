@@ -43,11 +43,17 @@ impl Tokens {
     /// The tokens of a configuration, from flags, environment or files. Refuses identical
     /// client and worker tokens: with one secret for both roles, neither route set is guarded
     /// against the other, and a `403` could never be told from a success.
-    pub fn from_config(config: &crate::config::Config) -> anyhow::Result<Tokens> {
+    pub fn from_config(config: &crate::settings::config::Config) -> anyhow::Result<Tokens> {
         let tokens = Tokens {
-            client: crate::config::token(&config.client_token, &config.client_token_file)?,
-            worker: crate::config::token(&config.worker_token, &config.worker_token_file)?,
-            read: crate::config::token(&config.read_token, &config.read_token_file)?,
+            client: crate::settings::config::token(
+                &config.client_token,
+                &config.client_token_file,
+            )?,
+            worker: crate::settings::config::token(
+                &config.worker_token,
+                &config.worker_token_file,
+            )?,
+            read: crate::settings::config::token(&config.read_token, &config.read_token_file)?,
         };
         let pairs = [
             ("client", &tokens.client, "worker", &tokens.worker),
@@ -182,7 +188,7 @@ mod tests {
     fn identical_client_and_worker_tokens_are_refused() {
         use clap::Parser;
         let config = |c: &str, w: &str| {
-            crate::config::Config::try_parse_from([
+            crate::settings::config::Config::try_parse_from([
                 "vbi-server",
                 "--client-token",
                 c,

@@ -1,0 +1,456 @@
+//! Batches and their leases: the claim (fair across studies, in order within one), and every
+//! fenced request after it (heartbeat, result, failure, release), plus the reaper's requeue of
+//! expired leases. A lease is fenced by its `attempt`: claiming bumps it, and a request is
+//! accepted only with the current attempt of a leased batch and its secret.
+
+use super::codec::{encode_values, parse_id, BatchState};
+use super::error::QueueError;
+use super::secrets::{check_secret, new_secret};
+use super::studies::{fail_study, settle_cancelling, study_state};
+use super::workers::touch_worker;
+use crate::settings::Leasing;
+use rusqlite::{params, Connection, OptionalExtension};
+use uuid::Uuid;
+use vbi_shared::api::{LeaseSecret, StudyState};
+use vbi_shared::batch::{BatchOutput, BatchSpec};
+
+/// A batch just claimed by a worker.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Claimed {
+    /// The batch's id.
+    pub batch_id: i64,
+    /// Its study.
+    pub study_id: Uuid,
+    /// The new attempt (fencing token).
+    pub attempt: u32,
+    /// The lease's secret, known only to the claiming worker.
+    pub secret: LeaseSecret,
+    /// Its rows.
+    pub spec: BatchSpec,
+    /// The study's definition (JSON text).
+    pub definition: String,
+}
+
+/// The answer to a heartbeat.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Beat {
+    /// The study was cancelled or failed: the worker should give the batch up.
+    pub cancel_requested: bool,
+}
+
+/// What committing a result did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Committed {
+    /// The identical result had been committed before.
+    pub duplicate: bool,
+    /// This result completed its study: it is ready to be aggregated.
+    pub study_complete: bool,
+}
+
+/// Leases the next batch to `worker`: from the study with queued work claimed from least
+/// recently, its first queued batch. `None` when there is no work.
+pub fn claim(
+    conn: &Connection,
+    worker: &str,
+    now: i64,
+    leasing: Leasing,
+) -> Result<Option<Claimed>, QueueError> {
+    touch_worker(conn, worker, now)?;
+    let study: Option<(String, String)> = conn
+        .prepare_cached(
+            "SELECT s.id, s.definition FROM studies s
+             WHERE s.state IN (?1, ?2)
+               AND EXISTS (SELECT 1 FROM batches b WHERE b.study_id = s.id AND b.state = ?3)
+             ORDER BY s.claim_order, s.id LIMIT 1",
+        )?
+        .query_row(
+            params![
+                StudyState::Pending.as_str(),
+                StudyState::Running.as_str(),
+                BatchState::Queued
+            ],
+            |r| Ok((r.get(0)?, r.get(1)?)),
+        )
+        .optional()?;
+    let Some((study_id, definition)) = study else {
+        return Ok(None);
+    };
+    let (batch_id, spec, attempt): (i64, BatchSpec, u32) = conn
+        .prepare_cached(
+            "SELECT id, phase_set, row_start, row_end, attempt FROM batches
+             WHERE study_id = ?1 AND state = ?2 ORDER BY seq LIMIT 1",
+        )?
+        .query_row(params![study_id, BatchState::Queued], |r| {
+            Ok((
+                r.get(0)?,
+                BatchSpec {
+                    phase_set: r.get(1)?,
+                    row_start: r.get(2)?,
+                    row_end: r.get(3)?,
+                },
+                r.get(4)?,
+            ))
+        })?;
+    let attempt = attempt + 1;
+    let secret = new_secret();
+    conn.prepare_cached(
+        "UPDATE batches SET state = ?5, attempt = ?2, worker = ?3, lease_expires_at = ?4,
+                            runs_done = 0, lease_secret = ?6, leased_at = ?7
+         WHERE id = ?1",
+    )?
+    .execute(params![
+        batch_id,
+        attempt,
+        worker,
+        now + leasing.lease_ms,
+        BatchState::Leased,
+        secret.as_str(),
+        now
+    ])?;
+    conn.prepare_cached(
+        "UPDATE studies SET claim_order = (SELECT MAX(claim_order) FROM studies) + 1,
+                            state = ?3, started_at = COALESCE(started_at, ?2)
+         WHERE id = ?1",
+    )?
+    .execute(params![study_id, now, StudyState::Running.as_str()])?;
+    Ok(Some(Claimed {
+        batch_id,
+        study_id: parse_id(&study_id)?,
+        attempt,
+        secret,
+        spec,
+        definition,
+    }))
+}
+
+/// The lease of a batch as a fenced request sees it.
+struct LeaseRow {
+    study_id: String,
+    seq: i64,
+    spec: BatchSpec,
+    state: BatchState,
+    attempt: u32,
+    failures: u32,
+    worker: Option<String>,
+    expires_at: Option<i64>,
+    output: Option<Vec<u8>>,
+    secret: Option<String>,
+}
+
+fn lease_row(conn: &Connection, batch_id: i64) -> Result<LeaseRow, QueueError> {
+    conn.prepare_cached(
+        "SELECT study_id, seq, phase_set, row_start, row_end, state, attempt, failures, worker,
+                lease_expires_at, output, lease_secret
+         FROM batches WHERE id = ?1",
+    )?
+    .query_row([batch_id], |r| {
+        Ok(LeaseRow {
+            study_id: r.get(0)?,
+            seq: r.get(1)?,
+            spec: BatchSpec {
+                phase_set: r.get(2)?,
+                row_start: r.get(3)?,
+                row_end: r.get(4)?,
+            },
+            state: r.get(5)?,
+            attempt: r.get(6)?,
+            failures: r.get(7)?,
+            worker: r.get(8)?,
+            expires_at: r.get(9)?,
+            output: r.get(10)?,
+            secret: r.get(11)?,
+        })
+    })
+    .optional()?
+    .ok_or(QueueError::NoBatch(batch_id))
+}
+
+/// Checks, before a worker request's body is read, that `secret` is the secret of the batch's
+/// current (or last committed) lease: 404 for no such batch, [`QueueError::NotHolder`] for
+/// another secret. The fenced operations check it again inside their transaction.
+pub fn check_holder(conn: &Connection, batch_id: i64, secret: &str) -> Result<(), QueueError> {
+    let stored: Option<Option<String>> = conn
+        .prepare_cached("SELECT lease_secret FROM batches WHERE id = ?1")?
+        .query_row([batch_id], |r| r.get(0))
+        .optional()?;
+    let stored = stored.ok_or(QueueError::NoBatch(batch_id))?;
+    check_secret(stored.as_deref(), batch_id, secret)
+}
+
+/// Checks that `attempt` and `secret` hold the live lease of the batch.
+fn check_fence(
+    row: &LeaseRow,
+    batch_id: i64,
+    attempt: u32,
+    secret: &str,
+    now: i64,
+) -> Result<(), QueueError> {
+    if row.state != BatchState::Leased {
+        return Err(QueueError::NotLeased {
+            batch: batch_id,
+            state: row.state,
+        });
+    }
+    if attempt != row.attempt {
+        return Err(QueueError::StaleAttempt {
+            batch: batch_id,
+            attempt,
+            current: row.attempt,
+        });
+    }
+    check_secret(row.secret.as_deref(), batch_id, secret)?;
+    if row.expires_at.is_some_and(|t| t < now) {
+        return Err(QueueError::Expired {
+            batch: batch_id,
+            attempt,
+        });
+    }
+    Ok(())
+}
+
+/// Extends the lease of the current attempt, and says whether the study wants it stopped.
+pub fn heartbeat(
+    conn: &Connection,
+    batch_id: i64,
+    attempt: u32,
+    secret: &str,
+    runs_done: u64,
+    now: i64,
+    leasing: Leasing,
+) -> Result<Beat, QueueError> {
+    let row = lease_row(conn, batch_id)?;
+    check_fence(&row, batch_id, attempt, secret, now)?;
+    let runs_per_row: i64 = conn
+        .prepare_cached("SELECT runs_per_row FROM studies WHERE id = ?1")?
+        .query_row([&row.study_id], |r| r.get(0))?;
+    let runs = i64::from(row.spec.row_end - row.spec.row_start) * runs_per_row;
+    if runs_done > runs as u64 {
+        return Err(QueueError::RunsDone {
+            batch: batch_id,
+            runs_done,
+            runs,
+        });
+    }
+    conn.prepare_cached("UPDATE batches SET lease_expires_at = ?2, runs_done = ?3 WHERE id = ?1")?
+        .execute(params![batch_id, now + leasing.lease_ms, runs_done as i64])?;
+    if let Some(worker) = &row.worker {
+        touch_worker(conn, worker, now)?;
+    }
+    let state = study_state(conn, &row.study_id)?;
+    Ok(Beat {
+        cancel_requested: !matches!(state, StudyState::Pending | StudyState::Running),
+    })
+}
+
+/// Commits the result of the current attempt of a leased batch. A repeat of the committed
+/// result is acknowledged; another result for that attempt is refused.
+pub fn commit_result(
+    conn: &Connection,
+    batch_id: i64,
+    attempt: u32,
+    secret: &str,
+    output: &BatchOutput,
+    now: i64,
+) -> Result<Committed, QueueError> {
+    let row = lease_row(conn, batch_id)?;
+    if output.batch != row.spec {
+        return Err(QueueError::OtherRows {
+            batch: batch_id,
+            given: output.batch,
+            spec: row.spec,
+        });
+    }
+    let bytes = encode_values(&output.values);
+    if row.state == BatchState::Done && attempt == row.attempt {
+        check_secret(row.secret.as_deref(), batch_id, secret)?;
+        return if row.output.as_deref() == Some(&bytes[..]) {
+            Ok(Committed {
+                duplicate: true,
+                study_complete: false,
+            })
+        } else {
+            Err(QueueError::DifferentResult {
+                batch: batch_id,
+                attempt,
+            })
+        };
+    }
+    check_fence(&row, batch_id, attempt, secret, now)?;
+    let (runs_per_row, values_per_row): (i64, i64) = conn
+        .prepare_cached("SELECT runs_per_row, values_per_row FROM studies WHERE id = ?1")?
+        .query_row([&row.study_id], |r| Ok((r.get(0)?, r.get(1)?)))?;
+    let rows = i64::from(row.spec.row_end - row.spec.row_start);
+    let expected = rows * values_per_row;
+    if output.values.len() as i64 != expected {
+        return Err(QueueError::WrongLength {
+            batch: batch_id,
+            rows,
+            given: output.values.len(),
+            expected,
+        });
+    }
+    if let Some(i) = output.values.iter().position(|v| !v.is_finite()) {
+        return Err(QueueError::NotFinite {
+            index: i,
+            value: output.values[i],
+        });
+    }
+    conn.prepare_cached(
+        "UPDATE batches SET state = ?5, output = ?2, runs_done = ?3, finished_at = ?4,
+                            lease_expires_at = NULL
+         WHERE id = ?1",
+    )?
+    .execute(params![
+        batch_id,
+        bytes,
+        rows * runs_per_row,
+        now,
+        BatchState::Done
+    ])?;
+    if let Some(worker) = &row.worker {
+        conn.prepare_cached(
+            "UPDATE workers SET batches_done = batches_done + 1, last_seen = ?2 WHERE id = ?1",
+        )?
+        .execute(params![worker, now])?;
+    }
+    let study_complete = match study_state(conn, &row.study_id)? {
+        StudyState::Running | StudyState::Pending => {
+            // `state IN (...)` rather than `!= 'done'`: index seeks, not a scan of the study.
+            let [q, l, f, c] = BatchState::OPEN;
+            let open: bool = conn
+                .prepare_cached(
+                    "SELECT EXISTS (SELECT 1 FROM batches WHERE study_id = ?1
+                                    AND state IN (?2, ?3, ?4, ?5))",
+                )?
+                .query_row(params![row.study_id, q, l, f, c], |r| r.get(0))?;
+            !open
+        }
+        StudyState::Cancelling => {
+            settle_cancelling(conn, &row.study_id, now)?;
+            false
+        }
+        _ => false,
+    };
+    Ok(Committed {
+        duplicate: false,
+        study_complete,
+    })
+}
+
+/// A worker could not compute the batch: requeue it, or fail it and its study after
+/// `max_attempts`.
+pub fn report_failure(
+    conn: &Connection,
+    batch_id: i64,
+    attempt: u32,
+    secret: &str,
+    message: &str,
+    now: i64,
+    leasing: Leasing,
+) -> Result<(), QueueError> {
+    let row = lease_row(conn, batch_id)?;
+    check_fence(&row, batch_id, attempt, secret, now)?;
+    fail_attempt(conn, batch_id, &row, message, now, leasing)
+}
+
+/// Counts one failed attempt of a leased batch.
+fn fail_attempt(
+    conn: &Connection,
+    batch_id: i64,
+    row: &LeaseRow,
+    message: &str,
+    now: i64,
+    leasing: Leasing,
+) -> Result<(), QueueError> {
+    let failures = row.failures + 1;
+    let state = study_state(conn, &row.study_id)?;
+    let next = if !matches!(state, StudyState::Pending | StudyState::Running) {
+        BatchState::Cancelled
+    } else if failures >= leasing.max_attempts {
+        BatchState::Failed
+    } else {
+        BatchState::Queued
+    };
+    // A batch cancelled mid-way keeps the runs it had done: progress counts them as cancelled
+    // work, so the study's runs never go backwards on a cancel.
+    conn.prepare_cached(
+        "UPDATE batches SET state = ?2, failures = ?3, last_error = ?4, worker = NULL,
+                            lease_expires_at = NULL, lease_secret = NULL,
+                            runs_done = CASE WHEN ?2 = ?5 THEN runs_done ELSE 0 END
+         WHERE id = ?1",
+    )?
+    .execute(params![
+        batch_id,
+        next,
+        failures,
+        message,
+        BatchState::Cancelled
+    ])?;
+    match next {
+        BatchState::Failed => {
+            let error = format!(
+                "batch {} (phase set {}, rows {}..{}) failed {failures} times; last error: {message}",
+                row.seq, row.spec.phase_set, row.spec.row_start, row.spec.row_end
+            );
+            fail_study(conn, &row.study_id, &error, now)
+        }
+        BatchState::Cancelled => settle_cancelling(conn, &row.study_id, now),
+        _ => Ok(()),
+    }
+}
+
+/// A worker gives the batch back without a failure (SIGTERM, or told to cancel).
+pub fn release(
+    conn: &Connection,
+    batch_id: i64,
+    attempt: u32,
+    secret: &str,
+    now: i64,
+) -> Result<(), QueueError> {
+    let row = lease_row(conn, batch_id)?;
+    check_fence(&row, batch_id, attempt, secret, now)?;
+    let active = matches!(
+        study_state(conn, &row.study_id)?,
+        StudyState::Pending | StudyState::Running
+    );
+    // Requeued, the batch starts again from 0; cancelled, it keeps its runs as cancelled work.
+    conn.prepare_cached(
+        "UPDATE batches SET state = ?2, worker = NULL, lease_expires_at = NULL,
+                            lease_secret = NULL,
+                            runs_done = CASE WHEN ?2 = ?3 THEN runs_done ELSE 0 END
+         WHERE id = ?1",
+    )?
+    .execute(params![
+        batch_id,
+        if active {
+            BatchState::Queued
+        } else {
+            BatchState::Cancelled
+        },
+        BatchState::Cancelled
+    ])?;
+    if !active {
+        settle_cancelling(conn, &row.study_id, now)?;
+    }
+    Ok(())
+}
+
+/// Puts batches whose lease expired before `now` back in the queue (or fails them after
+/// `max_attempts`). Returns the ids of the batches reaped.
+pub fn reap(conn: &Connection, now: i64, leasing: Leasing) -> Result<Vec<i64>, QueueError> {
+    let expired: Vec<i64> = conn
+        .prepare_cached(
+            "SELECT id FROM batches WHERE state = ?2 AND lease_expires_at < ?1 ORDER BY id",
+        )?
+        .query_map(params![now, BatchState::Leased], |r| r.get(0))?
+        .collect::<Result<_, _>>()?;
+    for &batch_id in &expired {
+        let row = lease_row(conn, batch_id)?;
+        let message = format!(
+            "the lease of worker {} expired (no heartbeat)",
+            row.worker.as_deref().unwrap_or("?")
+        );
+        fail_attempt(conn, batch_id, &row, &message, now, leasing)?;
+    }
+    Ok(expired)
+}

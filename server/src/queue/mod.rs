@@ -1,0 +1,38 @@
+//! The queue: every SQL statement of the server, every state change of studies, batches and
+//! workers, and the read side, over the store's connections.
+//!
+//! Each function takes a connection (the writer's, inside its transaction, or a reader's
+//! snapshot) and does one request's whole change or read, so a request is all or nothing.
+//!
+//! - `codec`: how states, outputs and ids are stored.
+//! - `error`: [`QueueError`], one variant per refusal, and its [`Refusal`] class.
+//! - `secrets`: lease secrets, drawn and compared in constant time.
+//! - `workers`: the workers seen, the holder of a lease, quarantine.
+//! - `studies`: submission and admission, cancel, delete, the end of a study, its check.
+//! - `batches`: claims, the fenced lease requests, the reaper's requeue.
+//! - `views`: the read side (status, progress, outputs, workers, metrics counts).
+//! - `health`: the write probe of `/healthz`.
+
+mod batches;
+mod codec;
+mod error;
+mod health;
+mod secrets;
+mod studies;
+pub mod views;
+mod workers;
+
+pub use batches::{
+    check_holder, claim, commit_result, heartbeat, reap, release, report_failure, Beat, Claimed,
+    Committed,
+};
+pub use error::{QueueError, Refusal};
+pub use health::probe_write;
+pub use studies::{
+    admit, awaiting_aggregation, cancel, delete, finish, parse_check, store_check, stored_check,
+    submit, unchecked, Admission, AggregationFailure, NewStudy, StoredResults, Submitted,
+};
+pub use workers::{holder, quarantine, quarantine_reason};
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,412 @@
+//! Unit tests of the queue's SQL on an in-memory database.
+
+use super::codec::{decode_values, encode_values, BatchState};
+use super::secrets::new_secret;
+use super::studies::study_state;
+use super::*;
+use crate::settings::Leasing;
+use crate::store::memory;
+use rusqlite::Connection;
+use uuid::Uuid;
+use vbi_shared::api::StudyState;
+use vbi_shared::batch::{BatchOutput, BatchSpec};
+
+const LEASING: Leasing = Leasing {
+    lease_ms: 1_000,
+    max_attempts: 3,
+};
+
+fn study(batches: u32, key: Option<&str>) -> NewStudy {
+    NewStudy {
+        id: Uuid::now_v7(),
+        name: "t".into(),
+        definition: r#"{"name":"t"}"#.into(),
+        runs_per_row: 5,
+        values_per_row: 5,
+        runs_total: u64::from(batches) * 2 * 5,
+        idempotency_key: key.map(str::to_string),
+        batches: (0..batches)
+            .map(|i| BatchSpec {
+                phase_set: i / 2,
+                row_start: (i % 2) * 2,
+                row_end: (i % 2) * 2 + 2,
+            })
+            .collect(),
+    }
+}
+
+fn output(spec: BatchSpec, x: f64) -> BatchOutput {
+    BatchOutput {
+        batch: spec,
+        values: vec![x; 10],
+    }
+}
+
+fn state(conn: &Connection, id: Uuid) -> StudyState {
+    study_state(conn, &id.to_string()).unwrap()
+}
+
+#[test]
+fn claims_alternate_between_studies_and_go_in_order_within_one() {
+    let conn = memory();
+    let a = study(3, None);
+    let b = study(3, None);
+    submit(&conn, &a, 0).unwrap();
+    submit(&conn, &b, 0).unwrap();
+    let claims: Vec<Claimed> = (0..6)
+        .map(|_| claim(&conn, "w", 0, LEASING).unwrap().unwrap())
+        .collect();
+    let order: Vec<(Uuid, BatchSpec)> = claims.iter().map(|c| (c.study_id, c.spec)).collect();
+    let expect = [
+        (a.id, a.batches[0]),
+        (b.id, b.batches[0]),
+        (a.id, a.batches[1]),
+        (b.id, b.batches[1]),
+        (a.id, a.batches[2]),
+        (b.id, b.batches[2]),
+    ];
+    assert_eq!(order, expect);
+    assert!(claim(&conn, "w", 0, LEASING).unwrap().is_none());
+    assert_eq!(state(&conn, a.id), StudyState::Running);
+}
+
+#[test]
+fn results_are_fenced_by_attempt_and_expiry() {
+    let conn = memory();
+    let s = study(1, None);
+    submit(&conn, &s, 0).unwrap();
+    let first = claim(&conn, "w1", 0, LEASING).unwrap().unwrap();
+    // Expired: refused even before the reaper runs.
+    let late = commit_result(
+        &conn,
+        first.batch_id,
+        1,
+        first.secret.as_str(),
+        &output(first.spec, 1.0),
+        1_001,
+    );
+    assert!(matches!(late, Err(QueueError::Expired { .. })), "{late:?}");
+    assert_eq!(reap(&conn, 1_001, LEASING).unwrap(), vec![first.batch_id]);
+    let second = claim(&conn, "w2", 1_001, LEASING).unwrap().unwrap();
+    assert_eq!(second.attempt, 2);
+    // The first worker's result is for a stale attempt.
+    let stale = commit_result(
+        &conn,
+        first.batch_id,
+        1,
+        first.secret.as_str(),
+        &output(first.spec, 1.0),
+        1_002,
+    );
+    assert!(
+        matches!(stale, Err(QueueError::StaleAttempt { .. })),
+        "{stale:?}"
+    );
+    let hb = heartbeat(
+        &conn,
+        first.batch_id,
+        1,
+        first.secret.as_str(),
+        0,
+        1_002,
+        LEASING,
+    );
+    assert!(matches!(hb, Err(QueueError::StaleAttempt { .. })));
+    // Current attempt: committed, then a repeat is a duplicate, another result refused.
+    let ok = commit_result(
+        &conn,
+        second.batch_id,
+        2,
+        second.secret.as_str(),
+        &output(second.spec, 1.0),
+        1_003,
+    );
+    assert_eq!(
+        ok.unwrap(),
+        Committed {
+            duplicate: false,
+            study_complete: true
+        }
+    );
+    let again = commit_result(
+        &conn,
+        second.batch_id,
+        2,
+        second.secret.as_str(),
+        &output(second.spec, 1.0),
+        1_004,
+    );
+    assert!(again.unwrap().duplicate);
+    let other = commit_result(
+        &conn,
+        second.batch_id,
+        2,
+        second.secret.as_str(),
+        &output(second.spec, 2.0),
+        1_004,
+    );
+    assert!(
+        matches!(other, Err(QueueError::DifferentResult { .. })),
+        "{other:?}"
+    );
+    assert_eq!(awaiting_aggregation(&conn).unwrap(), vec![s.id]);
+    finish(&conn, s.id, Ok(StoredResults("{}".into())), 1_005).unwrap();
+    assert_eq!(state(&conn, s.id), StudyState::Succeeded);
+    assert!(awaiting_aggregation(&conn).unwrap().is_empty());
+}
+
+#[test]
+fn an_aggregation_failure_fails_the_study_with_its_message() {
+    let conn = memory();
+    let s = study(1, None);
+    submit(&conn, &s, 0).unwrap();
+    let c = claim(&conn, "w", 0, LEASING).unwrap().unwrap();
+    let secret = c.secret.as_str();
+    commit_result(&conn, c.batch_id, 1, secret, &output(c.spec, 1.0), 1).unwrap();
+    let failure = AggregationFailure::Panicked("index out of bounds".into());
+    finish(&conn, s.id, Err(failure), 2).unwrap();
+    assert_eq!(state(&conn, s.id), StudyState::Failed);
+    let error: String = conn
+        .query_row("SELECT error FROM studies", [], |r| r.get(0))
+        .unwrap();
+    assert_eq!(error, "aggregation panicked: index out of bounds");
+}
+
+#[test]
+fn results_of_the_wrong_shape_are_refused() {
+    let conn = memory();
+    let s = study(1, None);
+    submit(&conn, &s, 0).unwrap();
+    let c = claim(&conn, "w", 0, LEASING).unwrap().unwrap();
+    let mut short = output(c.spec, 1.0);
+    short.values.pop();
+    assert!(matches!(
+        commit_result(&conn, c.batch_id, 1, c.secret.as_str(), &short, 1),
+        Err(QueueError::WrongLength { .. })
+    ));
+    let mut other_rows = output(c.spec, 1.0);
+    other_rows.batch.row_end += 1;
+    assert!(matches!(
+        commit_result(&conn, c.batch_id, 1, c.secret.as_str(), &other_rows, 1),
+        Err(QueueError::OtherRows { .. })
+    ));
+    let mut nan = output(c.spec, 1.0);
+    nan.values[3] = f64::NAN;
+    assert!(matches!(
+        commit_result(&conn, c.batch_id, 1, c.secret.as_str(), &nan, 1),
+        Err(QueueError::NotFinite { .. })
+    ));
+    assert!(commit_result(
+        &conn,
+        c.batch_id,
+        1,
+        c.secret.as_str(),
+        &output(c.spec, 1.0),
+        1
+    )
+    .is_ok());
+}
+
+#[test]
+fn only_the_holder_of_the_lease_secret_can_act_on_the_batch() {
+    let conn = memory();
+    let s = study(1, None);
+    submit(&conn, &s, 0).unwrap();
+    let c = claim(&conn, "holder", 0, LEASING).unwrap().unwrap();
+    assert_eq!(c.secret.as_str().len(), 32);
+    let other = new_secret();
+    assert_ne!(other, c.secret, "secrets are drawn afresh");
+    let wrong = other.as_str();
+    let foreign = |r: Result<(), QueueError>| {
+        assert!(matches!(r, Err(QueueError::NotHolder(_))), "{r:?}");
+    };
+    foreign(check_holder(&conn, c.batch_id, wrong));
+    foreign(heartbeat(&conn, c.batch_id, c.attempt, wrong, 0, 1, LEASING).map(drop));
+    foreign(report_failure(
+        &conn, c.batch_id, c.attempt, wrong, "x", 1, LEASING,
+    ));
+    foreign(release(&conn, c.batch_id, c.attempt, wrong, 1));
+    foreign(commit_result(&conn, c.batch_id, c.attempt, wrong, &output(c.spec, 1.0), 1).map(drop));
+    assert!(matches!(
+        check_holder(&conn, c.batch_id + 1, wrong),
+        Err(QueueError::NoBatch(_))
+    ));
+    let (failures, state): (u32, BatchState) = conn
+        .query_row("SELECT failures, state FROM batches", [], |r| {
+            Ok((r.get(0)?, r.get(1)?))
+        })
+        .unwrap();
+    assert_eq!(
+        (failures, state),
+        (0, BatchState::Leased),
+        "nothing changed"
+    );
+    let right = c.secret.as_str();
+    check_holder(&conn, c.batch_id, right).unwrap();
+    commit_result(&conn, c.batch_id, c.attempt, right, &output(c.spec, 1.0), 1).unwrap();
+    // A retried hand-in is acknowledged only with the same secret.
+    let again = commit_result(&conn, c.batch_id, c.attempt, wrong, &output(c.spec, 1.0), 2);
+    assert!(matches!(again, Err(QueueError::NotHolder(_))), "{again:?}");
+    assert!(
+        commit_result(&conn, c.batch_id, c.attempt, right, &output(c.spec, 1.0), 2)
+            .unwrap()
+            .duplicate
+    );
+}
+
+#[test]
+fn heartbeats_bound_runs_done_by_the_batch() {
+    let conn = memory();
+    let s = study(1, None);
+    submit(&conn, &s, 0).unwrap();
+    let c = claim(&conn, "w", 0, LEASING).unwrap().unwrap();
+    // 2 rows x 5 runs per row.
+    assert!(heartbeat(
+        &conn,
+        c.batch_id,
+        c.attempt,
+        c.secret.as_str(),
+        10,
+        1,
+        LEASING
+    )
+    .is_ok());
+    for runs_done in [11, 1_000_000_000, i64::MAX as u64, u64::MAX] {
+        let e = heartbeat(
+            &conn,
+            c.batch_id,
+            c.attempt,
+            c.secret.as_str(),
+            runs_done,
+            1,
+            LEASING,
+        );
+        match e {
+            Err(e @ QueueError::RunsDone { .. }) => {
+                let d = e.to_string();
+                assert!(d.starts_with("runs_done"), "{d}");
+            }
+            other => panic!("{runs_done}: {other:?}"),
+        }
+    }
+    let stored: i64 = conn
+        .query_row("SELECT runs_done FROM batches", [], |r| r.get(0))
+        .unwrap();
+    assert_eq!(stored, 10, "a refused heartbeat changes nothing");
+}
+
+#[test]
+fn a_batch_that_keeps_failing_fails_its_study_with_the_message() {
+    let conn = memory();
+    let s = study(2, None);
+    submit(&conn, &s, 0).unwrap();
+    for attempt in 1..=3 {
+        let c = claim(&conn, "w", 0, LEASING).unwrap().unwrap();
+        assert_eq!((c.spec, c.attempt), (s.batches[0], attempt));
+        report_failure(
+            &conn,
+            c.batch_id,
+            attempt,
+            c.secret.as_str(),
+            "model diverged",
+            0,
+            LEASING,
+        )
+        .unwrap();
+    }
+    assert_eq!(state(&conn, s.id), StudyState::Failed);
+    let error: String = conn
+        .query_row("SELECT error FROM studies", [], |r| r.get(0))
+        .unwrap();
+    assert!(
+        error.contains("model diverged") && error.contains("3 times"),
+        "{error}"
+    );
+    assert!(
+        claim(&conn, "w", 0, LEASING).unwrap().is_none(),
+        "the rest is dropped"
+    );
+}
+
+#[test]
+fn expiries_count_as_failures() {
+    let conn = memory();
+    let s = study(1, None);
+    submit(&conn, &s, 0).unwrap();
+    for i in 0..3 {
+        claim(&conn, "w", i * 2_000, LEASING).unwrap().unwrap();
+        reap(&conn, i * 2_000 + 1_001, LEASING).unwrap();
+    }
+    assert_eq!(state(&conn, s.id), StudyState::Failed);
+}
+
+#[test]
+fn cancel_drops_queued_batches_and_tells_leased_ones() {
+    let conn = memory();
+    let s = study(3, None);
+    submit(&conn, &s, 0).unwrap();
+    let c = claim(&conn, "w", 0, LEASING).unwrap().unwrap();
+    assert_eq!(cancel(&conn, s.id, 1).unwrap(), StudyState::Cancelling);
+    assert!(claim(&conn, "w", 1, LEASING).unwrap().is_none());
+    let beat = heartbeat(
+        &conn,
+        c.batch_id,
+        c.attempt,
+        c.secret.as_str(),
+        0,
+        2,
+        LEASING,
+    )
+    .unwrap();
+    assert!(beat.cancel_requested);
+    release(&conn, c.batch_id, c.attempt, c.secret.as_str(), 3).unwrap();
+    assert_eq!(state(&conn, s.id), StudyState::Cancelled);
+    assert!(matches!(
+        cancel(&conn, Uuid::now_v7(), 4),
+        Err(QueueError::NoStudy(_))
+    ));
+    delete(&conn, s.id).unwrap();
+    let n: i64 = conn
+        .query_row("SELECT COUNT(*) FROM batches", [], |r| r.get(0))
+        .unwrap();
+    assert_eq!(n, 0, "batches are deleted with their study");
+}
+
+#[test]
+fn release_requeues_without_counting_a_failure() {
+    let conn = memory();
+    let s = study(1, None);
+    submit(&conn, &s, 0).unwrap();
+    for attempt in 1..=5 {
+        let c = claim(&conn, "w", 0, LEASING).unwrap().unwrap();
+        assert_eq!(c.attempt, attempt);
+        release(&conn, c.batch_id, attempt, c.secret.as_str(), 0).unwrap();
+    }
+    assert_eq!(state(&conn, s.id), StudyState::Running);
+}
+
+#[test]
+fn idempotency_keys_replay_or_refuse() {
+    let conn = memory();
+    let s = study(1, Some("k"));
+    assert_eq!(submit(&conn, &s, 0).unwrap(), Submitted::Created(s.id));
+    let mut again = study(1, Some("k"));
+    again.definition = r#"{ "name" : "t" }"#.into(); // same JSON, other spacing
+    assert_eq!(submit(&conn, &again, 0).unwrap(), Submitted::Replayed(s.id));
+    again.definition = r#"{"name":"u"}"#.into();
+    assert!(matches!(
+        submit(&conn, &again, 0),
+        Err(QueueError::KeyReused { .. })
+    ));
+    let n: i64 = conn
+        .query_row("SELECT COUNT(*) FROM studies", [], |r| r.get(0))
+        .unwrap();
+    assert_eq!(n, 1);
+}
+
+#[test]
+fn values_round_trip_bit_for_bit() {
+    let v = vec![0.1, -0.0, f64::MIN_POSITIVE, 1e308, 1.0 / 3.0];
+    let back = decode_values(&encode_values(&v));
+    assert!(v.iter().zip(&back).all(|(a, b)| a.to_bits() == b.to_bits()));
+}

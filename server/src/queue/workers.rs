@@ -1,0 +1,113 @@
+//! Workers: the record of each worker seen (last contact, batches done), who holds a lease
+//! when its result arrives, and the quarantine of a worker whose values differed from the
+//! recomputation (docs/service.md §4).
+
+use super::codec::BatchState;
+use super::error::QueueError;
+use rusqlite::{params, Connection, OptionalExtension};
+use vbi_shared::api::StudyState;
+use vbi_shared::batch::BatchSpec;
+
+/// Records that `worker` was seen at `now`.
+pub(super) fn touch_worker(conn: &Connection, worker: &str, now: i64) -> Result<(), QueueError> {
+    conn.prepare_cached(
+        "INSERT INTO workers (id, first_seen, last_seen) VALUES (?1, ?2, ?2)
+         ON CONFLICT (id) DO UPDATE SET last_seen = excluded.last_seen",
+    )?
+    .execute(params![worker, now])?;
+    Ok(())
+}
+
+/// What the server knows of a leased batch when its result arrives.
+#[derive(Debug, Clone)]
+pub struct Holder {
+    /// The study's id (text, as stored).
+    pub study_id: String,
+    /// The study's definition (JSON text).
+    pub definition: String,
+    /// The batch's rows.
+    pub spec: BatchSpec,
+    /// The worker holding the lease.
+    pub worker: String,
+    /// Batches the worker had handed in and had accepted.
+    pub batches_done: u64,
+    /// Why the worker is quarantined, if it is.
+    pub quarantined: Option<String>,
+}
+
+/// The holder of the live lease `attempt` of a batch; `None` when there is none (the result
+/// will be refused by the fence anyway).
+pub fn holder(
+    conn: &Connection,
+    batch_id: i64,
+    attempt: u32,
+    now: i64,
+) -> Result<Option<Holder>, QueueError> {
+    Ok(conn
+        .prepare_cached(
+            "SELECT b.study_id, s.definition, b.phase_set, b.row_start, b.row_end, b.worker,
+                    COALESCE(w.batches_done, 0), w.quarantine_reason
+             FROM batches b JOIN studies s ON s.id = b.study_id
+             LEFT JOIN workers w ON w.id = b.worker
+             WHERE b.id = ?1 AND b.state = ?4 AND b.attempt = ?2
+               AND b.lease_expires_at >= ?3 AND b.worker IS NOT NULL",
+        )?
+        .query_row(params![batch_id, attempt, now, BatchState::Leased], |r| {
+            Ok(Holder {
+                study_id: r.get(0)?,
+                definition: r.get(1)?,
+                spec: BatchSpec {
+                    phase_set: r.get(2)?,
+                    row_start: r.get(3)?,
+                    row_end: r.get(4)?,
+                },
+                worker: r.get(5)?,
+                batches_done: r.get::<_, i64>(6)?.max(0) as u64,
+                quarantined: r.get(7)?,
+            })
+        })
+        .optional()?)
+}
+
+/// Why `worker` is quarantined, if it is.
+pub fn quarantine_reason(conn: &Connection, worker: &str) -> Result<Option<String>, QueueError> {
+    Ok(conn
+        .prepare_cached("SELECT quarantine_reason FROM workers WHERE id = ?1")?
+        .query_row([worker], |r| r.get(0))
+        .optional()?
+        .flatten())
+}
+
+/// Quarantines `worker` for `reason`: its leased batches go back to the queue, and so do the
+/// batches it had handed in for studies still pending or running. Returns how many batches
+/// were requeued.
+pub fn quarantine(
+    conn: &Connection,
+    worker: &str,
+    reason: &str,
+    now: i64,
+) -> Result<usize, QueueError> {
+    conn.prepare_cached(
+        "INSERT INTO workers (id, first_seen, last_seen, quarantined_at, quarantine_reason)
+         VALUES (?1, ?2, ?2, ?2, ?3)
+         ON CONFLICT (id) DO UPDATE SET quarantined_at = excluded.quarantined_at,
+                                        quarantine_reason = excluded.quarantine_reason",
+    )?
+    .execute(params![worker, now, reason])?;
+    let requeued = conn
+        .prepare_cached(
+            "UPDATE batches SET state = ?2, worker = NULL, lease_expires_at = NULL,
+                                runs_done = 0, output = NULL, finished_at = NULL
+             WHERE worker = ?1 AND state IN (?3, ?4)
+               AND study_id IN (SELECT id FROM studies WHERE state IN (?5, ?6))",
+        )?
+        .execute(params![
+            worker,
+            BatchState::Queued,
+            BatchState::Leased,
+            BatchState::Done,
+            StudyState::Pending.as_str(),
+            StudyState::Running.as_str()
+        ])?;
+    Ok(requeued)
+}

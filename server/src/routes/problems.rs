@@ -1,0 +1,83 @@
+//! The answer to each domain error: one conversion per error type of the floors below into
+//! the API's problem type (`problem.rs`), so a handler maps a service's refusal with `?`.
+
+use crate::problem::{ApiError, ProblemKind};
+use crate::queue::{QueueError, Refusal};
+use crate::services::leases::LeaseError;
+use crate::services::results::ResultsError;
+use crate::services::studies::SubmitError;
+use crate::store::StoreError;
+use vbi_shared::api::LEASE_SECRET_HEADER;
+
+/// How long a client refused for too many unfinished studies waits (s).
+const RETRY_STUDIES_SECONDS: u32 = 10;
+
+impl From<StoreError> for ApiError {
+    /// A failure of the database (500).
+    fn from(e: StoreError) -> Self {
+        ApiError::internal(e)
+    }
+}
+
+impl From<QueueError> for ApiError {
+    /// 404, 409 (naming `Lease-Secret` when the sender does not hold the lease) or 422 by the
+    /// refusal's class; 500 for a failure of the database.
+    fn from(e: QueueError) -> Self {
+        let Some(refusal) = e.refusal() else {
+            return ApiError::internal(e);
+        };
+        let detail = e.to_string();
+        match refusal {
+            Refusal::NotFound => ApiError::not_found(detail),
+            Refusal::Conflict => ApiError::new(ProblemKind::Conflict, detail),
+            Refusal::NotHolder => ApiError::new(ProblemKind::Conflict, detail.clone())
+                .naming(LEASE_SECRET_HEADER, detail),
+            Refusal::Invalid => ApiError::new(ProblemKind::Rejected, detail),
+        }
+    }
+}
+
+impl From<LeaseError> for ApiError {
+    /// A quarantined worker is forbidden (403); values that differ from the recomputation
+    /// are a `result-mismatch` (422).
+    fn from(e: LeaseError) -> Self {
+        match e {
+            LeaseError::Queue(e) => e.into(),
+            LeaseError::Quarantined { .. } => ApiError::forbidden(e.to_string()),
+            LeaseError::Mismatch { .. } => {
+                ApiError::new(ProblemKind::ResultMismatch, e.to_string())
+            }
+            LeaseError::SpotCheck(_) => ApiError::internal(e),
+        }
+    }
+}
+
+impl From<ResultsError> for ApiError {
+    /// Results or an export the study's data do not allow (409).
+    fn from(e: ResultsError) -> Self {
+        match e {
+            ResultsError::Definition(_) | ResultsError::Aggregation(_) => {
+                ApiError::new(ProblemKind::NoResults, e.to_string())
+            }
+            ResultsError::Queue(e) => e.into(),
+            ResultsError::Internal(_) => ApiError::internal(e),
+        }
+    }
+}
+
+impl From<SubmitError> for ApiError {
+    /// Malformed JSON (400), invalid fields (422, all listed), too many unfinished studies
+    /// (429 with `Retry-After`).
+    fn from(e: SubmitError) -> Self {
+        match e {
+            SubmitError::Malformed(_) => ApiError::malformed(e.to_string()),
+            SubmitError::Invalid(errors) => ApiError::invalid("study definition", errors),
+            SubmitError::TooMany { .. } => {
+                ApiError::new(ProblemKind::TooManyStudies, e.to_string())
+                    .retry_after(RETRY_STUDIES_SECONDS)
+            }
+            SubmitError::Queue(e) => e.into(),
+            SubmitError::Panicked(_) => ApiError::internal(e),
+        }
+    }
+}

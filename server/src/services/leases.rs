@@ -1,0 +1,390 @@
+//! The lease service: claim, heartbeat, hand in (with its spot check), fail, release and the
+//! reaper's requeue, each with its metrics and events, for both the HTTP routes and the
+//! embedded workers (docs/service.md §3.3, §4).
+
+use super::spot_check::{check, rows_to_check, Mismatch};
+use crate::events::Events;
+use crate::metrics::Metrics;
+use crate::queue::{self, Beat, Claimed, Committed, QueueError, Refusal};
+use crate::settings::{log_text, Leasing, Verification};
+use crate::store::Store;
+use crate::time::now_ms;
+use std::sync::Arc;
+use std::time::Instant;
+use tokio::sync::Semaphore;
+use vbi_shared::api::LeaseSecret;
+use vbi_shared::batch::BatchOutput;
+use vbi_shared::lease::StudyCache;
+
+/// Why a lease request was refused beyond the queue's own refusals.
+#[derive(Debug, thiserror::Error)]
+pub enum LeaseError {
+    /// The queue refused it, or the database failed.
+    #[error(transparent)]
+    Queue(#[from] QueueError),
+    /// The worker is quarantined: its leases and results are refused.
+    #[error("worker {:?} is quarantined: {reason}", log_text(worker))]
+    Quarantined {
+        /// The worker.
+        worker: String,
+        /// Why (the stored reason).
+        reason: String,
+    },
+    /// The handed-in values differ from the recomputation: the worker was just quarantined.
+    #[error(
+        "batch {batch} attempt {attempt}: {mismatch}; worker {:?} is quarantined",
+        log_text(worker)
+    )]
+    Mismatch {
+        /// The batch.
+        batch: i64,
+        /// The attempt.
+        attempt: u32,
+        /// The worker.
+        worker: String,
+        /// Where the values differ.
+        mismatch: Mismatch,
+    },
+    /// The spot check could not run (its task panicked, or its permits were closed).
+    #[error("the spot check failed: {0}")]
+    SpotCheck(String),
+}
+
+/// The lease service: the store, the lease and verification settings, the spot checks'
+/// permits, the parsed studies, the events and the counters.
+#[derive(Clone)]
+pub struct Leases {
+    store: Store,
+    leasing: Leasing,
+    verification: Verification,
+    spot_checks: Arc<Semaphore>,
+    studies: Arc<StudyCache>,
+    events: Arc<Events>,
+    metrics: Arc<Metrics>,
+}
+
+impl Leases {
+    /// The service over these handles.
+    pub fn new(
+        store: Store,
+        leasing: Leasing,
+        verification: Verification,
+        spot_checks: Arc<Semaphore>,
+        studies: Arc<StudyCache>,
+        events: Arc<Events>,
+        metrics: Arc<Metrics>,
+    ) -> Leases {
+        Leases {
+            store,
+            leasing,
+            verification,
+            spot_checks,
+            studies,
+            events,
+            metrics,
+        }
+    }
+
+    /// The lease settings.
+    pub fn leasing(&self) -> Leasing {
+        self.leasing
+    }
+
+    /// The events the service rings (and a waiting claim waits for).
+    pub fn events(&self) -> &Arc<Events> {
+        &self.events
+    }
+
+    /// The parsed studies, shared with the embedded workers' lease runner.
+    pub fn studies(&self) -> &Arc<StudyCache> {
+        &self.studies
+    }
+
+    /// Refuses a quarantined worker.
+    pub async fn refuse_quarantined(&self, worker: &str) -> Result<(), LeaseError> {
+        let name = worker.to_string();
+        let reason = self
+            .store
+            .readers
+            .read(move |c| queue::quarantine_reason(c, &name))
+            .await?;
+        match reason {
+            Some(reason) => Err(LeaseError::Quarantined {
+                worker: worker.to_string(),
+                reason,
+            }),
+            None => Ok(()),
+        }
+    }
+
+    /// Leases the next batch to `worker`; `None` when there is no work.
+    pub async fn claim(&self, worker: &str) -> Result<Option<Claimed>, QueueError> {
+        let (worker, leasing) = (worker.to_string(), self.leasing);
+        let claimed = self
+            .store
+            .writer
+            .write(move |c| queue::claim(c, &worker, now_ms(), leasing))
+            .await?;
+        if let Some(c) = &claimed {
+            self.metrics.inc(&self.metrics.leases);
+            tracing::debug!(study = %c.study_id, batch = c.batch_id, attempt = c.attempt, "leased");
+        }
+        Ok(claimed)
+    }
+
+    /// Checks, before a request's body is read, that `secret` is the secret of the batch's
+    /// lease; a hand-in refused so counts as a refused result all the same.
+    pub async fn check_holder(
+        &self,
+        batch: i64,
+        secret: &LeaseSecret,
+        hand_in: bool,
+    ) -> Result<(), QueueError> {
+        let given = secret.clone();
+        let checked = self
+            .store
+            .readers
+            .read(move |c| queue::check_holder(c, batch, given.as_str()))
+            .await;
+        if let Err(e) = &checked {
+            if hand_in && e.refusal() == Some(Refusal::NotHolder) {
+                self.metrics.inc(&self.metrics.results_refused);
+                tracing::warn!(batch, "result refused: not the lease's secret");
+            }
+        }
+        checked
+    }
+
+    /// Extends a lease; the answer says whether the study wants the batch stopped.
+    pub async fn heartbeat(
+        &self,
+        batch: i64,
+        attempt: u32,
+        secret: LeaseSecret,
+        runs_done: u64,
+    ) -> Result<Beat, QueueError> {
+        let leasing = self.leasing;
+        let beat = self
+            .store
+            .writer
+            .write(move |c| {
+                queue::heartbeat(
+                    c,
+                    batch,
+                    attempt,
+                    secret.as_str(),
+                    runs_done,
+                    now_ms(),
+                    leasing,
+                )
+            })
+            .await?;
+        self.metrics.inc(&self.metrics.heartbeats);
+        Ok(beat)
+    }
+
+    /// Hands in a batch's outputs, spot-checked first when `verify` (a worker over HTTP);
+    /// answered once committed.
+    pub async fn hand_in(
+        &self,
+        batch: i64,
+        attempt: u32,
+        secret: LeaseSecret,
+        output: Arc<BatchOutput>,
+        verify: bool,
+    ) -> Result<Committed, LeaseError> {
+        if verify {
+            self.spot_check(batch, attempt, &secret, &output).await?;
+        }
+        let committed = self
+            .store
+            .writer
+            .write(move |c| {
+                queue::commit_result(c, batch, attempt, secret.as_str(), &output, now_ms())
+            })
+            .await;
+        let committed = match committed {
+            Ok(c) => c,
+            Err(e) => {
+                if e.refusal().is_some_and(|r| r != Refusal::NotFound) {
+                    self.metrics.inc(&self.metrics.results_refused);
+                    tracing::warn!(batch, error = %e, "result refused");
+                }
+                return Err(e.into());
+            }
+        };
+        if committed.duplicate {
+            self.metrics.inc(&self.metrics.results_duplicate);
+        } else {
+            self.metrics.inc(&self.metrics.results);
+        }
+        if committed.study_complete {
+            self.events.study_complete();
+        }
+        Ok(committed)
+    }
+
+    /// Reports that a batch could not be computed: retried, or its study failed after the
+    /// last attempt.
+    pub async fn fail(
+        &self,
+        batch: i64,
+        attempt: u32,
+        secret: LeaseSecret,
+        message: String,
+    ) -> Result<(), QueueError> {
+        let leasing = self.leasing;
+        let logged = log_text(&message);
+        self.store
+            .writer
+            .write(move |c| {
+                queue::report_failure(
+                    c,
+                    batch,
+                    attempt,
+                    secret.as_str(),
+                    &message,
+                    now_ms(),
+                    leasing,
+                )
+            })
+            .await?;
+        // Logged only once the fence accepted it, bounded and escaped.
+        tracing::warn!(batch, attempt, error = %logged, "batch failed");
+        self.metrics.inc(&self.metrics.failures);
+        self.events.work_available();
+        Ok(())
+    }
+
+    /// Gives a leased batch back without counting a failure.
+    pub async fn release(
+        &self,
+        batch: i64,
+        attempt: u32,
+        secret: LeaseSecret,
+    ) -> Result<(), QueueError> {
+        self.store
+            .writer
+            .write(move |c| queue::release(c, batch, attempt, secret.as_str(), now_ms()))
+            .await?;
+        self.events.work_available();
+        Ok(())
+    }
+
+    /// Puts expired leases back in the queue; returns the batches requeued.
+    pub async fn reap(&self) -> Result<Vec<i64>, QueueError> {
+        let leasing = self.leasing;
+        let ids = self
+            .store
+            .writer
+            .write(move |c| queue::reap(c, now_ms(), leasing))
+            .await?;
+        if !ids.is_empty() {
+            tracing::warn!(batches = ?ids, "leases expired; batches requeued");
+            self.metrics
+                .add(&self.metrics.leases_expired, ids.len() as u64);
+            self.events.work_available();
+            self.events.study_complete();
+        }
+        Ok(ids)
+    }
+
+    /// Spot-checks a handed-in result before it is committed: `Ok` to commit it (checked and
+    /// equal, not chosen for a check, or to be refused by the fence or the shape checks
+    /// anyway), [`LeaseError::Mismatch`] after quarantining its worker when the recomputation
+    /// differs, [`LeaseError::Quarantined`] when the worker is already quarantined.
+    async fn spot_check(
+        &self,
+        batch: i64,
+        attempt: u32,
+        secret: &LeaseSecret,
+        output: &Arc<BatchOutput>,
+    ) -> Result<(), LeaseError> {
+        let now = now_ms();
+        let found = self
+            .store
+            .readers
+            .read(move |c| queue::holder(c, batch, attempt, now))
+            .await?;
+        let Some(holder) = found else {
+            return Ok(());
+        };
+        if let Some(reason) = holder.quarantined {
+            return Err(LeaseError::Quarantined {
+                worker: holder.worker,
+                reason,
+            });
+        }
+        let Ok(study_id) = uuid::Uuid::parse_str(&holder.study_id) else {
+            return Ok(());
+        };
+        let definition = &holder.definition;
+        let Ok(study) = self.studies.get_or_parse(study_id, || {
+            vbi_shared::study::Study::from_json_str(definition)
+        }) else {
+            return Ok(());
+        };
+        let rows = holder.spec.row_end - holder.spec.row_start;
+        let per_row = study.runs_per_row() as usize * study.output_names().len();
+        let well_formed = output.batch == holder.spec
+            && output.values.len() == rows as usize * per_row
+            && output.values.iter().all(|v| v.is_finite());
+        if !well_formed {
+            return Ok(());
+        }
+        let m = &self.metrics;
+        m.add(&m.result_rows, u64::from(rows));
+        let v = self.verification;
+        let early = holder.batches_done < u64::from(v.verify_first_batches);
+        let chosen = rows_to_check(rows, &v, early, &mut rand::rng());
+        if chosen.is_empty() {
+            return Ok(());
+        }
+        // Keep the lease alive while the check runs (fenced, like any heartbeat).
+        let runs = u64::from(rows) * u64::from(study.runs_per_row());
+        let (leasing, held) = (self.leasing, secret.clone());
+        self.store
+            .writer
+            .write(move |c| {
+                queue::heartbeat(c, batch, attempt, held.as_str(), runs, now_ms(), leasing)
+            })
+            .await?;
+        let permit = self
+            .spot_checks
+            .clone()
+            .acquire_owned()
+            .await
+            .map_err(|e| LeaseError::SpotCheck(e.to_string()))?;
+        let (given, n) = (output.clone(), chosen.len() as u64);
+        let started = Instant::now();
+        let verdict = tokio::task::spawn_blocking(move || {
+            let _permit = permit;
+            check(&study, &given, &chosen)
+        })
+        .await
+        .map_err(|e| LeaseError::SpotCheck(e.to_string()))?;
+        m.inc(&m.spot_checks);
+        m.add(&m.spot_check_rows, n);
+        m.add(&m.spot_check_micros, started.elapsed().as_micros() as u64);
+        let Err(mismatch) = verdict else {
+            return Ok(());
+        };
+        m.inc(&m.spot_check_mismatches);
+        let reason = format!("batch {batch} attempt {attempt}: {mismatch}");
+        let (worker, why) = (holder.worker.clone(), reason.clone());
+        let requeued = self
+            .store
+            .writer
+            .write(move |c| queue::quarantine(c, &worker, &why, now_ms()))
+            .await?;
+        self.events.work_available();
+        tracing::error!(worker = %log_text(&holder.worker), batch, requeued,
+                        reason = %reason, "worker quarantined: its values differ from the recomputation");
+        Err(LeaseError::Mismatch {
+            batch,
+            attempt,
+            worker: holder.worker,
+            mismatch,
+        })
+    }
+}

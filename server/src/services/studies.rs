@@ -1,0 +1,182 @@
+//! The study service: a submitted definition parsed, validated, bounded and planned into
+//! batches off the async threads, admitted (at most `--max-pending-studies` unfinished) and
+//! queued in one transaction; cancel and delete (docs/service.md §3.1, §3.7).
+
+use super::results_cache::ResultsCache;
+use crate::events::Events;
+use crate::metrics::Metrics;
+use crate::queue::{self, Admission, NewStudy, QueueError, Submitted};
+use crate::settings::{BatchSizing, Limits};
+use crate::store::Store;
+use crate::time::now_ms;
+use std::sync::Arc;
+use uuid::Uuid;
+use vbi_shared::lease::StudyCache;
+use vbi_shared::study::Study;
+use vbi_shared::validation::ValidationErrors;
+
+/// Why a submission was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum SubmitError {
+    /// The body is not JSON.
+    #[error("the body is not valid JSON: {0}")]
+    Malformed(serde_json::Error),
+    /// The definition is JSON but some fields are wrong (or it asks too much work).
+    #[error("{0}")]
+    Invalid(ValidationErrors),
+    /// Too many unfinished studies.
+    #[error(
+        "{open} studies are unfinished, the most allowed at once is {most} \
+         (--max-pending-studies): wait for some to finish, or cancel some"
+    )]
+    TooMany {
+        /// Unfinished studies.
+        open: i64,
+        /// The most allowed.
+        most: i64,
+    },
+    /// The queue refused it (an idempotency key reused with another body), or the database
+    /// failed.
+    #[error(transparent)]
+    Queue(#[from] QueueError),
+    /// Validation panicked.
+    #[error("validating the study failed: {0}")]
+    Panicked(String),
+}
+
+/// What the study service is given: the store, the batch sizing, the bounds on a study's
+/// work and on unfinished studies, the caches it fills and empties (parsed studies, partial
+/// results), events and counters.
+#[derive(Clone)]
+pub struct Studies {
+    store: Store,
+    sizing: BatchSizing,
+    max_study_work: f64,
+    max_pending: u32,
+    studies: Arc<StudyCache>,
+    results: Arc<ResultsCache>,
+    events: Arc<Events>,
+    metrics: Arc<Metrics>,
+}
+
+impl Studies {
+    /// The service over these handles.
+    pub fn new(
+        store: Store,
+        sizing: BatchSizing,
+        limits: &Limits,
+        studies: Arc<StudyCache>,
+        results: Arc<ResultsCache>,
+        events: Arc<Events>,
+        metrics: Arc<Metrics>,
+    ) -> Studies {
+        Studies {
+            store,
+            sizing,
+            max_study_work: limits.max_study_work,
+            max_pending: limits.max_pending_studies,
+            studies,
+            results,
+            events,
+            metrics,
+        }
+    }
+
+    /// Parses, validates, plans and queues the definition `text`, or replays the study first
+    /// submitted under `key`.
+    pub async fn submit(&self, text: String, key: Option<String>) -> Result<Uuid, SubmitError> {
+        let (sizing, max_work) = (self.sizing, self.max_study_work);
+        // Validation and planning are CPU work: keep them off the async threads.
+        let (new, study) =
+            tokio::task::spawn_blocking(move || prepare(&text, key, sizing, max_work))
+                .await
+                .map_err(|e| SubmitError::Panicked(e.to_string()))??;
+        let (now, most) = (now_ms(), i64::from(self.max_pending));
+        let submitted = self
+            .store
+            .writer
+            .write(move |c| match queue::admit(c, &new, most)? {
+                Admission::Full(open) => Ok(Err(open)),
+                Admission::Admitted => queue::submit(c, &new, now).map(Ok),
+            })
+            .await?;
+        match submitted {
+            Err(open) => Err(SubmitError::TooMany { open, most }),
+            Ok(Submitted::Created(id)) => {
+                self.studies.insert(id, study.into());
+                self.metrics.inc(&self.metrics.studies_submitted);
+                self.events.work_available();
+                self.events.check_wanted();
+                tracing::info!(study = %id, "study queued");
+                Ok(id)
+            }
+            Ok(Submitted::Replayed(id)) => Ok(id),
+        }
+    }
+
+    /// Cancels a study: queued batches at once, leased ones on their next heartbeat.
+    pub async fn cancel(&self, id: Uuid) -> Result<(), QueueError> {
+        self.store
+            .writer
+            .write(move |c| queue::cancel(c, id, now_ms()))
+            .await?;
+        tracing::info!(study = %id, "study cancelled");
+        Ok(())
+    }
+
+    /// Deletes a finished study with its batches and results.
+    pub async fn delete(&self, id: Uuid) -> Result<(), QueueError> {
+        self.store
+            .writer
+            .write(move |c| queue::delete(c, id))
+            .await?;
+        self.studies.forget(id);
+        self.results.forget(id);
+        Ok(())
+    }
+}
+
+/// Parses, validates, bounds and plans a submitted definition.
+fn prepare(
+    text: &str,
+    idempotency_key: Option<String>,
+    sizing: BatchSizing,
+    max_work: f64,
+) -> Result<(NewStudy, Study), SubmitError> {
+    // Malformed JSON is a 400; valid JSON with a duplicate key or a bad field is a 422.
+    serde_json::from_str::<serde::de::IgnoredAny>(text).map_err(SubmitError::Malformed)?;
+    let study = Study::from_json_slice(text.as_bytes()).map_err(SubmitError::Invalid)?;
+    let work = study.work() as f64;
+    if work > max_work {
+        return Err(SubmitError::Invalid(ValidationErrors::single(
+            // The field that sets the number of runs, by the study's kind.
+            if study.speed_sweep().is_some() {
+                "model.speed.count"
+            } else {
+                "samples"
+            },
+            format!(
+                "the study takes {} runs x {:.3e} work units per run = {work:.3e}, over the \
+                 server's limit of {max_work:.3e} (--max-study-work: runs x time steps x \
+                 modes x road harmonics): lower samples or phase_sets (a speed sweep: \
+                 model.speed.count, model.bridge_frequency.count or model.realisations), \
+                 bridge.modes or road.frequencies, or split it into several studies",
+                study.total_runs(),
+                study.work_per_run() as f64
+            ),
+        )));
+    }
+    let rows = sizing.rows(&study);
+    let batches = study.plan(rows);
+    let new = NewStudy {
+        id: Uuid::now_v7(),
+        name: study.definition().name.clone(),
+        definition: text.to_string(),
+        runs_per_row: study.runs_per_row(),
+        values_per_row: u64::from(study.runs_per_row()) * study.output_names().len() as u64,
+        runs_total: study.total_runs(),
+        idempotency_key,
+        batches,
+    };
+    Ok((new, study))
+}

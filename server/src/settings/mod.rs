@@ -1,0 +1,22 @@
+//! The ground floor's settings: what the operator configures (flags with environment
+//! variables), read by every floor above and importing none of them.
+//!
+//! - `config`: the command line of `vbi-server`, flattening the groups below.
+//! - `limits`: how much one request may ask, the permits they allow, log-safe text.
+//! - `verification`: how often handed-in results are recomputed.
+//! - `leasing`: lease length and attempts.
+//! - `sizing`: how a submitted study's batches are sized.
+//! - `storage`: how commits are synced.
+
+pub mod config;
+pub mod leasing;
+pub mod limits;
+pub mod sizing;
+pub mod storage;
+pub mod verification;
+
+pub use leasing::Leasing;
+pub use limits::{log_text, Gates, Limits};
+pub(crate) use sizing::BatchSizing;
+pub use storage::Synchronous;
+pub use verification::Verification;

@@ -1,0 +1,33 @@
+//! How often handed-in results are recomputed (docs/service.md §4): the settings of the spot
+//! checks, parsed with the rest of the configuration.
+
+/// How often handed-in results are recomputed.
+#[derive(Debug, Clone, Copy, clap::Args)]
+#[command(next_help_heading = "Verification of workers")]
+pub struct Verification {
+    /// Fraction of the rows of each handed-in batch recomputed and compared bit for bit
+    /// (0 to 1).
+    #[arg(long, env = "VBI_VERIFY_FRACTION", default_value_t = 0.01, value_parser = fraction)]
+    pub verify_fraction: f64,
+
+    /// Each worker's first this many accepted batches get at least one row recomputed.
+    #[arg(long, env = "VBI_VERIFY_FIRST_BATCHES", default_value_t = 3)]
+    pub verify_first_batches: u32,
+
+    /// Most rows recomputed per batch.
+    #[arg(long, env = "VBI_VERIFY_MAX_ROWS", default_value_t = 4,
+          value_parser = clap::value_parser!(u32).range(1..))]
+    pub verify_max_rows: u32,
+
+    /// Most spot checks computed at once (each on a blocking thread).
+    #[arg(long, env = "VBI_VERIFY_CONCURRENCY", default_value_t = 1,
+          value_parser = clap::value_parser!(u32).range(1..))]
+    pub verify_concurrency: u32,
+}
+
+fn fraction(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(f) if (0.0..=1.0).contains(&f) => Ok(f),
+        _ => Err(format!("must be a number in [0, 1], got {text:?}")),
+    }
+}
