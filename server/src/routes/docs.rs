@@ -7,6 +7,7 @@
 //! schemas come from `vbi_shared::scenario::schema`, which reads the parser's own document types
 //! and bounds table, and are added here as components.
 
+use super::{ops, plots, simulations, studies, work};
 use crate::problem::{ApiError, ProblemKind};
 use axum::extract::Path;
 use axum::http::header;
@@ -17,6 +18,48 @@ use utoipa::OpenApi;
 use vbi_shared::api::Problem;
 use vbi_shared::scenario::schema::{json_schema, ScenarioKind};
 
+/// The OpenAPI document of the API, generated from the handlers and wire types.
+#[derive(OpenApi)]
+#[openapi(
+    info(title = "vbi", description = "Distributed Monte Carlo studies of vehicle-bridge \
+          interaction: submit studies, lease their batches, read grouped Sobol' indices."),
+    paths(
+        studies::submit, studies::list, studies::get_one, studies::results, studies::export,
+        studies::cancel, simulations::simulate,
+        plots::list, plots::svg,
+        studies::delete, work::lease, work::heartbeat, work::result, work::failure,
+        work::release, ops::workers, ops::healthz, ops::metrics,
+        openapi, page, schema, problem
+    ),
+    components(schemas(
+        vbi_shared::api::StudyStatus, vbi_shared::api::StudyList, vbi_shared::api::StudyState,
+        vbi_shared::api::Progress, vbi_shared::api::BatchCounts, vbi_shared::api::LeaseRequest,
+        vbi_shared::api::Lease, vbi_shared::api::Heartbeat, vbi_shared::api::HeartbeatAnswer,
+        vbi_shared::api::ResultSubmission, vbi_shared::api::ResultAck,
+        vbi_shared::api::FailureReport, vbi_shared::api::Release,
+        vbi_shared::api::WorkerStatus, vbi_shared::api::WorkerList, vbi_shared::api::Problem,
+        vbi_shared::api::ResultsDocument, vbi_shared::api::ListView,
+        vbi_shared::study::StudyDefinition, vbi_shared::study::SalibExport,
+        vbi_shared::physics::RunSummary, vbi_shared::physics::recorder::TimeHistory
+    )),
+    modifiers(&BearerAuth)
+)]
+pub struct ApiDoc;
+
+/// Declares the bearer-token scheme the client and worker routes use.
+struct BearerAuth;
+
+impl utoipa::Modify for BearerAuth {
+    fn modify(&self, openapi: &mut utoipa::openapi::OpenApi) {
+        use utoipa::openapi::security::{HttpAuthScheme, HttpBuilder, SecurityScheme};
+        let components = openapi.components.get_or_insert_with(Default::default);
+        components.add_security_scheme(
+            "bearer",
+            SecurityScheme::Http(HttpBuilder::new().scheme(HttpAuthScheme::Bearer).build()),
+        );
+    }
+}
+
 /// The API reference page: renders `/openapi.json` in the browser with its own script.
 const PAGE: &str = include_str!("docs.html");
 
@@ -25,7 +68,7 @@ const DIALECT: &str = "https://json-schema.org/draft/2020-12/schema";
 
 /// The OpenAPI document, with the scenario schemas and the bodies utoipa cannot name.
 pub fn document() -> Value {
-    let mut doc = serde_json::to_value(super::ApiDoc::openapi()).unwrap_or(Value::Null);
+    let mut doc = serde_json::to_value(ApiDoc::openapi()).unwrap_or(Value::Null);
     let schemas = doc["components"]["schemas"]
         .as_object_mut()
         .map(std::mem::take)

@@ -3,8 +3,8 @@
 //! (so a sender that does not hold the lease gets nothing parsed, recomputed or logged), then
 //! the body read within the route's limit and parsed (docs/service.md §3.3).
 
+use super::parse::{body, json, path_id};
 use super::state::AppState;
-use super::{body, json, path_id};
 use crate::problem::ApiError;
 use axum::body::Bytes;
 use axum::extract::{FromRequest, Path, Request};

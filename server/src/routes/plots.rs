@@ -2,7 +2,7 @@
 //! per output (docs/physics.md §6.1), a sensitivity study's S1/ST bars per output
 //! (docs/statistics.md §4); the list of its plots and each one's SVG.
 
-use super::path_id;
+use super::parse::path_id;
 use super::state::AppState;
 use crate::problem::ApiError;
 use axum::extract::{Path, State};

@@ -1,7 +1,7 @@
 //! One simulation, answered synchronously: `POST /v1/simulations` takes a scenario document (the
 //! one `vbi-worker simulate` takes) and answers the run summary `vbi-worker simulate` prints.
 
-use super::body;
+use super::parse::body;
 use super::state::AppState;
 use crate::problem::{ApiError, ProblemKind};
 use axum::body::Bytes;

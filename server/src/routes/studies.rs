@@ -1,8 +1,8 @@
 //! Studies: submit (validated whole before anything is queued), list, read, results, cancel,
 //! delete.
 
+use super::parse::{body, path_id};
 use super::state::AppState;
-use super::{body, path_id};
 use crate::problem::ApiError;
 use crate::queue::views;
 use crate::services::export::{self, ExportFormat};

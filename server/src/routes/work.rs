@@ -3,8 +3,8 @@
 //! ([`Fenced`]), and each calls the lease service once.
 
 use super::fenced::Fenced;
+use super::parse::{body, json};
 use super::state::AppState;
-use super::{body, json};
 use crate::problem::ApiError;
 use axum::body::Bytes;
 use axum::extract::rejection::{BytesRejection, QueryRejection};

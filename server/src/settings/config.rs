@@ -1,7 +1,9 @@
 //! The server's configuration: every flag has an environment variable and a default, and
 //! `vbi-server --help` lists them all.
 
-use super::{Limits, Synchronous, Verification};
+use super::limits::Limits;
+use super::storage::Synchronous;
+use super::verification::Verification;
 use std::net::SocketAddr;
 use std::path::PathBuf;
 

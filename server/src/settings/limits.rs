@@ -71,7 +71,7 @@ pub struct Gates {
 
 impl Gates {
     /// The permits `limits` and `verification` allow.
-    pub fn new(limits: &Limits, verification: &super::Verification) -> Gates {
+    pub fn new(limits: &Limits, verification: &super::verification::Verification) -> Gates {
         use std::sync::Arc;
         use tokio::sync::Semaphore;
         Gates {

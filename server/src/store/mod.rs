@@ -5,8 +5,11 @@
 //! answered only after its group is committed, so nothing acknowledged is lost even on power loss.
 
 pub mod backup;
+mod error;
 mod readers;
 mod writer;
+
+pub use error::StoreError;
 
 pub use readers::Readers;
 pub use writer::Writer;
@@ -15,7 +18,6 @@ use crate::settings::Synchronous;
 use rusqlite::Connection;
 use rusqlite_migration::{Migrations, M};
 use std::path::{Path, PathBuf};
-use std::time::Duration;
 
 /// The schema, as numbered migrations applied in order; a database of an older version is
 /// migrated forward, never recreated.
@@ -27,43 +29,6 @@ const MIGRATIONS: &[M<'static>] = &[
     M::up(include_str!("../../../migrations/0005_convergence.sql")),
     M::up(include_str!("../../../migrations/0006_leased_at.sql")),
 ];
-
-/// How long a connection waits for a lock held by another before giving up.
-const BUSY_TIMEOUT: Duration = Duration::from_secs(10);
-
-/// A failure of the database itself (not of a request).
-#[derive(Debug, thiserror::Error)]
-pub enum StoreError {
-    /// SQLite refused a statement or the file could not be used.
-    #[error("database error: {0}")]
-    Sqlite(rusqlite::Error),
-    /// The schema could not be brought to the current version.
-    #[error("database migration failed: {0}")]
-    Migration(#[from] rusqlite_migration::Error),
-    /// The transaction that held the request could not begin or commit.
-    #[error("database error: {0}")]
-    Group(String),
-    /// A stored row holds what the server never writes (an unknown state, a malformed id or
-    /// value): the database was changed by hand or damaged.
-    #[error("corrupt database row: {0}")]
-    Corrupt(String),
-    /// The writer thread has stopped (the server is shutting down).
-    #[error("the database writer has stopped")]
-    Closed,
-}
-
-impl From<rusqlite::Error> for StoreError {
-    /// Sorts SQLite's errors: a value that cannot be read as its column's type is a corrupt row,
-    /// anything else a failure of the database.
-    fn from(e: rusqlite::Error) -> Self {
-        match e {
-            rusqlite::Error::FromSqlConversionFailure(..)
-            | rusqlite::Error::InvalidColumnType(..)
-            | rusqlite::Error::IntegralValueOutOfRange(..) => StoreError::Corrupt(e.to_string()),
-            e => StoreError::Sqlite(e),
-        }
-    }
-}
 
 /// The database: its writer and its readers.
 #[derive(Clone)]
@@ -90,7 +55,7 @@ impl Store {
 
 /// Applies the connection settings every connection of the store shares.
 fn configure(conn: &Connection, synchronous: Synchronous) -> Result<(), rusqlite::Error> {
-    conn.busy_timeout(BUSY_TIMEOUT)?;
+    conn.busy_timeout(readers::BUSY_TIMEOUT)?;
     conn.pragma_update(None, "journal_mode", "WAL")?;
     conn.pragma_update(
         None,

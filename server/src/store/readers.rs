@@ -1,10 +1,14 @@
 //! Read-only connections, pooled, used from blocking tasks so a slow read never stalls the
 //! async runtime nor waits behind the writer (WAL lets readers see the last commit).
 
-use super::StoreError;
+use super::error::StoreError;
 use rusqlite::{Connection, OpenFlags};
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+/// How long a connection waits for a lock held by another before giving up.
+pub(super) const BUSY_TIMEOUT: Duration = Duration::from_secs(10);
 
 /// Connections kept for reuse; more are opened when all are busy.
 const KEPT: usize = 8;
@@ -72,7 +76,7 @@ impl Readers {
             self.path.as_ref(),
             OpenFlags::SQLITE_OPEN_READ_ONLY | OpenFlags::SQLITE_OPEN_NO_MUTEX,
         )?;
-        conn.busy_timeout(super::BUSY_TIMEOUT)?;
+        conn.busy_timeout(BUSY_TIMEOUT)?;
         conn.pragma_update(None, "foreign_keys", "ON")?;
         Ok(conn)
     }

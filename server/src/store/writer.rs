@@ -5,7 +5,7 @@
 //! others of its group commit. One fsync then serves a whole group, which is what lets many
 //! workers report at once without each paying for a sync of its own.
 
-use super::StoreError;
+use super::error::StoreError;
 use rusqlite::Connection;
 use std::sync::mpsc;
 use tokio::sync::oneshot;
