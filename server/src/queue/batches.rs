@@ -3,7 +3,7 @@
 //! expired leases. A lease is fenced by its `attempt`: claiming bumps it, and a request is
 //! accepted only with the current attempt of a leased batch and its secret.
 
-use super::codec::{encode_values, parse_id, BatchState};
+use super::codec::{encode_values, parse_id, read_spec, BatchState};
 use super::error::QueueError;
 use super::secrets::{check_secret, new_secret};
 use super::studies::{fail_study, settle_cancelling, study_state};
@@ -81,15 +81,7 @@ pub fn claim(
              WHERE study_id = ?1 AND state = ?2 ORDER BY seq LIMIT 1",
         )?
         .query_row(params![study_id, BatchState::Queued], |r| {
-            Ok((
-                r.get(0)?,
-                BatchSpec {
-                    phase_set: r.get(1)?,
-                    row_start: r.get(2)?,
-                    row_end: r.get(3)?,
-                },
-                r.get(4)?,
-            ))
+            Ok((r.get(0)?, read_spec(r, 1)?, r.get(4)?))
         })?;
     let attempt = attempt + 1;
     let secret = new_secret();
@@ -147,11 +139,7 @@ fn lease_row(conn: &Connection, batch_id: i64) -> Result<LeaseRow, QueueError> {
         Ok(LeaseRow {
             study_id: r.get(0)?,
             seq: r.get(1)?,
-            spec: BatchSpec {
-                phase_set: r.get(2)?,
-                row_start: r.get(3)?,
-                row_end: r.get(4)?,
-            },
+            spec: read_spec(r, 2)?,
             state: r.get(5)?,
             attempt: r.get(6)?,
             failures: r.get(7)?,

@@ -3,8 +3,10 @@
 
 use crate::store::StoreError;
 use rusqlite::types::{FromSql, FromSqlError, FromSqlResult, ToSql, ToSqlOutput, ValueRef};
+use rusqlite::Row;
 use uuid::Uuid;
 use vbi_shared::api::StudyState;
+use vbi_shared::batch::BatchSpec;
 
 /// Where a batch is in its life cycle; stored as its name in `batches.state` (the names the
 /// schema's `CHECK` allows).
@@ -83,6 +85,16 @@ pub fn decode_values(bytes: &[u8]) -> Vec<f64> {
         .chunks_exact(8)
         .map(|c| f64::from_le_bytes(c.try_into().expect("chunks of 8 bytes")))
         .collect()
+}
+
+/// The rows of a batch from the columns `phase_set, row_start, row_end` of a row, the first
+/// at `at`.
+pub fn read_spec(r: &Row<'_>, at: usize) -> rusqlite::Result<BatchSpec> {
+    Ok(BatchSpec {
+        phase_set: r.get(at)?,
+        row_start: r.get(at + 1)?,
+        row_end: r.get(at + 2)?,
+    })
 }
 
 /// Parses an id the store wrote.

@@ -1,7 +1,7 @@
 //! The read side: studies, their progress and their outputs as the API shows them, the workers
 //! seen and the counts of `/metrics`, read on a reader connection (one snapshot per request).
 
-use super::codec::{decode_values, parse_id, parse_study_state, BatchState};
+use super::codec::{decode_values, parse_id, parse_study_state, read_spec, BatchState};
 use super::error::QueueError;
 use super::studies::parse_check;
 use crate::metrics::{Gauges, Scrape};
@@ -11,7 +11,7 @@ use uuid::Uuid;
 use vbi_shared::api::{
     BatchCounts, Progress, StudyList, StudyState, StudyStatus, WorkerList, WorkerStatus,
 };
-use vbi_shared::batch::{BatchOutput, BatchSpec};
+use vbi_shared::batch::BatchOutput;
 use vbi_shared::convergence::StudyConvergence;
 
 /// The window over which rates are measured (ms).
@@ -292,11 +292,7 @@ fn done_outputs(
         .query_map(params![id.to_string(), BatchState::Done, phase_set], |r| {
             let bytes: Vec<u8> = r.get(3)?;
             Ok(BatchOutput {
-                batch: BatchSpec {
-                    phase_set: r.get(0)?,
-                    row_start: r.get(1)?,
-                    row_end: r.get(2)?,
-                },
+                batch: read_spec(r, 0)?,
                 values: decode_values(&bytes),
             })
         })?
@@ -401,6 +397,7 @@ mod tests {
     use crate::queue::{cancel, claim, commit_result, heartbeat, release, submit, NewStudy};
     use crate::settings::Leasing;
     use crate::store::memory;
+    use vbi_shared::batch::BatchSpec;
 
     const LEASING: Leasing = Leasing {
         lease_ms: 60_000,

@@ -2,7 +2,7 @@
 //! when its result arrives, and the quarantine of a worker whose values differed from the
 //! recomputation (docs/service.md §4).
 
-use super::codec::BatchState;
+use super::codec::{read_spec, BatchState};
 use super::error::QueueError;
 use rusqlite::{params, Connection, OptionalExtension};
 use vbi_shared::api::StudyState;
@@ -56,11 +56,7 @@ pub fn holder(
             Ok(Holder {
                 study_id: r.get(0)?,
                 definition: r.get(1)?,
-                spec: BatchSpec {
-                    phase_set: r.get(2)?,
-                    row_start: r.get(3)?,
-                    row_end: r.get(4)?,
-                },
+                spec: read_spec(r, 2)?,
                 worker: r.get(5)?,
                 batches_done: r.get::<_, i64>(6)?.max(0) as u64,
                 quarantined: r.get(7)?,
