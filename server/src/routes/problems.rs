@@ -5,6 +5,7 @@ use crate::problem::{ApiError, ProblemKind};
 use crate::queue::{QueueError, Refusal};
 use crate::services::leases::LeaseError;
 use crate::services::results::ResultsError;
+use crate::services::simulations::SimulationRefusal;
 use crate::services::studies::SubmitError;
 use crate::store::StoreError;
 use vbi_shared::api::LEASE_SECRET_HEADER;
@@ -78,6 +79,22 @@ impl From<SubmitError> for ApiError {
             }
             SubmitError::Queue(e) => e.into(),
             SubmitError::Panicked(_) => ApiError::internal(e),
+        }
+    }
+}
+
+impl From<SimulationRefusal> for ApiError {
+    /// Malformed JSON (400), an invalid or too costly scenario (422, every field named), a
+    /// history too long to return (400 naming `history`), a client gone (503).
+    fn from(e: SimulationRefusal) -> Self {
+        match e {
+            SimulationRefusal::Malformed(_) => ApiError::malformed(e.to_string()),
+            SimulationRefusal::Invalid(errors) => ApiError::invalid("scenario", errors),
+            SimulationRefusal::HistoryTooLong { .. } => {
+                ApiError::bad_parameter("history", e.to_string())
+            }
+            SimulationRefusal::Cancelled => ApiError::new(ProblemKind::Cancelled, e.to_string()),
+            SimulationRefusal::Serialise(_) => ApiError::internal(e),
         }
     }
 }

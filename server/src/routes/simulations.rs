@@ -4,6 +4,7 @@
 use super::parse::body;
 use super::state::AppState;
 use crate::problem::{ApiError, ProblemKind};
+use crate::services::simulations::run;
 use axum::body::Bytes;
 use axum::extract::rejection::{BytesRejection, QueryRejection};
 use axum::extract::{Query, State};
@@ -13,13 +14,7 @@ use serde::Deserialize;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use vbi_shared::api::Problem;
-use vbi_shared::physics::{RoadInput, RunSummary, SimulationError, Simulator};
-use vbi_shared::scenario::SimulationScenario;
-use vbi_shared::validation::ValidationErrors;
-
-/// Most time steps of a run whose time history is returned: a history holds a dozen numbers per
-/// step, so this bounds one answer to a few tens of megabytes.
-const MAX_HISTORY_STEPS: usize = 200_000;
+use vbi_shared::physics::RunSummary;
 
 /// Query parameters of `POST /v1/simulations`.
 #[derive(Debug, Default, Deserialize, utoipa::IntoParams)]
@@ -73,7 +68,7 @@ pub async fn simulate(
     .map_err(|e| ApiError::internal(e).into_response())?;
     match answer {
         Ok(answer) => Ok(Json(answer)),
-        Err(e) => Err(e.into_response()),
+        Err(e) => Err(ApiError::from(e).into_response()),
     }
 }
 
@@ -98,74 +93,4 @@ impl Drop for CancelOnDrop {
     fn drop(&mut self) {
         self.0.store(true, Ordering::Relaxed);
     }
-}
-
-/// Parses, validates, bounds and runs the scenario in `bytes`; stops early once `cancel` is
-/// raised, even in the middle of the crossing.
-pub(super) fn run(
-    bytes: &[u8],
-    history: bool,
-    max_work: f64,
-    cancel: &AtomicBool,
-) -> Result<serde_json::Value, ApiError> {
-    let value: serde_json::Value = serde_json::from_slice(bytes)
-        .map_err(|e| ApiError::malformed(format!("the body is not valid JSON: {e}")))?;
-    // The same text again, now refusing duplicate keys (serde_json keeps the last silently).
-    if let Err(e) = vbi_shared::validation::parse_json_slice(bytes) {
-        return Err(ApiError::invalid("scenario", e));
-    }
-    let scenario =
-        SimulationScenario::from_value(&value, "").map_err(|e| ApiError::invalid("scenario", e))?;
-    let speed = scenario.speed().get();
-    let work = scenario.work() as f64;
-    if work > max_work {
-        let mut errors = ValidationErrors::new();
-        let message = format!(
-            "the run takes {} time steps x {} modes x road harmonics = {work:.3e}, over \
-             the server's limit of {max_work:.3e} (--max-simulation-work): lower \
-             bridge.modes or road.frequencies, raise solver.time_step or speed, or run it \
-             with vbi-worker simulate",
-            scenario.steps(),
-            scenario.scenario().bridge().modes()
-        );
-        for field in ["bridge.modes", "road.frequencies", "solver.time_step"] {
-            errors.push(field, message.clone());
-        }
-        return Err(ApiError::invalid("scenario", errors));
-    }
-    let gone = || ApiError::new(ProblemKind::Cancelled, "the client went away");
-    if cancel.load(Ordering::Relaxed) {
-        return Err(gone());
-    }
-    let refused = |e: SimulationError| match e {
-        // The crossing stopped because the client left: nobody reads this answer.
-        SimulationError::Cancelled => gone(),
-        e => {
-            let field = e.field().unwrap_or_default();
-            ApiError::invalid("scenario", ValidationErrors::single(field, e.to_string()))
-        }
-    };
-    let simulator = Simulator::new(&scenario).map_err(refused)?;
-    if !history {
-        let summary = simulator
-            .simulate_cancellable(speed, RoadInput::Scenario, cancel)
-            .map_err(refused)?;
-        return serde_json::to_value(summary).map_err(ApiError::internal);
-    }
-    let steps = simulator.steps_at(speed);
-    if steps > MAX_HISTORY_STEPS {
-        return Err(ApiError::bad_parameter(
-            "history",
-            format!(
-                "a time history is returned for at most {MAX_HISTORY_STEPS} steps; this run takes \
-                 {steps}: ask without history, or raise the speed or solver.time_step"
-            ),
-        ));
-    }
-    let (summary, history) = simulator
-        .simulate_with_history_cancellable(speed, RoadInput::Scenario, cancel)
-        .map_err(refused)?;
-    let mut answer = serde_json::to_value(summary).map_err(ApiError::internal)?;
-    answer["history"] = serde_json::to_value(history).map_err(ApiError::internal)?;
-    Ok(answer)
 }

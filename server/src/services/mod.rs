@@ -7,6 +7,7 @@
 //! - `results_cache`: partial results cached per study version.
 //! - `studies`: admission and planning of a submitted study, cancel, delete.
 //! - `checks`: the convergence checker.
+//! - `simulations`: one synchronous simulation, bounded and cancellable.
 //! - `results`: the aggregator and the results as served.
 //! - `export`: the SALib export streamed a phase set at a time.
 
@@ -15,5 +16,6 @@ pub mod export;
 pub mod leases;
 pub mod results;
 pub mod results_cache;
+pub mod simulations;
 pub mod spot_check;
 pub mod studies;

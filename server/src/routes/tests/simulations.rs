@@ -121,9 +121,10 @@ fn a_crossing_stops_when_its_client_goes_away_mid_run() {
             cancel.store(true, std::sync::atomic::Ordering::Relaxed);
         })
     };
-    let answer = crate::routes::simulations::run(&bytes, false, 1e12, &cancel);
+    let answer = crate::services::simulations::run(&bytes, false, 1e12, &cancel);
     raise.join().unwrap();
-    let e = answer.expect_err("a cancelled crossing gives no summary");
+    let e =
+        crate::problem::ApiError::from(answer.expect_err("a cancelled crossing gives no summary"));
     assert_eq!(e.status(), StatusCode::SERVICE_UNAVAILABLE, "{e:?}");
     // The same scenario uncancelled runs to its end.
     let short = {
@@ -132,5 +133,5 @@ fn a_crossing_stops_when_its_client_goes_away_mid_run() {
         s.to_string().into_bytes()
     };
     let flag = std::sync::atomic::AtomicBool::new(false);
-    assert!(crate::routes::simulations::run(&short, false, 1e12, &flag).is_ok());
+    assert!(crate::services::simulations::run(&short, false, 1e12, &flag).is_ok());
 }
