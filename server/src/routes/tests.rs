@@ -16,7 +16,20 @@ use axum::http::{header, HeaderMap, Method, Request, StatusCode};
 use axum::Router;
 use clap::Parser;
 use serde_json::Value;
+use std::ops::ControlFlow;
 use tower::ServiceExt;
+use vbi_shared::batch::{BatchOutput, BatchSpec};
+use vbi_shared::study::Study;
+
+/// The true output of a leased batch (a lease answer), computed as an honest worker would.
+pub(crate) fn honest(lease: &Value) -> BatchOutput {
+    let study = Study::from_value(&lease["definition"]).unwrap();
+    let spec: BatchSpec = serde_json::from_value(lease["spec"].clone()).unwrap();
+    study
+        .evaluate(&spec, &mut |_| ControlFlow::Continue(()))
+        .unwrap()
+        .unwrap()
+}
 
 /// A router on its own temporary database.
 pub(crate) struct TestApp {

@@ -1,22 +1,11 @@
 //! Partial results: aggregated once per version of a running study's done batches.
 
-use super::TestApp;
+use super::{honest, TestApp};
 use axum::http::StatusCode;
 use serde_json::{json, Value};
-use std::ops::ControlFlow;
 use std::sync::atomic::Ordering;
-use vbi_shared::batch::{BatchOutput, BatchSpec};
+use vbi_shared::batch::BatchOutput;
 use vbi_shared::study::Study;
-
-/// The true output of a leased batch.
-fn honest(lease: &Value) -> BatchOutput {
-    let study = Study::from_value(&lease["definition"]).unwrap();
-    let spec: BatchSpec = serde_json::from_value(lease["spec"].clone()).unwrap();
-    study
-        .evaluate(&spec, &mut |_| ControlFlow::Continue(()))
-        .unwrap()
-        .unwrap()
-}
 
 async fn hand_in_next(app: &TestApp) -> BatchOutput {
     let lease = app.lease("w").await;

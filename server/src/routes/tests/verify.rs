@@ -1,21 +1,9 @@
 //! Verified workers: invented values are caught, the worker quarantined, its work requeued.
 
-use super::TestApp;
+use super::{honest, TestApp};
 use axum::http::StatusCode;
 use serde_json::{json, Value};
-use std::ops::ControlFlow;
-use vbi_shared::batch::{BatchOutput, BatchSpec};
-use vbi_shared::study::Study;
-
-/// The true output of a leased batch, computed as an honest worker would.
-fn honest(lease: &Value) -> BatchOutput {
-    let study = Study::from_value(&lease["definition"]).unwrap();
-    let spec: BatchSpec = serde_json::from_value(lease["spec"].clone()).unwrap();
-    study
-        .evaluate(&spec, &mut |_| ControlFlow::Continue(()))
-        .unwrap()
-        .unwrap()
-}
+use vbi_shared::batch::BatchOutput;
 
 async fn hand_in(app: &TestApp, lease: &Value, output: &BatchOutput) -> super::Answer {
     let body = json!({"attempt": lease["attempt"], "output": output}).to_string();
