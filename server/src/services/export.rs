@@ -174,7 +174,8 @@ struct Layout {
     tail: &'static str,
     /// Output names in the export's order (the CSV's last columns).
     outputs: Vec<String>,
-    /// The run labels of one base row in SALib's order: `A`, `AB_1..AB_G`, [`BA_1..BA_G`,] `B`.
+    /// The run labels of one base row in SALib's order: `A`, `AB_1..AB_G`, `BA_1..BA_G` (second
+    /// order only), `B`.
     runs: Vec<String>,
 }
 
