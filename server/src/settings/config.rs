@@ -1,8 +1,9 @@
 //! The server's configuration: every flag has an environment variable and a default, and
 //! `vbi-server --help` lists them all.
 
-use crate::limits::Limits;
-use crate::store::Synchronous;
+use super::limits::Limits;
+use super::storage::Synchronous;
+use super::verification::Verification;
 use std::net::SocketAddr;
 use std::path::PathBuf;
 
@@ -126,7 +127,7 @@ pub struct Config {
 
     /// How often handed-in results are recomputed.
     #[command(flatten)]
-    pub verification: crate::verify::Verification,
+    pub verification: Verification,
 
     /// Something other than serving.
     #[command(subcommand)]
