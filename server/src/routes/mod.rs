@@ -130,6 +130,3 @@ async fn method_not_allowed() -> ApiError {
         "this route does not take that method; see /openapi.json",
     )
 }
-
-#[cfg(test)]
-mod tests;

@@ -94,3 +94,44 @@ impl Drop for CancelOnDrop {
         self.0.store(true, Ordering::Relaxed);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use axum::http::StatusCode;
+    use serde_json::{json, Value};
+
+    #[test]
+    fn a_crossing_stops_when_its_client_goes_away_mid_run() {
+        // 90 modes on a smooth road at 10 m/s: about 1.7 million steps, seconds of CPU. The flag
+        // is raised 100 ms in, as dropping the request raises it; the crossing checks it every
+        // 1024 steps and ends with the "client went away" problem instead of a summary.
+        let mut long: Value =
+            serde_json::from_str(include_str!("../../../examples/scenario-pirton-lane.json"))
+                .unwrap();
+        long["bridge"]["modes"] = json!(90);
+        long["road"] = Value::Null;
+        long["speed"] = json!(10.0);
+        let bytes = long.to_string().into_bytes();
+        let cancel = Arc::new(AtomicBool::new(false));
+        let raise = {
+            let cancel = cancel.clone();
+            std::thread::spawn(move || {
+                std::thread::sleep(std::time::Duration::from_millis(100));
+                cancel.store(true, Ordering::Relaxed);
+            })
+        };
+        let answer = run(&bytes, false, 1e12, &cancel);
+        raise.join().unwrap();
+        let e = ApiError::from(answer.expect_err("a cancelled crossing gives no summary"));
+        assert_eq!(e.status(), StatusCode::SERVICE_UNAVAILABLE, "{e:?}");
+        // The same scenario uncancelled runs to its end.
+        let short = {
+            let mut s = long.clone();
+            s["bridge"]["modes"] = json!(5);
+            s.to_string().into_bytes()
+        };
+        let flag = AtomicBool::new(false);
+        assert!(run(&short, false, 1e12, &flag).is_ok());
+    }
+}

@@ -1,13 +1,20 @@
 //! `spawn_app`: the whole application in this process, on a random loopback port with a fresh
-//! temporary database, for tests of the HTTP behaviour that need no separate process.
+//! temporary database, for tests of the HTTP behaviour that need no separate process; and what
+//! those tests share: raw requests, problem documents, honest batch outputs.
 
 use clap::Parser;
+use serde_json::{json, Value};
+use std::io::{Read, Write};
+use std::net::TcpStream;
+use std::ops::ControlFlow;
 use std::sync::mpsc;
 use std::thread::JoinHandle;
 use std::time::Duration;
 use vbi_server::config::Config;
 use vbi_server::Application;
-use vbi_tests::Api;
+use vbi_shared::batch::{BatchOutput, BatchSpec};
+use vbi_shared::study::Study;
+use vbi_tests::{Api, Reply};
 
 /// A running in-process server; stopped (and every background task joined) when dropped.
 pub struct TestApp {
@@ -81,4 +88,173 @@ impl Drop for TestApp {
     fn drop(&mut self) {
         let _ = self.shut_down();
     }
+}
+
+/// An answer with its headers, of a request sent as raw HTTP/1.1: for the headers the client
+/// library sets itself (`Host`, `Content-Type`) and the ones its `Reply` leaves out.
+#[derive(Debug)]
+pub struct RawReply {
+    /// Status code.
+    pub status: u16,
+    /// Headers, names in lower case.
+    pub headers: Vec<(String, String)>,
+    /// Body text (chunked bodies decoded).
+    pub body: String,
+}
+
+impl RawReply {
+    /// The value of header `name` (lower case), if sent.
+    pub fn header(&self, name: &str) -> Option<&str> {
+        self.headers
+            .iter()
+            .find(|(k, _)| k == name)
+            .map(|(_, v)| v.as_str())
+    }
+
+    /// The body parsed as JSON (panics when it is not).
+    pub fn json(&self) -> Value {
+        serde_json::from_str(&self.body).unwrap_or_else(|e| panic!("not JSON ({e}): {}", self.body))
+    }
+
+    /// Asserts a problem document of `status` and returns it.
+    pub fn problem(&self, status: u16) -> Value {
+        assert_eq!(self.status, status, "{}", self.body);
+        assert_eq!(
+            self.header("content-type"),
+            Some("application/problem+json")
+        );
+        let p = self.json();
+        assert_eq!(p["status"], status);
+        p
+    }
+}
+
+/// Opens a connection to `app` and writes `method path` with exactly `headers` (a `Host` of
+/// the server's own address unless given) and `body`; the caller reads the answer.
+pub fn raw_send(
+    app: &TestApp,
+    method: &str,
+    path: &str,
+    headers: &[(&str, &str)],
+    body: &str,
+) -> TcpStream {
+    let address = app.url.trim_start_matches("http://");
+    let mut head = format!("{method} {path} HTTP/1.1\r\nConnection: close\r\n");
+    if !headers.iter().any(|(k, _)| k.eq_ignore_ascii_case("host")) {
+        head.push_str(&format!("Host: {address}\r\n"));
+    }
+    for (k, v) in headers {
+        head.push_str(&format!("{k}: {v}\r\n"));
+    }
+    head.push_str(&format!("Content-Length: {}\r\n\r\n", body.len()));
+    let mut stream = TcpStream::connect(address).expect("connecting to the application");
+    stream
+        .set_read_timeout(Some(Duration::from_secs(60)))
+        .unwrap();
+    stream.write_all(head.as_bytes()).unwrap();
+    // A server may answer a body over its limit and close before reading the rest: what it
+    // answered is read all the same.
+    let _ = stream.write_all(body.as_bytes());
+    stream
+}
+
+/// Reads the whole answer from a connection opened by [`raw_send`].
+pub fn raw_answer(mut stream: TcpStream) -> RawReply {
+    let mut bytes = Vec::new();
+    if let Err(e) = stream.read_to_end(&mut bytes) {
+        // A connection reset after a refusal of an unread body still delivered the answer.
+        assert!(!bytes.is_empty(), "reading the answer: {e}");
+    }
+    let text = String::from_utf8(bytes).expect("a UTF-8 answer");
+    let (head, body) = text.split_once("\r\n\r\n").expect("a complete answer");
+    let mut lines = head.split("\r\n");
+    let status = lines
+        .next()
+        .and_then(|l| l.split(' ').nth(1))
+        .and_then(|s| s.parse().ok())
+        .expect("a status line");
+    let headers: Vec<(String, String)> = lines
+        .filter_map(|l| l.split_once(':'))
+        .map(|(k, v)| (k.trim().to_ascii_lowercase(), v.trim().to_string()))
+        .collect();
+    let chunked = headers
+        .iter()
+        .any(|(k, v)| k == "transfer-encoding" && v.contains("chunked"));
+    let body = if chunked {
+        dechunk(body)
+    } else {
+        body.to_string()
+    };
+    RawReply {
+        status,
+        headers,
+        body,
+    }
+}
+
+/// `method path` with exactly `headers` and `body`, as raw HTTP/1.1.
+pub fn raw(
+    app: &TestApp,
+    method: &str,
+    path: &str,
+    headers: &[(&str, &str)],
+    body: &str,
+) -> RawReply {
+    raw_answer(raw_send(app, method, path, headers, body))
+}
+
+/// The data of a chunked body.
+fn dechunk(mut rest: &str) -> String {
+    let mut data = String::new();
+    while let Some((size, after)) = rest.split_once("\r\n") {
+        let size = usize::from_str_radix(size.trim(), 16).expect("a chunk size");
+        if size == 0 {
+            break;
+        }
+        data.push_str(&after[..size]);
+        rest = &after[size + 2..];
+    }
+    data
+}
+
+/// Asserts that `reply` is a problem document of `status` and returns it.
+pub fn problem(reply: &Reply, status: u16) -> Value {
+    assert_eq!(reply.status, status, "{}", reply.body);
+    assert_eq!(reply.content_type, "application/problem+json");
+    let p = reply.json();
+    assert_eq!(p["status"], status);
+    p
+}
+
+/// The true output of a leased batch (a lease answer), computed as an honest worker would.
+pub fn honest(lease: &Value) -> BatchOutput {
+    let study = Study::from_value(&lease["definition"]).unwrap();
+    let spec: BatchSpec = serde_json::from_value(lease["spec"].clone()).unwrap();
+    study
+        .evaluate(&spec, &mut |_| ControlFlow::Continue(()))
+        .unwrap()
+        .unwrap()
+}
+
+/// Submits an Ishigami study of `samples` rows; returns its id.
+pub fn submit_ishigami(app: &TestApp, samples: u32) -> String {
+    app.submit(&json!({
+        "name": "t", "model": {"kind": "ishigami"}, "samples": samples,
+        "phase_sets": 1, "sampler": "sobol", "seed": 1,
+    }))
+}
+
+/// Leases a batch as `worker`; returns the lease document.
+pub fn lease(app: &TestApp, worker: &str) -> Value {
+    let reply = app.post("/v1/leases", &json!({"worker": worker}).to_string(), None);
+    assert_eq!(reply.status, 200, "{}", reply.body);
+    reply.json()
+}
+
+/// Waits until the server's convergence check of study `id` has run: it changes the version of
+/// the study's partial results, so a test counting their aggregations waits for it first.
+pub fn wait_checked(app: &TestApp, id: &str) {
+    vbi_tests::wait_until(Duration::from_secs(60), || {
+        app.study(id)["convergence"]["status"] != "pending"
+    });
 }

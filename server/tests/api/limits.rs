@@ -1,14 +1,16 @@
 //! What one request may ask: heartbeat counts, body sizes, failure messages, worker names.
 
-use super::TestApp;
-use axum::http::StatusCode;
+use crate::helpers::{lease, problem, raw, spawn_app, submit_ishigami};
 use serde_json::json;
+use vbi_tests::Api;
 
-#[tokio::test]
-async fn an_absurd_heartbeat_count_is_refused_and_progress_stays_sane() {
-    let app = TestApp::new(&[]);
-    let id = app.submit_ishigami(8).await;
-    let lease = app.lease("w").await;
+const JSON: (&str, &str) = ("content-type", "application/json");
+
+#[test]
+fn an_absurd_heartbeat_count_is_refused_and_progress_stays_sane() {
+    let app = spawn_app(&[]);
+    let id = submit_ishigami(&app, 8);
+    let lease = lease(&app, "w");
     let batch = lease["batch_id"].as_i64().unwrap();
     let runs = {
         let spec = &lease["spec"];
@@ -16,81 +18,60 @@ async fn an_absurd_heartbeat_count_is_refused_and_progress_stays_sane() {
     };
     let beat = |runs_done: u64| {
         let body = json!({"attempt": 1, "runs_done": runs_done}).to_string();
-        let (app, lease) = (&app, &lease);
-        async move {
-            app.post_held(&format!("/v1/batches/{batch}/heartbeat"), &body, lease)
-                .await
-        }
+        app.post_held(&format!("/v1/batches/{batch}/heartbeat"), &body, &lease)
     };
     for absurd in [i64::MAX as u64, 1_000_000_000, runs + 1] {
-        let p = beat(absurd).await.problem(StatusCode::UNPROCESSABLE_ENTITY);
+        let p = problem(&beat(absurd), 422);
         assert!(p["detail"].as_str().unwrap().contains("runs_done"), "{p}");
     }
-    assert_eq!(beat(runs).await.status, StatusCode::OK);
+    assert_eq!(beat(runs).status, 200);
     for path in ["/v1/studies".to_string(), format!("/v1/studies/{id}")] {
-        let a = app.get(&path).await;
-        assert_eq!(a.status, StatusCode::OK, "{path}");
+        let a = app.get(&path);
+        assert_eq!(a.status, 200, "{path}");
     }
-    let status = app.get(&format!("/v1/studies/{id}")).await.json();
+    let status = app.study(&id);
     let percent = status["progress"]["percent"].as_f64().unwrap();
     assert!((0.0..=100.0).contains(&percent), "{status}");
     assert_eq!(status["progress"]["runs_done"], runs);
 }
 
-#[tokio::test]
-async fn worker_bodies_have_their_own_small_limits() {
-    let app = TestApp::new(&[]);
-    app.submit_ishigami(8).await;
+#[test]
+fn worker_bodies_have_their_own_small_limits() {
+    let app = spawn_app(&[]);
+    submit_ishigami(&app, 8);
     // A 1 MB worker name is refused unread, as are a big heartbeat and failure.
     let name = json!({"worker": "x".repeat(1 << 20)}).to_string();
-    let p = app
-        .post("/v1/leases", &name)
-        .await
-        .problem(StatusCode::PAYLOAD_TOO_LARGE);
+    let p = raw(&app, "POST", "/v1/leases", &[JSON], &name).problem(413);
     assert!(p["detail"].as_str().unwrap().contains("4096"), "{p}");
     // Names: characters, not bytes; no control characters.
     let long = json!({"worker": "é".repeat(201)}).to_string();
-    let p = app
-        .post("/v1/leases", &long)
-        .await
-        .problem(StatusCode::BAD_REQUEST);
+    let p = problem(&app.post("/v1/leases", &long, None), 400);
     assert_eq!(p["errors"][0]["field"], "worker");
     let ok = json!({"worker": "é".repeat(200)}).to_string();
-    let held = app.post("/v1/leases", &ok).await;
-    assert_eq!(held.status, StatusCode::OK);
+    let held = app.post("/v1/leases", &ok, None);
+    assert_eq!(held.status, 200);
     let held = held.json();
     let huge = json!({"attempt": 1, "message": "m".repeat(1 << 20)}).to_string();
     let path = format!("/v1/batches/{}/failure", held["batch_id"]);
-    app.post_held(&path, &huge, &held)
-        .await
-        .problem(StatusCode::PAYLOAD_TOO_LARGE);
+    let secret = ("lease-secret", held["secret"].as_str().unwrap());
+    raw(&app, "POST", &path, &[JSON, secret], &huge).problem(413);
     let forged = json!({"worker": "w\nINFO forged"}).to_string();
-    app.post("/v1/leases", &forged)
-        .await
-        .problem(StatusCode::BAD_REQUEST);
+    problem(&app.post("/v1/leases", &forged, None), 400);
 }
 
-#[tokio::test]
-async fn failure_messages_are_bounded_and_fenced_before_they_count() {
-    let app = TestApp::new(&["--max-failure-message-chars", "100"]);
-    app.submit_ishigami(8).await;
-    let lease = app.lease("w").await;
+#[test]
+fn failure_messages_are_bounded_and_fenced_before_they_count() {
+    let app = spawn_app(&["--max-failure-message-chars", "100"]);
+    submit_ishigami(&app, 8);
+    let lease = lease(&app, "w");
     let batch = lease["batch_id"].as_i64().unwrap();
     let path = format!("/v1/batches/{batch}/failure");
     let long = json!({"attempt": 1, "message": "m".repeat(101)}).to_string();
-    let p = app
-        .post_held(&path, &long, &lease)
-        .await
-        .problem(StatusCode::UNPROCESSABLE_ENTITY);
+    let p = problem(&app.post_held(&path, &long, &lease), 422);
     assert_eq!(p["errors"][0]["field"], "message");
     // A stale attempt is refused and counts nothing.
     let stale = json!({"attempt": 2, "message": "x"}).to_string();
-    app.post_held(&path, &stale, &lease)
-        .await
-        .problem(StatusCode::CONFLICT);
+    problem(&app.post_held(&path, &stale, &lease), 409);
     let ok = json!({"attempt": 1, "message": "diverged"}).to_string();
-    assert_eq!(
-        app.post_held(&path, &ok, &lease).await.status,
-        StatusCode::NO_CONTENT
-    );
+    assert_eq!(app.post_held(&path, &ok, &lease).status, 204);
 }
