@@ -1,21 +1,29 @@
-//! The crossing driver: moves the axles over the bridge at constant speed, looks up deck modes
-//! and road under them, advances a [`Scheme`] and feeds a [`Recorder`] (docs/physics.md §4).
-//! This one-run loop is the staggered scheme's; the coupled scheme's loop, over one or more runs
-//! at one speed, is in `lanes.rs` and shares the motion and the mode shapes defined here.
+//! The crossing driver and its one time loop (docs/physics.md §4): moves the axles over the bridge
+//! at constant speed, looks up deck modes and road under them, advances the [`Scheme`] and feeds
+//! a [`Recorder`], for `L` runs at one speed stepped together (§4.1); a lone run is one lane.
 //!
 //! The front axle starts `approach` before the left support; the run ends when the last axle has
 //! left the deck (plus any free-vibration time). Mode shapes under each axle come from a phasor
 //! `e^{i pi x / L}` rotated by `e^{i pi v dt / L}` per step (re-synchronised every 1024 steps),
-//! and its powers give every mode: no trigonometric call per mode or per step.
+//! and its powers give every mode: no trigonometric call per mode or per step. At one speed every
+//! run has the same axle positions, phasors and mode shapes under the tyres: those are computed
+//! once per step for the lanes, and the road lookups, the states and the recorders are per run.
+//! Each run's results are bit for bit those of the run alone, on every instruction set (tested).
 //!
-//! The time loop is compiled twice: for the baseline x86-64 instruction set and with AVX2, the
-//! copy chosen at run time ([`Isa`]). Neither uses fused multiply-add, so both give the same
-//! bits (tested); a caller's flag can stop a run every 1024 steps ([`SimulationError::Cancelled`]).
+//! The time loop is compiled for each instruction set ([`Isa`]); a caller's flag can stop a run
+//! every 1024 steps ([`SimulationError::Cancelled`]).
 
-use super::bridge::Bridge;
-use super::bridge::StaticResidual;
-use super::coupling::{Coupled, Geometry, Loads, Scheme, Scratch, Sizes, System, MAX_TYRES};
-use super::recorder::{LaneRecorder, Recorder, Sample};
+// Lane loops index several arrays by the same lane: written as plain index loops they read like
+// the arithmetic of one run, and vectorise over the lanes.
+#![allow(clippy::needless_range_loop)]
+
+use super::bridge::{Bridge, StaticResidual};
+use super::coupling::{
+    Geometry, Loads, Scheme, Scratch, Sizes, State, Step, System, TyreRoad, MAX_TYRES,
+};
+use super::isa::{Isa, Kernel};
+use super::recorder::{Recorder, Sample};
+use super::road::profile::LaneProfiles;
 use super::road::SampledProfile;
 use super::SimulationError;
 use rustfft::num_complex::Complex64;
@@ -25,68 +33,6 @@ use std::sync::atomic::{AtomicBool, Ordering};
 /// Steps between two checks of the cancellation flag and of a finite state, and between two
 /// re-synchronisations of the mode-shape phasors.
 const CHECK_EVERY: usize = 1024;
-
-/// The instruction set a crossing's time loop runs on, chosen at run time (a worker runs on
-/// machines the build did not know). A set beyond the baseline comes only from [`Isa::detect`],
-/// which offers AVX2 only when the CPU reports it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Isa(IsaKind);
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum IsaKind {
-    Baseline,
-    #[cfg(target_arch = "x86_64")]
-    Avx2,
-}
-
-impl Isa {
-    /// The build's baseline instruction set (SSE2 on x86-64): always available.
-    pub const BASELINE: Isa = Isa(IsaKind::Baseline);
-
-    /// The widest instruction set this CPU offers of those the time loop is compiled for.
-    pub fn detect() -> Isa {
-        #[cfg(target_arch = "x86_64")]
-        if std::is_x86_feature_detected!("avx2") {
-            return Isa(IsaKind::Avx2);
-        }
-        Isa::BASELINE
-    }
-
-    /// Whether this is the AVX2 set (which code compiled for it may then use).
-    pub(crate) fn is_avx2(self) -> bool {
-        self != Isa::BASELINE
-    }
-
-    /// Every instruction set this CPU can run the time loop on, baseline first.
-    pub fn available() -> Vec<Isa> {
-        let mut all = vec![Isa::BASELINE];
-        if Isa::detect() != Isa::BASELINE {
-            all.push(Isa::detect());
-        }
-        all
-    }
-}
-
-/// Mid-span deflection (m, downward), strain (-) and acceleration (m/s², upward) from the modal
-/// displacements `q` and accelerations `qdd` (docs/physics.md §1).
-#[inline(always)]
-fn midspan(bridge: &Bridge, q: &[f64], qdd: &[f64]) -> (f64, f64, f64) {
-    let mut u = 0.0;
-    let mut e = 0.0;
-    let mut a = 0.0;
-    for (((phi, strain), q), qdd) in bridge
-        .phi_mid
-        .iter()
-        .zip(&bridge.strain_mid)
-        .zip(q)
-        .zip(qdd)
-    {
-        u += phi * q;
-        e += strain * q;
-        a += phi * qdd;
-    }
-    (-u, e, a)
-}
 
 /// One crossing's setting.
 #[derive(Debug, Clone, Copy)]
@@ -101,8 +47,6 @@ pub struct Crossing<'a> {
     pub approach: f64,
     /// Number of steps.
     pub steps: usize,
-    /// The road, or `None` for a smooth one.
-    pub road: Option<&'a SampledProfile>,
     /// When set (by another thread, or by the recorder), the run stops with
     /// [`SimulationError::Cancelled`] within [`CHECK_EVERY`] steps.
     pub cancel: Option<&'a AtomicBool>,
@@ -165,7 +109,7 @@ pub fn step_count(span: f64, length: f64, approach: f64, speed: f64, tail: f64, 
 /// Road height (m) and rate `v dr/dx` (m/s) under each tyre of `sys`, with the axles at `x` (m)
 /// moving at `speed` (m/s) over `road` (`None`: smooth); padding tyres get zero.
 #[inline(always)]
-pub(crate) fn road_under_tyres(
+fn road_under_tyres(
     sys: &System,
     road: Option<&SampledProfile>,
     speed: f64,
@@ -183,11 +127,81 @@ pub(crate) fn road_under_tyres(
     }
 }
 
+/// Mid-span deflection (m, downward), strain (-) and acceleration (m/s², upward) of every lane
+/// from its modal displacements and accelerations (docs/physics.md §1), each summed mode after
+/// mode.
+#[inline(always)]
+fn midspan<const L: usize>(
+    nb: usize,
+    bridge: &Bridge,
+    st: &State<L>,
+) -> ([f64; L], [f64; L], [f64; L]) {
+    let (mut u, mut e, mut a) = ([0.0; L], [0.0; L], [0.0; L]);
+    let (phi, strain) = (&bridge.phi_mid[..nb], &bridge.strain_mid[..nb]);
+    let (q, qdd) = (&st.q[..nb], &st.qdd[..nb]);
+    for j in 0..nb {
+        for l in 0..L {
+            u[l] += phi[j] * q[j][l];
+            e[l] += strain[j] * q[j][l];
+            a[l] += phi[j] * qdd[j][l];
+        }
+    }
+    for u in &mut u {
+        *u = -*u;
+    }
+    (u, e, a)
+}
+
+/// Feeds every lane's sample at `time` (s) to the recorder, with the static residual of the axle
+/// forces on the deck added to its deflection and strain (docs/physics.md §5): the static
+/// correction, done here once for every scheme and recorder (the residual under each axle looked
+/// up once for all lanes).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn record<const L: usize, R: Recorder<L>>(
+    n: Sizes,
+    bridge: &Bridge,
+    residual: Option<&StaticResidual>,
+    time: f64,
+    geo: &Geometry,
+    road: &TyreRoad<L>,
+    st: &State<L>,
+    recs: &mut R,
+) {
+    let (mut u, mut e, a) = midspan(n.modes, bridge, st);
+    let (x, on, force) = (&geo.x[..n.axles], &geo.on[..n.axles], &st.force[..n.axles]);
+    if let Some(residual) = residual {
+        let (mut du, mut de) = ([0.0; L], [0.0; L]);
+        for ((&x, &on), p) in x.iter().zip(on).zip(force) {
+            if on {
+                let (ru, re) = residual.at(x);
+                for l in 0..L {
+                    du[l] += p[l] * ru;
+                    de[l] += p[l] * re;
+                }
+            }
+        }
+        for l in 0..L {
+            (u[l], e[l]) = (u[l] + du[l], e[l] + de[l]);
+        }
+    }
+    recs.record(&Sample {
+        time,
+        deflection: u,
+        strain: e,
+        acceleration: a,
+        x,
+        on,
+        force,
+        road: &road.height,
+    });
+}
+
 impl<'a> Crossing<'a> {
     /// The crossing of `system`'s axles under `loads` at `speed` (m/s), starting `approach` (m)
     /// before the left support and ending `tail` (s) after the last axle has left the deck: it
-    /// computes its own step count (docs/physics.md §4). The road is smooth and nothing can cancel
-    /// it until `road` and `cancel` are set.
+    /// computes its own step count (docs/physics.md §4). Nothing can cancel it until `cancel` is
+    /// set.
     pub fn new(system: &'a System, loads: Loads<'a>, speed: f64, approach: f64, tail: f64) -> Self {
         let length = system.offsets.iter().cloned().fold(0.0, f64::max);
         let dt = system.newmark.dt;
@@ -197,13 +211,12 @@ impl<'a> Crossing<'a> {
             speed,
             approach,
             steps: step_count(system.bridge.span, length, approach, speed, tail, dt),
-            road: None,
             cancel: None,
         }
     }
 
-    /// The axles' motion and their geometry at t = 0, before the mode shapes and the road
-    /// under them are filled in (the one-run and the lane loops start alike).
+    /// The axles' motion and their geometry at t = 0, before the mode shapes under them are
+    /// filled in.
     #[inline(always)]
     pub(crate) fn start(&self) -> (Motion, Geometry) {
         let sys = self.system;
@@ -217,8 +230,6 @@ impl<'a> Crossing<'a> {
             tyre_phi: vec![[0.0; MAX_TYRES]; nb],
             tyre_dphi: vec![[0.0; MAX_TYRES]; nb],
             loose_phi: vec![0.0; na * nb],
-            road: [0.0; MAX_TYRES],
-            road_rate: [0.0; MAX_TYRES],
         };
         let (rs, rc) = (PI * v * dt / l).sin_cos();
         let mut motion = Motion {
@@ -245,91 +256,40 @@ impl<'a> Crossing<'a> {
         )
     }
 
-    /// Runs the crossing on instruction set `isa`; every set gives the same bits.
-    pub fn run_on<S: Scheme, R: Recorder>(
+    /// Runs `L` crossings at this speed with `scheme` on instruction set `isa`, lane `l` over
+    /// `roads[l]` (`None`: smooth) feeding lane `l` of `recs`, its deflection and strain corrected
+    /// by `residual` when there is one (docs/physics.md §4.1, §5). Returns per lane its
+    /// divergence, if it diverged; a cancelled crossing cancels every lane. Every instruction set
+    /// gives the same bits, and each lane those of its run alone.
+    pub(crate) fn run<const L: usize, R: Recorder<L>>(
         &self,
         isa: Isa,
-        scheme: &S,
-        recorder: &mut R,
-    ) -> Result<(), SimulationError> {
-        match isa.0 {
-            IsaKind::Baseline => self.time_loop(scheme, recorder),
-            // SAFETY: an `Isa` holds AVX2 only when `Isa::detect` found it on this CPU.
-            #[cfg(target_arch = "x86_64")]
-            IsaKind::Avx2 => unsafe { self.time_loop_avx2(scheme, recorder) },
-        }
-    }
-
-    /// The time loop compiled with AVX2 (and without FMA: the same operations as the baseline).
-    ///
-    /// # Safety
-    /// The CPU must support AVX2.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn time_loop_avx2<S: Scheme, R: Recorder>(
-        &self,
-        scheme: &S,
-        recorder: &mut R,
-    ) -> Result<(), SimulationError> {
-        self.time_loop(scheme, recorder)
-    }
-
-    /// Runs `L` crossings at this speed together with the coupled `scheme` on instruction set
-    /// `isa`, lane `l` over `roads[l]` feeding lane `l` of `recs` (docs/physics.md §4.1); every set gives
-    /// the same bits, and each lane those of its run alone.
-    pub(crate) fn run_lanes_on<const L: usize, R: LaneRecorder<L>>(
-        &self,
-        isa: Isa,
-        scheme: &Coupled,
+        scheme: &Scheme,
         roads: &[Option<&SampledProfile>; L],
         residual: Option<&StaticResidual>,
         recs: &mut R,
     ) -> Result<[Option<SimulationError>; L], SimulationError> {
-        match isa.0 {
-            IsaKind::Baseline => self.lane_loop(scheme, roads, residual, recs),
-            // SAFETY: an `Isa` holds AVX2 only when `Isa::detect` found it on this CPU.
-            #[cfg(target_arch = "x86_64")]
-            IsaKind::Avx2 => unsafe { self.lane_loop_avx2(scheme, roads, residual, recs) },
+        match scheme {
+            Scheme::Coupled(scheme) => isa.run(TimeLoop {
+                crossing: self,
+                scheme: &**scheme,
+                roads,
+                residual,
+                recs,
+            }),
+            Scheme::Staggered(scheme) => isa.run(TimeLoop {
+                crossing: self,
+                scheme: &**scheme,
+                roads,
+                residual,
+                recs,
+            }),
         }
     }
 
-    /// The lane loop compiled with AVX2 (and without FMA).
-    ///
-    /// # Safety
-    /// The CPU must support AVX2.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn lane_loop_avx2<const L: usize, R: LaneRecorder<L>>(
-        &self,
-        scheme: &Coupled,
-        roads: &[Option<&SampledProfile>; L],
-        residual: Option<&StaticResidual>,
-        recs: &mut R,
-    ) -> Result<[Option<SimulationError>; L], SimulationError> {
-        self.lane_loop(scheme, roads, residual, recs)
-    }
-
-    /// Axles on the deck, mode shapes and slopes under each tyre and axle from the phasors `z`,
-    /// and the road under each tyre (docs/physics.md §4).
-    #[inline(always)]
-    fn update(&self, geo: &mut Geometry, z: &[Complex64], wave: &[f64]) {
-        self.update_modes(self.system.sizes(), geo, z, wave);
-        let (mut road, mut rate) = ([0.0; MAX_TYRES], [0.0; MAX_TYRES]);
-        road_under_tyres(
-            self.system,
-            self.road,
-            self.speed,
-            &geo.x,
-            &mut road,
-            &mut rate,
-        );
-        (geo.road, geo.road_rate) = (road, rate);
-    }
-
-    /// The part of [`Crossing::update`] that does not depend on the road: axles on the deck, and
-    /// mode shapes and slopes under each tyre and axle from the phasors `z`. Runs at one speed
-    /// share it (docs/physics.md §4.1). `n` is the system's sizes, which a caller may give as
-    /// constants ([`Sizes`]).
+    /// Axles on the deck, and mode shapes and slopes under each tyre and axle from the phasors
+    /// `z` (docs/physics.md §4). Runs at one speed share them (§4.1). `n` is the system's sizes,
+    /// which a caller may give as constants ([`Sizes`]).
     #[inline(always)]
     pub(crate) fn update_modes(&self, n: Sizes, geo: &mut Geometry, z: &[Complex64], wave: &[f64]) {
         let sys = self.system;
@@ -372,60 +332,129 @@ impl<'a> Crossing<'a> {
         }
     }
 
-    /// The time loop, inlined into each instruction set's copy.
+    /// The road under every lane's tyres, each lane over its own `roads[l]`; when the lanes'
+    /// roads share one grid (as the roads of runs at one speed do), `shared` holds them
+    /// interleaved and each tyre's place on it is located once for all lanes. The lookups are
+    /// those of [`SampledProfile::eval`].
     #[inline(always)]
-    fn time_loop<S: Scheme, R: Recorder>(
+    fn tyre_roads<const L: usize>(
+        &self,
+        n: Sizes,
+        roads: &[Option<&SampledProfile>; L],
+        shared: Option<&LaneProfiles<L>>,
+        x: &[f64],
+        out: &mut TyreRoad<L>,
+    ) {
+        let sys = self.system;
+        let Some(shared) = shared else {
+            for (l, road) in roads.iter().enumerate() {
+                let (mut height, mut rate) = ([0.0; MAX_TYRES], [0.0; MAX_TYRES]);
+                road_under_tyres(sys, *road, self.speed, x, &mut height, &mut rate);
+                for t in 0..MAX_TYRES {
+                    (out.height[t][l], out.rate[t][l]) = (height[t], rate[t]);
+                }
+            }
+            return;
+        };
+        for t in 0..n.tyres {
+            let (r, dr) = shared.eval(x[sys.tyre_axle[t]]);
+            out.height[t] = r;
+            for l in 0..L {
+                out.rate[t][l] = self.speed * dr[l];
+            }
+        }
+    }
+
+    /// The time loop of [`Crossing::run`] with `scheme`, inlined into each instruction set's copy.
+    #[inline(always)]
+    fn time_loop<S: Step, const L: usize, R: Recorder<L>>(
         &self,
         scheme: &S,
-        recorder: &mut R,
-    ) -> Result<(), SimulationError> {
+        roads: &[Option<&SampledProfile>; L],
+        residual: Option<&StaticResidual>,
+        recs: &mut R,
+    ) -> Result<[Option<SimulationError>; L], SimulationError> {
+        // The paper's system gets a copy of the loop in which its sizes are constants.
+        match self.system.sizes() {
+            Sizes::PAPER => self.time_loop_sized(Sizes::PAPER, scheme, roads, residual, recs),
+            n => self.time_loop_sized(n, scheme, roads, residual, recs),
+        }
+    }
+
+    /// [`Crossing::time_loop`] of a system of sizes `n`.
+    #[inline(always)]
+    fn time_loop_sized<S: Step, const L: usize, R: Recorder<L>>(
+        &self,
+        n: Sizes,
+        scheme: &S,
+        roads: &[Option<&SampledProfile>; L],
+        residual: Option<&StaticResidual>,
+        recs: &mut R,
+    ) -> Result<[Option<SimulationError>; L], SimulationError> {
         let cancelled = || self.cancel.is_some_and(|c| c.load(Ordering::Relaxed));
         if cancelled() {
             return Err(SimulationError::Cancelled);
         }
         let sys = self.system;
-        let nb = sys.modes();
         let dt = sys.newmark.dt;
         let (mut motion, mut geo) = self.start();
-        self.update(&mut geo, &motion.z, &motion.wave);
-        let mut state = sys.initial_state(self.loads, &geo);
-        let mut scratch = Scratch::new(nb);
+        self.update_modes(n, &mut geo, &motion.z, &motion.wave);
+        // The lanes' roads interleaved, when every lane has one on a shared grid.
+        let shared = LaneProfiles::new(roads);
+        let mut road = TyreRoad::<L>::default();
+        self.tyre_roads(n, roads, shared.as_ref(), &geo.x, &mut road);
+        let mut state = sys.initial_state(self.loads, &geo, &road);
+        let mut scratch = Scratch::<L>::new(n.modes);
         let bridge = &sys.bridge;
-        let (u, e, a) = midspan(bridge, &state.q, &state.qdd);
-        recorder.record(&Sample {
-            time: 0.0,
-            deflection: u,
-            strain: e,
-            acceleration: a,
-            x: &geo.x,
-            on: &geo.on,
-            force: &state.force,
-            road: &geo.road,
-        });
-        for n in 1..=self.steps {
-            let t = n as f64 * dt;
-            let resync = motion.advance(sys.axles(), n, &mut geo);
-            self.update(&mut geo, &motion.z, &motion.wave);
-            scheme.step(sys, self.loads, &geo, &mut state, &mut scratch);
-            let (u, e, a) = midspan(bridge, &state.q, &state.qdd);
-            recorder.record(&Sample {
-                time: t,
-                deflection: u,
-                strain: e,
-                acceleration: a,
-                x: &geo.x,
-                on: &geo.on,
-                force: &state.force,
-                road: &geo.road,
-            });
-            // A diverging run stops where it diverges rather than integrating on in NaNs.
-            if (resync || n == self.steps) && !state.is_finite() {
-                return Err(SimulationError::Diverged { step: n, time: t });
+        record(n, bridge, residual, 0.0, &geo, &road, &state, recs);
+        let mut failed: [Option<SimulationError>; L] = std::array::from_fn(|_| None);
+        for step in 1..=self.steps {
+            let t = step as f64 * dt;
+            let resync = motion.advance(n.axles, step, &mut geo);
+            self.update_modes(n, &mut geo, &motion.z, &motion.wave);
+            self.tyre_roads(n, roads, shared.as_ref(), &geo.x, &mut road);
+            scheme.step(n, sys, self.loads, &geo, &road, &mut state, &mut scratch);
+            record(n, bridge, residual, t, &geo, &road, &state, recs);
+            // A diverging run is stopped where it would be stopped alone.
+            if resync || step == self.steps {
+                for (lane, failed) in failed.iter_mut().enumerate() {
+                    if failed.is_none() && !state.is_finite(lane) {
+                        *failed = Some(SimulationError::Diverged { step, time: t });
+                    }
+                }
+                if failed.iter().all(Option::is_some) {
+                    return Ok(failed);
+                }
             }
             if resync && cancelled() {
                 return Err(SimulationError::Cancelled);
             }
         }
-        Ok(())
+        Ok(failed)
+    }
+}
+
+/// [`Crossing::time_loop`] as the code [`Isa::run`] compiles for each instruction set.
+struct TimeLoop<'c, 'a, S, R, const L: usize> {
+    crossing: &'c Crossing<'a>,
+    scheme: &'c S,
+    roads: &'c [Option<&'c SampledProfile>; L],
+    residual: Option<&'c StaticResidual>,
+    recs: &'c mut R,
+}
+
+impl<S: Step, R: Recorder<L>, const L: usize> Kernel for TimeLoop<'_, '_, S, R, L> {
+    type Output = Result<[Option<SimulationError>; L], SimulationError>;
+
+    #[inline(always)]
+    fn run(self) -> Self::Output {
+        let TimeLoop {
+            crossing,
+            scheme,
+            roads,
+            residual,
+            recs,
+        } = self;
+        crossing.time_loop(scheme, roads, residual, recs)
     }
 }

@@ -1,82 +1,16 @@
-//! Observers of a crossing: the summary maxima (always) and the full time history (on request).
+//! Observers of a crossing's runs: the summary maxima (always) and the full time history of a
+//! lone run (on request).
 
-use super::bridge::{Bridge, StaticResidual};
+use super::bridge::Bridge;
 use super::coupling::MAX_TYRES;
 use serde::Serialize;
 
-/// What a recorder sees after each step (and at t = 0).
+/// What the time loop of `L` runs at one speed hands its recorder after each step (and at
+/// t = 0), docs/physics.md §4.1: per lane the mid-span response (statically corrected when the
+/// bridge asks for it, §5), the geometry the lanes share, and per lane the axle forces and the road
+/// under the tyres. A lone run is one lane.
 #[derive(Debug, Clone, Copy)]
-pub struct Sample<'a> {
-    /// Time since the start (s).
-    pub time: f64,
-    /// Mid-span deflection (m, positive downward).
-    pub deflection: f64,
-    /// Mid-span bottom-fibre strain (-, positive in tension).
-    pub strain: f64,
-    /// Mid-span acceleration (m/s², positive upward).
-    pub acceleration: f64,
-    /// Axle positions (m, from the left support).
-    pub x: &'a [f64],
-    /// Whether each axle is on the deck.
-    pub on: &'a [bool],
-    /// Downward force of each axle (N).
-    pub force: &'a [f64],
-    /// Road height under each tyre (m).
-    pub road: &'a [f64; MAX_TYRES],
-}
-
-/// Something that observes a crossing step by step.
-pub trait Recorder {
-    /// Called with the state at t = 0 and after every step.
-    fn record(&mut self, sample: &Sample<'_>);
-}
-
-impl<A: Recorder, B: Recorder> Recorder for (A, B) {
-    fn record(&mut self, sample: &Sample<'_>) {
-        self.0.record(sample);
-        self.1.record(sample);
-    }
-}
-
-/// Adds the static residual of the axle forces on the deck (docs/physics.md §5) to each
-/// sample's deflection and strain before passing it on: the static correction as an observer,
-/// so that neither the schemes nor the other recorders know of it.
-pub struct Corrected<'a, R> {
-    residual: &'a StaticResidual,
-    inner: &'a mut R,
-}
-
-impl<'a, R: Recorder> Corrected<'a, R> {
-    /// Feeds `inner` the samples corrected by `residual`.
-    pub fn new(residual: &'a StaticResidual, inner: &'a mut R) -> Self {
-        Self { residual, inner }
-    }
-}
-
-impl<R: Recorder> Recorder for Corrected<'_, R> {
-    #[inline]
-    fn record(&mut self, s: &Sample<'_>) {
-        let (mut du, mut de) = (0.0, 0.0);
-        for ((x, on), p) in s.x.iter().zip(s.on).zip(s.force) {
-            if *on {
-                let (u, e) = self.residual.at(*x);
-                du += p * u;
-                de += p * e;
-            }
-        }
-        self.inner.record(&Sample {
-            deflection: s.deflection + du,
-            strain: s.strain + de,
-            ..*s
-        });
-    }
-}
-
-/// What the lane loop of `L` runs at one speed hands its recorder after each step (and at t = 0),
-/// docs/physics.md §4.1: per lane the mid-span response (corrected as [`Corrected`] corrects it),
-/// the geometry the lanes share, and per lane the axle forces and the road under the tyres.
-#[derive(Debug, Clone, Copy)]
-pub struct LaneSample<'a, const L: usize> {
+pub struct Sample<'a, const L: usize> {
     /// Time since the start (s).
     pub time: f64,
     /// Per lane: mid-span deflection (m, positive downward).
@@ -95,35 +29,22 @@ pub struct LaneSample<'a, const L: usize> {
     pub road: &'a [[f64; L]; MAX_TYRES],
 }
 
-/// Something that observes the `L` runs of a lane loop step by step.
-pub trait LaneRecorder<const L: usize> {
+/// Something that observes the `L` runs of a time loop step by step.
+pub trait Recorder<const L: usize> {
     /// Called with the lanes' samples at t = 0 and after every step.
-    fn record_lanes(&mut self, sample: &LaneSample<'_, L>);
+    fn record(&mut self, sample: &Sample<'_, L>);
 }
 
-/// A [`Recorder`] of one run as the recorder of a lane loop of one lane: a lone coupled run
-/// feeds any recorder (summary, history, the Fig. 2 decomposition's) through it.
-pub struct OneLane<'a, R>(pub &'a mut R);
-
-impl<R: Recorder> LaneRecorder<1> for OneLane<'_, R> {
+impl<const L: usize, A: Recorder<L>, B: Recorder<L>> Recorder<L> for (A, B) {
     #[inline(always)]
-    fn record_lanes(&mut self, s: &LaneSample<'_, 1>) {
-        let road: [f64; MAX_TYRES] = std::array::from_fn(|t| s.road[t][0]);
-        self.0.record(&Sample {
-            time: s.time,
-            deflection: s.deflection[0],
-            strain: s.strain[0],
-            acceleration: s.acceleration[0],
-            x: s.x,
-            on: s.on,
-            force: s.force.as_flattened(),
-            road: &road,
-        });
+    fn record(&mut self, sample: &Sample<'_, L>) {
+        self.0.record(sample);
+        self.1.record(sample);
     }
 }
 
-/// Running maxima and tyre-force statistics of a crossing, or of `L` runs at one speed stepped
-/// together (docs/physics.md §4.1): every quantity is kept as `[f64; L]`, so that one step's
+/// Running maxima and tyre-force statistics of `L` runs at one speed stepped together (a lone run
+/// is one lane) (docs/physics.md §4.1): every quantity is kept as `[f64; L]`, so that one step's
 /// bookkeeping of every run is a few vector operations. The runs' axles are at the same places,
 /// so when an axle is on the deck is shared; each lane takes exactly the values it would take
 /// for its run alone.
@@ -222,19 +143,11 @@ impl<const L: usize> SummaryRecorder<L> {
     }
 }
 
-impl<const L: usize> LaneRecorder<L> for SummaryRecorder<L> {
+impl<const L: usize> Recorder<L> for SummaryRecorder<L> {
     #[inline(always)]
-    fn record_lanes(&mut self, s: &LaneSample<'_, L>) {
+    fn record(&mut self, s: &Sample<'_, L>) {
         let response = (&s.deflection, &s.strain, &s.acceleration);
         self.record_runs(s.time, response, s.on, |i| s.force[i]);
-    }
-}
-
-impl Recorder for SummaryRecorder {
-    #[inline(always)]
-    fn record(&mut self, s: &Sample<'_>) {
-        let response = (&[s.deflection], &[s.strain], &[s.acceleration]);
-        self.record_runs(s.time, response, s.on, |i| [s.force[i]]);
     }
 }
 
@@ -319,19 +232,19 @@ impl HistoryRecorder {
     }
 }
 
-impl Recorder for HistoryRecorder {
-    fn record(&mut self, s: &Sample<'_>) {
+impl Recorder<1> for HistoryRecorder {
+    fn record(&mut self, s: &Sample<'_, 1>) {
         let h = &mut self.history;
         h.time.push(s.time);
-        h.deflection.push(s.deflection);
+        h.deflection.push(s.deflection[0]);
         h.static_deflection
             .push(-self.bridge.static_midspan(s.x, &self.weights).0);
-        h.strain.push(s.strain);
-        h.acceleration.push(s.acceleration);
-        for (f, p) in h.axle_force.iter_mut().zip(s.force) {
+        h.strain.push(s.strain[0]);
+        h.acceleration.push(s.acceleration[0]);
+        for (f, [p]) in h.axle_force.iter_mut().zip(s.force) {
             f.push(*p);
         }
-        for (r, v) in h.road.iter_mut().zip(&s.road[..self.tyres]) {
+        for (r, [v]) in h.road.iter_mut().zip(&s.road[..self.tyres]) {
             r.push(*v);
         }
     }

@@ -9,7 +9,7 @@
 //! by hand rather than through serde's buffered enums, which would lose the field path.
 //!
 //! A simulation's document carries its speed ([`SimulationScenario`]); a study's does not, its
-//! speed being an input ([`StudyScenario`]).
+//! speed being an input (the study parses its scenario as a [`ScenarioDocument`] and checks it).
 
 pub mod bounds;
 mod bridge;
@@ -218,54 +218,6 @@ fn work(steps: usize, scenario: &Scenario) -> u64 {
     (steps as u64)
         .saturating_mul(modes)
         .saturating_mul(harmonics)
-}
-
-/// The scenario of a study: no speed (the speed is an input) and a random road whose harmonics
-/// are the study's inputs.
-#[derive(Debug, Clone, PartialEq)]
-pub struct StudyScenario {
-    scenario: Scenario,
-}
-
-impl StudyScenario {
-    /// Parses a study's scenario, naming fields under `prefix` (`model.scenario`).
-    pub fn from_value(value: &serde_json::Value, prefix: &str) -> Result<Self, ValidationErrors> {
-        let doc = ScenarioDocument::from_value(value, prefix)?;
-        if doc.speed.is_some() {
-            return Err(ValidationErrors::single(
-                join_path(prefix, SPEED.field),
-                "must be absent in a study: the speed is an input, drawn from model.speed",
-            ));
-        }
-        let temporal = matches!(
-            doc.scenario.road(),
-            RoadSpec::Random(r) if r.formulation() == Formulation::Temporal
-        );
-        if !temporal {
-            return Err(ValidationErrors::single(
-                join_path(prefix, "road"),
-                "a study needs a random temporal road (a class or gd_n0 with its frequency grid), \
-                 whose harmonics are the inputs",
-            ));
-        }
-        Ok(Self {
-            scenario: doc.scenario,
-        })
-    }
-
-    /// Bridge, vehicle, road, approach and solver.
-    pub fn scenario(&self) -> &Scenario {
-        &self.scenario
-    }
-
-    /// Work units of one run at `speed` with time step `dt` (s), as
-    /// [`SimulationScenario::work`] counts them.
-    pub fn work_at(&self, speed: Speed, dt: f64) -> u64 {
-        work(
-            crate::physics::steps_of(&self.scenario, speed.get(), dt),
-            &self.scenario,
-        )
-    }
 }
 
 #[cfg(test)]

@@ -120,19 +120,10 @@ fn the_road_class_is_resolved_at_parse_time() {
 }
 
 #[test]
-fn a_simulation_needs_a_speed_and_a_study_refuses_one() {
+fn a_simulation_needs_a_speed() {
     let e = SimulationScenario::from_value(&json!({}), "").unwrap_err();
     assert_eq!(e.errors[0].field, "speed");
     assert!(e.errors[0].message.contains("(0, 150] m/s"), "{e}");
-    let e = StudyScenario::from_value(
-        &json!({"speed": 20.0, "road": {"class": "A"}}),
-        "model.scenario",
-    )
-    .unwrap_err();
-    assert_eq!(e.errors[0].field, "model.scenario.speed");
-    let e = StudyScenario::from_value(&json!({}), "model.scenario").unwrap_err();
-    assert_eq!(e.errors[0].field, "model.scenario.road");
-    assert!(StudyScenario::from_value(&json!({"road": {"class": "A"}}), "m").is_ok());
 }
 
 #[test]

@@ -3,10 +3,16 @@
 //! matrix with tyres is constant and inverted once); the resulting tyre forces drive the
 //! decoupled modal steps. With `iterations > 1` the step is repeated with the new deck motion
 //! until the tyre forces change by less than the tolerance (the paper's iterative variant),
-//! whose fixed point is the coupled solution.
+//! whose fixed point is the coupled solution. Runs at one speed share the geometry of a step, but
+//! each iterates its own number of passes: the lanes are stepped one after the other.
 
-use super::linalg::{padded, padded_inverse};
-use super::{mat_vec, ByTyre, Geometry, Loads, Scheme, Scratch, Square, State, System, MAX_TYRES};
+// Lane loops index several arrays by the same lane: written as plain index loops they read like
+// the arithmetic of one run.
+#![allow(clippy::needless_range_loop)]
+
+use super::linalg::{mat_vec, padded, padded_inverse};
+use super::{ByTyre, Geometry, Loads, Scratch, Sizes, Square, State, Step, System, TyreRoad};
+use super::{VehicleVector, MAX_DOFS, MAX_TYRES};
 use crate::physics::vehicle::VehicleError;
 
 /// The staggered scheme, with the matrices it prepared for one system.
@@ -47,82 +53,117 @@ impl Staggered {
     }
 }
 
-impl Scheme for Staggered {
+impl Step for Staggered {
+    /// Steps each lane in turn, with the operations of the scheme on one run: the lanes share
+    /// the geometry, but each iterates its own number of passes.
     #[inline(always)]
-    fn step(
+    fn step<const L: usize>(
         &self,
+        n: Sizes,
         sys: &System,
         loads: Loads<'_>,
         geo: &Geometry,
-        st: &mut State,
-        sc: &mut Scratch,
+        road: &TyreRoad<L>,
+        st: &mut State<L>,
+        sc: &mut Scratch<L>,
     ) {
+        sys.bridge_predictor(n, loads, geo, st, sc);
+        let mut u_new = [[0.0; L]; MAX_DOFS];
+        for l in 0..L {
+            let lane = self.step_lane(n, sys, geo, road, l, st, sc);
+            for d in 0..MAX_DOFS {
+                u_new[d][l] = lane[d];
+            }
+        }
+        sys.finish(n, loads, &u_new, st, sc);
+    }
+}
+
+impl Staggered {
+    /// The vehicle displacements at t + dt of lane `l`, its tyre forces (into `st`) and its modal
+    /// displacements (into `sc.qnew`), after the bridge predictor.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn step_lane<const L: usize>(
+        &self,
+        n: Sizes,
+        sys: &System,
+        geo: &Geometry,
+        road: &TyreRoad<L>,
+        l: usize,
+        st: &mut State<L>,
+        sc: &mut Scratch<L>,
+    ) -> VehicleVector {
         let nm = sys.newmark;
-        sys.bridge_predictor(loads, geo, st, sc);
-        let v1 = st.u * nm.a0 + st.ud * nm.a2 + st.udd;
-        let v2 = st.u * nm.a1 + st.ud;
+        let nb = n.modes;
+        let lane = |v: &[[f64; L]; MAX_DOFS]| VehicleVector::from_fn(|d, _| v[d][l]);
+        let (u, ud, udd) = (lane(&st.u), lane(&st.ud), lane(&st.udd));
+        let v1 = u * nm.a0 + ud * nm.a2 + udd;
+        let v2 = u * nm.a1 + ud;
         let base = mat_vec(&self.full_x, &v1) + mat_vec(&self.full_y, &v2);
-        let n = sys.tyres;
+        let tyres = sys.tyres;
+        let (qest, qdest) = (&mut sc.q_estimate[..nb], &mut sc.qd_estimate[..nb]);
+        let (qw, qnew) = (&sc.qw[..nb], &mut sc.qnew[..nb]);
+        let (q_now, qd_now) = (&st.q[..nb], &st.qd[..nb]);
         // Deck motion estimate: the last step's, then each pass's result.
-        sc.qdnew.copy_from_slice(&st.qd);
-        sc.qest.copy_from_slice(&st.q);
+        for j in 0..nb {
+            (qdest[j], qest[j]) = (qd_now[j][l], q_now[j][l]);
+        }
+        let mut tyre_force: [f64; MAX_TYRES] = std::array::from_fn(|t| st.tyre_force[t][l]);
         let mut u_new = base;
         let mut previous = [f64::INFINITY; MAX_TYRES];
         for pass in 0..self.iterations {
-            let q = &sc.qest;
             let mut w = [0.0; MAX_TYRES];
             let mut wd = [0.0; MAX_TYRES];
             u_new = base;
-            w[..n].copy_from_slice(&geo.road[..n]);
-            wd[..n].copy_from_slice(&geo.road_rate[..n]);
-            for (((p, dp), q), qd) in geo
-                .tyre_phi
+            for t in 0..tyres {
+                (w[t], wd[t]) = (road.height[t][l], road.rate[t][l]);
+            }
+            for (((p, dp), q), qd) in geo.tyre_phi[..nb]
                 .iter()
-                .zip(&geo.tyre_dphi)
-                .zip(q)
-                .zip(&sc.qdnew)
+                .zip(&geo.tyre_dphi[..nb])
+                .zip(&*qest)
+                .zip(&*qdest)
             {
                 for t in 0..MAX_TYRES {
                     w[t] += p[t] * q;
                     wd[t] += p[t] * qd + geo.speed * dp[t] * q;
                 }
             }
-            for t in 0..n {
+            for t in 0..tyres {
                 u_new += self.full_z.column(t) * (sys.kt[t] * w[t] + sys.ct[t] * wd[t]);
             }
             let mut change: f64 = 0.0;
-            sc.qnew.copy_from_slice(&sc.qw);
-            for t in 0..n {
+            for t in 0..tyres {
                 let dof = sys.tyre_dof[t];
-                let yd = nm.a1 * (u_new[dof] - st.u[dof]) - st.ud[dof];
+                let yd = nm.a1 * (u_new[dof] - u[dof]) - ud[dof];
                 let f = sys.kt[t] * (u_new[dof] - w[t]) + sys.ct[t] * (yd - wd[t]);
                 change = change.max((f - previous[t]).abs());
                 previous[t] = f;
-                st.tyre_force[t] = f;
+                tyre_force[t] = f;
             }
-            let f = &st.tyre_force;
-            for ((q, p), flex) in sc
-                .qnew
-                .iter_mut()
-                .zip(&geo.tyre_phi)
-                .zip(&sys.modal_flexibility)
+            for (j, (p, flex)) in geo.tyre_phi[..nb]
+                .iter()
+                .zip(&sys.modal_flexibility[..nb])
+                .enumerate()
             {
                 let mut load = 0.0;
                 for t in 0..MAX_TYRES {
-                    load += p[t] * f[t];
+                    load += p[t] * tyre_force[t];
                 }
-                *q += flex * load;
+                qnew[j][l] = qw[j][l] + flex * load;
             }
             if pass + 1 == self.iterations || change <= self.tolerance {
                 break;
             }
-            sc.qest.copy_from_slice(&sc.qnew);
-            for (((qd_new, q_new), q), qd) in
-                sc.qdnew.iter_mut().zip(&sc.qnew).zip(&st.q).zip(&st.qd)
-            {
-                *qd_new = nm.a1 * (q_new - q) - qd;
+            for j in 0..nb {
+                qest[j] = qnew[j][l];
+                qdest[j] = nm.a1 * (qnew[j][l] - q_now[j][l]) - qd_now[j][l];
             }
         }
-        sys.finish(loads, u_new, st, sc);
+        for t in 0..MAX_TYRES {
+            st.tyre_force[t][l] = tyre_force[t];
+        }
+        u_new
     }
 }

@@ -1,10 +1,15 @@
 //! The prepared system: bridge modes, the vehicle and the Newmark constants for one time step,
 //! and the parts of a step both schemes share (bridge predictor, modal loads, Newmark update,
-//! initial state). What only one scheme needs — its effective matrices — each scheme prepares
-//! from the system and owns ([`super::Coupled::new`], [`super::Staggered::new`]).
+//! initial state), each over `L` runs at one speed. What only one scheme needs — its effective
+//! matrices — each scheme prepares from the system and owns ([`super::Coupled::new`],
+//! [`super::Staggered::new`]).
+
+// Lane loops index several arrays by the same lane: written as plain index loops they read like
+// the arithmetic of one run, and vectorise over the lanes.
+#![allow(clippy::needless_range_loop)]
 
 use super::linalg::{padded, padded_inverse, select_tyres};
-use super::state::{Geometry, Loads, Scratch, State};
+use super::state::{Geometry, Loads, Scratch, State, TyreRoad};
 use super::{ByTyre, Square, VehicleVector, MAX_DOFS, MAX_TYRES};
 use crate::physics::bridge::Bridge;
 use crate::physics::newmark::Newmark;
@@ -195,56 +200,6 @@ impl System {
     pub(crate) fn by_tyre(&self, a: &Square, scale: &[f64; MAX_TYRES]) -> ByTyre {
         select_tyres(a, &self.tyre_dof, scale, self.tyres)
     }
-}
-
-/// The tyres of a vehicle: how many, the DOF each carries, their springs and dampers.
-struct Tyres {
-    count: usize,
-    dof: [usize; MAX_TYRES],
-    kt: [f64; MAX_TYRES],
-    ct: [f64; MAX_TYRES],
-}
-
-impl Tyres {
-    /// `(C_s, K_s)`: the vehicle's damping and stiffness without the tyres.
-    fn free_of(&self, vehicle: &VehicleModel) -> (DMatrix<f64>, DMatrix<f64>) {
-        let mut c_free = vehicle.damping.clone();
-        let mut k_free = vehicle.stiffness.clone();
-        for t in 0..self.count {
-            c_free[(self.dof[t], self.dof[t])] -= self.ct[t];
-            k_free[(self.dof[t], self.dof[t])] -= self.kt[t];
-        }
-        (c_free, k_free)
-    }
-}
-
-impl System {
-    /// Bridge predictor: `q*_j = (a0 q + a2 q' + q'' + c_j (a1 q + q')) / k_hat_j`, the modal
-    /// displacement at t + dt without new loads; and `q_W = q* - flex_j sum_i W_i phi_j(x_i)`.
-    #[inline(always)]
-    pub(crate) fn bridge_predictor(
-        &self,
-        loads: Loads<'_>,
-        geo: &Geometry,
-        st: &State,
-        sc: &mut Scratch,
-    ) {
-        let nm = &self.newmark;
-        for (((((q, qd), qdd), (hist, qstar)), qw), (c, k)) in
-            st.q.iter()
-                .zip(&st.qd)
-                .zip(&st.qdd)
-                .zip(sc.hist.iter_mut().zip(&mut sc.qstar))
-                .zip(&mut sc.qw)
-                .zip(self.modal_damping.iter().zip(&self.modal_compliance))
-        {
-            *hist = nm.a1 * q + qd;
-            *qstar = (nm.a0 * q + nm.a2 * qd + qdd + c * *hist) * k;
-            *qw = *qstar;
-        }
-        let flex = &self.modal_flexibility;
-        self.modal_load(geo, loads.weights, |j, f| sc.qw[j] -= flex[j] * f);
-    }
 
     /// Calls `apply(j, sum_i P_i phi_j(x_i))` for every mode, for downward axle forces `forces`.
     #[inline(always)]
@@ -271,70 +226,157 @@ impl System {
         }
     }
 
-    /// Newmark update of the bridge to `sc.qnew`, and of the axle forces from the tyre forces.
+    /// Bridge predictor of every lane, of a system of sizes `n`: `q*_j = (a0 q + a2 q' + q'' +
+    /// c_j (a1 q + q')) / k_hat_j`, the modal displacement at t + dt without new loads, and
+    /// `q_W = q* - flex_j sum_i W_i phi_j(x_i)`; the static loads' modal share is computed once,
+    /// as every run has the same axles at the same places.
     #[inline(always)]
-    pub(crate) fn finish(
+    pub(super) fn bridge_predictor<const L: usize>(
         &self,
+        n: Sizes,
         loads: Loads<'_>,
-        u_new: VehicleVector,
-        st: &mut State,
-        sc: &Scratch,
+        geo: &Geometry,
+        st: &State<L>,
+        sc: &mut Scratch<L>,
     ) {
-        let nm = &self.newmark;
-        for (((q, qd), qdd), new) in
-            st.q.iter_mut()
-                .zip(&mut st.qd)
-                .zip(&mut st.qdd)
-                .zip(&sc.qnew)
-        {
-            let a = nm.acceleration(*new, *q, *qd, *qdd);
-            *qd = nm.velocity(*qd, *qdd, a);
-            *qdd = a;
-            *q = *new;
-        }
-        // Padded DOFs stay zero: their rows of every matrix are zero.
-        let a = (u_new - st.u) * nm.a0 - st.ud * nm.a2 - st.udd;
-        st.ud += (st.udd + a) * (0.5 * nm.dt);
-        st.udd = a;
-        st.u = u_new;
-        st.force.copy_from_slice(loads.weights);
-        for t in 0..self.tyres {
-            st.force[self.tyre_axle[t]] -= st.tyre_force[t];
+        let (nm, nb) = (&self.newmark, n.modes);
+        let flex = &self.modal_flexibility[..nb];
+        let weight_load = &mut sc.weight_load[..nb];
+        self.modal_load(geo, loads.weights, |j, f| weight_load[j] = flex[j] * f);
+        let (c, k) = (&self.modal_damping[..nb], &self.modal_compliance[..nb]);
+        let (q, qd, qdd) = (&st.q[..nb], &st.qd[..nb], &st.qdd[..nb]);
+        let (hist, qw) = (&mut sc.hist[..nb], &mut sc.qw[..nb]);
+        for j in 0..nb {
+            for l in 0..L {
+                hist[j][l] = nm.a1 * q[j][l] + qd[j][l];
+                let qstar =
+                    (nm.a0 * q[j][l] + nm.a2 * qd[j][l] + qdd[j][l] + c[j] * hist[j][l]) * k[j];
+                qw[j][l] = qstar - weight_load[j];
+            }
         }
     }
 
-    /// The state at t = 0: the vehicle at rest in static equilibrium on the road under its
-    /// tyres, the deck at rest (docs/physics.md §4).
-    pub fn initial_state(&self, loads: Loads<'_>, geo: &Geometry) -> State {
+    /// Newmark update of every lane, of a system of sizes `n`: the bridge to `sc.qnew`, the
+    /// vehicle to `u_new`, and the axle forces from the tyre forces.
+    #[inline(always)]
+    pub(super) fn finish<const L: usize>(
+        &self,
+        n: Sizes,
+        loads: Loads<'_>,
+        u_new: &[[f64; L]; MAX_DOFS],
+        st: &mut State<L>,
+        sc: &Scratch<L>,
+    ) {
+        let (nm, nb) = (&self.newmark, n.modes);
+        let (q, qd, qdd) = (&mut st.q[..nb], &mut st.qd[..nb], &mut st.qdd[..nb]);
+        let new = &sc.qnew[..nb];
+        for j in 0..nb {
+            for l in 0..L {
+                let a = nm.acceleration(new[j][l], q[j][l], qd[j][l], qdd[j][l]);
+                qd[j][l] = nm.velocity(qd[j][l], qdd[j][l], a);
+                qdd[j][l] = a;
+                q[j][l] = new[j][l];
+            }
+        }
+        // Padded DOFs stay zero: their rows of every matrix are zero.
+        let half_dt = 0.5 * nm.dt;
+        for d in 0..MAX_DOFS {
+            for l in 0..L {
+                let a = (u_new[d][l] - st.u[d][l]) * nm.a0 - st.ud[d][l] * nm.a2 - st.udd[d][l];
+                st.ud[d][l] += (st.udd[d][l] + a) * half_dt;
+                st.udd[d][l] = a;
+                st.u[d][l] = u_new[d][l];
+            }
+        }
+        for (force, &w) in st.force[..n.axles]
+            .iter_mut()
+            .zip(&loads.weights[..n.axles])
+        {
+            *force = [w; L];
+        }
+        for t in 0..n.tyres {
+            let force = &mut st.force[self.tyre_axle[t]];
+            for l in 0..L {
+                force[l] -= st.tyre_force[t][l];
+            }
+        }
+    }
+
+    /// The states at t = 0 of `L` runs over the roads `road` under their tyres: each vehicle at
+    /// rest in static equilibrium on its road, the deck at rest (docs/physics.md §4). Kept out of
+    /// the time loop it starts, whose unrolling LLVM would otherwise trim.
+    #[inline(never)]
+    pub(crate) fn initial_state<const L: usize>(
+        &self,
+        loads: Loads<'_>,
+        geo: &Geometry,
+        road: &TyreRoad<L>,
+    ) -> State<L> {
         let nb = self.modes();
-        let mut u = VehicleVector::zeros();
-        for t in 0..self.tyres {
-            u += self.static_road.column(t) * geo.road[t];
+        let mut st = State {
+            u: [[0.0; L]; MAX_DOFS],
+            ud: [[0.0; L]; MAX_DOFS],
+            udd: [[0.0; L]; MAX_DOFS],
+            q: vec![[0.0; L]; nb],
+            qd: vec![[0.0; L]; nb],
+            qdd: vec![[0.0; L]; nb],
+            tyre_force: [[0.0; L]; MAX_TYRES],
+            force: vec![[0.0; L]; self.axles()],
+        };
+        for l in 0..L {
+            let mut u = VehicleVector::zeros();
+            for t in 0..self.tyres {
+                u += self.static_road.column(t) * road.height[t][l];
+            }
+            let mut tyre_force = [0.0; MAX_TYRES];
+            let mut ext = VehicleVector::zeros();
+            for t in 0..self.tyres {
+                // The deck is at rest and undeformed: only the road lies under the tyre.
+                let w = road.height[t][l];
+                tyre_force[t] =
+                    self.kt[t] * (u[self.tyre_dof[t]] - w) - self.ct[t] * road.rate[t][l];
+                ext[self.tyre_dof[t]] -= tyre_force[t];
+            }
+            let udd = self.mass_inv * (ext - self.stiffness_free * u);
+            let mut force = loads.weights.to_vec();
+            for t in 0..self.tyres {
+                force[self.tyre_axle[t]] -= tyre_force[t];
+            }
+            let qdd = &mut st.qdd;
+            self.modal_load(geo, &force, |j, f| {
+                qdd[j][l] = -self.bridge.force_factor * f
+            });
+            for d in 0..MAX_DOFS {
+                (st.u[d][l], st.udd[d][l]) = (u[d], udd[d]);
+            }
+            for t in 0..MAX_TYRES {
+                st.tyre_force[t][l] = tyre_force[t];
+            }
+            for (i, f) in force.iter().enumerate() {
+                st.force[i][l] = *f;
+            }
         }
-        let mut tyre_force = [0.0; MAX_TYRES];
-        let mut ext = VehicleVector::zeros();
-        for t in 0..self.tyres {
-            // The deck is at rest and undeformed: only the road lies under the tyre.
-            let w = geo.road[t];
-            tyre_force[t] = self.kt[t] * (u[self.tyre_dof[t]] - w) - self.ct[t] * geo.road_rate[t];
-            ext[self.tyre_dof[t]] -= tyre_force[t];
+        st
+    }
+}
+
+/// The tyres of a vehicle: how many, the DOF each carries, their springs and dampers.
+struct Tyres {
+    count: usize,
+    dof: [usize; MAX_TYRES],
+    kt: [f64; MAX_TYRES],
+    ct: [f64; MAX_TYRES],
+}
+
+impl Tyres {
+    /// `(C_s, K_s)`: the vehicle's damping and stiffness without the tyres.
+    fn free_of(&self, vehicle: &VehicleModel) -> (DMatrix<f64>, DMatrix<f64>) {
+        let mut c_free = vehicle.damping.clone();
+        let mut k_free = vehicle.stiffness.clone();
+        for t in 0..self.count {
+            c_free[(self.dof[t], self.dof[t])] -= self.ct[t];
+            k_free[(self.dof[t], self.dof[t])] -= self.kt[t];
         }
-        let udd = self.mass_inv * (ext - self.stiffness_free * u);
-        let mut force = loads.weights.to_vec();
-        for t in 0..self.tyres {
-            force[self.tyre_axle[t]] -= tyre_force[t];
-        }
-        let mut qdd = vec![0.0; nb];
-        self.modal_load(geo, &force, |j, f| qdd[j] = -self.bridge.force_factor * f);
-        State {
-            u,
-            ud: VehicleVector::zeros(),
-            udd,
-            q: vec![0.0; nb],
-            qd: vec![0.0; nb],
-            qdd,
-            force,
-            tyre_force,
-        }
+        (c_free, k_free)
     }
 }

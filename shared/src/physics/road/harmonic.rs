@@ -13,7 +13,7 @@ use super::envelope::harmonic_factor;
 use super::profile::SampledProfile;
 use super::pruned_fft::{PrunedInverse, Split};
 use super::psd::RoadPsd;
-use crate::physics::crossing::Isa;
+use crate::physics::isa::Isa;
 use crate::scenario::Formulation;
 use rustfft::num_complex::Complex64;
 use rustfft::{Fft, FftPlannerScalar};

@@ -23,7 +23,7 @@
 //! the bits with rustfft's own plan, so a rustfft whose plan changed would fail it rather than
 //! drift.
 
-use crate::physics::crossing::Isa;
+use crate::physics::isa::Isa;
 use rustfft::num_complex::Complex64;
 use std::f64::consts::PI;
 

@@ -1,8 +1,9 @@
 //! Tests of the simulator's run paths against each other: every instruction set the time loop
 //! is compiled for gives the same bits (docs/physics.md §4), and a cancelled run stops.
 
-use super::recorder::{Recorder, Sample};
 use super::*;
+use crate::physics::recorder::Sample;
+use crate::physics::road;
 use crate::scenario::SimulationScenario;
 use serde_json::{json, Value};
 use std::sync::atomic::Ordering;
@@ -112,8 +113,8 @@ struct SetFlagAt<'a> {
     seen: usize,
 }
 
-impl Recorder for SetFlagAt<'_> {
-    fn record(&mut self, _: &Sample<'_>) {
+impl Recorder<1> for SetFlagAt<'_> {
+    fn record(&mut self, _: &Sample<'_, 1>) {
         self.seen += 1;
         if self.seen == self.at {
             self.flag.store(true, Ordering::Relaxed);

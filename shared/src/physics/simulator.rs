@@ -1,0 +1,580 @@
+//! [`Simulator`]: a scenario prepared once for many runs (docs/physics.md §4), its runs alone and
+//! at one speed together (§4.1), the Fig. 2 decomposition, and the time step and step count of a
+//! scenario's runs.
+
+use super::bridge::Bridge;
+use super::coupling::{Loads, Scheme, System, MAX_LANES};
+use super::crossing::{step_count, Crossing};
+use super::isa::Isa;
+use super::recorder::{HistoryRecorder, Recorder, SummaryRecorder, TimeHistory};
+use super::road::harmonic::SpeedTerms;
+use super::road::{HarmonicRoad, Road, SampledProfile};
+use super::vehicle::{MovingForces, VehicleModel, GRAVITY};
+use super::{eigen, time_step, Decomposition, HarmonicGrid, RoadInput, RunSummary};
+use super::{SimulationError, MAX_STEPS};
+use crate::scenario::{Formulation, Scenario, SimulationScenario, Speed};
+use std::sync::atomic::AtomicBool;
+
+/// How one run is carried out: the instruction set of its time loop and its cancellation flag.
+#[derive(Debug, Clone, Copy)]
+struct Run<'a> {
+    isa: Isa,
+    cancel: Option<&'a AtomicBool>,
+}
+
+impl Default for Run<'_> {
+    fn default() -> Self {
+        Run {
+            isa: Isa::detect(),
+            cancel: None,
+        }
+    }
+}
+
+impl<'a> Run<'a> {
+    fn cancellable(cancel: &'a AtomicBool) -> Self {
+        Run {
+            cancel: Some(cancel),
+            ..Run::default()
+        }
+    }
+}
+
+/// A scenario prepared for many runs: bridge modes, vehicle matrices, time step, road grid.
+#[derive(Debug)]
+pub struct Simulator {
+    bridge: Bridge,
+    vehicle: VehicleModel,
+    system: System,
+    road: Road,
+    /// The scenario's scheme, as written: the Fig. 2 decomposition prepares it for another
+    /// system.
+    scenario_scheme: crate::scenario::Scheme,
+    scheme: Scheme,
+    approach: f64,
+    tail: f64,
+    design_speed: f64,
+    static_deflection: f64,
+    static_strain: f64,
+}
+
+impl Simulator {
+    /// Prepares a simulation's scenario for runs at its speed.
+    pub fn new(scenario: &SimulationScenario) -> Result<Self, SimulationError> {
+        Self::with_design_speed(scenario.scenario(), scenario.speed())
+    }
+
+    /// Prepares `scenario` for runs at speeds up to `design_speed`, which fixes the time step
+    /// shared by every run (docs/physics.md §4).
+    pub fn with_design_speed(
+        scenario: &Scenario,
+        design_speed: Speed,
+    ) -> Result<Self, SimulationError> {
+        let design_speed = design_speed.get();
+        let bridge = Bridge::new(scenario.bridge());
+        let vehicle = scenario.vehicle().model().clone();
+        let road = Road::new(scenario.road());
+        let dt = time_step(scenario, &bridge, &vehicle, &road, design_speed);
+        let system = System::new(&bridge, &vehicle, dt)?;
+        let scenario_scheme = scenario.solver().scheme();
+        let scheme = Scheme::prepare(scenario_scheme, &system)?;
+        let (static_deflection, static_strain) =
+            bridge.static_maxima(&system.offsets, &system.weights);
+        Ok(Self {
+            bridge,
+            vehicle,
+            system,
+            road,
+            scenario_scheme,
+            scheme,
+            approach: scenario.approach(),
+            tail: scenario.solver().free_vibration(),
+            design_speed,
+            static_deflection,
+            static_strain,
+        })
+    }
+
+    /// The harmonic grid of the scenario's road, when it is a random temporal road.
+    pub fn road_grid(&self) -> Option<HarmonicGrid> {
+        match &self.road {
+            Road::Harmonic { road, .. } if road.formulation() == Formulation::Temporal => {
+                let (lo, step) = road.grid();
+                Some(HarmonicGrid {
+                    omega_min: lo,
+                    omega_max: lo + step * road.count() as f64,
+                    count: road.count(),
+                })
+            }
+            _ => None,
+        }
+    }
+
+    /// The time step every run uses (s).
+    pub fn time_step(&self) -> f64 {
+        self.system.newmark.dt
+    }
+
+    /// Time steps of a crossing at `speed` (m/s), at most [`MAX_STEPS`] for a run to be accepted.
+    pub fn steps_at(&self, speed: f64) -> usize {
+        Crossing::new(
+            &self.system,
+            self.weights(),
+            speed,
+            self.approach,
+            self.tail,
+        )
+        .steps
+    }
+
+    /// One crossing at `speed` (m/s).
+    pub fn simulate(&self, speed: f64, road: RoadInput<'_>) -> Result<RunSummary, SimulationError> {
+        self.summary_run(speed, road, Run::default())
+    }
+
+    /// One crossing at `speed` (m/s) that stops with [`SimulationError::Cancelled`] within 1024
+    /// steps of `cancel` being set (for example when the client that asked for it has gone).
+    pub fn simulate_cancellable(
+        &self,
+        speed: f64,
+        road: RoadInput<'_>,
+        cancel: &AtomicBool,
+    ) -> Result<RunSummary, SimulationError> {
+        self.summary_run(speed, road, Run::cancellable(cancel))
+    }
+
+    /// One crossing at `speed` (m/s) with its full time history.
+    pub fn simulate_with_history(
+        &self,
+        speed: f64,
+        road: RoadInput<'_>,
+    ) -> Result<(RunSummary, TimeHistory), SimulationError> {
+        self.history_run(speed, road, Run::default())
+    }
+
+    /// [`Simulator::simulate_with_history`] that stops with [`SimulationError::Cancelled`] within
+    /// 1024 steps of `cancel` being set.
+    pub fn simulate_with_history_cancellable(
+        &self,
+        speed: f64,
+        road: RoadInput<'_>,
+        cancel: &AtomicBool,
+    ) -> Result<(RunSummary, TimeHistory), SimulationError> {
+        self.history_run(speed, road, Run::cancellable(cancel))
+    }
+
+    fn summary_run(
+        &self,
+        speed: f64,
+        road: RoadInput<'_>,
+        how: Run<'_>,
+    ) -> Result<RunSummary, SimulationError> {
+        let mut rec = SummaryRecorder::new(self.system.axles());
+        let steps = self.run_own(speed, road, &mut rec, how)?;
+        self.summary(&rec, 0, steps)
+    }
+
+    fn history_run(
+        &self,
+        speed: f64,
+        road: RoadInput<'_>,
+        how: Run<'_>,
+    ) -> Result<(RunSummary, TimeHistory), SimulationError> {
+        let mut rec = (
+            SummaryRecorder::new(self.system.axles()),
+            HistoryRecorder::new(&self.bridge, &self.system.weights, self.system.tyres),
+        );
+        let steps = self.run_own(speed, road, &mut rec, how)?;
+        Ok((self.summary(&rec.0, 0, steps)?, rec.1.history))
+    }
+
+    /// One crossing of the prepared vehicle with its own weights and road, feeding `rec`.
+    fn run_own<R: Recorder<1>>(
+        &self,
+        speed: f64,
+        road: RoadInput<'_>,
+        rec: &mut R,
+        how: Run<'_>,
+    ) -> Result<usize, SimulationError> {
+        self.run(
+            (&self.system, &self.scheme),
+            self.weights(),
+            speed,
+            road,
+            &self.road,
+            rec,
+            how,
+        )
+    }
+
+    /// Crossings at one `speed` (m/s), one over each of `roads`: one result per road, in order,
+    /// each bit for bit that of [`Simulator::simulate`] at `speed` over that road.
+    ///
+    /// The runs go through the time loop together, up to [`MAX_LANES`] at a time, sharing each
+    /// step's geometry (and, with the coupled scheme, its contact matrix).
+    pub fn simulate_lanes(
+        &self,
+        speed: f64,
+        roads: &[RoadInput<'_>],
+    ) -> Vec<Result<RunSummary, SimulationError>> {
+        self.lanes_run(speed, roads, Isa::detect())
+    }
+
+    /// [`Simulator::simulate_lanes`] on instruction set `isa`.
+    fn lanes_run(
+        &self,
+        speed: f64,
+        roads: &[RoadInput<'_>],
+        isa: Isa,
+    ) -> Vec<Result<RunSummary, SimulationError>> {
+        let how = Run { isa, cancel: None };
+        let mut out = Vec::with_capacity(roads.len());
+        for group in roads.chunks(MAX_LANES) {
+            match group.len() {
+                1 => out.push(self.summary_run(speed, group[0], how)),
+                2 => self.group::<2>(speed, group, how, &mut out),
+                3 => self.group::<3>(speed, group, how, &mut out),
+                _ => self.group::<4>(speed, group, how, &mut out),
+            }
+        }
+        out
+    }
+
+    /// `L` runs at `speed` through one lane loop run as `how` says, their results appended to
+    /// `out`.
+    fn group<const L: usize>(
+        &self,
+        speed: f64,
+        roads: &[RoadInput<'_>],
+        how: Run<'_>,
+        out: &mut Vec<Result<RunSummary, SimulationError>>,
+    ) {
+        let mut crossing = match self.crossing(&self.system, self.weights(), speed) {
+            Ok(c) => c,
+            Err(e) => return out.extend(roads.iter().map(|_| Err(e.clone()))),
+        };
+        crossing.cancel = how.cancel;
+        let (lo, hi) = crossing.road_range();
+        let profiles = match self.profiles(speed, roads, lo, hi) {
+            Ok(profiles) => profiles,
+            // A road that does not fit the scenario is that run's error: one by one, each run
+            // gets its own result.
+            Err(_) => {
+                return out.extend(roads.iter().map(|&r| self.summary_run(speed, r, how)));
+            }
+        };
+        let roads: [Option<&SampledProfile>; L] = std::array::from_fn(|l| profiles[l].as_ref());
+        let mut recs = SummaryRecorder::<L>::new(self.system.axles());
+        let residual = self.bridge.residual.as_ref();
+        match crossing.run(how.isa, &self.scheme, &roads, residual, &mut recs) {
+            Err(e) => out.extend(roads.iter().map(|_| Err(e.clone()))),
+            Ok(failed) => {
+                for (l, failed) in failed.into_iter().enumerate() {
+                    out.push(match failed {
+                        Some(e) => Err(e),
+                        None => self.summary(&recs, l, crossing.steps),
+                    });
+                }
+            }
+        }
+    }
+
+    /// The paper's Fig. 2 decomposition of the mid-span deflection at `speed` (m/s): four
+    /// crossings, whose sum rule holds by linearity.
+    pub fn decompose(
+        &self,
+        speed: f64,
+        road: RoadInput<'_>,
+    ) -> Result<Decomposition, SimulationError> {
+        let deflection =
+            |model: (&System, &Scheme), weights: &[f64], input: RoadInput<'_>, road: &Road| {
+                let mut rec = HistoryRecorder::new(&self.bridge, &model.0.weights, model.0.tyres);
+                let how = Run::default();
+                self.run(model, Loads { weights }, speed, input, road, &mut rec, how)
+                    .map(|_| rec.history)
+            };
+        let (all, own) = (&self.system.weights, &self.road);
+        let own_model = (&self.system, &self.scheme);
+        let total = deflection(own_model, all, road, own)?;
+        let with_weight = deflection(own_model, all, RoadInput::Scenario, &Road::Smooth)?;
+        let forces = MovingForces {
+            axles: self
+                .vehicle
+                .axles
+                .iter()
+                .map(|a| (a.static_load, a.offset))
+                .collect(),
+        }
+        .forces_model();
+        let mw_system = System::new(&self.bridge, &forces, self.time_step())?;
+        let mw_scheme = Scheme::prepare(self.scenario_scheme, &mw_system)?;
+        let moving = deflection(
+            (&mw_system, &mw_scheme),
+            all,
+            RoadInput::Scenario,
+            &Road::Smooth,
+        )?;
+        let zeros = vec![0.0; self.system.axles()];
+        let road_only = deflection(own_model, &zeros, road, own)?;
+        Ok(Decomposition {
+            deck_source: with_weight
+                .deflection
+                .iter()
+                .zip(&moving.deflection)
+                .map(|(a, b)| a - b)
+                .collect(),
+            moving_weight: moving.deflection,
+            road_source: road_only.deflection,
+            total: total.deflection,
+            time: total.time,
+        })
+    }
+
+    fn weights(&self) -> Loads<'_> {
+        Loads {
+            weights: &self.system.weights,
+        }
+    }
+
+    /// One crossing of `system` with `scheme` under `loads` at `speed` (m/s) over `input` on
+    /// `road`, run as `how` says and feeding `rec`: its step count.
+    #[allow(clippy::too_many_arguments)]
+    fn run<R: Recorder<1>>(
+        &self,
+        (system, scheme): (&System, &Scheme),
+        loads: Loads<'_>,
+        speed: f64,
+        input: RoadInput<'_>,
+        road: &Road,
+        rec: &mut R,
+        how: Run<'_>,
+    ) -> Result<usize, SimulationError> {
+        let mut crossing = self.crossing(system, loads, speed)?;
+        let (lo, hi) = crossing.road_range();
+        let profile = self.profile(speed, input, road, lo, hi)?;
+        crossing.cancel = how.cancel;
+        let residual = self.bridge.residual.as_ref();
+        match crossing.run(how.isa, scheme, &[profile.as_ref()], residual, rec)? {
+            [Some(diverged)] => Err(diverged),
+            [None] => Ok(crossing.steps),
+        }
+    }
+
+    /// The crossing of `system` under `loads` at `speed` (m/s), once the speed is within the
+    /// design speed and the step count within [`MAX_STEPS`]; its road is still smooth.
+    fn crossing<'s>(
+        &self,
+        system: &'s System,
+        loads: Loads<'s>,
+        speed: f64,
+    ) -> Result<Crossing<'s>, SimulationError> {
+        if !(speed.is_finite() && speed > 0.0 && speed <= self.design_speed * (1.0 + 1e-12)) {
+            return Err(SimulationError::SpeedOutOfRange {
+                speed,
+                max: self.design_speed,
+            });
+        }
+        let crossing = Crossing::new(system, loads, speed, self.approach, self.tail);
+        if crossing.steps > MAX_STEPS {
+            return Err(SimulationError::TooManySteps {
+                speed,
+                time_step: self.time_step(),
+                steps: crossing.steps,
+                max: MAX_STEPS,
+            });
+        }
+        Ok(crossing)
+    }
+
+    /// The road of one run, sampled over `[lo, hi]` (m).
+    fn profile(
+        &self,
+        speed: f64,
+        input: RoadInput<'_>,
+        road: &Road,
+        lo: f64,
+        hi: f64,
+    ) -> Result<Option<SampledProfile>, SimulationError> {
+        let x_ref = -self.approach;
+        match (input, road) {
+            (RoadInput::Scenario, Road::Smooth) => Ok(None),
+            (
+                RoadInput::Scenario,
+                Road::Harmonic {
+                    road,
+                    rayleigh,
+                    phases,
+                },
+            ) => Ok(Some(road.profile(speed, rayleigh, phases, x_ref, lo, hi))),
+            (RoadInput::Scenario, Road::Measured { x, r, envelope }) => {
+                Ok(Some(Road::measured_profile(x, r, *envelope, lo, hi)))
+            }
+            (RoadInput::Variates { rayleigh, phases }, Road::Harmonic { road, .. }) => {
+                variates_fit(road, rayleigh, phases)?;
+                Ok(Some(road.profile(speed, rayleigh, phases, x_ref, lo, hi)))
+            }
+            (RoadInput::Variates { .. }, _) => Err(SimulationError::NotHarmonicRoad),
+        }
+    }
+
+    /// The roads of runs at one `speed` (m/s), each sampled over `[lo, hi]` (m) as
+    /// [`Simulator::profile`] samples it; harmonic roads from variates over one phase set share
+    /// the terms of their speed and phases (docs/physics.md §4.1).
+    fn profiles(
+        &self,
+        speed: f64,
+        inputs: &[RoadInput<'_>],
+        lo: f64,
+        hi: f64,
+    ) -> Result<Vec<Option<SampledProfile>>, SimulationError> {
+        let Road::Harmonic { road, .. } = &self.road else {
+            return inputs
+                .iter()
+                .map(|&input| self.profile(speed, input, &self.road, lo, hi))
+                .collect();
+        };
+        let x_ref = -self.approach;
+        let mut shared: Option<(&[f64], SpeedTerms)> = None;
+        let mut out = Vec::with_capacity(inputs.len());
+        for &input in inputs {
+            let RoadInput::Variates { rayleigh, phases } = input else {
+                out.push(self.profile(speed, input, &self.road, lo, hi)?);
+                continue;
+            };
+            // Checked as the one-run path checks them.
+            variates_fit(road, rayleigh, phases)?;
+            let same = |p: &[f64]| {
+                p.len() == phases.len()
+                    && p.iter()
+                        .zip(phases)
+                        .all(|(a, b)| a.to_bits() == b.to_bits())
+            };
+            if !shared.as_ref().is_some_and(|(p, _)| same(p)) {
+                shared = Some((phases, road.speed_terms(speed, phases, x_ref, lo, hi)));
+            }
+            let (_, terms) = shared.as_ref().expect("set above");
+            out.push(Some(road.profile_with(terms, rayleigh)));
+        }
+        Ok(out)
+    }
+
+    /// The summary of run `l` of `rec`, a crossing of `steps` steps.
+    fn summary<const L: usize>(
+        &self,
+        rec: &SummaryRecorder<L>,
+        l: usize,
+        steps: usize,
+    ) -> Result<RunSummary, SimulationError> {
+        let weights = &self.system.weights;
+        let per_axle = |v: &[[f64; L]]| v.iter().map(|x| x[l]).collect();
+        let s = RunSummary {
+            dif_displacement: rec.max_deflection[l] / self.static_deflection,
+            dif_strain: rec.max_strain[l] / self.static_strain,
+            normalized_acceleration: rec.max_acceleration[l] / GRAVITY,
+            max_deflection: rec.max_deflection[l],
+            max_deflection_time: rec.max_deflection_time[l],
+            static_deflection: self.static_deflection,
+            max_strain: rec.max_strain[l],
+            static_strain: self.static_strain,
+            max_acceleration: rec.max_acceleration[l],
+            time_step: self.time_step(),
+            steps,
+            lift_off: rec.min_force_overall[l] < 0.0,
+            min_tyre_force: rec.min_force_overall[l],
+            peak_tyre_force: per_axle(&rec.peak_force),
+            min_axle_force: per_axle(&rec.min_force),
+            dynamic_load_coefficient: rec.dynamic_load_coefficients(l, weights),
+            static_axle_load: weights.clone(),
+        };
+        let scalars = [
+            s.dif_displacement,
+            s.dif_strain,
+            s.normalized_acceleration,
+            s.max_deflection,
+            s.max_strain,
+            s.min_tyre_force,
+        ];
+        if scalars.iter().all(|v| v.is_finite()) {
+            Ok(s)
+        } else {
+            Err(SimulationError::NonFiniteOutput {
+                dif_displacement: s.dif_displacement,
+                dif_strain: s.dif_strain,
+                normalized_acceleration: s.normalized_acceleration,
+            })
+        }
+    }
+}
+
+/// The time step of runs of `scenario` up to `design_speed` (m/s): the solver's, or the automatic
+/// one (docs/physics.md §4) from the highest bridge or vehicle frequency and the road.
+fn time_step(
+    scenario: &Scenario,
+    bridge: &Bridge,
+    vehicle: &VehicleModel,
+    road: &Road,
+    design_speed: f64,
+) -> f64 {
+    scenario.solver().time_step().unwrap_or_else(|| {
+        // The bridge's frequencies increase with the mode number.
+        let f_max = eigen::highest_frequency_hz(vehicle)
+            .max(bridge.frequencies_hz().into_iter().fold(0.0, f64::max));
+        time_step::automatic(f_max, bridge.span, design_speed, road.n_max(design_speed))
+    })
+}
+
+/// The time step (s) of runs of `scenario` up to `design_speed` (m/s), as a [`Simulator`]
+/// prepared for it would use.
+pub fn time_step_of(scenario: &Scenario, design_speed: f64) -> f64 {
+    if let Some(dt) = scenario.solver().time_step() {
+        return dt;
+    }
+    let bridge = Bridge::new(scenario.bridge());
+    let road = Road::new(scenario.road());
+    time_step(
+        scenario,
+        &bridge,
+        scenario.vehicle().model(),
+        &road,
+        design_speed,
+    )
+}
+
+/// Time steps of a crossing of `scenario`'s vehicle at `speed` (m/s) with time step `dt` (s).
+pub fn steps_of(scenario: &Scenario, speed: f64, dt: f64) -> usize {
+    let length = scenario
+        .vehicle()
+        .model()
+        .axles
+        .iter()
+        .map(|a| a.offset)
+        .fold(0.0, f64::max);
+    step_count(
+        scenario.bridge().span(),
+        length,
+        scenario.approach(),
+        speed,
+        scenario.solver().free_vibration(),
+        dt,
+    )
+}
+
+/// Checks that a run's variates fit the scenario's harmonic road: one of each per harmonic.
+fn variates_fit(
+    road: &HarmonicRoad,
+    rayleigh: &[f64],
+    phases: &[f64],
+) -> Result<(), SimulationError> {
+    let n = road.count();
+    if rayleigh.len() != n || phases.len() != n {
+        return Err(SimulationError::VariatesMismatch {
+            harmonics: n,
+            rayleigh: rayleigh.len(),
+            phases: phases.len(),
+        });
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests;
