@@ -8,7 +8,9 @@ use vbi_shared::sensitivity::bootstrap::BootstrapSettings;
 use vbi_shared::sensitivity::models::g_function::GFunction;
 use vbi_shared::sensitivity::models::ishigami::Ishigami;
 use vbi_shared::sensitivity::salib::analyze;
-use vbi_shared::study::{AggregationError, BatchRangeError, Study, StudyDefinition, StudyResults};
+use vbi_shared::study::{
+    AggregationError, BatchRangeError, BatchSizing, Study, StudyDefinition, StudyResults,
+};
 
 fn study(def: serde_json::Value) -> Study {
     Study::from_value(&def).unwrap_or_else(|e| panic!("{e}"))
@@ -30,7 +32,7 @@ fn run_all(study: &Study, rows_per_batch: u32) -> Vec<BatchOutput> {
 
 fn results(study: &Study) -> StudyResults {
     study
-        .aggregate(&run_all(study, study.default_rows_per_batch()))
+        .aggregate(&run_all(study, BatchSizing::default().rows(study)))
         .unwrap()
 }
 

@@ -17,7 +17,7 @@ use vbi_shared::batch::BatchOutput;
 use vbi_shared::convergence::{PublishedResults, StudyConvergence};
 use vbi_shared::plot;
 use vbi_shared::sensitivity::salib::{column_text, matrix_text};
-use vbi_shared::study::{ResultsDocument, Study};
+use vbi_shared::study::{BatchSizing, ResultsDocument, Study};
 use vbi_shared::validation::parse_json;
 
 /// Flags of `vbi-worker study`.
@@ -29,7 +29,9 @@ pub struct Args {
     /// Worker threads (default: the available cores).
     #[arg(long)]
     pub threads: Option<usize>,
-    /// Base rows per batch (default: the study's own, seconds to a minute of work).
+    /// Base rows per batch (default: the server's sizing, `BatchSizing::default()`: a
+    /// simulator batch holds at most 0.3 s of one core by the study's work per run, an
+    /// analytic one at most 50 000 output values).
     #[arg(long)]
     pub rows_per_batch: Option<u32>,
     /// Also write the design in SALib's layout to this directory: `problem.json`, and per phase
@@ -61,9 +63,11 @@ pub fn execute(args: Args) -> anyhow::Result<()> {
         .threads
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
         .max(1);
-    let rows = args
-        .rows_per_batch
-        .unwrap_or_else(|| study.default_rows_per_batch());
+    let rows = BatchSizing {
+        rows_per_batch: args.rows_per_batch,
+        ..BatchSizing::default()
+    }
+    .rows(&study);
     let convergence = StudyConvergence::of_study(&document);
     report_convergence(&convergence);
     let started = Instant::now();

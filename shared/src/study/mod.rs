@@ -17,6 +17,7 @@ mod prepare;
 mod results;
 mod road_grid;
 mod sensitivity;
+mod sizing;
 mod speed_sweep;
 mod variants;
 
@@ -24,6 +25,7 @@ pub use definition::*;
 pub use error::{AggregationError, BatchLabel, BatchRangeError, EvaluationError, RunPlace};
 pub use export::{SalibExport, SalibPhaseSet};
 pub use results::*;
+pub use sizing::BatchSizing;
 
 use crate::batch::{BatchOutput, BatchSpec};
 use crate::sweep::results::SweepResults;
@@ -34,16 +36,6 @@ use serde::Serialize;
 use speed_sweep::SweepStudy;
 use std::ops::ControlFlow;
 use variants::VariantStudy;
-
-/// Estimated cost of one simulator run (s), used only to size batches: 2-3 ms was measured on
-/// the paper's scenario by an early build; runs now take about 0.5 ms a core, so these batches
-/// hold about a quarter of [`VBI_BATCH_SECONDS`].
-const VBI_RUN_SECONDS: f64 = 2e-3;
-/// Work a simulator batch should hold (s of one core).
-const VBI_BATCH_SECONDS: f64 = 20.0;
-/// Output values an analytic-model batch should hold (its runs cost microseconds; the batch
-/// size is set by the size of the document that carries it).
-const ANALYTIC_BATCH_VALUES: u64 = 50_000;
 
 /// A validated study, prepared to evaluate batches.
 #[derive(Debug)]
@@ -178,17 +170,28 @@ impl Study {
         self.work_per_run().saturating_mul(self.total_runs())
     }
 
-    /// Rows per batch that make a batch seconds to a minute of work on one core.
+    /// Base rows per batch under the default [`BatchSizing`].
     pub fn default_rows_per_batch(&self) -> u32 {
+        BatchSizing::default().rows(self)
+    }
+
+    /// Rows of each phase set of the plan: the base rows N of a sensitivity study, the grid
+    /// points of a speed sweep.
+    fn rows_per_phase_set(&self) -> u32 {
         match &self.kind {
-            Kind::Sensitivity(s) => s.default_rows_per_batch(),
-            Kind::Variants(s) => s.first().default_rows_per_batch(),
-            Kind::SpeedSweep(s) => {
-                let shape = s.shape();
-                let rows = VBI_BATCH_SECONDS / (VBI_RUN_SECONDS * f64::from(shape.runs_per_row));
-                (rows.floor() as u32).clamp(1, shape.rows)
-            }
+            Kind::Sensitivity(s) => s.definition().samples,
+            Kind::Variants(s) => s.definition.samples,
+            Kind::SpeedSweep(s) => s.shape().rows,
         }
+    }
+
+    /// Whether the study's runs are the simulator's, whose cost is their work units, rather
+    /// than an analytic model's, which cost nanoseconds.
+    fn simulates(&self) -> bool {
+        matches!(
+            self.definition().model,
+            ModelDefinition::Vbi(_) | ModelDefinition::SpeedSweep(_)
+        )
     }
 
     /// Every batch of the study, in order (phase set, then rows).

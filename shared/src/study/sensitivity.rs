@@ -97,16 +97,6 @@ impl SensitivityStudy {
         self.work_per_run
     }
 
-    /// Base rows per batch that make a batch seconds to a minute of work on one core.
-    pub fn default_rows_per_batch(&self) -> u32 {
-        let runs = f64::from(self.runs_per_row());
-        let rows = match self.definition.model {
-            ModelDefinition::Vbi(_) => VBI_BATCH_SECONDS / (VBI_RUN_SECONDS * runs),
-            _ => ANALYTIC_BATCH_VALUES as f64 / (runs * self.model.outputs().len() as f64),
-        };
-        (rows.floor() as u32).clamp(1, self.definition.samples)
-    }
-
     /// Every batch of the study, in order (phase set, then rows).
     pub fn plan(&self, rows_per_batch: u32) -> Vec<BatchSpec> {
         super::batches::plan(self.shape(), rows_per_batch)
