@@ -7,6 +7,7 @@
 //! follow report every bad field at once.
 
 use crate::sensitivity::design::SamplerKind;
+pub use crate::sweep::definition::{FrequencyGrid, SpeedGrid, SpeedSweepDefinition};
 use crate::validation::{from_value, join_path, ValidationErrors};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -17,11 +18,6 @@ pub const MIN_SAMPLES: u32 = 2;
 pub const MAX_SAMPLES: u32 = 1 << 24;
 /// Most phase sets R.
 pub const MAX_PHASE_SETS: u32 = 1000;
-/// Most model runs of one study (`R N (G + 2)`, or `R N (2G + 2)`).
-pub const MAX_TOTAL_RUNS: u64 = 20_000_000;
-/// Most road harmonics a study may sample (each is an input; the Sobol' table has 21 201
-/// dimensions and a row of phases-as-inputs needs `2 (1 + 2 K)` of them).
-pub const MAX_HARMONICS: usize = 5000;
 /// Most inputs of a G-function.
 pub const MAX_G_INPUTS: usize = 1000;
 /// Most groups (bands, G-function groups) of a study.
@@ -250,53 +246,6 @@ pub enum ModelDefinition {
     /// A speed study: the simulator over a grid of speeds and bridge frequencies
     /// (docs/physics.md §6.1).
     SpeedSweep(SpeedSweepDefinition),
-}
-
-/// A speed study (docs/physics.md §6.1): every speed of `speed` on every bridge of
-/// `bridge_frequency`, the bridge's first frequency set through its `flexural_rigidity` at the
-/// scenario's mass and span.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
-#[serde(deny_unknown_fields)]
-pub struct SpeedSweepDefinition {
-    /// A scenario document without `speed` and without `bridge.flexural_rigidity`
-    /// (docs/physics.md); its road is the road of every run when `realisations` is 0.
-    #[cfg_attr(feature = "openapi", schema(schema_with = crate::scenario::schema::sweep_ref))]
-    pub scenario: serde_json::Value,
-    /// The speeds, evenly spaced.
-    pub speed: SpeedGrid,
-    /// The bridges' first natural frequencies, evenly spaced.
-    pub bridge_frequency: FrequencyGrid,
-    /// Random roads per grid point, drawn from the scenario's road spectrum; 0 runs each point
-    /// once on the scenario's road as given.
-    #[serde(default)]
-    pub realisations: u32,
-}
-
-/// Evenly spaced speeds `min, ..., max` (m/s).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
-#[serde(deny_unknown_fields)]
-pub struct SpeedGrid {
-    /// Lowest speed (m/s).
-    pub min: f64,
-    /// Highest speed (m/s); also the design speed that fixes each bridge's time step.
-    pub max: f64,
-    /// Number of speeds (`min` alone when 1).
-    pub count: u32,
-}
-
-/// Evenly spaced first bridge frequencies `min_hz, ..., max_hz` (Hz).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
-#[serde(deny_unknown_fields)]
-pub struct FrequencyGrid {
-    /// Lowest first frequency (Hz).
-    pub min_hz: f64,
-    /// Highest first frequency (Hz).
-    pub max_hz: f64,
-    /// Number of bridges (`min_hz` alone when 1).
-    pub count: u32,
 }
 
 /// The simulator as a study model.

@@ -4,6 +4,7 @@ use super::bands;
 use super::definition::*;
 use super::results::GroupDescription;
 use super::road_grid::{GridKind, RoadGrid};
+use crate::limits::{MAX_HARMONICS, MAX_TOTAL_RUNS};
 use crate::physics::Simulator;
 use crate::scenario::bounds::SPEED;
 use crate::scenario::{Formulation, RoadSpec, ScenarioDocument, Speed};

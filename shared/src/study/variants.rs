@@ -8,6 +8,7 @@
 use super::sensitivity::SensitivityStudy;
 use super::*;
 use crate::batch::{BatchOutput, BatchSpec};
+use crate::limits::MAX_TOTAL_RUNS;
 use crate::scenario::RoadClass;
 use crate::validation::ValidationErrors;
 use std::ops::ControlFlow;

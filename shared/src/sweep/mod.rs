@@ -9,6 +9,7 @@
 //! study runs through the same batches, queue and workers as a sensitivity study and gives
 //! identical results for any batching.
 
+pub mod definition;
 pub mod grid;
 mod prepare;
 pub mod results;
@@ -254,6 +255,3 @@ impl SpeedSweep {
         notes
     }
 }
-
-#[cfg(test)]
-mod tests;

@@ -1,13 +1,14 @@
 //! Validation of a speed study's definition and construction of its bridges' simulators
 //! (docs/physics.md §6.1).
 
+use super::definition::SpeedSweepDefinition;
 use super::grid::{frequency_for, linspace, omega_s, BridgePoint};
 use super::SpeedSweep;
+use crate::limits::{MAX_HARMONICS, MAX_TOTAL_RUNS};
 use crate::physics::{Simulator, MAX_STEPS};
 use crate::scenario::bounds::{FLEXURAL_RIGIDITY, SPEED};
 use crate::scenario::{Formulation, RoadSpec, ScenarioDocument, Speed};
 use crate::sensitivity::models::vbi::Output;
-use crate::study::{SpeedSweepDefinition, MAX_HARMONICS, MAX_TOTAL_RUNS};
 use crate::validation::{join_path, ValidationErrors};
 
 /// Most speeds of a sweep.

@@ -49,8 +49,18 @@ pub struct SweepResults {
     /// Per analysed output.
     pub outputs: BTreeMap<String, SweepOutput>,
     /// The study definition, echoed.
-    #[cfg_attr(feature = "openapi", schema(value_type = crate::study::StudyDefinition))]
+    #[cfg_attr(feature = "openapi", schema(schema_with = definition_ref))]
     pub definition: serde_json::Value,
+}
+
+/// A reference to the study definition's component, for `#[schema(schema_with)]`: the echoed
+/// definition is a `StudyDefinition`, whose type lives a floor above the sweep.
+#[cfg(feature = "openapi")]
+fn definition_ref() -> utoipa::openapi::Ref {
+    utoipa::openapi::schema::RefBuilder::new()
+        .description(Some("The study definition, echoed."))
+        .ref_location_from_schema_name("StudyDefinition")
+        .build()
 }
 
 /// One output over the grid.

@@ -131,3 +131,6 @@ impl SweepStudy {
         })
     }
 }
+
+#[cfg(test)]
+mod tests;
