@@ -9,7 +9,7 @@ use vbi_shared::sensitivity::models::g_function::GFunction;
 use vbi_shared::sensitivity::models::ishigami::Ishigami;
 use vbi_shared::sensitivity::salib::analyze;
 use vbi_shared::study::{
-    AggregationError, BatchRangeError, BatchSizing, Study, StudyDefinition, StudyResults,
+    AggregationError, BatchRangeError, BatchSizing, GroupKind, Study, StudyDefinition, StudyResults,
 };
 
 fn study(def: serde_json::Value) -> Study {
@@ -116,7 +116,7 @@ fn grouped_g_function_matches_the_closed_form_with_the_rest_group() {
             s_u,
         );
     }
-    assert_eq!(r.groups[2].kind, "rest");
+    assert_eq!(r.groups[2].kind, GroupKind::Rest);
     assert_eq!(r.groups[2].inputs, 2);
 }
 

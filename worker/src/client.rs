@@ -10,6 +10,7 @@ use serde_json::Value;
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::time::Duration;
+use vbi_shared::api::{StudyList, StudyState, StudyStatus};
 
 /// Where the server is and how to authenticate: the flags every client command takes.
 #[derive(Debug, clap::Args)]
@@ -111,12 +112,12 @@ pub fn execute(command: Command) -> anyhow::Result<()> {
             }
             eprintln!("study {id} submitted");
             let last = follow(&api, &id)?;
-            match last["state"].as_str() {
-                Some("succeeded") => print(&render(&api.results(&id)?, format)?),
+            match last.state {
+                StudyState::Succeeded => print(&render(&api.results(&id)?, format)?),
                 state => anyhow::bail!(
                     "study {id} {}: {}",
-                    state.unwrap_or("ended"),
-                    last["error"].as_str().unwrap_or("no results")
+                    state.as_str(),
+                    last.error.as_deref().unwrap_or("no results")
                 ),
             }
         }
@@ -124,14 +125,16 @@ pub fn execute(command: Command) -> anyhow::Result<()> {
         Command::Results { id, format, .. } => print(&render(&api.results(&id)?, format)?),
         Command::Cancel { id, .. } => print(&serde_json::to_string_pretty(&api.cancel(&id)?)?),
         Command::List { .. } => {
+            let list: StudyList =
+                serde_json::from_value(api.list()?).context("the server's list of studies")?;
             let mut out = String::new();
-            for s in api.list()?["studies"].as_array().into_iter().flatten() {
+            for s in &list.studies {
                 out.push_str(&format!(
                     "{}  {:<10}  {:>5.1} %  {}\n",
-                    s["id"].as_str().unwrap_or_default(),
-                    s["state"].as_str().unwrap_or_default(),
-                    s["progress"]["percent"].as_f64().unwrap_or(0.0),
-                    s["name"].as_str().unwrap_or_default()
+                    s.id,
+                    s.state.as_str(),
+                    s.progress.percent,
+                    s.name
                 ));
             }
             print(&out)
@@ -140,7 +143,7 @@ pub fn execute(command: Command) -> anyhow::Result<()> {
 }
 
 /// Polls a study until it finishes, with a bar on stderr when it is a terminal; its last status.
-fn follow(api: &Api, id: &str) -> anyhow::Result<Value> {
+fn follow(api: &Api, id: &str) -> anyhow::Result<StudyStatus> {
     let bar = if std::io::stderr().is_terminal() {
         let bar = ProgressBar::new(0);
         if let Ok(style) = ProgressStyle::with_template("{wide_bar} {pos}/{len} runs  {msg}") {
@@ -151,22 +154,20 @@ fn follow(api: &Api, id: &str) -> anyhow::Result<Value> {
         ProgressBar::hidden()
     };
     loop {
-        let status = api.status(id)?;
-        let progress = &status["progress"];
-        bar.set_length(progress["runs_total"].as_u64().unwrap_or(0));
-        bar.set_position(progress["runs_done"].as_u64().unwrap_or(0));
-        let rate = progress["runs_per_second"].as_f64().unwrap_or(0.0);
-        let eta = progress["eta_seconds"]
-            .as_f64()
+        let status: StudyStatus =
+            serde_json::from_value(api.status(id)?).context("the server's study status")?;
+        let progress = &status.progress;
+        bar.set_length(progress.runs_total);
+        bar.set_position(progress.runs_done);
+        let eta = progress
+            .eta_seconds
             .map_or("ETA -".to_string(), |s| format!("ETA {s:.0} s"));
         bar.set_message(format!(
-            "{rate:.0} runs/s  {eta}  {}",
-            status["state"].as_str().unwrap_or_default()
+            "{:.0} runs/s  {eta}  {}",
+            progress.runs_per_second,
+            status.state.as_str()
         ));
-        if matches!(
-            status["state"].as_str(),
-            Some("succeeded" | "failed" | "cancelled")
-        ) {
+        if status.state.is_finished() {
             bar.finish_and_clear();
             return Ok(status);
         }

@@ -78,6 +78,63 @@ impl SalibProblem {
     }
 }
 
+/// Why outputs in SALib's layout cannot be analysed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum AnalysisError {
+    /// The outputs do not fill whole rows of the problem's layout.
+    #[error(
+        "{outputs} outputs is not a whole number of rows of {runs} runs ({groups} groups{}): \
+         check --second-order against the sampling",
+        second_order_note(.second_order)
+    )]
+    NotWholeRows {
+        /// Outputs given.
+        outputs: usize,
+        /// Runs per base row of the layout.
+        runs: usize,
+        /// Groups of the problem.
+        groups: usize,
+        /// Whether the layout has the BA_g runs.
+        second_order: bool,
+    },
+    /// Fewer than two base rows, which the bootstrap needs.
+    #[error("at least 2 base rows are needed")]
+    TooFewRows,
+    /// An output that is not a finite number.
+    #[error("output {index} (line {}) is not a finite number", .index + 1)]
+    NotFinite {
+        /// Its 0-based index (its line is `index + 1`).
+        index: usize,
+    },
+    /// A confidence level outside (0, 1).
+    #[error("the confidence level must lie in (0, 1)")]
+    ConfLevel,
+    /// Fewer than two bootstrap resamples.
+    #[error("at least 2 resamples are needed")]
+    TooFewResamples,
+}
+
+/// `, second order` in the message of a layout with the BA_g runs.
+fn second_order_note(second_order: &bool) -> &'static str {
+    if *second_order {
+        ", second order"
+    } else {
+        ""
+    }
+}
+
+/// A line of an outputs file that is not a number.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("line {line}: `{text}` is not a number ({source})")]
+pub struct OutputsError {
+    /// The 1-based line.
+    pub line: usize,
+    /// Its first word, as given.
+    pub text: String,
+    /// Why it is not a number.
+    pub source: std::num::ParseFloatError,
+}
+
 /// The indices of one SALib-layout design, as `vbi-worker analyze` prints them.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SalibAnalysis {
@@ -96,7 +153,7 @@ pub fn analyze(
     y: &[f64],
     second_order: bool,
     settings: &BootstrapSettings,
-) -> Result<SalibAnalysis, String> {
+) -> Result<SalibAnalysis, AnalysisError> {
     let names = problem.group_names();
     let layout = RowLayout {
         groups: names.len(),
@@ -104,29 +161,24 @@ pub fn analyze(
     };
     let step = layout.runs_per_row();
     if y.is_empty() || !y.len().is_multiple_of(step) {
-        return Err(format!(
-            "{} outputs is not a whole number of rows of {step} runs ({} groups{}): check \
-             --second-order against the sampling",
-            y.len(),
-            names.len(),
-            if second_order { ", second order" } else { "" }
-        ));
+        return Err(AnalysisError::NotWholeRows {
+            outputs: y.len(),
+            runs: step,
+            groups: names.len(),
+            second_order,
+        });
     }
     if y.len() / step < 2 {
-        return Err("at least 2 base rows are needed".to_string());
+        return Err(AnalysisError::TooFewRows);
     }
     if let Some(i) = y.iter().position(|v| !v.is_finite()) {
-        return Err(format!(
-            "output {} (line {}) is not a finite number",
-            i,
-            i + 1
-        ));
+        return Err(AnalysisError::NotFinite { index: i });
     }
     if !(settings.conf_level > 0.0 && settings.conf_level < 1.0) {
-        return Err("the confidence level must lie in (0, 1)".to_string());
+        return Err(AnalysisError::ConfLevel);
     }
     if settings.resamples < 2 {
-        return Err("at least 2 resamples are needed".to_string());
+        return Err(AnalysisError::TooFewResamples);
     }
     let design = DesignAnalysis::new(y, layout, settings, 0);
     let z = settings.z();
@@ -142,7 +194,7 @@ pub fn analyze(
 
 /// Parses outputs written one per line (blank lines and `#` comments skipped), naming the line
 /// of a bad number.
-pub fn parse_outputs(text: &str) -> Result<Vec<f64>, String> {
+pub fn parse_outputs(text: &str) -> Result<Vec<f64>, OutputsError> {
     let mut y = Vec::new();
     for (i, line) in text.lines().enumerate() {
         let t = line.trim();
@@ -150,11 +202,11 @@ pub fn parse_outputs(text: &str) -> Result<Vec<f64>, String> {
             continue;
         }
         let first = t.split_whitespace().next().unwrap_or(t);
-        y.push(
-            first
-                .parse::<f64>()
-                .map_err(|e| format!("line {}: `{first}` is not a number ({e})", i + 1))?,
-        );
+        y.push(first.parse::<f64>().map_err(|source| OutputsError {
+            line: i + 1,
+            text: first.to_string(),
+            source,
+        })?);
     }
     Ok(y)
 }
@@ -213,12 +265,33 @@ mod tests {
             conf_level: 0.95,
             seed: 0,
         };
-        assert!(analyze(&p, &[1.0; 10], true, &s)
-            .unwrap_err()
-            .contains("whole number"));
-        assert!(parse_outputs("1.0\n\nx\n")
-            .unwrap_err()
-            .starts_with("line 3"));
+        let layout = analyze(&p, &[1.0; 10], true, &s).unwrap_err();
+        assert_eq!(
+            layout,
+            AnalysisError::NotWholeRows {
+                outputs: 10,
+                runs: 6,
+                groups: 2,
+                second_order: true
+            }
+        );
+        assert_eq!(
+            layout.to_string(),
+            "10 outputs is not a whole number of rows of 6 runs (2 groups, second order): \
+             check --second-order against the sampling"
+        );
+        let bad = parse_outputs("1.0\n\nx\n").unwrap_err();
+        assert_eq!(bad.line, 3);
+        assert_eq!(
+            bad.to_string(),
+            "line 3: `x` is not a number (invalid float literal)"
+        );
+        let mut nan = [1.0; 12];
+        nan[4] = f64::NAN;
+        assert_eq!(
+            analyze(&p, &nan, true, &s).unwrap_err().to_string(),
+            "output 4 (line 5) is not a finite number"
+        );
         let text = column_text(&[0.1, 1.0 / 3.0, -2e-300]);
         assert_eq!(parse_outputs(&text).unwrap(), [0.1, 1.0 / 3.0, -2e-300]);
     }

@@ -2,7 +2,7 @@
 
 use super::bands;
 use super::definition::*;
-use super::results::GroupDescription;
+use super::results::{GroupDescription, GroupKind};
 use super::road_grid::{GridKind, RoadGrid};
 use crate::limits::{MAX_HARMONICS, MAX_TOTAL_RUNS};
 use crate::physics::Simulator;
@@ -137,15 +137,15 @@ pub fn check_name(name: &str, errors: &mut ValidationErrors) {
 /// One group per input of an analytic model, named `x1`, `x2`, ...
 fn singletons(n: usize) -> Vec<GroupInfo> {
     (0..n)
-        .map(|i| info(format!("x{}", i + 1), "input", vec![i], None))
+        .map(|i| info(format!("x{}", i + 1), GroupKind::Input, vec![i], None))
         .collect()
 }
 
-fn info(name: String, kind: &str, members: Vec<usize>, band: Option<&Band>) -> GroupInfo {
+fn info(name: String, kind: GroupKind, members: Vec<usize>, band: Option<&Band>) -> GroupInfo {
     GroupInfo {
         description: GroupDescription {
             name: name.clone(),
-            kind: kind.to_string(),
+            kind,
             inputs: members.len(),
             min_hz: band.and_then(|b| b.min_hz),
             max_hz: band.and_then(|b| b.max_hz),
@@ -212,11 +212,11 @@ fn g_function(m: &GFunctionDefinition, errors: &mut ValidationErrors) -> Option<
                 let mut sorted: Vec<usize> = members.iter().copied().filter(|&i| i < n).collect();
                 sorted.sort_unstable();
                 sorted.dedup();
-                out.push(info(format!("g{}", g + 1), "group", sorted, None));
+                out.push(info(format!("g{}", g + 1), GroupKind::Group, sorted, None));
             }
             let rest: Vec<usize> = (0..n).filter(|&i| owner[i].is_none()).collect();
             if !rest.is_empty() {
-                out.push(info("rest".to_string(), "rest", rest, None));
+                out.push(info("rest".to_string(), GroupKind::Rest, rest, None));
             }
             out
         }
@@ -429,11 +429,11 @@ fn vbi_model(
     }
     let eigen = crate::physics::eigen::report(&scenario);
     let cover = |mem: &[usize]| grid.coverage(mem, min.get(), max.get(), &eigen);
-    let mut groups = vec![info("speed".to_string(), "speed", vec![0], None)];
+    let mut groups = vec![info("speed".to_string(), GroupKind::Speed, vec![0], None)];
     for (b, mem) in bands.iter().zip(members) {
         let mut g = info(
             b.name.clone(),
-            "band",
+            GroupKind::Band,
             mem.iter().map(|h| 1 + h).collect(),
             Some(b),
         );
@@ -444,7 +444,7 @@ fn vbi_model(
     if !rest.is_empty() {
         let mut g = info(
             "rest".to_string(),
-            "rest",
+            GroupKind::Rest,
             rest.iter().map(|h| 1 + h).collect(),
             None,
         );
@@ -454,7 +454,7 @@ fn vbi_model(
     if m.phases_as_group {
         groups.push(info(
             "phases".to_string(),
-            "phases",
+            GroupKind::Phases,
             (1 + k..1 + 2 * k).collect(),
             None,
         ));

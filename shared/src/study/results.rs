@@ -64,8 +64,8 @@ pub struct VariantResults {
 pub struct GroupDescription {
     /// Group name.
     pub name: String,
-    /// `speed`, `band`, `rest`, `phases`, `input` (an analytic model's own input) or `group`.
-    pub kind: String,
+    /// What the group's inputs are.
+    pub kind: GroupKind,
     /// Number of inputs in the group.
     pub inputs: usize,
     /// A band's lower edge (Hz).
@@ -90,6 +90,26 @@ pub struct GroupDescription {
     /// speeds, and the modes inside it (docs/statistics.md §1.1).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub coverage: Option<Coverage>,
+}
+
+/// What a group's inputs are, named in the results as `speed`, `band`, `rest`, `phases`,
+/// `input` or `group`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(rename_all = "snake_case")]
+pub enum GroupKind {
+    /// The vehicle's speed.
+    Speed,
+    /// A band of the road's harmonics.
+    Band,
+    /// The road's harmonics that no band covers.
+    Rest,
+    /// The phases, drawn per run (`phases_as_group`).
+    Phases,
+    /// An analytic model's own input.
+    Input,
+    /// A group of a G-function's inputs.
+    Group,
 }
 
 /// The temporal frequencies (Hz) and wavelengths (m) a group's harmonics cover over the speed
@@ -241,5 +261,30 @@ impl GroupIndices {
     /// Looks a group up by name in a table.
     pub fn find<'a>(groups: &'a [GroupIndices], name: &str) -> Option<&'a GroupIndices> {
         groups.iter().find(|g| g.name == name)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::GroupKind;
+
+    #[test]
+    fn group_kinds_are_written_and_read_by_their_names() {
+        let names = [
+            (GroupKind::Speed, "speed"),
+            (GroupKind::Band, "band"),
+            (GroupKind::Rest, "rest"),
+            (GroupKind::Phases, "phases"),
+            (GroupKind::Input, "input"),
+            (GroupKind::Group, "group"),
+        ];
+        for (kind, name) in names {
+            assert_eq!(serde_json::to_value(kind).unwrap(), name);
+            assert_eq!(
+                serde_json::from_value::<GroupKind>(name.into()).unwrap(),
+                kind
+            );
+        }
+        assert!(serde_json::from_value::<GroupKind>("bands".into()).is_err());
     }
 }

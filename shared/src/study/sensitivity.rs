@@ -299,7 +299,7 @@ impl SensitivityStudy {
             .groups
             .iter()
             .zip(&self.groups)
-            .filter(|(_, g)| g.description.kind == "band")
+            .filter(|(_, g)| g.description.kind == GroupKind::Band)
             .map(|(i, _)| i)
             .collect();
         bands.sort_by(|a, b| b.ST.total_cmp(&a.ST));
