@@ -4,6 +4,7 @@
 //! process (`server/tests/api`). The real `vbi-server` and `vbi-worker` binaries run on random
 //! loopback ports, each server with its own temporary database.
 
+mod architecture;
 mod auth;
 mod browser;
 mod client;

@@ -6,6 +6,7 @@ use super::storage::Synchronous;
 use super::verification::Verification;
 use std::net::SocketAddr;
 use std::path::PathBuf;
+use vbi_shared::study::BatchSizing;
 
 /// How log lines are written.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -82,14 +83,14 @@ pub struct Config {
     /// runs take at most this long, by the study's work per run and --work-unit-nanoseconds.
     /// Short, so that the workers finish a study together (one idles at most a batch at the
     /// end) for a lease round trip of a few milliseconds each.
-    #[arg(long, env = "VBI_BATCH_SECONDS", default_value_t = 0.3,
+    #[arg(long, env = "VBI_BATCH_SECONDS", default_value_t = BatchSizing::DEFAULT.batch_seconds,
           value_parser = positive_seconds)]
     pub batch_seconds: f64,
 
     /// Cost of one work unit (a time step of one mode and one road harmonic) on one core
     /// (ns); the default is from the paper's study (about 2 100 runs/s per core of 1.77e7
     /// units: 0.027 ns). Only batch sizes depend on it, never results.
-    #[arg(long, env = "VBI_WORK_UNIT_NANOSECONDS", default_value_t = 0.03,
+    #[arg(long, env = "VBI_WORK_UNIT_NANOSECONDS", default_value_t = BatchSizing::DEFAULT.work_unit_ns,
           value_parser = work_unit_ns)]
     pub work_unit_nanoseconds: f64,
 

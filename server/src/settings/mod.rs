@@ -5,18 +5,18 @@
 //! - `limits`: how much one request may ask, the permits they allow, log-safe text.
 //! - `verification`: how often handed-in results are recomputed.
 //! - `leasing`: lease length and attempts.
-//! - `sizing`: how a submitted study's batches are sized.
+//! - `BatchSizing`: how a submitted study's batches are sized, the shared crate's one model
+//!   (the same as `vbi-worker study`'s), set from `--batch-seconds` and `--work-unit-nanoseconds`.
 //! - `storage`: how commits are synced.
 
 pub mod config;
 pub mod leasing;
 pub mod limits;
-pub mod sizing;
 pub mod storage;
 pub mod verification;
 
 pub use leasing::Leasing;
 pub use limits::{log_text, Gates, Limits};
-pub(crate) use sizing::BatchSizing;
 pub use storage::Synchronous;
+pub(crate) use vbi_shared::study::BatchSizing;
 pub use verification::Verification;
