@@ -3,9 +3,13 @@
 //! workers) until
 //! shutdown, joining every one of them before it returns.
 
+mod descriptors;
+mod serve;
+
 use crate::routes::state::AppState;
 use crate::services::checks;
 use crate::settings::config::Config;
+use crate::settings::Connections;
 use crate::store::Store;
 use crate::{local_workers, queue, routes};
 use std::future::Future;
@@ -21,11 +25,24 @@ pub struct Application {
     address: SocketAddr,
     database: PathBuf,
     local_workers: usize,
+    connections: Connections,
+    max_connections: usize,
 }
 
 impl Application {
-    /// Checks the tokens, opens the database and binds the listener of `config`.
+    /// Raises the descriptor limit, checks the tokens, opens the database and binds the
+    /// listener of `config`.
     pub async fn build(config: Config) -> anyhow::Result<Application> {
+        let descriptors = descriptors::raise_to_hard_limit();
+        let max_connections =
+            descriptors::connections_within(config.connections.max_connections, descriptors);
+        if max_connections < config.connections.max_connections as usize {
+            tracing::warn!(
+                max_connections,
+                descriptors,
+                "fewer connections than --max-connections: the descriptor limit is low"
+            );
+        }
         let store = Store::open(&config.database, config.synchronous)?;
         let listener = TcpListener::bind(config.listen).await?;
         let address = listener.local_addr()?;
@@ -46,6 +63,8 @@ impl Application {
             address,
             database: config.database,
             local_workers,
+            connections: config.connections,
+            max_connections,
         })
     }
 
@@ -59,8 +78,8 @@ impl Application {
         self.address.port()
     }
 
-    /// Serves until `shutdown` resolves; then stops claiming, lets in-flight requests finish,
-    /// has the embedded workers release their batches, joins every background task and
+    /// Serves until `shutdown` resolves; then stops claiming, lets in-flight requests finish
+    /// (for at most the shutdown grace, then closes them), has the embedded workers release their batches, joins every background task and
     /// checkpoints the database.
     pub async fn run_until(
         self,
@@ -72,6 +91,8 @@ impl Application {
             address,
             database,
             local_workers,
+            connections,
+            max_connections,
         } = self;
         let reaper = tokio::spawn(reaper(state.clone()));
         let aggregator = tokio::spawn(state.results.clone().aggregate());
@@ -79,23 +100,23 @@ impl Application {
         let runtime = tokio::runtime::Handle::current();
         let local = local_workers::start(&state.leases, runtime, local_workers);
         tracing::info!(%address, database = %database.display(), local_workers,
-                       "vbi-server listening");
-        // Small request/answer pairs: without TCP_NODELAY, Nagle's algorithm meets delayed ACKs
-        // and every round trip waits milliseconds for nothing.
-        let listener = axum::serve::ListenerExt::tap_io(listener, |tcp| {
-            let _ = tcp.set_nodelay(true);
-        });
+                       max_connections, "vbi-server listening");
         let events = state.events.clone();
-        let served = axum::serve(listener, routes::router(state.clone()))
-            .with_graceful_shutdown(async move {
+        serve::serve(
+            listener,
+            routes::router(state.clone()),
+            connections,
+            max_connections,
+            async move {
                 tokio::select! {
                     _ = shutdown => {},
                     _ = events.stopped() => {},
                 }
                 // Lease requests held waiting for work answer now, not at their bound.
                 events.drain();
-            })
-            .await;
+            },
+        )
+        .await;
         tracing::info!("shutting down: releasing local batches and checkpointing");
         state.events.shut_down();
         tokio::task::spawn_blocking(move || local.join()).await?;
@@ -103,7 +124,6 @@ impl Application {
         aggregator.await?;
         checker.await?;
         state.store.writer.checkpoint().await?;
-        served?;
         Ok(())
     }
 }

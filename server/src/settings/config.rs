@@ -1,6 +1,7 @@
 //! The server's configuration: every flag has an environment variable and a default, and
 //! `vbi-server --help` lists them all.
 
+use super::connections::Connections;
 use super::limits::Limits;
 use super::storage::Synchronous;
 use super::verification::Verification;
@@ -124,6 +125,10 @@ pub struct Config {
     /// How much one request may ask of the server.
     #[command(flatten)]
     pub limits: Limits,
+
+    /// How long a client may take to send a request, and how many are served at once.
+    #[command(flatten)]
+    pub connections: Connections,
 
     /// How often handed-in results are recomputed.
     #[command(flatten)]

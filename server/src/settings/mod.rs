@@ -2,6 +2,7 @@
 //! variables), read by every floor above and importing none of them.
 //!
 //! - `config`: the command line of `vbi-server`, flattening the groups below.
+//! - `connections`: how long a client may take to send a request, how many are served.
 //! - `limits`: how much one request may ask, the permits they allow, log-safe text.
 //! - `verification`: how often handed-in results are recomputed.
 //! - `leasing`: lease length and attempts.
@@ -9,12 +10,14 @@
 //! - `storage`: how commits are synced.
 
 pub mod config;
+pub mod connections;
 pub mod leasing;
 pub mod limits;
 pub mod sizing;
 pub mod storage;
 pub mod verification;
 
+pub use connections::Connections;
 pub use leasing::Leasing;
 pub use limits::{log_text, Gates, Limits};
 pub(crate) use sizing::BatchSizing;

@@ -3,6 +3,7 @@
 //! (kills, signals, remote workers) is tested end to end in `tests/e2e`.
 
 mod auth;
+mod connections;
 mod convergence;
 mod export;
 mod guard;
