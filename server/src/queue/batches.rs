@@ -155,14 +155,20 @@ fn lease_row(conn: &Connection, batch_id: i64) -> Result<LeaseRow, QueueError> {
 
 /// Checks, before a worker request's body is read, that `secret` is the secret of the batch's
 /// current (or last committed) lease: 404 for no such batch, [`QueueError::NotHolder`] for
-/// another secret. The fenced operations check it again inside their transaction.
-pub fn check_holder(conn: &Connection, batch_id: i64, secret: &str) -> Result<(), QueueError> {
-    let stored: Option<Option<String>> = conn
-        .prepare_cached("SELECT lease_secret FROM batches WHERE id = ?1")?
-        .query_row([batch_id], |r| r.get(0))
+/// another secret. The fenced operations check it again inside their transaction. Returns the
+/// number of values the batch's result holds (rows x values per row), which bounds the body a
+/// hand-in may send.
+pub fn check_holder(conn: &Connection, batch_id: i64, secret: &str) -> Result<u64, QueueError> {
+    let stored: Option<(Option<String>, i64)> = conn
+        .prepare_cached(
+            "SELECT b.lease_secret, (b.row_end - b.row_start) * s.values_per_row
+             FROM batches b JOIN studies s ON s.id = b.study_id WHERE b.id = ?1",
+        )?
+        .query_row([batch_id], |r| Ok((r.get(0)?, r.get(1)?)))
         .optional()?;
-    let stored = stored.ok_or(QueueError::NoBatch(batch_id))?;
-    check_secret(stored.as_deref(), batch_id, secret)
+    let (stored, values) = stored.ok_or(QueueError::NoBatch(batch_id))?;
+    check_secret(stored.as_deref(), batch_id, secret)?;
+    Ok(values.max(0) as u64)
 }
 
 /// Checks that `attempt` and `secret` hold the live lease of the batch.

@@ -220,7 +220,7 @@ fn only_the_holder_of_the_lease_secret_can_act_on_the_batch() {
     let foreign = |r: Result<(), QueueError>| {
         assert!(matches!(r, Err(QueueError::NotHolder(_))), "{r:?}");
     };
-    foreign(check_holder(&conn, c.batch_id, wrong));
+    foreign(check_holder(&conn, c.batch_id, wrong).map(drop));
     foreign(heartbeat(&conn, c.batch_id, c.attempt, wrong, 0, 1, LEASING).map(drop));
     foreign(report_failure(
         &conn, c.batch_id, c.attempt, wrong, "x", 1, LEASING,
@@ -242,7 +242,12 @@ fn only_the_holder_of_the_lease_secret_can_act_on_the_batch() {
         "nothing changed"
     );
     let right = c.secret.as_str();
-    check_holder(&conn, c.batch_id, right).unwrap();
+    let values = check_holder(&conn, c.batch_id, right).unwrap();
+    assert_eq!(
+        values as usize,
+        output(c.spec, 1.0).values.len(),
+        "the holder learns the size of the result it owes"
+    );
     commit_result(&conn, c.batch_id, c.attempt, right, &output(c.spec, 1.0), 1).unwrap();
     // A retried hand-in is acknowledged only with the same secret.
     let again = commit_result(&conn, c.batch_id, c.attempt, wrong, &output(c.spec, 1.0), 2);

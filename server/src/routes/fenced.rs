@@ -1,14 +1,17 @@
 //! The one opening of every fenced worker route (`/v1/batches/{id}/…`): the batch id from the
 //! path, the `Lease-Secret` header checked against the batch's lease before the body is read
 //! (so a sender that does not hold the lease gets nothing parsed, recomputed or logged), then
-//! the body read within the route's limit and parsed (docs/service.md §3.3).
+//! the body read within the route's limit and parsed (docs/service.md §3.3). A result's limit
+//! is the size of the batch it hands in, so no body costs more than a small multiple of it
+//! (docs/service.md §4).
 
 use super::parse::{body, json, path_id};
 use super::state::AppState;
 use crate::problem::ApiError;
-use axum::body::Bytes;
+use axum::body::{Body, Bytes};
 use axum::extract::{FromRequest, Path, Request};
 use axum::RequestExt;
+use http_body_util::Limited;
 use serde::de::DeserializeOwned;
 use vbi_shared::api::LEASE_SECRET_HEADER;
 use vbi_shared::api::{FailureReport, Heartbeat, LeaseSecret, Release, ResultSubmission};
@@ -21,8 +24,8 @@ pub trait FencedBody: DeserializeOwned + Send + Sized {
     /// refused result).
     const HAND_IN: bool = false;
 
-    /// The route's body limit (bytes).
-    fn limit(state: &AppState) -> usize {
+    /// The route's body limit (bytes), for a batch whose result holds `values` numbers.
+    fn limit(state: &AppState, _values: u64) -> usize {
         state.limits.max_control_body_bytes as usize
     }
 
@@ -43,7 +46,7 @@ impl FencedBody for Release {
 impl FencedBody for FailureReport {
     const WHAT: &'static str = "failure report";
 
-    fn limit(state: &AppState) -> usize {
+    fn limit(state: &AppState, _values: u64) -> usize {
         state.limits.max_failure_body_bytes as usize
     }
 }
@@ -52,8 +55,13 @@ impl FencedBody for ResultSubmission {
     const WHAT: &'static str = "result";
     const HAND_IN: bool = true;
 
-    fn limit(state: &AppState) -> usize {
-        state.max_result_bytes
+    fn limit(state: &AppState, values: u64) -> usize {
+        let owed = RESULT_BYTES_PER_VALUE
+            .saturating_mul(values)
+            .saturating_add(RESULT_BYTES_BESIDE_VALUES);
+        usize::try_from(owed).map_or(state.max_result_bytes, |owed| {
+            owed.min(state.max_result_bytes)
+        })
     }
 
     fn parse(bytes: &[u8]) -> Result<Self, ApiError> {
@@ -61,6 +69,13 @@ impl FencedBody for ResultSubmission {
         serde_json::from_slice(bytes).or_else(|_| json(bytes, Self::WHAT))
     }
 }
+
+/// Most bytes a result may spend on one value: the longest shortest-round-trip `f64`
+/// (`-2.2250738585072014e-308`, 24 characters), its comma, and room for indentation.
+const RESULT_BYTES_PER_VALUE: u64 = 48;
+
+/// Bytes a result may spend beside its values: the attempt, the batch's rows, the keys.
+const RESULT_BYTES_BESIDE_VALUES: u64 = 4 << 10;
 
 /// A fenced request: its batch, the lease secret it holds, and its parsed body. Refused with
 /// 404 for no such batch (or an id that is not one), 400 when the secret is missing or not
@@ -97,11 +112,14 @@ impl<T: FencedBody> FromRequest<AppState> for Fenced<T> {
                 )
             })?;
         let secret = LeaseSecret::new(secret);
-        state
+        let values = state
             .leases
             .check_holder(batch, &secret, T::HAND_IN)
             .await?;
-        let limit = T::limit(state);
+        let limit = T::limit(state, values);
+        // Read while it streams: a body stops being read (413) at its limit, so a huge one
+        // is never held whole.
+        let request = request.map(|b| Body::new(Limited::new(b, limit)));
         let bytes = body(Bytes::from_request(request, state).await, limit)?;
         Ok(Fenced {
             batch,

@@ -133,13 +133,14 @@ impl Leases {
     }
 
     /// Checks, before a request's body is read, that `secret` is the secret of the batch's
-    /// lease; a hand-in refused so counts as a refused result all the same.
+    /// lease; a hand-in refused so counts as a refused result all the same. Returns the number
+    /// of values the batch's result holds.
     pub async fn check_holder(
         &self,
         batch: i64,
         secret: &LeaseSecret,
         hand_in: bool,
-    ) -> Result<(), QueueError> {
+    ) -> Result<u64, QueueError> {
         let given = secret.clone();
         let checked = self
             .store

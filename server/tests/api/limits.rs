@@ -1,6 +1,6 @@
 //! What one request may ask: heartbeat counts, body sizes, failure messages, worker names.
 
-use crate::helpers::{lease, problem, raw, spawn_app, submit_ishigami};
+use crate::helpers::{lease, problem, raw, raw_answer, raw_send, spawn_app, submit_ishigami};
 use serde_json::json;
 use vbi_tests::Api;
 
@@ -74,4 +74,44 @@ fn failure_messages_are_bounded_and_fenced_before_they_count() {
     problem(&app.post_held(&path, &stale, &lease), 409);
     let ok = json!({"attempt": 1, "message": "diverged"}).to_string();
     assert_eq!(app.post_held(&path, &ok, &lease).status, 204);
+}
+
+#[test]
+fn a_result_body_is_bounded_by_the_size_of_its_batch_while_it_streams() {
+    let app = spawn_app(&[]);
+    submit_ishigami(&app, 16);
+    let lease = lease(&app, "w");
+    let batch = lease["batch_id"].as_i64().unwrap();
+    let path = format!("/v1/batches/{batch}/result");
+    // Far more zeros than the batch has values, and far below --max-result-bytes (256 MiB):
+    // refused at the batch's own bound, not parsed and then counted.
+    let values = vec!["0"; 1 << 20].join(",");
+    let flood = format!(
+        r#"{{"attempt": 1, "output": {{"batch": {}, "values": [{values}]}}}}"#,
+        lease["spec"]
+    );
+    // Raw: the server answers at its bound and closes before the client has written it all.
+    let secret = lease["secret"].as_str().unwrap();
+    let headers = [
+        ("Content-Type", "application/json"),
+        ("Lease-Secret", secret),
+    ];
+    let p = raw_answer(raw_send(&app, "POST", &path, &headers, &flood)).problem(413);
+    let detail = p["detail"].as_str().unwrap();
+    let limit: usize = detail
+        .split_whitespace()
+        .find_map(|w| w.parse().ok())
+        .unwrap_or_else(|| panic!("no limit in {detail:?}"));
+    let owed = crate::helpers::honest(&lease).values.len();
+    assert!(
+        limit < 64 * owed + 8192,
+        "the limit {limit} is not a small multiple of the {owed} values owed"
+    );
+    // The honest result still fits.
+    let honest = serde_json::to_string(&json!({
+        "attempt": 1,
+        "output": crate::helpers::honest(&lease),
+    }))
+    .unwrap();
+    assert_eq!(app.post_held(&path, &honest, &lease).status, 200);
 }
