@@ -241,3 +241,15 @@ fn a_worker_whose_wait_the_server_refuses_polls_instead() {
         "{stderr}"
     );
 }
+
+#[test]
+fn a_long_poll_outlasts_the_header_and_body_deadlines() {
+    // The deadlines bound the request while it is sent; a long poll waits on its answer.
+    let server = spawn_app(&["--header-read-seconds", "0.3", "--body-idle-seconds", "0.3"]);
+    let (reply, took) = long_poll(&server.url, "1.5");
+    assert_eq!(reply.status, 204, "{}", reply.body);
+    assert!(
+        took >= Duration::from_millis(1_400),
+        "answered after {took:?}"
+    );
+}
