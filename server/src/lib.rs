@@ -14,7 +14,9 @@
 //!    each given narrow handles.
 //! 4. Edges: `routes` (the HTTP API, its state and its answers to each domain error) and
 //!    `local_workers` (embedded workers over the same lease service).
-//! 5. Composition root: `app` (and the binary's `main`).
+//! 5. Composition root: `app` with its accept loop (`app::serve`: read deadlines, the
+//!    connection bound, the shutdown grace) and the descriptor limit (`app::descriptors`), and
+//!    the binary's `main`.
 
 mod app;
 mod events;
