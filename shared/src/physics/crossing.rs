@@ -21,7 +21,7 @@ use super::bridge::{Bridge, StaticResidual};
 use super::coupling::{
     Geometry, Loads, Scheme, Scratch, Sizes, State, Step, System, TyreRoad, MAX_TYRES,
 };
-use super::isa::{Isa, Kernel};
+use super::isa::Isa;
 use super::recorder::{Recorder, Sample};
 use super::road::profile::LaneProfiles;
 use super::road::SampledProfile;
@@ -270,21 +270,44 @@ impl<'a> Crossing<'a> {
         recs: &mut R,
     ) -> Result<[Option<SimulationError>; L], SimulationError> {
         match scheme {
-            Scheme::Coupled(scheme) => isa.run(TimeLoop {
-                crossing: self,
-                scheme: &**scheme,
-                roads,
-                residual,
-                recs,
-            }),
-            Scheme::Staggered(scheme) => isa.run(TimeLoop {
-                crossing: self,
-                scheme: &**scheme,
-                roads,
-                residual,
-                recs,
-            }),
+            Scheme::Coupled(scheme) => self.run_on(isa, &**scheme, roads, residual, recs),
+            Scheme::Staggered(scheme) => self.run_on(isa, &**scheme, roads, residual, recs),
         }
+    }
+
+    /// [`Crossing::run`] with one scheme: the time loop's copy for `isa`.
+    #[inline(always)]
+    fn run_on<S: Step, const L: usize, R: Recorder<L>>(
+        &self,
+        isa: Isa,
+        scheme: &S,
+        roads: &[Option<&SampledProfile>; L],
+        residual: Option<&StaticResidual>,
+        recs: &mut R,
+    ) -> Result<[Option<SimulationError>; L], SimulationError> {
+        #[cfg(target_arch = "x86_64")]
+        if isa.is_avx2() {
+            // SAFETY: an `Isa` is AVX2 only when `Isa::detect` found it on this CPU.
+            return unsafe { self.time_loop_avx2(scheme, roads, residual, recs) };
+        }
+        let _ = isa;
+        self.time_loop(scheme, roads, residual, recs)
+    }
+
+    /// The time loop compiled with AVX2 (and without FMA: the same operations as the baseline).
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn time_loop_avx2<S: Step, const L: usize, R: Recorder<L>>(
+        &self,
+        scheme: &S,
+        roads: &[Option<&SampledProfile>; L],
+        residual: Option<&StaticResidual>,
+        recs: &mut R,
+    ) -> Result<[Option<SimulationError>; L], SimulationError> {
+        self.time_loop(scheme, roads, residual, recs)
     }
 
     /// Axles on the deck, and mode shapes and slopes under each tyre and axle from the phasors
@@ -431,30 +454,5 @@ impl<'a> Crossing<'a> {
             }
         }
         Ok(failed)
-    }
-}
-
-/// [`Crossing::time_loop`] as the code [`Isa::run`] compiles for each instruction set.
-struct TimeLoop<'c, 'a, S, R, const L: usize> {
-    crossing: &'c Crossing<'a>,
-    scheme: &'c S,
-    roads: &'c [Option<&'c SampledProfile>; L],
-    residual: Option<&'c StaticResidual>,
-    recs: &'c mut R,
-}
-
-impl<S: Step, R: Recorder<L>, const L: usize> Kernel for TimeLoop<'_, '_, S, R, L> {
-    type Output = Result<[Option<SimulationError>; L], SimulationError>;
-
-    #[inline(always)]
-    fn run(self) -> Self::Output {
-        let TimeLoop {
-            crossing,
-            scheme,
-            roads,
-            residual,
-            recs,
-        } = self;
-        crossing.time_loop(scheme, roads, residual, recs)
     }
 }

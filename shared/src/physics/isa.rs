@@ -1,7 +1,8 @@
 //! The instruction set the hot loops run on, chosen at run time (docs/physics.md §4): a worker
 //! runs on machines the build did not know. The crossing's time loop and the road's pruned FFT
-//! are compiled twice, for the baseline x86-64 instruction set and with AVX2, and [`Isa::run`]
-//! picks the copy. Neither copy uses fused multiply-add, so both give the same bits (tested).
+//! are compiled twice, for the baseline x86-64 instruction set and with AVX2, and run the copy of
+//! the [`Isa`] they are given. Neither copy uses fused multiply-add, so both give the same bits
+//! (tested).
 
 /// An instruction set the hot loops are compiled for. A set beyond the baseline comes only from
 /// [`Isa::detect`], which offers AVX2 only when the CPU reports it.
@@ -13,15 +14,6 @@ enum IsaKind {
     Baseline,
     #[cfg(target_arch = "x86_64")]
     Avx2,
-}
-
-/// Code that [`Isa::run`] runs compiled for the chosen instruction set: its `run` is inlined into
-/// each set's copy, so it must be `#[inline(always)]`.
-pub(crate) trait Kernel {
-    /// What the code computes.
-    type Output;
-    /// Runs the code.
-    fn run(self) -> Self::Output;
 }
 
 impl Isa {
@@ -50,25 +42,4 @@ impl Isa {
         }
         all
     }
-
-    /// Runs `kernel` compiled for this instruction set; every set gives the same bits.
-    #[inline(always)]
-    pub(crate) fn run<K: Kernel>(self, kernel: K) -> K::Output {
-        match self.0 {
-            IsaKind::Baseline => kernel.run(),
-            // SAFETY: an `Isa` holds AVX2 only when `Isa::detect` found it on this CPU.
-            #[cfg(target_arch = "x86_64")]
-            IsaKind::Avx2 => unsafe { run_avx2(kernel) },
-        }
-    }
-}
-
-/// `kernel` compiled with AVX2 (and without FMA: the same operations as the baseline).
-///
-/// # Safety
-/// The CPU must support AVX2.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn run_avx2<K: Kernel>(kernel: K) -> K::Output {
-    kernel.run()
 }
