@@ -1,7 +1,8 @@
 //! The composition root: builds the state from the configuration, binds the listener, and runs
 //! the HTTP server with its background tasks (reaper, aggregator, convergence checker, embedded
-//! workers) until shutdown, joining every one of them before it returns. `serve` holds the accept loop and its
-//! bounds on slow clients, `descriptors` the descriptor limit they are fitted under.
+//! workers) until shutdown, joining every one of them before it returns. `serve` holds the
+//! accept loop and its bounds on slow clients, `descriptors` the descriptor limit they are
+//! fitted under.
 
 mod descriptors;
 mod serve;
