@@ -25,7 +25,7 @@ pub const DEFAULT_THRESHOLD: f64 = 0.01;
 /// Base rows of a study's first phase set run as pilots, unless a check says otherwise.
 pub const DEFAULT_PILOT_ROWS: u32 = 2;
 /// Road realisations of a scenario's harmonics check.
-pub const SCENARIO_REALISATIONS: u64 = 16;
+pub(crate) const SCENARIO_REALISATIONS: u64 = 16;
 /// Most modes a refinement asks for (the scenario's bound).
 const MAX_MODES: usize = crate::scenario::bounds::MODES.max;
 

@@ -18,7 +18,7 @@ pub mod api;
 pub mod batch;
 pub mod convergence;
 pub mod lease;
-pub mod limits;
+pub(crate) mod limits;
 pub mod physics;
 pub mod plot;
 pub mod scenario;

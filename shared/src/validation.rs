@@ -63,7 +63,7 @@ impl ValidationErrors {
 
     /// True when the report is full and further problems would be dropped: a caller may stop
     /// checking.
-    pub fn is_full(&self) -> bool {
+    pub(crate) fn is_full(&self) -> bool {
         self.errors.len() > MAX_REPORTED
     }
 
@@ -85,7 +85,7 @@ impl ValidationErrors {
     }
 
     /// Moves every error of `other` in, prefixing its field path with `prefix`.
-    pub fn extend_prefixed(&mut self, prefix: &str, other: ValidationErrors) {
+    pub(crate) fn extend_prefixed(&mut self, prefix: &str, other: ValidationErrors) {
         for e in other.errors {
             self.push(join_path(prefix, &e.field), e.message);
         }
@@ -125,7 +125,7 @@ impl fmt::Display for ValidationErrors {
 impl std::error::Error for ValidationErrors {}
 
 /// Joins two field paths (`model` + `bands[0]` = `model.bands[0]`).
-pub fn join_path(prefix: &str, field: &str) -> String {
+pub(crate) fn join_path(prefix: &str, field: &str) -> String {
     match (prefix.is_empty(), field.is_empty()) {
         (true, _) => field.to_string(),
         (false, true) => prefix.to_string(),

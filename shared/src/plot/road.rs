@@ -28,7 +28,7 @@ pub struct RoadTarget {
 impl RoadTarget {
     /// The PSD of the enveloped road under a tyre (m³) at `n` (cycles/m): `G_d(n)` times the
     /// squared moving-average factor `sinc²(pi n a)`.
-    pub fn under_tyre(&self, n: f64) -> f64 {
+    pub(crate) fn under_tyre(&self, n: f64) -> f64 {
         self.psd.spatial(n) * harmonic_factor(2.0 * PI * n, self.envelope).powi(2)
     }
 }

@@ -119,7 +119,7 @@ fn scaled(values: &[f64], factor: f64) -> Vec<f64> {
 }
 
 /// The file names (without `.svg`) [`history_svgs`] writes, in order.
-pub const HISTORY_PLOTS: [&str; 4] = ["deflection", "strain", "acceleration", "tyre_forces"];
+pub(crate) const HISTORY_PLOTS: [&str; 4] = ["deflection", "strain", "acceleration", "tyre_forces"];
 
 /// The pictures of a crossing's time histories, as `(name, SVG text)` in the order of
 /// [`HISTORY_PLOTS`]: mid-span deflection (mm, downward) with the quasi-static deflection under

@@ -76,7 +76,7 @@ impl DesignAnalysis {
     }
 
     /// Indices of each resample.
-    pub fn resampled_indices(&self, layout: RowLayout) -> Vec<Indices> {
+    pub(crate) fn resampled_indices(&self, layout: RowLayout) -> Vec<Indices> {
         self.resamples.iter().map(|m| m.indices(layout)).collect()
     }
 }
@@ -106,7 +106,7 @@ impl Estimate {
 }
 
 /// Sample standard deviation (ddof 1) of `values`; 0 for fewer than two values.
-pub fn sample_std(values: impl Iterator<Item = f64> + Clone) -> f64 {
+pub(crate) fn sample_std(values: impl Iterator<Item = f64> + Clone) -> f64 {
     let n = values.clone().count();
     if n < 2 {
         return 0.0;

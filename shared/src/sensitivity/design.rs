@@ -98,7 +98,7 @@ impl Design {
     }
 
     /// Dimension of the sequence the sampler draws from, `2D`.
-    pub fn sequence_dims(&self) -> usize {
+    pub(crate) fn sequence_dims(&self) -> usize {
         2 * self.laws.len()
     }
 
@@ -179,7 +179,7 @@ impl PhaseSetDesign<'_> {
     }
 
     /// The model inputs of run `t` of the row whose uniforms are `a`, `b`, written to `x`.
-    pub fn run_inputs(&self, t: usize, a: &[f64], b: &[f64], x: &mut [f64]) {
+    pub(crate) fn run_inputs(&self, t: usize, a: &[f64], b: &[f64], x: &mut [f64]) {
         self.mix(t, a, b, x);
         self.to_inputs(x);
     }

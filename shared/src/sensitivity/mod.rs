@@ -9,13 +9,13 @@
 //! - [`models`]: the simulator and the analytic benchmarks (Ishigami, G-function).
 //! - [`report`], [`salib`]: index tables and SALib's problem/layout.
 
-pub mod averaging;
+pub(crate) mod averaging;
 pub mod bootstrap;
-pub mod counter_rng;
+pub(crate) mod counter_rng;
 pub mod design;
-pub mod estimators;
+pub(crate) mod estimators;
 pub mod models;
-pub mod normal;
+pub(crate) mod normal;
 pub mod report;
 pub mod salib;
-pub mod sobol_sequence;
+pub(crate) mod sobol_sequence;

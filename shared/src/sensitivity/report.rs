@@ -73,7 +73,7 @@ impl IndexTable {
 }
 
 /// Spreads row-major pair values `g < h` into a `groups x groups` matrix.
-pub fn pair_matrix(groups: usize, pairs: &[f64]) -> PairMatrix {
+pub(crate) fn pair_matrix(groups: usize, pairs: &[f64]) -> PairMatrix {
     let mut m = vec![vec![None; groups]; groups];
     let mut p = 0;
     for (g, row) in m.iter_mut().enumerate() {

@@ -9,13 +9,11 @@
 //! study runs through the same batches, queue and workers as a sensitivity study and gives
 //! identical results for any batching.
 
-pub mod definition;
-pub mod grid;
+pub(crate) mod definition;
+pub(crate) mod grid;
 mod prepare;
 pub mod results;
-pub mod ridges;
-
-pub use prepare::{MAX_SWEEP_BRIDGES, MAX_SWEEP_POINTS, MAX_SWEEP_REALISATIONS, MAX_SWEEP_SPEEDS};
+pub(crate) mod ridges;
 
 use crate::physics::{HarmonicGrid, RoadInput, Simulator};
 use crate::sensitivity::counter_rng::{CounterRng, Purpose};
@@ -61,7 +59,7 @@ impl SpeedSweep {
     }
 
     /// Runs of one grid point: its realisations, or 1 on the scenario's road.
-    pub fn runs_per_point(&self) -> u32 {
+    pub(crate) fn runs_per_point(&self) -> u32 {
         self.realisations.max(1)
     }
 
@@ -107,7 +105,11 @@ impl SpeedSweep {
     }
 
     /// Runs grid point `point` (`< points()`), appending per run its outputs to `values`.
-    pub fn evaluate_point(&self, point: u32, values: &mut Vec<f64>) -> Result<(), PointError> {
+    pub(crate) fn evaluate_point(
+        &self,
+        point: u32,
+        values: &mut Vec<f64>,
+    ) -> Result<(), PointError> {
         let n = self.speeds.len();
         let (b, s) = (point as usize / n, point as usize % n);
         let (simulator, speed) = (&self.simulators[b], self.speeds[s]);

@@ -12,13 +12,13 @@ use crate::sensitivity::models::vbi::Output;
 use crate::validation::{join_path, ValidationErrors};
 
 /// Most speeds of a sweep.
-pub const MAX_SWEEP_SPEEDS: u32 = 1000;
+const MAX_SWEEP_SPEEDS: u32 = 1000;
 /// Most bridges of a sweep.
-pub const MAX_SWEEP_BRIDGES: u32 = 200;
+const MAX_SWEEP_BRIDGES: u32 = 200;
 /// Most grid points (speeds × bridges) of a sweep.
-pub const MAX_SWEEP_POINTS: u32 = 20_000;
+const MAX_SWEEP_POINTS: u32 = 20_000;
 /// Most random roads per grid point.
-pub const MAX_SWEEP_REALISATIONS: u32 = 1000;
+const MAX_SWEEP_REALISATIONS: u32 = 1000;
 
 const RIGIDITY_FIELD: &str = "model.scenario.bridge.flexural_rigidity";
 
