@@ -170,11 +170,6 @@ impl Study {
         self.work_per_run().saturating_mul(self.total_runs())
     }
 
-    /// Base rows per batch under the default [`BatchSizing`].
-    pub fn default_rows_per_batch(&self) -> u32 {
-        BatchSizing::default().rows(self)
-    }
-
     /// Rows of each phase set of the plan: the base rows N of a sensitivity study, the grid
     /// points of a speed sweep.
     fn rows_per_phase_set(&self) -> u32 {
