@@ -2,6 +2,8 @@
 //!
 //! - [`physics`]: a simply supported bridge (modal superposition) crossed by vehicle models over a
 //!   random road, integrated with Newmark-beta (docs/physics.md).
+//! - [`vehicle`]: the vehicle models, their mechanics (`M, C, K`, axles, gravity loads) apart
+//!   from any bridge (docs/physics.md §2).
 //! - [`scenario`]: the scenario document that describes one simulation.
 //! - [`study`], [`batch`]: the study definition, grouped Sobol' indices by the Saltelli design, and
 //!   batches as the unit of distributed work (docs/statistics.md).
@@ -26,3 +28,4 @@ pub mod sensitivity;
 pub mod study;
 pub mod sweep;
 pub mod validation;
+pub mod vehicle;

@@ -3,6 +3,7 @@
 
 use proptest::prelude::*;
 use serde_json::{json, Value};
+use vbi_shared::physics::cost;
 use vbi_shared::scenario::{ScenarioDocument, SimulationScenario};
 use vbi_shared::study::Study;
 use vbi_shared::validation::{ValidationErrors, MAX_REPORTED};
@@ -187,14 +188,12 @@ fn cost_estimates_bound_a_study_by_its_slowest_run() {
     let dt = {
         let mut at_max = paper_study()["model"]["scenario"].clone();
         at_max["speed"] = json!(36.0);
-        SimulationScenario::from_value(&at_max, "")
-            .unwrap()
-            .time_step()
+        cost::time_step(&SimulationScenario::from_value(&at_max, "").unwrap())
     };
     scenario["solver"] = json!({"time_step": dt});
     let slowest = SimulationScenario::from_value(&scenario, "").unwrap();
-    assert_eq!(study.work_per_run(), slowest.work());
-    assert_eq!(study.work(), slowest.work() * study.total_runs());
+    assert_eq!(study.work_per_run(), cost::work(&slowest));
+    assert_eq!(study.work(), cost::work(&slowest) * study.total_runs());
 }
 
 /// Arbitrary JSON, with keys drawn mostly from the documents' own field names.
@@ -328,7 +327,7 @@ proptest! {
             serde_json::from_str(include_str!("../../examples/scenario-pirton-lane.json")).unwrap();
         let doc = mutate(base, which, with);
         match SimulationScenario::from_value(&doc, "") {
-            Ok(s) => prop_assert!(s.steps() >= 1),
+            Ok(s) => prop_assert!(cost::steps(&s) >= 1),
             Err(e) => prop_assert!(well_formed(&e), "{e}"),
         }
     }

@@ -10,13 +10,14 @@ use std::path::{Path, PathBuf};
 /// The shared crate's floors, bottom first (`docs/architecture.md` §3.1).
 const SHARED: &[&[&str]] = &[
     &["validation", "limits", "batch"],
+    &["vehicle"],
     &["scenario"],
     &["physics"],
     &["sensitivity"],
     &["sweep"],
     &["study"],
     &["convergence", "plot"],
-    &["api", "lease"],
+    &["api", "lease", "lib"],
 ];
 
 /// The server's floors, bottom first (`docs/architecture.md` §3.2).
@@ -54,7 +55,10 @@ fn module_path(src: &Path, file: &Path) -> Vec<String> {
         .iter()
         .map(|p| p.to_string_lossy().trim_end_matches(".rs").to_string())
         .collect();
-    if matches!(parts.last().map(String::as_str), Some("mod" | "lib" | "main")) {
+    if matches!(
+        parts.last().map(String::as_str),
+        Some("mod" | "lib" | "main")
+    ) {
         let last = parts.pop().unwrap();
         if parts.is_empty() && last == "main" {
             parts.push(last);

@@ -3,7 +3,7 @@
 //! went away.
 
 use std::sync::atomic::{AtomicBool, Ordering};
-use vbi_shared::physics::{RoadInput, SimulationError, Simulator};
+use vbi_shared::physics::{cost, RoadInput, SimulationError, Simulator};
 use vbi_shared::scenario::SimulationScenario;
 use vbi_shared::validation::ValidationErrors;
 
@@ -54,7 +54,7 @@ pub fn run(
     let scenario =
         SimulationScenario::from_value(&value, "").map_err(SimulationRefusal::Invalid)?;
     let speed = scenario.speed().get();
-    let work = scenario.work() as f64;
+    let work = cost::work(&scenario) as f64;
     if work > max_work {
         let mut errors = ValidationErrors::new();
         let message = format!(
@@ -62,7 +62,7 @@ pub fn run(
              the server's limit of {max_work:.3e} (--max-simulation-work): lower \
              bridge.modes or road.frequencies, raise solver.time_step or speed, or run it \
              with vbi-worker simulate",
-            scenario.steps(),
+            cost::steps(&scenario),
             scenario.scenario().bridge().modes()
         );
         for field in ["bridge.modes", "road.frequencies", "solver.time_step"] {

@@ -1,8 +1,8 @@
 //! Eigen-analysis of a vehicle (undamped modes of `K phi = omega^2 M phi`) and of the bridge.
 
 use super::bridge::Bridge;
-use super::vehicle::VehicleModel;
 use crate::scenario::Scenario;
+use crate::vehicle::VehicleModel;
 use nalgebra::SymmetricEigen;
 use serde::Serialize;
 use std::f64::consts::PI;
@@ -118,7 +118,7 @@ pub fn report(scenario: &Scenario) -> EigenReport {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::physics::vehicle::{QuarterCar, SprungMass, TractorSemitrailer, Vehicle};
+    use crate::vehicle::{QuarterCar, SprungMass, TractorSemitrailer, Vehicle};
 
     fn freqs(t: TractorSemitrailer) -> Vec<f64> {
         vehicle_modes(&t.model().unwrap())

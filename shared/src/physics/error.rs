@@ -1,7 +1,7 @@
 //! Why a run could not produce results: each cause carries the values its message needs, and
 //! names the scenario field a person would change.
 
-use super::vehicle::VehicleError;
+use crate::vehicle::VehicleError;
 
 /// Error of a run that could not produce finite results, or was asked something the prepared
 /// scenario cannot do.

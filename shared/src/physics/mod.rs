@@ -9,6 +9,7 @@
 //! time loop together (docs/physics.md §4.1).
 
 pub mod bridge;
+pub mod cost;
 pub mod coupling;
 pub mod crossing;
 pub mod eigen;
@@ -19,7 +20,6 @@ pub mod recorder;
 pub mod road;
 mod simulator;
 pub mod time_step;
-pub mod vehicle;
 
 pub use error::SimulationError;
 pub use simulator::{steps_of, time_step_of, Simulator};

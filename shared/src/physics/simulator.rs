@@ -9,10 +9,10 @@ use super::isa::Isa;
 use super::recorder::{HistoryRecorder, Recorder, SummaryRecorder, TimeHistory};
 use super::road::harmonic::SpeedTerms;
 use super::road::{HarmonicRoad, Road, SampledProfile};
-use super::vehicle::{MovingForces, VehicleModel, GRAVITY};
 use super::{eigen, time_step, Decomposition, HarmonicGrid, RoadInput, RunSummary};
 use super::{SimulationError, MAX_STEPS};
 use crate::scenario::{Formulation, Scenario, SimulationScenario, Speed};
+use crate::vehicle::{MovingForces, VehicleModel, GRAVITY};
 use std::sync::atomic::AtomicBool;
 
 /// How one run is carried out: the instruction set of its time loop and its cancellation flag.

@@ -190,34 +190,6 @@ impl SimulationScenario {
     pub fn speed(&self) -> Speed {
         self.speed
     }
-
-    /// The time step of the run (s): the solver's, or the automatic one for this speed
-    /// (docs/physics.md §4).
-    pub fn time_step(&self) -> f64 {
-        crate::physics::time_step_of(&self.scenario, self.speed.get())
-    }
-
-    /// Time steps of the crossing (approach, span, vehicle length and free-vibration tail).
-    pub fn steps(&self) -> usize {
-        crate::physics::steps_of(&self.scenario, self.speed.get(), self.time_step())
-    }
-
-    /// Work units of the run: `steps × modes × max(harmonics, 1)`, saturating. A step costs a
-    /// few operations per mode for the bridge and, on a random road, the road realisation is
-    /// generated over the crossing once per run from its harmonics; their product bounds both,
-    /// and is what a server limits. Smooth and measured roads count one harmonic.
-    pub fn work(&self) -> u64 {
-        work(self.steps(), &self.scenario)
-    }
-}
-
-/// `steps × modes × max(harmonics, 1)`, saturating.
-fn work(steps: usize, scenario: &Scenario) -> u64 {
-    let modes = scenario.bridge.modes() as u64;
-    let harmonics = scenario.road.harmonics().max(1) as u64;
-    (steps as u64)
-        .saturating_mul(modes)
-        .saturating_mul(harmonics)
 }
 
 #[cfg(test)]

@@ -150,17 +150,3 @@ fn a_degenerate_tractor_semitrailer_is_refused_naming_the_field() {
     assert_eq!(e.errors[0].field, "model.scenario.vehicle.axle_positions");
     assert!(e.errors[0].message.contains("singular"), "{e}");
 }
-
-#[test]
-fn cost_estimate_counts_steps_modes_and_harmonics() {
-    let s = SimulationScenario::from_value(
-        &json!({"speed": 20.0, "road": {"class": "A", "frequencies": 100},
-                "bridge": {"modes": 7}, "solver": {"time_step": 0.001}}),
-        "",
-    )
-    .unwrap();
-    assert_eq!(s.time_step(), 0.001);
-    // (10 m approach + 40 m span + 12.8 m truck) / 20 m/s = 3.14 s of 1 ms steps.
-    assert_eq!(s.steps(), 3140);
-    assert_eq!(s.work(), 3140 * 7 * 100);
-}

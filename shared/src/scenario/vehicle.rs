@@ -7,10 +7,10 @@ use super::bounds::{
     FIFTH_WHEEL_AHEAD_OF_TRAILER, FIFTH_WHEEL_BEHIND_TRACTOR, MOVING_FORCE_AXLES, PITCH_INERTIA,
     STIFFNESS,
 };
-use crate::physics::vehicle::{
+use crate::validation::{from_value, join_path, ValidationErrors};
+use crate::vehicle::{
     MovingForces, QuarterCar, SprungMass, TractorSemitrailer, Vehicle, VehicleError, VehicleModel,
 };
-use crate::validation::{from_value, join_path, ValidationErrors};
 use serde::Deserialize;
 
 /// Named vehicles (docs/physics.md §2.1).

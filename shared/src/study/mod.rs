@@ -154,7 +154,7 @@ impl Study {
 
     /// Work units of one run, at most: for the simulator `steps × modes × harmonics` of a
     /// crossing at the lowest speed (the longest) with the study's time step (see
-    /// [`crate::scenario::SimulationScenario::work`]; a sweep takes its stiffest bridge, whose
+    /// [`crate::physics::cost::work`]; a sweep takes its stiffest bridge, whose
     /// step is the shortest); for an analytic model its number of inputs.
     pub fn work_per_run(&self) -> u64 {
         match &self.kind {

@@ -31,7 +31,7 @@ pub struct Prepared {
     pub model: Box<dyn Model>,
     /// Its groups, a partition of its inputs, in report order.
     pub groups: Vec<GroupInfo>,
-    /// Work units of one run, at most (see [`crate::scenario::SimulationScenario::work`]); the
+    /// Work units of one run, at most (see [`crate::physics::cost::work`]); the
     /// number of inputs for an analytic model.
     pub work_per_run: u64,
 }

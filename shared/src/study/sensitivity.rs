@@ -92,7 +92,7 @@ impl SensitivityStudy {
 
     /// Work units of one run, at most: for the simulator `steps × modes × harmonics` of a
     /// crossing at the lowest speed (the longest) with the study's time step (see
-    /// [`crate::scenario::SimulationScenario::work`]); for an analytic model its number of inputs.
+    /// [`crate::physics::cost::work`]); for an analytic model its number of inputs.
     pub fn work_per_run(&self) -> u64 {
         self.work_per_run
     }

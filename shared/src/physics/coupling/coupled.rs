@@ -27,7 +27,7 @@
 use super::linalg::{mat_vec_lanes, padded, padded_inverse, solve_small_lanes};
 use super::{ByTyre, Geometry, Loads, Scratch, Sizes, Square, State, Step, System, TyreRoad};
 use super::{MAX_DOFS, MAX_TYRES};
-use crate::physics::vehicle::VehicleError;
+use crate::vehicle::VehicleError;
 
 /// The coupled (monolithic) Newmark scheme, with the matrices it prepared for one system.
 #[derive(Debug, Clone)]

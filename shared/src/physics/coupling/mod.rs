@@ -15,7 +15,7 @@ mod staggered;
 mod state;
 mod system;
 
-use crate::physics::vehicle::VehicleError;
+use crate::vehicle::VehicleError;
 use nalgebra::{SMatrix, SVector};
 
 pub use coupled::Coupled;

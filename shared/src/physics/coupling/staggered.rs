@@ -13,7 +13,7 @@
 use super::linalg::{mat_vec, padded, padded_inverse};
 use super::{ByTyre, Geometry, Loads, Scratch, Sizes, Square, State, Step, System, TyreRoad};
 use super::{VehicleVector, MAX_DOFS, MAX_TYRES};
-use crate::physics::vehicle::VehicleError;
+use crate::vehicle::VehicleError;
 
 /// The staggered scheme, with the matrices it prepared for one system.
 #[derive(Debug, Clone)]

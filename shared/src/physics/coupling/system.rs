@@ -13,7 +13,7 @@ use super::state::{Geometry, Loads, Scratch, State, TyreRoad};
 use super::{ByTyre, Square, VehicleVector, MAX_DOFS, MAX_TYRES};
 use crate::physics::bridge::Bridge;
 use crate::physics::newmark::Newmark;
-use crate::physics::vehicle::{VehicleError, VehicleModel};
+use crate::vehicle::{VehicleError, VehicleModel};
 use nalgebra::DMatrix;
 
 /// A system's sizes. The time loops take them as a value so that a caller can give constants for
