@@ -34,8 +34,10 @@ impl Isa {
         self != Isa::BASELINE
     }
 
-    /// Every instruction set this CPU can run the hot loops on, baseline first.
-    pub fn available() -> Vec<Isa> {
+    /// Every instruction set this CPU can run the hot loops on, baseline first (the tests run
+    /// each of them and compare).
+    #[cfg(test)]
+    pub(crate) fn available() -> Vec<Isa> {
         let mut all = vec![Isa::BASELINE];
         if Isa::detect() != Isa::BASELINE {
             all.push(Isa::detect());

@@ -8,18 +8,18 @@
 //! allocating only its road profile and a few vectors; runs that share a speed go through the
 //! time loop together (docs/physics.md §4.1).
 
-pub mod bridge;
+pub(crate) mod bridge;
 pub mod cost;
-pub mod coupling;
-pub mod crossing;
+pub(crate) mod coupling;
+pub(crate) mod crossing;
 pub mod eigen;
 mod error;
-pub mod isa;
-pub mod newmark;
+pub(crate) mod isa;
+pub(crate) mod newmark;
 pub mod recorder;
 pub mod road;
 mod simulator;
-pub mod time_step;
+pub(crate) mod time_step;
 
 pub use error::SimulationError;
 pub use simulator::{steps_of, time_step_of, Simulator};

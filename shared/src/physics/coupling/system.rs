@@ -49,8 +49,6 @@ pub struct System {
     pub(crate) vehicle: VehicleModel,
     /// Per mode: `2 zeta_j omega_j` (1/s).
     pub modal_damping: Vec<f64>,
-    /// Per mode: effective stiffness `omega_j^2 + a1 2 zeta_j omega_j + a0` (1/s²).
-    pub modal_effective: Vec<f64>,
     /// Per mode: `1 / k_hat_j` (s²).
     pub modal_compliance: Vec<f64>,
     /// Per mode: `(2 / (mu L)) / k_hat_j` (s²/kg): modal displacement per newton at an antinode.
@@ -59,8 +57,6 @@ pub struct System {
     pub offsets: Vec<f64>,
     /// Static axle loads (N).
     pub weights: Vec<f64>,
-    /// Vehicle DOFs.
-    pub dofs: usize,
     /// Number of tyres.
     pub tyres: usize,
     /// Axle index of each tyre.
@@ -92,6 +88,7 @@ impl System {
             .zip(&bridge.zeta)
             .map(|(w, z)| 2.0 * z * w)
             .collect();
+        // Per mode: effective stiffness `omega_j^2 + a1 2 zeta_j omega_j + a0` (1/s²).
         let modal_effective: Vec<f64> = bridge
             .omega
             .iter()
@@ -144,12 +141,10 @@ impl System {
             bridge: bridge.clone(),
             vehicle: vehicle.clone(),
             modal_damping,
-            modal_effective,
             modal_compliance,
             modal_flexibility,
             offsets: vehicle.axles.iter().map(|a| a.offset).collect(),
             weights: vehicle.axles.iter().map(|a| a.static_load).collect(),
-            dofs: n,
             tyres,
             tyre_axle,
             loose_axles: (0..vehicle.axles.len())
