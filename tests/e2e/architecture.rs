@@ -10,13 +10,14 @@ use std::path::{Path, PathBuf};
 /// The shared crate's floors, bottom first (`docs/architecture.md` §3.1).
 const SHARED: &[&[&str]] = &[
     &["validation", "limits", "batch"],
+    &["vehicle"],
     &["scenario"],
     &["physics"],
     &["sensitivity"],
     &["sweep"],
     &["study"],
     &["convergence", "plot"],
-    &["api", "lease"],
+    &["api", "lease", "lib"],
 ];
 
 /// The server's floors, bottom first (`docs/architecture.md` §3.2).
