@@ -17,7 +17,8 @@ const SHARED: &[&[&str]] = &[
     &["sweep"],
     &["study"],
     &["convergence", "plot"],
-    &["api", "lease", "lib"],
+    &["api", "lease"],
+    &["lib"],
 ];
 
 /// The server's floors, bottom first (`docs/architecture.md` §3.2).
