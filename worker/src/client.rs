@@ -3,36 +3,21 @@
 //! or a file. `submit --wait` shows a progress bar (runs, rate, ETA, as the server measures
 //! them) until the study finishes, then prints its results in the chosen format.
 
-use crate::format::{render, Format};
+use crate::connection::{Endpoint, Role};
+use crate::format::{pretty, render, warnings, Format};
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::Value;
 use std::io::IsTerminal;
 use std::path::PathBuf;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 use vbi_shared::api::{StudyList, StudyState, StudyStatus};
-
-/// Where the server is and how to authenticate: the flags every client command takes.
-#[derive(Debug, clap::Args)]
-pub struct Connection {
-    /// URL of the vbi-server (http or https).
-    #[arg(long, env = "VBI_SERVER", default_value = "http://127.0.0.1:8080")]
-    pub server: String,
-    /// The server's client token (sent as `Authorization: Bearer ...`).
-    #[arg(long, env = "VBI_CLIENT_TOKEN", hide_env_values = true)]
-    pub token: Option<String>,
-    /// File holding the client token (first line), instead of --token.
-    #[arg(long, env = "VBI_CLIENT_TOKEN_FILE", conflicts_with = "token")]
-    pub token_file: Option<PathBuf>,
-}
 
 /// The client commands.
 #[derive(Debug, clap::Subcommand)]
 pub enum Command {
     /// Submit a study file; with --wait, follow it to the end and print its results.
     Submit {
-        #[command(flatten)]
-        connection: Connection,
         /// Study definition (JSON).
         file: PathBuf,
         /// Wait until the study finishes, showing its progress, then print its results.
@@ -48,15 +33,11 @@ pub enum Command {
     },
     /// Print a study's status (state, progress, convergence) as JSON.
     Status {
-        #[command(flatten)]
-        connection: Connection,
         /// The study's id.
         id: String,
     },
     /// Print a study's results (partial while it runs).
     Results {
-        #[command(flatten)]
-        connection: Connection,
         /// The study's id.
         id: String,
         /// How to print them.
@@ -65,36 +46,16 @@ pub enum Command {
     },
     /// Cancel a study.
     Cancel {
-        #[command(flatten)]
-        connection: Connection,
         /// The study's id.
         id: String,
     },
     /// List the studies, newest first: id, state, percent done, name.
-    List {
-        #[command(flatten)]
-        connection: Connection,
-    },
+    List,
 }
 
-impl Command {
-    fn connection(&self) -> &Connection {
-        match self {
-            Command::Submit { connection, .. }
-            | Command::Status { connection, .. }
-            | Command::Results { connection, .. }
-            | Command::Cancel { connection, .. }
-            | Command::List { connection } => connection,
-        }
-    }
-}
-
-/// How often `--wait` asks for the status.
-const POLL: Duration = Duration::from_millis(500);
-
-/// Runs a client command.
-pub fn execute(command: Command) -> anyhow::Result<()> {
-    let api = Api::new(command.connection())?;
+/// Runs a client command against `remote`.
+pub fn execute(command: Command, remote: &Endpoint) -> anyhow::Result<()> {
+    let api = Api::new(remote)?;
     match command {
         Command::Submit {
             file,
@@ -105,15 +66,16 @@ pub fn execute(command: Command) -> anyhow::Result<()> {
         } => {
             let text = std::fs::read_to_string(&file)
                 .with_context(|| format!("cannot read study file {}", file.display()))?;
-            let status = api.submit(&text, idempotency_key.as_deref())?;
-            let id = status["id"].as_str().unwrap_or_default().to_string();
+            let answer = api.submit(&text, idempotency_key.as_deref())?;
             if !wait {
-                return print(&serde_json::to_string_pretty(&status)?);
+                return print(&pretty(&answer));
             }
+            let status: Value = serde_json::from_str(&answer)?;
+            let id = status["id"].as_str().unwrap_or_default().to_string();
             eprintln!("study {id} submitted");
             let last = follow(&api, &id)?;
             match last.state {
-                StudyState::Succeeded => print(&render(&api.results(&id)?, format)?),
+                StudyState::Succeeded => results(&api, &id, format),
                 state => anyhow::bail!(
                     "study {id} {}: {}",
                     state.as_str(),
@@ -121,12 +83,12 @@ pub fn execute(command: Command) -> anyhow::Result<()> {
                 ),
             }
         }
-        Command::Status { id, .. } => print(&serde_json::to_string_pretty(&api.status(&id)?)?),
-        Command::Results { id, format, .. } => print(&render(&api.results(&id)?, format)?),
-        Command::Cancel { id, .. } => print(&serde_json::to_string_pretty(&api.cancel(&id)?)?),
-        Command::List { .. } => {
+        Command::Status { id, .. } => print(&pretty(&api.status(&id)?)),
+        Command::Results { id, format, .. } => results(&api, &id, format),
+        Command::Cancel { id, .. } => print(&pretty(&api.cancel(&id)?)),
+        Command::List => {
             let list: StudyList =
-                serde_json::from_value(api.list()?).context("the server's list of studies")?;
+                serde_json::from_str(&api.list()?).context("the server's list of studies")?;
             let mut out = String::new();
             for s in &list.studies {
                 out.push_str(&format!(
@@ -142,9 +104,33 @@ pub fn execute(command: Command) -> anyhow::Result<()> {
     }
 }
 
-/// Polls a study until it finishes, with a bar on stderr when it is a terminal; its last status.
+/// Prints a study's results in `format`: JSON as the server wrote it, a table with its warnings
+/// under it, or CSV with its warnings on stderr (so that stdout stays one table).
+fn results(api: &Api, id: &str, format: Format) -> anyhow::Result<()> {
+    let text = api.results(id)?;
+    if format == Format::Json {
+        return print(&pretty(&text));
+    }
+    let results: Value = serde_json::from_str(&text).context("the server's results")?;
+    if format == Format::Csv {
+        for w in warnings(&results) {
+            eprintln!("warning: {w}");
+        }
+    }
+    print(&render(&results, format)?)
+}
+
+/// How often `--wait` asks for the status.
+const POLL: Duration = Duration::from_millis(500);
+
+/// How often `--wait` writes a progress line when stderr is not a terminal (a log, a pipe).
+const LOG_EVERY: Duration = Duration::from_secs(10);
+
+/// Polls a study until it finishes; its progress on stderr, as a bar when stderr is a terminal
+/// and as a line every [`LOG_EVERY`] otherwise. Its last status.
 fn follow(api: &Api, id: &str) -> anyhow::Result<StudyStatus> {
-    let bar = if std::io::stderr().is_terminal() {
+    let terminal = std::io::stderr().is_terminal();
+    let bar = if terminal {
         let bar = ProgressBar::new(0);
         if let Ok(style) = ProgressStyle::with_template("{wide_bar} {pos}/{len} runs  {msg}") {
             bar.set_style(style);
@@ -153,25 +139,67 @@ fn follow(api: &Api, id: &str) -> anyhow::Result<StudyStatus> {
     } else {
         ProgressBar::hidden()
     };
+    let mut logged: Option<Instant> = None;
     loop {
         let status: StudyStatus =
-            serde_json::from_value(api.status(id)?).context("the server's study status")?;
+            serde_json::from_str(&api.status(id)?).context("the server's study status")?;
         let progress = &status.progress;
         bar.set_length(progress.runs_total);
         bar.set_position(progress.runs_done);
-        let eta = progress
-            .eta_seconds
-            .map_or("ETA -".to_string(), |s| format!("ETA {s:.0} s"));
-        bar.set_message(format!(
-            "{:.0} runs/s  {eta}  {}",
-            progress.runs_per_second,
-            status.state.as_str()
-        ));
-        if status.state.is_finished() {
+        bar.set_message(progress_words(&status));
+        let finished = status.state.is_finished();
+        if !terminal && (finished || logged.is_none_or(|t| t.elapsed() >= LOG_EVERY)) {
+            eprintln!(
+                "study {id}: {}/{} runs ({:.1} %)  {}",
+                progress.runs_done,
+                progress.runs_total,
+                progress.percent,
+                progress_words(&status)
+            );
+            logged = Some(Instant::now());
+        }
+        if finished {
             bar.finish_and_clear();
             return Ok(status);
         }
         std::thread::sleep(POLL);
+    }
+}
+
+/// The rate, ETA and state of a study in words: no rate nor ETA before the server knows them
+/// (not `0 runs/s  ETA -`), and a pending study that has done runs already counts as running.
+fn progress_words(status: &StudyStatus) -> String {
+    let p = &status.progress;
+    let state = match status.state {
+        StudyState::Pending if p.runs_done > 0 => "running",
+        StudyState::Pending => "pending: waiting for a worker",
+        state => state.as_str(),
+    };
+    if status.state.is_finished() {
+        return state.to_string();
+    }
+    let rate = if p.runs_per_second > 0.0 {
+        format!("{:.0} runs/s", p.runs_per_second)
+    } else if p.runs_done > 0 {
+        "measuring the rate".to_string()
+    } else {
+        String::new()
+    };
+    let eta = p.eta_seconds.map(|s| format!("ETA {}", eta_words(s)));
+    [rate, eta.unwrap_or_default(), state.to_string()]
+        .into_iter()
+        .filter(|w| !w.is_empty())
+        .collect::<Vec<_>>()
+        .join("  ")
+}
+
+/// A duration in seconds as `42 s`, `3 min 05 s` or `1 h 02 min`.
+fn eta_words(seconds: f64) -> String {
+    let s = seconds.max(0.0).round() as u64;
+    match s {
+        0..60 => format!("{s} s"),
+        60..3600 => format!("{} min {:02} s", s / 60, s % 60),
+        _ => format!("{} h {:02} min", s / 3600, s % 3600 / 60),
     }
 }
 
@@ -188,11 +216,11 @@ struct Api {
 }
 
 impl Api {
-    fn new(c: &Connection) -> anyhow::Result<Api> {
-        let token = crate::connection::token(c.token.as_deref(), c.token_file.as_deref())?;
+    fn new(remote: &Endpoint) -> anyhow::Result<Api> {
+        let token = remote.token(Role::Client)?;
         Ok(Api {
             agent: crate::connection::agent(),
-            base: crate::connection::base_url(&c.server)?,
+            base: crate::connection::base_url(&remote.server)?,
             authorization: token.map(|t| format!("Bearer {t}")),
         })
     }
@@ -205,7 +233,7 @@ impl Api {
         }
     }
 
-    fn submit(&self, definition: &str, key: Option<&str>) -> anyhow::Result<Value> {
+    fn submit(&self, definition: &str, key: Option<&str>) -> anyhow::Result<String> {
         let mut request = self
             .request("POST", "/v1/studies")
             .set("Content-Type", "application/json");
@@ -215,34 +243,34 @@ impl Api {
         answer(request.send_string(definition))
     }
 
-    fn status(&self, id: &str) -> anyhow::Result<Value> {
+    fn status(&self, id: &str) -> anyhow::Result<String> {
         answer(self.request("GET", &format!("/v1/studies/{id}")).call())
     }
 
-    fn results(&self, id: &str) -> anyhow::Result<Value> {
+    fn results(&self, id: &str) -> anyhow::Result<String> {
         answer(
             self.request("GET", &format!("/v1/studies/{id}/results"))
                 .call(),
         )
     }
 
-    fn cancel(&self, id: &str) -> anyhow::Result<Value> {
+    fn cancel(&self, id: &str) -> anyhow::Result<String> {
         answer(
             self.request("POST", &format!("/v1/studies/{id}/cancel"))
                 .send_string(""),
         )
     }
 
-    fn list(&self) -> anyhow::Result<Value> {
+    fn list(&self) -> anyhow::Result<String> {
         answer(self.request("GET", "/v1/studies?page_size=100").call())
     }
 }
 
-/// The JSON of a successful answer; for a refusal, its problem's title, detail and every
-/// field error, as an error a person can act on.
-fn answer(response: Result<ureq::Response, ureq::Error>) -> anyhow::Result<Value> {
+/// The JSON text of a successful answer, as the server wrote it; for a refusal, its problem's
+/// title, detail and every field error, as an error a person can act on.
+fn answer(response: Result<ureq::Response, ureq::Error>) -> anyhow::Result<String> {
     match response {
-        Ok(r) => Ok(serde_json::from_str(&r.into_string()?)?),
+        Ok(r) => Ok(r.into_string()?),
         Err(ureq::Error::Status(code, r)) => {
             let text = r.into_string().unwrap_or_default();
             let Ok(problem) = serde_json::from_str::<Value>(&text) else {
@@ -263,5 +291,44 @@ fn answer(response: Result<ureq::Response, ureq::Error>) -> anyhow::Result<Value
             anyhow::bail!(message)
         }
         Err(ureq::Error::Transport(t)) => anyhow::bail!("cannot reach the server: {t}"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn status(state: &str, done: u64, rate: f64, eta: Option<f64>) -> StudyStatus {
+        serde_json::from_value(
+            serde_json::json!({"id": "0190e2a4-8f43-7cc2-a0a5-5d2c1b7f8e11",
+            "name": "t", "state": state, "created_at": "2026-12-20T18:00:00Z",
+            "convergence": {"status": "pending"}, "definition": {},
+            "progress": {"batches": {"queued": 1, "leased": 0, "done": 0, "failed": 0,
+                "cancelled": 0}, "runs_done": done, "runs_cancelled": 0, "runs_total": 100,
+                "percent": done as f64, "runs_per_second": rate, "eta_seconds": eta,
+                "active_workers": 1}}),
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn progress_says_what_is_known_and_never_zero_runs_per_second() {
+        assert_eq!(
+            progress_words(&status("pending", 0, 0.0, None)),
+            "pending: waiting for a worker"
+        );
+        assert_eq!(
+            progress_words(&status("pending", 12, 0.0, None)),
+            "measuring the rate  running"
+        );
+        assert_eq!(
+            progress_words(&status("running", 40, 52.4, Some(185.0))),
+            "52 runs/s  ETA 3 min 05 s  running"
+        );
+        assert_eq!(
+            progress_words(&status("succeeded", 100, 50.0, None)),
+            "succeeded"
+        );
+        assert_eq!(eta_words(7300.0), "2 h 01 min");
     }
 }

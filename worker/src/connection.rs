@@ -1,11 +1,60 @@
 //! How the worker and the client reach a server: its base URL, one blocking `ureq` agent with
-//! the same timeouts for both, and the bearer token as given on the command line (the flag's
-//! value or the first line of a file, trimmed; an empty token counts as none, as the server
-//! counts it).
+//! the same timeouts for both, and the bearer token as given on the command line or in the
+//! environment (the flag's value or the first line of a file, trimmed; an empty token counts as
+//! none, as the server counts it).
 
 use anyhow::Context;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
+
+/// Where the server is and the token to show it. The flags are global: they may come before
+/// or after the subcommand (`vbi-worker --server URL list` as well as `vbi-worker list --server
+/// URL`).
+#[derive(Debug, Clone, clap::Args)]
+pub struct Endpoint {
+    /// URL of the vbi-server (http or https).
+    #[arg(
+        long,
+        global = true,
+        env = "VBI_SERVER",
+        default_value = "http://127.0.0.1:8080"
+    )]
+    pub server: String,
+    /// The server's token, sent as `Authorization: Bearer ...`: its client token for the client
+    /// commands (else $VBI_CLIENT_TOKEN), its worker token for `run` (else $VBI_WORKER_TOKEN).
+    #[arg(long, global = true)]
+    pub token: Option<String>,
+    /// File holding the token (first line), instead of --token (else $VBI_CLIENT_TOKEN_FILE or
+    /// $VBI_WORKER_TOKEN_FILE).
+    #[arg(long, global = true, conflicts_with = "token")]
+    pub token_file: Option<PathBuf>,
+}
+
+/// Whose token a command sends: it names the environment variables read when no flag gives one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Role {
+    /// The client commands: `VBI_CLIENT_TOKEN`, `VBI_CLIENT_TOKEN_FILE`.
+    Client,
+    /// `vbi-worker run`: `VBI_WORKER_TOKEN`, `VBI_WORKER_TOKEN_FILE`.
+    Worker,
+}
+
+impl Endpoint {
+    /// The token of `role`: `--token`, else `--token-file`, else the role's variables
+    /// (`VBI_<ROLE>_TOKEN`, else `VBI_<ROLE>_TOKEN_FILE`); `None` when none gives one.
+    pub fn token(&self, role: Role) -> anyhow::Result<Option<String>> {
+        if self.token.is_some() || self.token_file.is_some() {
+            return token(self.token.as_deref(), self.token_file.as_deref());
+        }
+        let prefix = match role {
+            Role::Client => "VBI_CLIENT_TOKEN",
+            Role::Worker => "VBI_WORKER_TOKEN",
+        };
+        let value = std::env::var(prefix).ok();
+        let file = std::env::var_os(format!("{prefix}_FILE")).map(PathBuf::from);
+        token(value.as_deref(), file.as_deref())
+    }
+}
 
 /// `url` without its trailing slashes, refused unless it is `http://` or `https://`.
 pub fn base_url(url: &str) -> anyhow::Result<String> {

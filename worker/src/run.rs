@@ -10,10 +10,10 @@ mod backoff;
 mod client;
 mod source;
 
+use crate::connection::{Endpoint, Role};
 use anyhow::Context;
 use client::{Client, Refusal};
 use source::{Remote, Shared};
-use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 use vbi_shared::lease::{self, StudyCache};
@@ -27,21 +27,9 @@ const CACHED_STUDIES: usize = 64;
 /// Flags of `vbi-worker run` (also the default command).
 #[derive(Debug, Clone, clap::Args)]
 pub struct Args {
-    /// URL of the vbi-server (http or https).
-    #[arg(long, env = "VBI_SERVER", default_value = "http://127.0.0.1:8080")]
-    pub server: String,
-
     /// Worker threads, one batch each [default: the number of cores].
     #[arg(long, env = "VBI_WORKER_THREADS", value_parser = clap::value_parser!(u32).range(1..=1024))]
     pub threads: Option<u32>,
-
-    /// The server's worker token (sent as `Authorization: Bearer ...`).
-    #[arg(long, env = "VBI_WORKER_TOKEN", hide_env_values = true)]
-    pub token: Option<String>,
-
-    /// File holding the worker token (first line), instead of --token.
-    #[arg(long, env = "VBI_WORKER_TOKEN_FILE", conflicts_with = "token")]
-    pub token_file: Option<PathBuf>,
 
     /// Name of this worker in the server's records [default: HOST-PID].
     #[arg(long, env = "VBI_WORKER_NAME")]
@@ -67,8 +55,8 @@ pub struct Args {
     pub exit_when_idle_seconds: Option<f64>,
 }
 
-/// Runs `vbi-worker run` until SIGTERM or SIGINT (or idle, if asked).
-pub fn execute(args: Args) -> anyhow::Result<()> {
+/// Runs `vbi-worker run` against `remote` until SIGTERM or SIGINT (or idle, if asked).
+pub fn execute(args: Args, remote: &Endpoint) -> anyhow::Result<()> {
     for (flag, value) in [
         ("--max-backoff-seconds", args.max_backoff_seconds),
         ("--idle-poll-seconds", args.idle_poll_seconds),
@@ -87,8 +75,7 @@ pub fn execute(args: Args) -> anyhow::Result<()> {
         wait.is_finite() && (0.0..=MAX_LEASE_WAIT_SECONDS).contains(&wait),
         "--lease-wait-seconds must be a number of seconds in [0, {MAX_LEASE_WAIT_SECONDS}], got {wait}"
     );
-    let token = crate::connection::token(args.token.as_deref(), args.token_file.as_deref())?;
-    let client = Client::new(&args.server, token)?;
+    let client = Client::new(&remote.server, remote.token(Role::Worker)?)?;
     let stop = Arc::new(AtomicBool::new(false));
     for signal in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
         signal_hook::flag::register(signal, stop.clone()).context("installing signal handlers")?;
@@ -101,7 +88,7 @@ pub fn execute(args: Args) -> anyhow::Result<()> {
     let name = args.name.clone().unwrap_or_else(default_name);
     eprintln!(
         "vbi-worker {name}: {threads} thread(s) pulling from {}",
-        args.server
+        remote.server
     );
     let shared = Arc::new(Shared { client, args, stop });
     let studies = Arc::new(StudyCache::new(CACHED_STUDIES));
