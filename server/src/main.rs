@@ -45,6 +45,7 @@ fn main() -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
+    let listen = config.listen;
     let served = runtime.block_on(async {
         let app = Application::build(config).await?;
         // Scripts and the end-to-end tests read the bound address from this line.
@@ -53,9 +54,25 @@ fn main() -> ExitCode {
     });
     match served {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e) if in_use(&e) => {
+            eprintln!(
+                "error: address {listen} is already in use ({e:#}): stop the other server or \
+                 pass --listen"
+            );
+            ExitCode::FAILURE
+        }
         Err(e) => {
             eprintln!("error: {e:#}");
             ExitCode::FAILURE
         }
     }
+}
+
+/// Whether `error` is a listen address taken by another process.
+fn in_use(error: &anyhow::Error) -> bool {
+    error.chain().any(|cause| {
+        cause
+            .downcast_ref::<std::io::Error>()
+            .is_some_and(|e| e.kind() == std::io::ErrorKind::AddrInUse)
+    })
 }
