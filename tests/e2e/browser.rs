@@ -266,11 +266,11 @@ fn screenshot_dirs() -> Vec<PathBuf> {
 #[test]
 fn the_dashboard_lists_watches_shows_plots_and_field_errors_in_chromium() {
     let Some(browser) = Browser::start() else {
-        assert!(
-            std::env::var("CI").as_deref() != Ok("true"),
-            "chromium and chromium-driver are required in CI: run .ci/test, which installs them"
+        vbi_tests::skip(
+            "dashboard in chromium",
+            "chromium or chromedriver is not installed (apt-get install chromium \
+             chromium-driver; .ci/test installs them)",
         );
-        eprintln!("SKIPPED: chromium or chromedriver is not installed (apt-get install chromium chromium-driver)");
         return;
     };
     let dirs = screenshot_dirs();

@@ -3,7 +3,7 @@
 //! stopped by PID when dropped, plain HTTP, and the local reference run of a study.
 
 use serde_json::Value;
-use std::io::{BufRead, BufReader, Write};
+use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::mpsc;
@@ -37,11 +37,6 @@ pub fn bin(name: &str) -> PathBuf {
     }
 }
 
-/// True when running under CI (`CI=true`), where a missing tool is a failure, not a skip.
-pub fn in_ci() -> bool {
-    std::env::var("CI").is_ok_and(|v| v == "true" || v == "1")
-}
-
 /// Finds `tool` on `PATH` (and in the sbin directories root's tools live in).
 pub fn which(tool: &str) -> Option<PathBuf> {
     let path = std::env::var("PATH").unwrap_or_default();
@@ -69,13 +64,10 @@ pub fn prerequisites(test: &str, tools: &[&str], root: bool, installer: &str) ->
     if missing.is_empty() {
         return true;
     }
-    let message = format!(
-        "{test}: missing {} (run `sudo {installer}`)",
-        missing.join(", ")
+    vbi_tests::skip(
+        test,
+        &format!("missing {} (run `sudo {installer}`)", missing.join(", ")),
     );
-    assert!(!in_ci(), "{message}; required under CI=true");
-    // Straight to stderr, past the test harness's capture, so the skip shows in every run.
-    let _ = writeln!(std::io::stderr(), "SKIP {message}");
     false
 }
 

@@ -12,11 +12,10 @@ const EXAMPLES: &str = "25";
 fn schemathesis_finds_no_server_error_and_no_schema_violation() {
     let found = Command::new("schemathesis").arg("--version").output();
     if found.is_err() {
-        assert!(
-            std::env::var("CI").as_deref() != Ok("true"),
-            "schemathesis is required in CI: run .ci/test, which installs it"
+        vbi_tests::skip(
+            "schemathesis",
+            "schemathesis is not installed (pip install schemathesis; .ci/test installs it)",
         );
-        eprintln!("SKIPPED: schemathesis is not installed (pip install schemathesis)");
         return;
     }
     // Long polls are bounded to 0.2 s so that a valid `wait` stays far within the request

@@ -6,9 +6,7 @@
 //! results`. Python, pandas and SALib are required under `CI=true` (.ci/test installs them); a
 //! laptop without them skips loudly.
 
-use crate::deploy_kit::in_ci;
 use serde_json::Value;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use vbi_tests::{assert_csv_is_the_indices, binaries, reference_results, Api, Server};
@@ -49,12 +47,13 @@ fn python_ready(test: &str) -> bool {
         Ok(out) => String::from_utf8_lossy(&out.stderr).trim().to_string(),
         Err(e) => format!("no python3: {e}"),
     };
-    let message = format!(
-        "{test}: python3 with pandas, SALib, setuptools and wheel is needed ({why}); \
-         `python3 -m pip install SALib wheel` (as .ci/test does)"
+    vbi_tests::skip(
+        test,
+        &format!(
+            "python3 with pandas, SALib, setuptools and wheel is needed ({why}); \
+             `python3 -m pip install SALib wheel` (as .ci/test does)"
+        ),
     );
-    assert!(!in_ci(), "{message}; required under CI=true");
-    let _ = writeln!(std::io::stderr(), "SKIP {message}");
     false
 }
 

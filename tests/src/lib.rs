@@ -431,3 +431,66 @@ pub fn ishigami(name: &str, samples: u32, phase_sets: u32) -> Value {
         "seed": 1,
     })
 }
+
+/// True when running under CI (`CI=true` or `CI=1`), where a missing tool fails a test instead
+/// of skipping it.
+pub fn in_ci() -> bool {
+    std::env::var("CI").is_ok_and(|v| v == "true" || v == "1")
+}
+
+/// The tests skipped so far in this run, with why.
+static SKIPPED: std::sync::Mutex<Vec<String>> = std::sync::Mutex::new(Vec::new());
+
+/// Skips the running test `test` because `why` (a missing tool, and how to install it): under
+/// CI it panics instead, so CI never passes a test it did not run. Otherwise it writes
+/// `SKIP test: why` straight to the process's stderr, past the harness's capture of a passing
+/// test's output, and lists every skip again after the harness's summary, when the test
+/// binary exits. The caller returns after it.
+pub fn skip(test: &str, why: &str) {
+    let line = format!("{test}: {why}");
+    assert!(!in_ci(), "{line}; required under CI=true");
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "SKIP {line}");
+    let mut skipped = SKIPPED.lock().unwrap_or_else(|e| e.into_inner());
+    if skipped.is_empty() {
+        // SAFETY: atexit(3) takes a function without arguments; `summary_at_exit` neither
+        // unwinds nor needs anything that exit tears down before the handlers run.
+        unsafe { libc::atexit(summary_at_exit) };
+    }
+    skipped.push(line);
+}
+
+/// The lines that close a run with skips: how many tests passed without running, and each.
+pub fn skip_summary(skipped: &[String]) -> String {
+    let mut out = format!(
+        "\nSKIPPED {} test(s): counted as passed above, but they did not run:\n",
+        skipped.len()
+    );
+    for line in skipped {
+        out.push_str(&format!("  SKIP {line}\n"));
+    }
+    out
+}
+
+/// Writes [`skip_summary`] of this run to stderr, after the harness's own summary.
+extern "C" fn summary_at_exit() {
+    use std::io::Write;
+    if let Ok(skipped) = SKIPPED.try_lock() {
+        let _ = std::io::stderr().write_all(skip_summary(&skipped).as_bytes());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_summary_counts_and_names_every_skip() {
+        let text = skip_summary(&["fuzz: schemathesis is missing".into(), "b: c".into()]);
+        assert_eq!(
+            text,
+            "\nSKIPPED 2 test(s): counted as passed above, but they did not run:\n  \
+             SKIP fuzz: schemathesis is missing\n  SKIP b: c\n"
+        );
+    }
+}
