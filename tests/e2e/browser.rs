@@ -406,6 +406,37 @@ fn the_dashboard_lists_watches_shows_plots_and_field_errors_in_chromium() {
         wait,
         "return document.getElementById('definition').textContent.includes('speed_sweep')",
     );
+    // The critical ratios in engineering units, from the committed Fig. 5 sweep (this small
+    // sweep has too few bridges for a ridge): v_c = FR_c omega_b L / pi on the ridge's bridges
+    // (m/s), against the sweep's own speeds and omega_s (paper eq. 17).
+    let results: Value =
+        serde_json::from_str(include_str!("../../examples/results/paper-fig5.json")).unwrap();
+    let shown = browser.eval(&format!(
+        "const t = sweepTables({results}).find(n => n.tagName === 'TABLE'); \
+         return [t.querySelector('td[data-speeds]').textContent, t.tHead.textContent]"
+    ));
+    let first = &results["outputs"]["dif_displacement"]["critical_ratios"][0];
+    let l_over_pi =
+        results["speeds"][1].as_f64().unwrap() / results["omega_s"][1].as_f64().unwrap();
+    let slope = first["slope"].as_f64().unwrap();
+    let speeds: Vec<f64> = shown[0]
+        .as_str()
+        .unwrap()
+        .split(" – ")
+        .map(|v| v.parse().unwrap())
+        .collect();
+    assert_eq!(speeds.len(), 2, "{shown}");
+    for (end, v) in speeds.iter().enumerate() {
+        let expected = slope * first["omega_b_range"][end].as_f64().unwrap() * l_over_pi;
+        assert!((v / expected - 1.0).abs() < 5e-3, "{v} vs {expected}");
+    }
+    assert!(
+        shown[1]
+            .as_str()
+            .unwrap()
+            .contains("Critical speeds v_c (m/s), L = 40 m"),
+        "{shown}"
+    );
     browser.screenshot("study-sweep.png", &dirs);
 
     // The Ishigami study's page: one row of indices per input, the download buttons there.
@@ -417,6 +448,78 @@ fn the_dashboard_lists_watches_shows_plots_and_field_errors_in_chromium() {
          return t ? [...t.rows].map(r => r.cells[0].textContent) : null",
     );
     assert_eq!(rows, json!(["x1", "x2", "x3"]));
+    // Documents built by hand through the same rendering: a study of variants whose groups
+    // carry the within-set intervals and the spread, and warnings of every source; then one
+    // without the new keys, whose columns stay as they were.
+    let group = |within: bool| {
+        let mut g =
+            json!({"name": "speed", "S1": 0.5, "S1_conf": 0.05, "ST": 0.6, "ST_conf": 0.06});
+        if within {
+            g["S1_conf_within"] = json!(0.01);
+            g["ST_conf_within"] = json!(0.02);
+            g["S1_spread"] = json!({"min": 0.4, "q1": 0.45, "median": 0.5, "q3": 0.55, "max": 0.6});
+            g["ST_spread"] = json!({"min": 0.5, "q1": 0.55, "median": 0.6, "q3": 0.65, "max": 0.7});
+        }
+        g
+    };
+    let variant = |value: &str, within: bool| {
+        json!({"field": "road.class", "value": value, "results": {"conf_level": 0.95,
+            "outputs": {"dif_strain": {"groups": [group(within)]}},
+            "warnings": [format!("few roads in {value}")]}})
+    };
+    let document = json!({"name": "v", "outputs": {},
+        "variants": [variant("A", true), variant("B", false)],
+        "convergence": {"status": "checked", "warnings": [{"advice": "set modes to 10"}]}});
+    let shown = browser.eval(&format!(
+        "const r = {document}; \
+         return {{tables: resultTables(r).filter(n => n.tagName === 'TABLE').map(t => \
+           [t.dataset.variant, [...t.tHead.rows[0].cells].map(c => c.textContent), \
+            [...t.tBodies[0].rows[0].cells].map(c => c.textContent)]), \
+           warnings: resultWarnings(r).flatMap(u => [...u.children].map(li => li.textContent))}}"
+    ));
+    assert_eq!(
+        shown["tables"],
+        json!([
+            [
+                "road.class=A",
+                [
+                    "Group",
+                    "S1",
+                    "± S1 (over roads)",
+                    "ST",
+                    "± ST (over roads)",
+                    "± S1 (within a road)",
+                    "± ST (within a road)",
+                    "S1 over phase sets (min … max)",
+                    "ST over phase sets (min … max)"
+                ],
+                [
+                    "speed",
+                    "0.500",
+                    "0.050",
+                    "0.600",
+                    "0.060",
+                    "0.010",
+                    "0.020",
+                    "0.400 … 0.600",
+                    "0.500 … 0.700"
+                ]
+            ],
+            [
+                "road.class=B",
+                ["Group", "S1", "± S1", "ST", "± ST"],
+                ["speed", "0.500", "0.050", "0.600", "0.060"]
+            ]
+        ])
+    );
+    assert_eq!(
+        shown["warnings"],
+        json!([
+            "convergence: set modes to 10",
+            "road.class = A: few roads in A",
+            "road.class = B: few roads in B"
+        ])
+    );
     assert_eq!(
         browser.eval("return document.getElementById('cancel').disabled"),
         json!(true),

@@ -71,6 +71,14 @@ function duration(seconds) {
   return `${Math.floor(s / 3600)} h ${String(Math.floor((s % 3600) / 60)).padStart(2, "0")} min`;
 }
 
+// An RFC 3339 stamp in the reader's local time zone, the stamp itself as its tooltip.
+function localTime(stamp) {
+  if (!stamp) return "–";
+  const t = new Date(stamp);
+  if (Number.isNaN(t.getTime())) return stamp;
+  return el("time", { dateTime: stamp, title: stamp }, t.toLocaleString());
+}
+
 function stateBadge(state) {
   return el("span", { class: `state state-${state}`, "data-state": state }, state);
 }
@@ -119,7 +127,7 @@ async function renderList() {
       el("td", { class: "num" }, `${p.runs_done} / ${p.runs_total}`),
       el("td", { class: "num" }, `${number(p.runs_per_second)} runs/s`),
       el("td", { class: "num eta" }, duration(p.eta_seconds)),
-      el("td", {}, s.created_at));
+      el("td", {}, localTime(s.created_at)));
   }));
 }
 
@@ -140,9 +148,9 @@ async function renderStudy(id) {
   $("study-progress").textContent =
     `${p.percent.toFixed(1)} % · ${p.runs_done} / ${p.runs_total} runs · ` +
     `${number(p.runs_per_second)} runs/s · ETA ${duration(p.eta_seconds)}`;
-  $("study-times").textContent = `created ${s.created_at}` +
-    (s.started_at ? ` · started ${s.started_at}` : "") +
-    (s.finished_at ? ` · finished ${s.finished_at}` : "");
+  $("study-times").replaceChildren("created ", localTime(s.created_at),
+    ...(s.started_at ? [" · started ", localTime(s.started_at)] : []),
+    ...(s.finished_at ? [" · finished ", localTime(s.finished_at)] : []));
   $("study-error").textContent = s.error || "";
   const finished = ["succeeded", "failed", "cancelled"].includes(s.state);
   $("cancel").disabled = finished || s.state === "cancelling";
@@ -168,7 +176,7 @@ async function renderWorkers() {
   if (!answer.ok) return;
   const list = await answer.json();
   fill($("workers").tBodies[0], list.workers.map((w) => el("tr", {},
-    el("td", {}, w.worker), el("td", {}, w.last_seen),
+    el("td", {}, w.worker), el("td", {}, localTime(w.last_seen)),
     el("td", { class: "num" }, w.batches_done),
     el("td", { class: "num" }, number(w.runs_per_second)),
     el("td", {}, w.quarantined || ""))));
@@ -184,32 +192,107 @@ async function renderResults(id) {
   }
   const r = await answer.json();
   $("results-message").textContent = r.partial ? "Partial results: the study is still running." : "";
-  const tables = [];
-  for (const [name, output] of Object.entries(r.outputs || {})) {
-    if (Array.isArray(output.groups)) {
-      tables.push(el("h4", {}, `${name}: Sobol' indices (mean over phase sets, ` +
-        `${Math.round((r.conf_level || 0.95) * 100)} % intervals)`));
-      tables.push(el("table", { class: "indices", "data-output": name },
-        el("thead", {}, el("tr", {}, ...["Group", "S1", "± S1", "ST", "± ST"].map((h) => el("th", {}, h)))),
-        el("tbody", {}, ...output.groups.map((g) => el("tr", {},
-          el("td", {}, g.name), el("td", { class: "num" }, number(g.S1)),
-          el("td", { class: "num" }, number(g.S1_conf, 2)), el("td", { class: "num" }, number(g.ST)),
-          el("td", { class: "num" }, number(g.ST_conf, 2)))))));
-    } else if (Array.isArray(output.grid)) {
-      const ratios = output.critical_ratios || [];
-      tables.push(el("h4", {}, `${name}: ${output.grid.length} grid points, ` +
-        `${(output.maxima || []).length} local maxima`));
-      if (ratios.length) {
-        tables.push(el("table", { class: "ratios", "data-output": name },
-          el("thead", {}, el("tr", {}, el("th", {}, "Critical ratio FR_c = omega_s / omega_b"),
-            el("th", {}, "Maxima on it"))),
-          el("tbody", {}, ...ratios.map((c) => el("tr", {},
-            el("td", { class: "num" }, number(c.slope, 4)), el("td", { class: "num" }, c.maxima))))));
-      }
-    }
+  box.replaceChildren(...resultWarnings(r), ...resultTables(r));
+}
+
+// Every warning of a results document as a list: the convergence check's advice (or why it did
+// not run), the document's own warnings and each variant's.
+function resultWarnings(r) {
+  const words = (w) => typeof w === "string" ? w : (w.advice || w.message || w.detail || JSON.stringify(w));
+  const items = [];
+  const c = r.convergence || {};
+  for (const w of c.warnings || []) items.push(`convergence: ${words(w)}`);
+  if (c.status === "not_checked") items.push(`convergence check not run: ${c.reason}`);
+  for (const w of r.warnings || []) items.push(words(w));
+  for (const v of r.variants || []) {
+    for (const w of (v.results && v.results.warnings) || []) items.push(`${v.field} = ${v.value}: ${words(w)}`);
   }
-  if (!tables.length) tables.push(el("p", {}, "No result tables for this kind of study."));
-  box.replaceChildren(...tables);
+  if (!items.length) return [];
+  return [el("ul", { class: "warnings" }, ...items.map((w) => el("li", { class: "warning" }, w)))];
+}
+
+// The tables of a results document: Sobol' indices per output (per variant for a study of
+// variants), or a sweep's critical ratios with the critical speeds on its bridges.
+function resultTables(r) {
+  const tables = [];
+  if (Array.isArray(r.variants) && r.variants.length) {
+    for (const v of r.variants) {
+      tables.push(el("h4", { class: "variant" }, `${v.field} = ${v.value}`));
+      tables.push(...indexTables(v.results || {}, `${v.field}=${v.value}`));
+    }
+  } else if (r.kind === "speed_sweep") {
+    tables.push(...sweepTables(r));
+  } else {
+    tables.push(...indexTables(r, ""));
+  }
+  if (!tables.length) tables.push(el("p", {}, "No indices yet: no phase set is complete."));
+  return tables;
+}
+
+// One table of indices per output: S1 and ST with their intervals, then, when the document
+// has them, the within-set intervals and the spread over the phase sets.
+function indexTables(r, variant) {
+  const level = `${Math.round((r.conf_level || 0.95) * 100)} %`;
+  const out = [];
+  for (const [name, output] of Object.entries(r.outputs || {})) {
+    if (!Array.isArray(output.groups)) continue;
+    const groups = output.groups;
+    const within = groups.some((g) => g.S1_conf_within !== undefined);
+    const spread = groups.some((g) => g.S1_spread !== undefined);
+    const columns = [["Group", (g) => g.name, false], ["S1", (g) => number(g.S1), true],
+      [within ? "± S1 (over roads)" : "± S1", (g) => number(g.S1_conf, 2), true],
+      ["ST", (g) => number(g.ST), true],
+      [within ? "± ST (over roads)" : "± ST", (g) => number(g.ST_conf, 2), true]];
+    if (within) {
+      columns.push(["± S1 (within a road)", (g) => number(g.S1_conf_within, 2), true],
+        ["± ST (within a road)", (g) => number(g.ST_conf_within, 2), true]);
+    }
+    if (spread) {
+      const range = (s) => s ? `${number(s.min)} … ${number(s.max)}` : "–";
+      columns.push(["S1 over phase sets (min … max)", (g) => range(g.S1_spread), true],
+        ["ST over phase sets (min … max)", (g) => range(g.ST_spread), true]);
+    }
+    out.push(el("h4", {}, `${name}: Sobol' indices (mean over phase sets, ${level} intervals)`));
+    out.push(el("table", { class: "indices", "data-output": name, "data-variant": variant },
+      el("thead", {}, el("tr", {}, ...columns.map(([h]) => el("th", {}, h)))),
+      el("tbody", {}, ...groups.map((g) => el("tr", {},
+        ...columns.map(([, cell, num]) => el("td", num ? { class: "num" } : {}, cell(g))))))));
+  }
+  if (out.length && r.intervals) {
+    const described = typeof r.intervals === "string" ? [r.intervals] :
+      Object.entries(r.intervals).map(([k, v]) => `${k}: ${typeof v === "string" ? v : JSON.stringify(v)}`);
+    out.push(el("ul", { class: "legend" }, ...described.map((d) => el("li", {}, d))));
+  }
+  return out;
+}
+
+// A sweep's critical ratios FR_c = omega_s / omega_b, the first frequencies f_b of the bridges
+// on each ridge (Hz) and their critical speeds v_c = FR_c omega_b L / pi (m/s).
+function sweepTables(r) {
+  const out = [];
+  const span = r.span;
+  for (const [name, output] of Object.entries(r.outputs || {})) {
+    const ratios = output.critical_ratios || [];
+    out.push(el("h4", {}, `${name}: ${(output.grid || []).length} grid points, ` +
+      `${(output.maxima || []).length} local maxima`));
+    if (!ratios.length) continue;
+    const hz = (w) => w / (2 * Math.PI);
+    const speed = (c, w) => c.slope * w * span / Math.PI;
+    out.push(el("table", { class: "ratios", "data-output": name },
+      el("thead", {}, el("tr", {}, el("th", {}, "Critical ratio FR_c = ω_s / ω_b"),
+        el("th", {}, "Maxima on it"), el("th", {}, "Bridges on it: f_b (Hz)"),
+        el("th", {}, `Critical speeds v_c (m/s), L = ${span} m`),
+        el("th", {}, "v_c per Hz of f_b (m/s per Hz)"))),
+      el("tbody", {}, ...ratios.map((c) => {
+        const [lo, hi] = c.omega_b_range || [NaN, NaN];
+        return el("tr", {},
+          el("td", { class: "num" }, number(c.slope, 4)), el("td", { class: "num" }, c.maxima),
+          el("td", { class: "num" }, `${number(hz(lo))} – ${number(hz(hi))}`),
+          el("td", { class: "num", "data-speeds": "" }, `${number(speed(c, lo))} – ${number(speed(c, hi))}`),
+          el("td", { class: "num" }, number(2 * c.slope * span)));
+      }))));
+  }
+  return out;
 }
 
 async function renderPlots(id) {
@@ -227,7 +310,9 @@ async function renderPlots(id) {
     const svg = await api(plot.href);
     if (!svg.ok) continue;
     const url = URL.createObjectURL(await svg.blob());
-    images.push(el("figure", {}, el("img", { src: url, alt: plot.name, title: plot.name, "data-plot": plot.name }),
+    // Each picture as wide as the page; a click opens it alone, at any zoom.
+    images.push(el("figure", {}, el("a", { href: url, target: "_blank", title: `${plot.name}: open alone` },
+      el("img", { src: url, alt: plot.name, "data-plot": plot.name })),
       el("figcaption", {}, plot.name)));
   }
   for (const old of box.querySelectorAll("img")) URL.revokeObjectURL(old.src);
