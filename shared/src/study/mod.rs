@@ -13,6 +13,7 @@ mod batches;
 mod definition;
 mod error;
 mod export;
+mod mode_speeds;
 mod prepare;
 mod results;
 mod road_grid;

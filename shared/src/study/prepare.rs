@@ -3,7 +3,7 @@
 use super::bands;
 use super::definition::*;
 use super::results::{GroupDescription, GroupKind};
-use super::road_grid::{GridKind, RoadGrid};
+use super::road_grid::{Edges, GridKind, RoadGrid};
 use crate::limits::{MAX_HARMONICS, MAX_TOTAL_RUNS};
 use crate::physics::Simulator;
 use crate::scenario::bounds::SPEED;
@@ -428,16 +428,18 @@ fn vbi_model(
         }
     }
     let eigen = crate::physics::eigen::report(&scenario);
-    let cover = |mem: &[usize]| grid.coverage(mem, min.get(), max.get(), &eigen);
+    let cover = |name: &str, mem: &[usize], e: Option<Edges>| {
+        grid.coverage(name, mem, e, min.get(), max.get(), &eigen)
+    };
     let mut groups = vec![info("speed".to_string(), GroupKind::Speed, vec![0], None)];
-    for (b, mem) in bands.iter().zip(members) {
+    for ((b, mem), e) in bands.iter().zip(members).zip(&edges) {
         let mut g = info(
             b.name.clone(),
             GroupKind::Band,
             mem.iter().map(|h| 1 + h).collect(),
             Some(b),
         );
-        g.description.coverage = cover(&mem);
+        g.description.coverage = cover(&b.name, &mem, Some(*e));
         groups.push(g);
     }
     let rest: Vec<usize> = (0..k).filter(|&h| owner[h].is_none()).collect();
@@ -448,7 +450,7 @@ fn vbi_model(
             rest.iter().map(|h| 1 + h).collect(),
             None,
         );
-        g.description.coverage = cover(&rest);
+        g.description.coverage = cover("rest", &rest, None);
         groups.push(g);
     }
     if m.phases_as_group {

@@ -132,6 +132,39 @@ pub struct Coverage {
     pub slowest: CoverageAtSpeed,
     /// At the fastest speed.
     pub fastest: CoverageAtSpeed,
+    /// Every vehicle and bridge mode the group's harmonics excite at some speed of the range,
+    /// with those speeds (`lambda = v / f` over the whole range; docs/statistics.md §1.3).
+    #[serde(default)]
+    pub mode_speeds: Vec<ModeSpeeds>,
+    /// The same in one sentence: `8-16 m: body bounce 1.41 Hz from 11.3 to 22.6 m/s, ...`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub explanation: Option<String>,
+}
+
+/// A mode a group of harmonics excites, and the speeds at which it does (docs/statistics.md
+/// §1.3).
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ModeSpeeds {
+    /// `vehicle` or `bridge`.
+    pub body: String,
+    /// Mode number, 1 for the lowest.
+    pub mode: usize,
+    /// A readable name: `body bounce`, `pitch`, `axle 2 hop`, `bridge mode 1`.
+    pub name: String,
+    /// Undamped natural frequency (Hz).
+    pub frequency_hz: f64,
+    /// A vehicle mode's dominant degree of freedom (`y_T`, ...).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dof: Option<String>,
+    /// Lowest speed at which the group excites the mode (m/s).
+    pub min_speed: f64,
+    /// Highest speed at which the group excites the mode (m/s).
+    pub max_speed: f64,
+    /// The road wavelength that excites the mode at `min_speed`, `min_speed / f` (m).
+    pub min_wavelength_m: f64,
+    /// The road wavelength that excites the mode at `max_speed`, `max_speed / f` (m).
+    pub max_wavelength_m: f64,
 }
 
 /// What a group's harmonics cover at one speed.

@@ -5,6 +5,7 @@
 //! in both units over the study's speeds, with the vehicle's and the bridge's modes inside it.
 
 use super::definition::Band;
+use super::mode_speeds::{self, Window};
 use super::results::{Coverage, CoverageAtSpeed, ModeInBand};
 use crate::physics::eigen::EigenReport;
 use crate::physics::HarmonicGrid;
@@ -153,11 +154,16 @@ impl RoadGrid {
         }
     }
 
-    /// What harmonics `members` (0-based, ascending) cover in both units at speeds `v_min` and
-    /// `v_max` (m/s), with the modes of `eigen` inside their cells; `None` without members.
+    /// What the group `name` of harmonics `members` (0-based, ascending) covers in both units
+    /// at speeds `v_min` and `v_max` (m/s), with the modes of `eigen` inside their cells, and the
+    /// speeds of the whole range at which it excites each mode: between the band's `edges`, or
+    /// for a group without edges (`rest`) its cells (docs/statistics.md §1.3); `None` without
+    /// members.
     pub fn coverage(
         &self,
+        name: &str,
         members: &[usize],
+        edges: Option<Edges>,
         v_min: f64,
         v_max: f64,
         eigen: &EigenReport,
@@ -181,6 +187,13 @@ impl RoadGrid {
             }
         };
         let (slowest, fastest) = (at(v_min), at(v_max));
+        let windows: Vec<Window> = match edges {
+            Some(e) => vec![window(e)],
+            None => runs.iter().map(|&(a, b)| self.window(a, b)).collect(),
+        };
+        let modes = mode_speeds::mode_speeds(&windows, v_min, v_max, eigen);
+        let hz = self.kind == GridKind::Temporal;
+        let explanation = mode_speeds::explain(name, &modes, hz, v_min, v_max);
         Some(Coverage {
             harmonics: members.len(),
             min_hz: slowest.min_hz.min(fastest.min_hz),
@@ -189,7 +202,29 @@ impl RoadGrid {
             max_wavelength_m: slowest.max_wavelength_m.max(fastest.max_wavelength_m),
             slowest,
             fastest,
+            mode_speeds: modes,
+            explanation: Some(explanation),
         })
+    }
+
+    /// What cells `a..=b` cover at every speed: wavelengths (m) on a spatial grid, Hz on a
+    /// temporal one.
+    fn window(&self, a: usize, b: usize) -> Window {
+        let (lo, hi) = (self.points[a], self.points[b] + self.step);
+        match self.kind {
+            GridKind::Temporal => Window::Hz(lo, hi),
+            GridKind::Spatial => Window::Wavelength(1.0 / hi, 1.0 / lo),
+        }
+    }
+}
+
+/// What a band's edges cover at every speed: its wavelengths (m; cycles/m inverted, 0 cycles/m
+/// an infinite wavelength), or its temporal frequencies (Hz).
+fn window(edges: Edges) -> Window {
+    match edges {
+        Edges::Hz(a, b) => Window::Hz(a, b),
+        Edges::Wavelength(a, b) => Window::Wavelength(a, b),
+        Edges::CyclesPerM(a, b) => Window::Wavelength(1.0 / b, 1.0 / a),
     }
 }
 
@@ -264,7 +299,9 @@ mod tests {
                 frequencies_hz: vec![2.5, 10.0],
             },
         };
-        let c = grid.coverage(&members, 10.0, 20.0, &eigen).unwrap();
+        let c = grid
+            .coverage("5-10 m", &members, Some(band), 10.0, 20.0, &eigen)
+            .unwrap();
         assert!((c.fastest.min_hz - 2.0).abs() < 1e-12 && (c.fastest.max_hz - 4.0).abs() < 1e-12);
         assert!((c.slowest.min_hz - 1.0).abs() < 1e-12 && (c.slowest.max_hz - 2.0).abs() < 1e-12);
         assert!(
@@ -274,5 +311,18 @@ mod tests {
         assert_eq!(c.fastest.modes[0].frequency_hz, 2.5);
         assert!(c.slowest.modes.is_empty());
         assert_eq!((c.min_hz, c.harmonics), (c.slowest.min_hz, 10));
+        // 2.5 Hz meets [5, 10) m at v in [12.5, 25] m/s, cut at 20; 10 Hz needs 50 m/s.
+        assert_eq!(c.mode_speeds.len(), 1);
+        let m = &c.mode_speeds[0];
+        assert!((m.min_speed - 12.5).abs() < 1e-6 && m.max_speed == 20.0);
+        assert_eq!(
+            c.explanation.as_deref(),
+            Some("5-10 m: bridge mode 1 2.5 Hz from 12.5 to 20 m/s.")
+        );
+        // Without edges the cells decide: [0.1, 0.2) cycles/m are (5, 10] m.
+        let rest = grid
+            .coverage("rest", &members, None, 10.0, 20.0, &eigen)
+            .unwrap();
+        assert!((rest.mode_speeds[0].min_speed - 12.5).abs() < 1e-9);
     }
 }
