@@ -1,9 +1,12 @@
-//! Which wavelengths at which speed (docs/statistics.md §1.3): the speeds at which each band
-//! excites each mode against the closed form `v ∈ [f λ_min, f λ_max] ∩ [v_min, v_max]`, and
-//! the sentence that names them.
+//! Which wavelengths at which speed (docs/statistics.md §1.3, §1.4): the speeds at which each
+//! band excites each mode against the closed form `v ∈ [f λ_min, f λ_max] ∩ [v_min, v_max]`,
+//! the sentence that names them, and the speed map's indices at one speed against a study of
+//! that speed alone.
 
 use serde_json::{json, Value};
 use std::f64::consts::PI;
+use std::ops::ControlFlow;
+use vbi_shared::batch::BatchOutput;
 use vbi_shared::physics::eigen;
 use vbi_shared::scenario::ScenarioDocument;
 use vbi_shared::study::{Study, StudyResults};
@@ -22,6 +25,142 @@ fn paper_scenario(frequencies: u32, modes: u32) -> Value {
 
 fn study(def: &Value) -> Study {
     Study::from_value(def).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Every batch of `s` in plan order (or reversed), `rows` base rows each.
+fn run(s: &Study, rows: u32, reverse: bool) -> Vec<BatchOutput> {
+    let mut plan = s.plan(rows);
+    if reverse {
+        plan.reverse();
+    }
+    plan.iter()
+        .map(|b| {
+            s.evaluate(b, &mut |_| ControlFlow::Continue(()))
+                .unwrap()
+                .unwrap()
+        })
+        .collect()
+}
+
+/// A damped sprung mass (2.65 Hz) on the paper's bridge with three modes, on a spatial road of
+/// 200 harmonics (wavelengths 100 / m m), octave bands 2-32 m, 15-30 m/s.
+fn mapped(speed_map: Value) -> Value {
+    let mut scenario = paper_scenario(200, 3);
+    scenario["vehicle"] =
+        json!({"kind": "sprung_mass", "mass": 5750.0, "stiffness": 1595000.0, "damping": 5000.0});
+    scenario["road"]["spatial_frequency_min"] = json!(0.01);
+    scenario["road"]["spatial_frequency_max"] = json!(2.01);
+    scenario["solver"] = json!({"time_step": 0.002});
+    let mut def = json!({"name": "map", "model": {"kind": "vbi", "scenario": scenario,
+        "speed": {"min": 15.0, "max": 30.0},
+        "bands": {"scan": {"unit": "wavelength", "min": 2.0, "max": 32.0, "per_octave": 1}}},
+        "samples": 4, "phase_sets": 2, "seed": 11, "resamples": 20});
+    if !speed_map.is_null() {
+        def["model"]["speed_map"] = speed_map;
+    }
+    def
+}
+
+#[test]
+fn the_map_at_each_speed_is_the_study_of_that_speed_alone_bit_for_bit() {
+    let def = mapped(json!({"count": 3}));
+    let s = study(&def);
+    // The headline study's 2 phase sets, then 2 per speed; every part has the same row layout.
+    let alone = study(&mapped(Value::Null));
+    assert_eq!(s.plan_phase_sets(), 8);
+    assert_eq!(s.runs_per_row(), alone.runs_per_row());
+    assert_eq!(s.total_runs(), 4 * alone.total_runs());
+    let results = s.aggregate(&run(&s, 3, false)).unwrap();
+    assert!(!results.partial);
+    assert_eq!(results.phase_sets_complete, (0..8).collect::<Vec<u32>>());
+    // Any order, any batch size: the same document.
+    assert_eq!(results, s.aggregate(&run(&s, 1, true)).unwrap());
+    // The headline indices are those of the study without a map.
+    let headline = alone.aggregate(&run(&alone, 4, false)).unwrap();
+    assert_eq!(results.outputs, headline.outputs);
+    assert_eq!(results.groups, headline.groups);
+    let map = results.speed_map.as_ref().unwrap();
+    let speeds: Vec<f64> = map.speeds.iter().map(|p| p.speed).collect();
+    assert_eq!(speeds, [15.0, 22.5, 30.0]);
+    for point in &map.speeds {
+        // The study of that one speed, written out by hand.
+        let mut one = mapped(Value::Null);
+        one["model"]["speed"] = json!({"min": point.speed, "max": point.speed});
+        let one = study(&one);
+        let reference = one.aggregate(&run(&one, 2, false)).unwrap();
+        assert_eq!(point.outputs, reference.outputs, "at {} m/s", point.speed);
+        assert_eq!(point.runs_completed, reference.runs_completed);
+        let o = &point.outputs["dif_displacement"];
+        assert_eq!(
+            o.mean_of_ratios.groups[0].ST, 0.0,
+            "one speed explains nothing"
+        );
+        assert!(o.mean_of_ratios.groups[1..].iter().any(|g| g.ST > 0.01));
+    }
+    // The table: 3 speeds x 3 outputs x (4 bands + rest).
+    let rows = map.rows();
+    assert_eq!(rows.len(), 3 * 3 * (results.groups.len() - 1));
+    let cell = rows
+        .iter()
+        .find(|r| r.speed == 30.0 && r.output == "dif_strain" && r.group == "8-16 m")
+        .unwrap();
+    let g = map.speeds[2].outputs["dif_strain"]
+        .mean_of_ratios
+        .groups
+        .iter()
+        .find(|g| g.name == "8-16 m")
+        .unwrap();
+    assert_eq!((cell.S1, cell.ST, cell.ST_conf), (g.S1, g.ST, g.ST_conf));
+    // Partial: only the headline study's batches in, every speed still missing.
+    let plan = s.plan(4);
+    let first: Vec<BatchOutput> = plan[..2]
+        .iter()
+        .map(|b| {
+            s.evaluate(b, &mut |_| ControlFlow::Continue(()))
+                .unwrap()
+                .unwrap()
+        })
+        .collect();
+    let partial = s.aggregate(&first).unwrap();
+    assert!(partial.partial && partial.outputs == headline.outputs);
+    assert!(partial
+        .speed_map
+        .unwrap()
+        .speeds
+        .iter()
+        .all(|p| p.partial && p.outputs.is_empty()));
+}
+
+#[test]
+fn bad_speed_maps_name_their_fields() {
+    let fields = |def: &Value| -> Vec<String> {
+        Study::from_value(def)
+            .err()
+            .unwrap_or_else(|| panic!("accepted: {def}"))
+            .errors
+            .into_iter()
+            .map(|e| e.field)
+            .collect()
+    };
+    assert_eq!(
+        fields(&mapped(json!({"speeds": [14.0, 20.0, 20.0]}))),
+        ["model.speed_map.speeds[0]", "model.speed_map.speeds[2]"]
+    );
+    assert_eq!(
+        fields(&mapped(json!({"count": 0}))),
+        ["model.speed_map.count"]
+    );
+    assert_eq!(fields(&mapped(json!({}))), ["model.speed_map"]);
+    assert_eq!(
+        fields(&mapped(json!({"every": 2}))),
+        ["model.speed_map.every"]
+    );
+    let mut variants = mapped(json!({"count": 2}));
+    variants["model"]["variants"] = json!({"road.class": ["A", "B"]});
+    assert_eq!(fields(&variants), ["model.speed_map"]);
+    // Listed speeds are taken as given.
+    let s = study(&mapped(json!({"speeds": [15.0, 30.0]})));
+    assert_eq!(s.plan_phase_sets(), 6);
 }
 
 #[test]

@@ -6,6 +6,7 @@
 //! which has no sampling fields. Parsing is strict (unknown fields are errors); the checks that
 //! follow report every bad field at once.
 
+pub use super::speed_map::SpeedMapDefinition;
 use crate::sensitivity::design::SamplerKind;
 pub use crate::sweep::definition::{FrequencyGrid, SpeedGrid, SpeedSweepDefinition};
 use crate::validation::{from_value, join_path, ValidationErrors};
@@ -272,6 +273,10 @@ pub struct VbiDefinition {
     /// (`{"road.class": ["A", "B", "C"]}`; docs/statistics.md §1.2); absent: one study.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub variants: Option<BTreeMap<String, Vec<serde_json::Value>>>,
+    /// Beyond the speed-averaged indices, every band's indices at fixed speeds, each a study of
+    /// that speed alone (docs/statistics.md §1.4); absent: none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed_map: Option<SpeedMapDefinition>,
 }
 
 /// The bands of a simulator study: a list, or a scan (docs/statistics.md §1.1).

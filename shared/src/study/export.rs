@@ -61,6 +61,7 @@ impl Study {
     pub fn salib_export(&self, outputs: &[BatchOutput]) -> Result<SalibExport, AggregationError> {
         match &self.kind {
             super::Kind::Variants(v) => v.salib_export(outputs),
+            super::Kind::SpeedMap(m) => m.salib_export(outputs),
             _ => self.sensitivity()?.salib_export(outputs),
         }
     }

@@ -19,6 +19,7 @@ mod results;
 mod road_grid;
 mod sensitivity;
 mod sizing;
+mod speed_map;
 mod speed_sweep;
 mod variants;
 
@@ -27,6 +28,9 @@ pub use error::{AggregationError, BatchLabel, BatchRangeError, EvaluationError, 
 pub use export::{SalibExport, SalibPhaseSet};
 pub use results::*;
 pub use sizing::BatchSizing;
+pub use speed_map::{
+    single_speed_definition, SpeedMapResults, SpeedMapRow, SpeedPoint, MAX_MAP_SPEEDS,
+};
 
 use crate::batch::{BatchOutput, BatchSpec};
 use crate::sweep::results::SweepResults;
@@ -34,6 +38,7 @@ use crate::sweep::SpeedSweep;
 use crate::validation::ValidationErrors;
 use sensitivity::SensitivityStudy;
 use serde::Serialize;
+use speed_map::SpeedMapStudy;
 use speed_sweep::SweepStudy;
 use std::ops::ControlFlow;
 use variants::VariantStudy;
@@ -53,6 +58,8 @@ enum Kind {
     SpeedSweep(Box<SweepStudy>),
     /// Grouped Sobol' indices of several variants of one scenario field.
     Variants(Box<VariantStudy>),
+    /// Grouped Sobol' indices over the speed range and at fixed speeds.
+    SpeedMap(Box<SpeedMapStudy>),
 }
 
 /// The results document of either kind of study, as it is printed and served.
@@ -88,6 +95,9 @@ impl Study {
                 Kind::SpeedSweep(Box::new(SweepStudy::new(definition)?))
             }
             ModelDefinition::Vbi(VbiDefinition {
+                speed_map: Some(_), ..
+            }) => Kind::SpeedMap(Box::new(SpeedMapStudy::new(definition)?)),
+            ModelDefinition::Vbi(VbiDefinition {
                 variants: Some(_), ..
             }) => Kind::Variants(Box::new(VariantStudy::new(definition)?)),
             _ => Kind::Sensitivity(Box::new(SensitivityStudy::new(definition)?)),
@@ -101,13 +111,14 @@ impl Study {
             Kind::Sensitivity(s) => s.definition(),
             Kind::SpeedSweep(s) => &s.definition,
             Kind::Variants(s) => &s.definition,
+            Kind::SpeedMap(s) => &s.definition,
         }
     }
 
     /// The prepared sweep of a speed study; `None` for a sensitivity study.
     pub fn speed_sweep(&self) -> Option<&SpeedSweep> {
         match &self.kind {
-            Kind::Sensitivity(_) | Kind::Variants(_) => None,
+            Kind::Sensitivity(_) | Kind::Variants(_) | Kind::SpeedMap(_) => None,
             Kind::SpeedSweep(s) => Some(&s.sweep),
         }
     }
@@ -119,6 +130,7 @@ impl Study {
             Kind::Sensitivity(s) => s.group_names(),
             Kind::SpeedSweep(_) => Vec::new(),
             Kind::Variants(s) => s.first().group_names(),
+            Kind::SpeedMap(s) => s.main.group_names(),
         }
     }
 
@@ -128,6 +140,7 @@ impl Study {
             Kind::Sensitivity(s) => s.output_names(),
             Kind::SpeedSweep(s) => s.sweep.output_names(),
             Kind::Variants(s) => s.first().output_names(),
+            Kind::SpeedMap(s) => s.main.output_names(),
         }
     }
 
@@ -138,6 +151,7 @@ impl Study {
             Kind::Sensitivity(s) => s.runs_per_row(),
             Kind::SpeedSweep(s) => s.shape().runs_per_row,
             Kind::Variants(s) => s.first().runs_per_row(),
+            Kind::SpeedMap(s) => s.main.runs_per_row(),
         }
     }
 
@@ -146,6 +160,7 @@ impl Study {
         match &self.kind {
             Kind::Sensitivity(s) => s.total_runs(),
             Kind::Variants(s) => s.total_runs(),
+            Kind::SpeedMap(s) => s.total_runs(),
             Kind::SpeedSweep(s) => {
                 let shape = s.shape();
                 u64::from(shape.rows) * u64::from(shape.runs_per_row)
@@ -162,6 +177,7 @@ impl Study {
             Kind::Sensitivity(s) => s.work_per_run(),
             Kind::SpeedSweep(s) => s.sweep.work_per_run(),
             Kind::Variants(s) => s.first().work_per_run(),
+            Kind::SpeedMap(s) => s.work_per_run(),
         }
     }
 
@@ -177,6 +193,7 @@ impl Study {
         match &self.kind {
             Kind::Sensitivity(s) => s.definition().samples,
             Kind::Variants(s) => s.definition.samples,
+            Kind::SpeedMap(s) => s.definition.samples,
             Kind::SpeedSweep(s) => s.shape().rows,
         }
     }
@@ -196,6 +213,7 @@ impl Study {
             Kind::Sensitivity(s) => s.plan(rows_per_batch),
             Kind::SpeedSweep(s) => batches::plan(s.shape(), rows_per_batch),
             Kind::Variants(s) => s.plan(rows_per_batch),
+            Kind::SpeedMap(s) => s.plan(rows_per_batch),
         }
     }
 
@@ -210,6 +228,7 @@ impl Study {
             Kind::Sensitivity(s) => s.evaluate(batch, observer),
             Kind::SpeedSweep(s) => s.evaluate(batch, observer),
             Kind::Variants(s) => s.evaluate(batch, observer),
+            Kind::SpeedMap(s) => s.evaluate(batch, observer),
         }
     }
 
@@ -220,6 +239,7 @@ impl Study {
         match &self.kind {
             Kind::Sensitivity(s) => s.aggregate(outputs),
             Kind::Variants(s) => s.aggregate(outputs),
+            Kind::SpeedMap(s) => s.aggregate(outputs),
             Kind::SpeedSweep(_) => Err(AggregationError::NotSensitivity),
         }
     }
@@ -233,6 +253,7 @@ impl Study {
             Kind::Sensitivity(s) => ResultsDocument::Sensitivity(Box::new(s.aggregate(outputs)?)),
             Kind::SpeedSweep(s) => ResultsDocument::SpeedSweep(Box::new(s.aggregate(outputs)?)),
             Kind::Variants(s) => ResultsDocument::Sensitivity(Box::new(s.aggregate(outputs)?)),
+            Kind::SpeedMap(s) => ResultsDocument::Sensitivity(Box::new(s.aggregate(outputs)?)),
         })
     }
 
@@ -243,6 +264,7 @@ impl Study {
             Kind::Sensitivity(s) => s.definition().phase_sets,
             Kind::SpeedSweep(_) => 1,
             Kind::Variants(s) => s.definition.phase_sets * s.studies.len() as u32,
+            Kind::SpeedMap(s) => s.plan_phase_sets(),
         }
     }
 
@@ -252,6 +274,7 @@ impl Study {
         match &self.kind {
             Kind::Sensitivity(s) => Ok(s),
             Kind::Variants(s) => Ok(s.first()),
+            Kind::SpeedMap(s) => Ok(&s.main),
             Kind::SpeedSweep(_) => Err(AggregationError::NotSensitivity),
         }
     }

@@ -1,6 +1,7 @@
 //! The results document of a study: what `vbi-worker study` prints and the server returns.
 
 use super::definition::StudyDefinition;
+use super::speed_map::SpeedMapResults;
 use crate::sensitivity::averaging::Sanity;
 use crate::sensitivity::report::{GroupIndices, IndexTable, PairMatrix};
 use serde::{Deserialize, Serialize};
@@ -41,6 +42,10 @@ pub struct StudyResults {
     /// (docs/statistics.md §1.2).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub variants: Option<Vec<VariantResults>>,
+    /// A study with a speed map: every group's indices at each fixed speed
+    /// (docs/statistics.md §1.4).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed_map: Option<SpeedMapResults>,
     /// The study definition, echoed.
     pub definition: StudyDefinition,
 }

@@ -221,6 +221,7 @@ impl SensitivityStudy {
             notes: self.notes(),
             outputs: per_output,
             variants: None,
+            speed_map: None,
             definition: self.definition.clone(),
         })
     }

@@ -193,6 +193,7 @@ impl VariantStudy {
             notes,
             outputs: Default::default(),
             variants: Some(variants),
+            speed_map: None,
             definition: self.definition.clone(),
         })
     }
