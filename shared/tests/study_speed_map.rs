@@ -8,6 +8,7 @@ use std::f64::consts::PI;
 use std::ops::ControlFlow;
 use vbi_shared::batch::BatchOutput;
 use vbi_shared::physics::eigen;
+use vbi_shared::plot;
 use vbi_shared::scenario::ScenarioDocument;
 use vbi_shared::study::{Study, StudyResults};
 
@@ -129,6 +130,66 @@ fn the_map_at_each_speed_is_the_study_of_that_speed_alone_bit_for_bit() {
         .speeds
         .iter()
         .all(|p| p.partial && p.outputs.is_empty()));
+}
+
+/// The value of attribute `name` in an element's text.
+fn attribute<'a>(element: &'a str, name: &str) -> &'a str {
+    let start = element.find(&format!(" {name}=\"")).unwrap() + name.len() + 3;
+    let len = element[start..].find('"').unwrap();
+    &element[start..start + len]
+}
+
+#[test]
+fn the_heat_maps_cells_are_the_maps_indices() {
+    let s = study(&mapped(json!({"speeds": [15.0, 20.0, 30.0]})));
+    let results = s.aggregate(&run(&s, 4, false)).unwrap();
+    assert_eq!(
+        plot::heat_map_names(&results),
+        [
+            "speed_map_dif_displacement",
+            "speed_map_dif_strain",
+            "speed_map_normalized_acceleration"
+        ]
+    );
+    let map = results.speed_map.as_ref().unwrap();
+    let svg = plot::heat_map_svg(&results, "speed_map_dif_strain")
+        .unwrap()
+        .unwrap();
+    assert!(svg.starts_with("<svg") && svg.ends_with("</svg>"));
+    let cells: Vec<&str> = svg.split("<rect class=\"cell\"").skip(1).collect();
+    // Two panels (ST, S1) x 3 speeds x 4 bands.
+    assert_eq!(cells.len(), 2 * 3 * 4);
+    for cell in cells {
+        assert_eq!(attribute(cell, "data-output"), "dif_strain");
+        let speed: f64 = attribute(cell, "data-speed").parse().unwrap();
+        let band = attribute(cell, "data-band");
+        let value: f64 = attribute(cell, "data-value").parse().unwrap();
+        let point = map.speeds.iter().find(|p| p.speed == speed).unwrap();
+        let g = point.outputs["dif_strain"]
+            .mean_of_ratios
+            .groups
+            .iter()
+            .find(|g| g.name == band)
+            .unwrap();
+        let expected = match attribute(cell, "data-index") {
+            "ST" => g.ST,
+            "S1" => g.S1,
+            other => panic!("index {other}"),
+        };
+        assert_eq!(value, expected, "{band} at {speed} m/s");
+    }
+    // The lines of the modes the bands excite: the sprung mass's bounce (2.65 Hz) and the
+    // bridge's first mode (3.18 Hz), each drawn in both panels and labelled once.
+    let bounce = 2.65f64;
+    assert!(
+        svg.contains(&format!("bounce {bounce} Hz")),
+        "no bounce label"
+    );
+    assert!(svg.contains("bridge mode 1 3.18 Hz"));
+    assert!(svg.matches("<polyline class=\"mode\"").count() >= 4);
+    // No map, no heat map.
+    let plain = study(&mapped(Value::Null));
+    assert!(plot::heat_map_names(&plain.aggregate(&[]).unwrap()).is_empty());
 }
 
 #[test]

@@ -116,17 +116,22 @@ fn report_convergence(convergence: &StudyConvergence) {
 }
 
 /// Writes every picture of a study's results under `dir`: a sweep's Fig. 5 of each output,
-/// `<output>.svg`; a sensitivity study's indices of each output, `indices_<output>.svg`.
+/// `<output>.svg`; a sensitivity study's indices of each output, `indices_<output>.svg`, and
+/// with a speed map its heat map of each output, `speed_map_<output>.svg`.
 fn write_plots(results: &ResultsDocument, dir: &Path) -> anyhow::Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let names = match results {
         ResultsDocument::SpeedSweep(sweep) => plot::names(sweep),
-        ResultsDocument::Sensitivity(study) => plot::index_plot_names(study),
+        ResultsDocument::Sensitivity(study) => {
+            [plot::index_plot_names(study), plot::heat_map_names(study)].concat()
+        }
     };
     for name in names {
         let svg = match results {
             ResultsDocument::SpeedSweep(sweep) => plot::fig5_svg(sweep, &name),
-            ResultsDocument::Sensitivity(study) => plot::indices_svg(study, &name),
+            ResultsDocument::Sensitivity(study) => {
+                plot::indices_svg(study, &name).or_else(|| plot::heat_map_svg(study, &name))
+            }
         };
         let Some(svg) = svg else {
             continue;

@@ -6,10 +6,12 @@
 //! the SVG names the `sans-serif` family and the viewer renders it.
 
 mod colour;
+mod heat_map;
 mod indices;
 pub mod road;
 pub mod simulation;
 
+pub use heat_map::{heat_map_names, heat_map_svg};
 pub use indices::{index_plot_names, indices_svg};
 
 use crate::sweep::results::{SweepOutput, SweepResults};
