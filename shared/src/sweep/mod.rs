@@ -206,8 +206,12 @@ impl SpeedSweep {
                     bridge.omega_b,
                 ));
             }
-            let fitted = (*which != Output::NormalizedAcceleration)
-                .then(|| ridges::critical_ratios(&maxima));
+            let fitted = (*which != Output::NormalizedAcceleration).then(|| {
+                ridges::critical_ratios(&maxima)
+                    .into_iter()
+                    .map(|c| c.on_span(self.span))
+                    .collect::<Vec<_>>()
+            });
             let paper = fitted
                 .as_ref()
                 .and_then(|f| PaperRatio::table(which.name(), f));

@@ -185,6 +185,9 @@ mod tests {
             scatter: 0.0,
             ratio_range: [slope; 2],
             omega_b_range: [10.0, 20.0],
+            f_b_range: None,
+            speed_range: None,
+            speed_per_hz: None,
         };
         let t = PaperRatio::table("dif_displacement", &[c(0.153), c(0.094), c(0.068)]).unwrap();
         assert_eq!((t[0].paper, t[0].fitted), (0.090, Some(0.094)));

@@ -46,6 +46,31 @@ pub struct CriticalRatio {
     pub ratio_range: [f64; 2],
     /// Smallest and largest omega_b on the ridge (rad/s).
     pub omega_b_range: [f64; 2],
+    /// The first bridge frequencies of those ends, `omega_b_range / 2 pi` (Hz).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub f_b_range: Option<[f64; 2]>,
+    /// The critical speeds on those bridges, `v_c = FR_c omega_b L / pi` (m/s): where the line
+    /// `omega_s = FR_c omega_b` crosses them, with `omega_s = pi v / L` (paper eq. 17).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed_range: Option<[f64; 2]>,
+    /// The critical speed per Hz of first bridge frequency, `2 FR_c L` (m/s per Hz): a bridge of
+    /// this span whose first frequency is f_b has its critical speed at `speed_per_hz f_b`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed_per_hz: Option<f64>,
+}
+
+impl CriticalRatio {
+    /// The ratio with the critical speeds it means on bridges of span `span` (m).
+    pub fn on_span(self, span: f64) -> CriticalRatio {
+        let [lo, hi] = self.omega_b_range;
+        let speed = |omega_b: f64| self.slope * omega_b * span / std::f64::consts::PI;
+        CriticalRatio {
+            f_b_range: Some([lo, hi].map(|w| w / std::f64::consts::TAU)),
+            speed_range: Some([speed(lo), speed(hi)]),
+            speed_per_hz: Some(2.0 * self.slope * span),
+            ..self
+        }
+    }
 }
 
 /// The local maxima along the speed of one bridge's values `y` at speed circular frequencies
@@ -134,6 +159,9 @@ fn fit(ridge: &[&LocalMaximum]) -> CriticalRatio {
         scatter: (ss / ridge.len() as f64).sqrt(),
         ratio_range: fold(|m| m.ratio),
         omega_b_range: fold(|m| m.omega_b),
+        f_b_range: None,
+        speed_range: None,
+        speed_per_hz: None,
     }
 }
 
@@ -185,6 +213,30 @@ mod tests {
             assert!(r.scatter < 2e-3 * a, "{r:?}");
             assert!(r.maxima >= 10, "{r:?}");
         }
+    }
+
+    #[test]
+    fn a_ratio_on_a_span_gives_the_speeds_of_its_grid() {
+        // On L = 40 m a bridge of omega_b = 20 rad/s and a ratio 0.125 cross at
+        // omega_s = 2.5 rad/s, the speed v = omega_s L / pi = 100 / pi m/s.
+        let c = CriticalRatio {
+            slope: 0.125,
+            maxima: 3,
+            scatter: 0.0,
+            ratio_range: [0.125; 2],
+            omega_b_range: [10.0, 20.0],
+            f_b_range: None,
+            speed_range: None,
+            speed_per_hz: None,
+        }
+        .on_span(40.0);
+        let pi = std::f64::consts::PI;
+        let [lo, hi] = c.speed_range.unwrap();
+        assert!((lo - 50.0 / pi).abs() < 1e-12 && (hi - 100.0 / pi).abs() < 1e-12);
+        let [f_lo, f_hi] = c.f_b_range.unwrap();
+        assert!((f_lo - 5.0 / pi).abs() < 1e-12 && (f_hi - 10.0 / pi).abs() < 1e-12);
+        // v_c = 2 FR_c L f_b: at f_hi, the speed of the ridge's upper end.
+        assert!((c.speed_per_hz.unwrap() * f_hi - hi).abs() < 1e-12);
     }
 
     #[test]
