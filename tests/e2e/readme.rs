@@ -342,3 +342,121 @@ fn the_readmes_printed_outputs_are_those_of_real_runs() {
     }
     assert!(mismatches.is_empty(), "{}", mismatches.join("\n"));
 }
+
+/// The cells of one table line of Markdown source: split at the pipes that are neither escaped
+/// nor inside a code span, less the outer pipes.
+fn cells(line: &str) -> usize {
+    let mut count = 1;
+    let (mut code, mut escaped) = (false, false);
+    for c in line
+        .trim()
+        .trim_start_matches('|')
+        .trim_end_matches('|')
+        .chars()
+    {
+        match (escaped, c) {
+            (true, _) => escaped = false,
+            (false, '\\') => escaped = true,
+            (false, '`') => code = !code,
+            (false, '|') if !code => count += 1,
+            _ => {}
+        }
+    }
+    count
+}
+
+/// The faults of the tables of a Markdown text, rendered as GitHub does (CommonMark and its
+/// tables): a row whose cells are not the header's count, a line of text the table swallowed
+/// (a non-blank line right after it is read as a row), and a row cut off its table by a blank
+/// line (then a paragraph of pipes).
+fn table_faults(text: &str) -> Vec<String> {
+    use pulldown_cmark::{Event, Options, Parser, Tag, TagEnd};
+    let line_of = |offset: usize| text[..offset].matches('\n').count() + 1;
+    let mut faults = Vec::new();
+    let mut in_table = false;
+    for (event, range) in Parser::new_ext(text, Options::ENABLE_TABLES).into_offset_iter() {
+        match event {
+            Event::Start(Tag::Table(_)) => {
+                in_table = true;
+                let source = &text[range.clone()];
+                let mut lines = source.lines();
+                let header = cells(lines.next().unwrap_or_default());
+                for (i, line) in source.lines().enumerate().skip(2) {
+                    let at = line_of(range.start) + i;
+                    if !line.trim_start().starts_with('|') {
+                        faults.push(format!("line {at}: text swallowed by the table: {line}"));
+                    } else if cells(line) != header {
+                        faults.push(format!(
+                            "line {at}: {} cells under a header of {header}: {line}",
+                            cells(line)
+                        ));
+                    }
+                }
+            }
+            Event::End(TagEnd::Table) => in_table = false,
+            Event::Start(Tag::Paragraph) if !in_table => {
+                let first = text[range.clone()].lines().next().unwrap_or_default();
+                if first.trim_start().starts_with('|') && cells(first) > 1 {
+                    faults.push(format!(
+                        "line {}: a table row outside any table (a blank line above it?): {first}",
+                        line_of(range.start)
+                    ));
+                }
+            }
+            _ => {}
+        }
+    }
+    faults
+}
+
+#[test]
+fn every_table_of_the_readme_renders_whole() {
+    let text = std::fs::read_to_string(root().join("README.md")).unwrap();
+    let faults = table_faults(&text);
+    assert!(faults.is_empty(), "README.md:\n{}", faults.join("\n"));
+}
+
+#[test]
+fn the_table_check_finds_each_fault() {
+    let good = "| a | b |\n|---|---|\n| 1 | `x|y` |\n\nafter\n";
+    assert_eq!(table_faults(good), Vec::<String>::new());
+    let swallowed = "| a | b |\n|---|---|\n| 1 | 2 |\nThe next sentence.\n";
+    assert_eq!(
+        table_faults(swallowed).len(),
+        1,
+        "{:?}",
+        table_faults(swallowed)
+    );
+    let short = "| a | b |\n|---|---|\n| 1 |\n";
+    assert!(table_faults(short)[0].contains("1 cells under a header of 2"));
+    let cut = "| a | b |\n|---|---|\n| 1 | 2 |\n\n| 3 | 4 |\n";
+    assert!(
+        table_faults(cut)[0].contains("outside any table"),
+        "{:?}",
+        table_faults(cut)
+    );
+}
+
+#[test]
+fn a_second_server_on_a_taken_port_names_the_address_as_the_readme_says() {
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let address = taken.local_addr().unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let out = Command::new(&binaries().server)
+        .args(["--listen", &address.to_string(), "--local-workers", "0"])
+        .arg("--database")
+        .arg(dir.path().join("vbi.sqlite"))
+        .stdin(std::process::Stdio::null())
+        .output()
+        .expect("vbi-server runs");
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains(&format!("error: address {address} is already in use (")),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("): stop the other server or pass --listen"),
+        "{stderr}"
+    );
+}

@@ -55,11 +55,17 @@ class ExportFrames(NamedTuple):
     phase_sets: List[PhaseSetFrames]
 
 
+def exact_floats() -> Dict[str, Any]:
+    """The ``read_csv`` options that read every float back exactly: ``float_precision=
+    "round_trip"`` before pandas 3, which reads exactly by default and deprecates the option."""
+    return {"float_precision": "round_trip"} if int(pd.__version__.split(".")[0]) < 3 else {}
+
+
 def read_export_csv(stream: IO[bytes], inputs: List[str], outputs: List[str]
                     ) -> List[PhaseSetFrames]:
     """The phase sets of a CSV export read from ``stream``, its inputs and outputs named by
     ``inputs`` and ``outputs`` (the export's head)."""
-    frame = pd.read_csv(stream, float_precision="round_trip",
+    frame = pd.read_csv(stream, **exact_floats(),
                         dtype={"phase_set": "int64", "row": "int64", "run": str})
     expected = RUN_COLUMNS + list(inputs) + list(outputs)
     if list(frame.columns) != expected:
