@@ -151,12 +151,14 @@ pub async fn shutdown_signal() {
     }
 }
 
-/// Puts expired leases back in the queue, until shutdown.
+/// Puts expired leases back in the queue, and about once a minute forgets the workers past
+/// their retention, until shutdown.
 async fn reaper(state: AppState) {
     let lease_ms = state.leases.leasing().lease_ms;
     let period = Duration::from_millis((lease_ms / 4).clamp(50, 1_000) as u64);
     let mut tick = tokio::time::interval(period);
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    let mut last_expiry: Option<tokio::time::Instant> = None;
     loop {
         tokio::select! {
             _ = state.events.stopped() => return,
@@ -167,5 +169,20 @@ async fn reaper(state: AppState) {
             Err(e) if e.is_closed() => return,
             Err(e) => tracing::error!(error = %e, "reaper failed"),
         }
+        if last_expiry.is_none_or(|t| t.elapsed() >= WORKER_EXPIRY_PERIOD) {
+            last_expiry = Some(tokio::time::Instant::now());
+            match state.leases.expire_workers().await {
+                Ok(0) => {}
+                Ok(n) => tracing::info!(
+                    workers = n,
+                    "records of workers past their retention removed"
+                ),
+                Err(e) if e.is_closed() => return,
+                Err(e) => tracing::error!(error = %e, "expiring workers failed"),
+            }
+        }
     }
 }
+
+/// How often the reaper forgets the workers past their retention.
+const WORKER_EXPIRY_PERIOD: Duration = Duration::from_secs(60);

@@ -184,6 +184,12 @@ impl ApiError {
         self
     }
 
+    /// This problem with `errors` listing every field error of `errors`.
+    pub fn listing(mut self, errors: ValidationErrors) -> Self {
+        self.problem.errors = errors.errors;
+        self
+    }
+
     /// A body that is not JSON (400).
     pub fn malformed(detail: impl Into<String>) -> Self {
         Self::new(ProblemKind::MalformedJson, detail)

@@ -337,8 +337,11 @@ pub struct WorkerStatus {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct WorkerList {
-    /// Every worker seen, most recently seen first.
+    /// The workers seen, most recently seen first: one page of them (`page_size`).
     pub workers: Vec<WorkerStatus>,
+    /// The `page_token` of the next page; absent on the last page.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub next_page_token: Option<String>,
 }
 
 /// An RFC 9457 problem document (`application/problem+json`), the body of every error.

@@ -124,6 +124,17 @@ impl fmt::Display for ValidationErrors {
 
 impl std::error::Error for ValidationErrors {}
 
+/// Whether `text` holds a character that is not text but a command to whatever displays it:
+/// a control character (C0, DEL, C1: line breaks, escape sequences) or a bidirectional
+/// override or isolate, which reorders what a terminal or page shows. Names may hold none,
+/// so a name cannot rewrite a terminal, forge a line, or make an SVG ill-formed XML.
+pub fn has_control(text: &str) -> bool {
+    text.chars().any(|c| {
+        c.is_control()
+            || matches!(c, '\u{2028}' | '\u{2029}' | '\u{202A}'..='\u{202E}' | '\u{2066}'..='\u{2069}')
+    })
+}
+
 /// Joins two field paths (`model` + `bands[0]` = `model.bands[0]`).
 pub(crate) fn join_path(prefix: &str, field: &str) -> String {
     match (prefix.is_empty(), field.is_empty()) {
@@ -398,23 +409,55 @@ pub fn parse_json(text: &str) -> Result<serde_json::Value, ValidationErrors> {
 
 /// [`parse_json`] of raw bytes (UTF-8 is checked by the parser).
 pub fn parse_json_slice(bytes: &[u8]) -> Result<serde_json::Value, ValidationErrors> {
+    read_json_slice(bytes).map_err(JsonError::into_errors)
+}
+
+/// Why JSON text gave no value.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum JsonError {
+    /// Not JSON, or JSON no value can hold: a syntax error, a number beyond the range of
+    /// `f64` (`1e309`), nesting deeper than 128 arrays and objects, a string escape that is a
+    /// lone surrogate (no Unicode character). The error names the field it was found in
+    /// (empty for the document itself) with the line and column.
+    Malformed(ValidationErrors),
+    /// A key given twice in one object, named by its path.
+    Duplicate(ValidationErrors),
+}
+
+impl JsonError {
+    /// The field errors, whichever kind.
+    pub fn into_errors(self) -> ValidationErrors {
+        match self {
+            JsonError::Malformed(e) | JsonError::Duplicate(e) => e,
+        }
+    }
+}
+
+/// Reads JSON bytes into a value, telling text that is not JSON (or no value can hold) from a
+/// repeated key, each naming its field. Time and memory are linear in the text's length.
+pub fn read_json_slice(bytes: &[u8]) -> Result<serde_json::Value, JsonError> {
     let duplicate = std::cell::RefCell::new(None);
+    let failed = std::cell::RefCell::new(None);
     let mut de = serde_json::Deserializer::from_slice(bytes);
     let seed = unique::Unique {
         path: String::new(),
         duplicate: &duplicate,
+        failed: &failed,
     };
     let parsed = serde::de::DeserializeSeed::deserialize(seed, &mut de).and_then(|v| {
         de.end()?;
         Ok(v)
     });
     match (parsed, duplicate.into_inner()) {
-        (_, Some(path)) => Err(ValidationErrors::single(
+        (_, Some(path)) => Err(JsonError::Duplicate(ValidationErrors::single(
             path,
             "is given twice: every key of an object must be unique",
-        )),
+        ))),
         (Ok(v), None) => Ok(v),
-        (Err(e), None) => Err(ValidationErrors::single("", format!("malformed JSON: {e}"))),
+        (Err(e), None) => Err(JsonError::Malformed(ValidationErrors::single(
+            failed.into_inner().unwrap_or_default(),
+            format!("malformed JSON: {e}"),
+        ))),
     }
 }
 
@@ -426,16 +469,22 @@ mod unique {
     use std::cell::RefCell;
     use std::fmt;
 
-    /// Deserialises the value at `path`; on a repeated key records its path in `duplicate`.
+    /// Deserialises the value at `path`; on a repeated key records its path in `duplicate`,
+    /// and on any other error the path of the innermost value that failed in `failed`.
     pub(super) struct Unique<'a> {
         pub(super) path: String,
         pub(super) duplicate: &'a RefCell<Option<String>>,
+        pub(super) failed: &'a RefCell<Option<String>>,
     }
 
     impl<'de> DeserializeSeed<'de> for Unique<'_> {
         type Value = Value;
         fn deserialize<D: serde::Deserializer<'de>>(self, d: D) -> Result<Value, D::Error> {
-            d.deserialize_any(self)
+            let (path, failed) = (self.path.clone(), self.failed);
+            d.deserialize_any(self).inspect_err(|_| {
+                // The innermost value fails first; its parents keep its path.
+                failed.borrow_mut().get_or_insert(path);
+            })
         }
     }
 
@@ -475,6 +524,7 @@ mod unique {
                 let seed = Unique {
                     path: format!("{}[{}]", self.path, out.len()),
                     duplicate: self.duplicate,
+                    failed: self.failed,
                 };
                 match seq.next_element_seed(seed)? {
                     Some(v) => out.push(v),
@@ -493,6 +543,7 @@ mod unique {
                 let seed = Unique {
                     path,
                     duplicate: self.duplicate,
+                    failed: self.failed,
                 };
                 let value = map.next_value_seed(seed)?;
                 out.insert(key, value);
@@ -505,6 +556,50 @@ mod unique {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn control_characters_and_bidi_overrides_are_not_text() {
+        for bad in [
+            "a\u{1}",
+            "line\r\nforged",
+            "\u{1b}[2J",
+            "x\u{7f}",
+            "\u{85}",
+            "a\u{202E}b",
+        ] {
+            assert!(has_control(bad), "{bad:?}");
+        }
+        for good in ["0.707-1.41 Hz", "é", "e\u{301}", "Straße", "桥"] {
+            assert!(!has_control(good), "{good:?}");
+        }
+    }
+
+    #[test]
+    fn json_no_value_can_hold_is_malformed_and_names_its_field() {
+        let malformed = |text: &str| match read_json_slice(text.as_bytes()) {
+            Err(JsonError::Malformed(e)) => e.errors[0].clone(),
+            other => panic!("{text}: {other:?}"),
+        };
+        let e = malformed(r#"{"samples": 1e309}"#);
+        assert_eq!(e.field, "samples");
+        assert!(e.message.contains("number out of range"), "{}", e.message);
+        for lone in [r#"{"name": "a\ud800b"}"#, r#"{"name": "a\udc00"}"#] {
+            let e = malformed(lone);
+            assert_eq!(e.field, "name");
+            assert!(e.message.contains("escape"), "{}", e.message);
+        }
+        let deep = format!("{}{}", "[".repeat(129), "]".repeat(129));
+        assert!(malformed(&deep).message.contains("recursion limit"));
+        let nested = format!("{{\"a\": {}1{}}}", "[".repeat(100), "]".repeat(100));
+        assert!(
+            read_json_slice(nested.as_bytes()).is_ok(),
+            "101 levels are allowed"
+        );
+        assert!(matches!(
+            read_json_slice(br#"{"a": 1, "a": 2}"#),
+            Err(JsonError::Duplicate(_))
+        ));
+    }
 
     #[derive(Debug, Deserialize)]
     #[serde(deny_unknown_fields)]

@@ -3,7 +3,7 @@
 //! expired leases. A lease is fenced by its `attempt`: claiming bumps it, and a request is
 //! accepted only with the current attempt of a leased batch and its secret.
 
-use super::codec::{encode_values, parse_id, read_spec, BatchState};
+use super::codec::{checksum, encode_values, parse_id, read_spec, BatchState};
 use super::error::QueueError;
 use super::secrets::{check_secret, new_secret};
 use super::studies::{fail_study, settle_cancelling, study_state};
@@ -55,7 +55,6 @@ pub fn claim(
     now: i64,
     leasing: Leasing,
 ) -> Result<Option<Claimed>, QueueError> {
-    touch_worker(conn, worker, now)?;
     let study: Option<(String, String)> = conn
         .prepare_cached(
             "SELECT s.id, s.definition FROM studies s
@@ -75,6 +74,18 @@ pub fn claim(
     let Some((study_id, definition)) = study else {
         return Ok(None);
     };
+    // A worker is recorded only once it gets a lease: asking for work with new names does
+    // not grow the table (docs/service.md §3.9).
+    let held: i64 = conn
+        .prepare_cached("SELECT COUNT(*) FROM batches WHERE state = ?2 AND worker = ?1")?
+        .query_row(params![worker, BatchState::Leased], |r| r.get(0))?;
+    if held >= i64::from(leasing.max_leases_per_worker) {
+        return Err(QueueError::TooManyLeases {
+            worker: worker.to_string(),
+            most: leasing.max_leases_per_worker,
+        });
+    }
+    touch_worker(conn, worker, now)?;
     let (batch_id, spec, attempt): (i64, BatchSpec, u32) = conn
         .prepare_cached(
             "SELECT id, phase_set, row_start, row_end, attempt FROM batches
@@ -94,7 +105,7 @@ pub fn claim(
         batch_id,
         attempt,
         worker,
-        now + leasing.lease_ms,
+        leasing.expiry(now, now),
         BatchState::Leased,
         secret.as_str(),
         now
@@ -127,12 +138,13 @@ struct LeaseRow {
     expires_at: Option<i64>,
     output: Option<Vec<u8>>,
     secret: Option<String>,
+    leased_at: Option<i64>,
 }
 
 fn lease_row(conn: &Connection, batch_id: i64) -> Result<LeaseRow, QueueError> {
     conn.prepare_cached(
         "SELECT study_id, seq, phase_set, row_start, row_end, state, attempt, failures, worker,
-                lease_expires_at, output, lease_secret
+                lease_expires_at, output, lease_secret, leased_at
          FROM batches WHERE id = ?1",
     )?
     .query_row([batch_id], |r| {
@@ -147,6 +159,7 @@ fn lease_row(conn: &Connection, batch_id: i64) -> Result<LeaseRow, QueueError> {
             expires_at: r.get(9)?,
             output: r.get(10)?,
             secret: r.get(11)?,
+            leased_at: r.get(12)?,
         })
     })
     .optional()?
@@ -225,8 +238,13 @@ pub fn heartbeat(
             runs,
         });
     }
-    conn.prepare_cached("UPDATE batches SET lease_expires_at = ?2, runs_done = ?3 WHERE id = ?1")?
-        .execute(params![batch_id, now + leasing.lease_ms, runs_done as i64])?;
+    // The lease is renewed up to its lifetime, no further; and a batch's progress never goes
+    // back (a lower count than reported before keeps the higher one).
+    let expiry = leasing.expiry(row.leased_at.unwrap_or(now), now);
+    conn.prepare_cached(
+        "UPDATE batches SET lease_expires_at = ?2, runs_done = MAX(runs_done, ?3) WHERE id = ?1",
+    )?
+    .execute(params![batch_id, expiry, runs_done as i64])?;
     if let Some(worker) = &row.worker {
         touch_worker(conn, worker, now)?;
     }
@@ -291,7 +309,7 @@ pub fn commit_result(
     }
     conn.prepare_cached(
         "UPDATE batches SET state = ?5, output = ?2, runs_done = ?3, finished_at = ?4,
-                            lease_expires_at = NULL
+                            lease_expires_at = NULL, output_checksum = ?6
          WHERE id = ?1",
     )?
     .execute(params![
@@ -299,7 +317,8 @@ pub fn commit_result(
         bytes,
         rows * runs_per_row,
         now,
-        BatchState::Done
+        BatchState::Done,
+        checksum(&bytes)
     ])?;
     if let Some(worker) = &row.worker {
         conn.prepare_cached(
@@ -440,10 +459,20 @@ pub fn reap(conn: &Connection, now: i64, leasing: Leasing) -> Result<Vec<i64>, Q
         .collect::<Result<_, _>>()?;
     for &batch_id in &expired {
         let row = lease_row(conn, batch_id)?;
-        let message = format!(
-            "the lease of worker {} expired (no heartbeat)",
-            row.worker.as_deref().unwrap_or("?")
-        );
+        let worker = row.worker.as_deref().unwrap_or("?");
+        let lived_out = row
+            .leased_at
+            .zip(row.expires_at)
+            .is_some_and(|(at, expiry)| expiry >= at.saturating_add(leasing.max_lifetime_ms));
+        let message = if lived_out {
+            format!(
+                "the lease of worker {worker} reached the longest a lease may be kept \
+                 (--max-lease-lifetime-seconds, {} s)",
+                leasing.max_lifetime_ms / 1000
+            )
+        } else {
+            format!("the lease of worker {worker} expired (no heartbeat)")
+        };
         fail_attempt(conn, batch_id, &row, &message, now, leasing)?;
     }
     Ok(expired)

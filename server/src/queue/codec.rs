@@ -79,6 +79,18 @@ pub fn encode_values(values: &[f64]) -> Vec<u8> {
     values.iter().flat_map(|v| v.to_le_bytes()).collect()
 }
 
+/// The checksum stored beside an output (FNV-1a, 64 bits, as SQLite's signed integer): any
+/// change of its bytes changes it with probability 1 - 2^-64, so a damaged page is found when
+/// the output is read (docs/service.md §3.8).
+pub fn checksum(bytes: &[u8]) -> i64 {
+    let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        hash ^= u64::from(b);
+        hash = hash.wrapping_mul(0x0100_0000_01b3);
+    }
+    hash as i64
+}
+
 /// Decodes [`encode_values`]'s bytes.
 pub fn decode_values(bytes: &[u8]) -> Vec<f64> {
     bytes
@@ -106,4 +118,17 @@ pub fn parse_id(id: &str) -> Result<Uuid, StoreError> {
 pub fn parse_study_state(name: &str) -> Result<StudyState, StoreError> {
     StudyState::parse(name)
         .ok_or_else(|| StoreError::Corrupt(format!("unknown study state {name:?}")))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_checksum_is_fnv1a_64() {
+        // The published test vectors of FNV-1a, 64 bits.
+        assert_eq!(checksum(b"") as u64, 0xcbf2_9ce4_8422_2325);
+        assert_eq!(checksum(b"a") as u64, 0xaf63_dc4c_8601_ec8c);
+        assert_eq!(checksum(b"foobar") as u64, 0x8594_4171_f739_67e8);
+    }
 }

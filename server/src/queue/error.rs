@@ -74,6 +74,17 @@ pub enum QueueError {
         /// The study first submitted under it (as stored).
         study: String,
     },
+    /// A lease request of a worker that already holds the most leases one worker may.
+    #[error(
+        "worker {worker:?} already holds {most} leased batches, the most one worker may \
+         (--max-leases-per-worker): hand one in or release it first"
+    )]
+    TooManyLeases {
+        /// The worker.
+        worker: String,
+        /// The most it may hold.
+        most: u32,
+    },
     /// A heartbeat's `runs_done` beyond the batch's runs.
     #[error(
         "runs_done is {runs_done}; batch {batch} has {runs} runs, so it must be in [0, {runs}]"
@@ -153,7 +164,8 @@ impl QueueError {
             | QueueError::StaleAttempt { .. }
             | QueueError::Expired { .. }
             | QueueError::AlreadyFinished { .. }
-            | QueueError::NotFinished { .. } => Refusal::Conflict,
+            | QueueError::NotFinished { .. }
+            | QueueError::TooManyLeases { .. } => Refusal::Conflict,
             QueueError::NotHolder(_) => Refusal::NotHolder,
             QueueError::KeyReused { .. }
             | QueueError::RunsDone { .. }

@@ -7,7 +7,8 @@
 //! - `codec`: how states, outputs and ids are stored.
 //! - `error`: [`QueueError`], one variant per refusal, and its [`Refusal`] class.
 //! - `secrets`: lease secrets, drawn and compared in constant time.
-//! - `workers`: the workers seen, the holder of a lease, quarantine.
+//! - `workers`: the workers seen (and forgotten after their retention), the holder of a
+//!   lease, quarantine.
 //! - `studies`: submission and admission, cancel, delete, the end of a study, its check.
 //! - `batches`: claims, the fenced lease requests, the reaper's requeue.
 //! - `views`: the read side (status, progress, outputs, workers, metrics counts).
@@ -32,7 +33,7 @@ pub use studies::{
     admit, awaiting_aggregation, cancel, delete, finish, parse_check, store_check, stored_check,
     submit, unchecked, Admission, AggregationFailure, NewStudy, StoredResults, Submitted,
 };
-pub use workers::{holder, quarantine, quarantine_reason};
+pub use workers::{expire_workers, holder, quarantine, quarantine_reason};
 
 #[cfg(test)]
 mod tests;

@@ -85,8 +85,8 @@ pub fn submit(conn: &Connection, study: &NewStudy, now: i64) -> Result<Submitted
             )
             .optional()?;
         if let Some((id, definition)) = seen {
-            let same = serde_json::from_str::<serde_json::Value>(&definition).ok()
-                == serde_json::from_str::<serde_json::Value>(&study.definition).ok();
+            let same = canonical_json(&definition).is_some()
+                && canonical_json(&definition) == canonical_json(&study.definition);
             return if same {
                 Ok(Submitted::Replayed(parse_id(&id)?))
             } else {
@@ -129,6 +129,30 @@ pub fn submit(conn: &Connection, study: &NewStudy, now: i64) -> Result<Submitted
         ])?;
     }
     Ok(Submitted::Created(study.id))
+}
+
+/// JSON text as the value an idempotency key compares (docs/service.md §3.7): keys in any
+/// order, and a number the same whichever way it is written (`7`, `7.0` and `7e0` are one
+/// integer); `None` when the text is not JSON.
+fn canonical_json(text: &str) -> Option<serde_json::Value> {
+    fn canonical(v: serde_json::Value) -> serde_json::Value {
+        use serde_json::Value;
+        match v {
+            Value::Number(n) => match n.as_f64() {
+                // An integral float within the integers' exact range is that integer.
+                Some(f) if n.is_f64() && f.fract() == 0.0 && f.abs() < 9.0e15 => {
+                    Value::from(f as i64)
+                }
+                _ => Value::Number(n),
+            },
+            Value::Array(items) => Value::Array(items.into_iter().map(canonical).collect()),
+            Value::Object(map) => {
+                Value::Object(map.into_iter().map(|(k, v)| (k, canonical(v))).collect())
+            }
+            other => other,
+        }
+    }
+    serde_json::from_str(text).ok().map(canonical)
 }
 
 /// The state of a stored study.

@@ -11,10 +11,7 @@ use uuid::Uuid;
 use vbi_shared::api::StudyState;
 use vbi_shared::batch::{BatchOutput, BatchSpec};
 
-const LEASING: Leasing = Leasing {
-    lease_ms: 1_000,
-    max_attempts: 3,
-};
+const LEASING: Leasing = Leasing::with(1_000, 3);
 
 fn study(batches: u32, key: Option<&str>) -> NewStudy {
     NewStudy {
@@ -53,8 +50,9 @@ fn claims_alternate_between_studies_and_go_in_order_within_one() {
     let b = study(3, None);
     submit(&conn, &a, 0).unwrap();
     submit(&conn, &b, 0).unwrap();
+    // One worker name per claim: a name holds at most `max_leases_per_worker` at once.
     let claims: Vec<Claimed> = (0..6)
-        .map(|_| claim(&conn, "w", 0, LEASING).unwrap().unwrap())
+        .map(|i| claim(&conn, &format!("w{i}"), 0, LEASING).unwrap().unwrap())
         .collect();
     let order: Vec<(Uuid, BatchSpec)> = claims.iter().map(|c| (c.study_id, c.spec)).collect();
     let expect = [
@@ -407,6 +405,113 @@ fn idempotency_keys_replay_or_refuse() {
         .query_row("SELECT COUNT(*) FROM studies", [], |r| r.get(0))
         .unwrap();
     assert_eq!(n, 1);
+}
+
+#[test]
+fn a_worker_is_recorded_only_with_a_lease_holds_a_bounded_number_and_is_forgotten() {
+    let conn = memory();
+    let workers = |conn: &Connection| -> i64 {
+        conn.query_row("SELECT COUNT(*) FROM workers", [], |r| r.get(0))
+            .unwrap()
+    };
+    for i in 0..20 {
+        assert!(claim(&conn, &format!("idle-{i}"), 0, LEASING)
+            .unwrap()
+            .is_none());
+    }
+    assert_eq!(
+        workers(&conn),
+        0,
+        "asking for work with no work records nobody"
+    );
+    let s = study(6, None);
+    submit(&conn, &s, 0).unwrap();
+    for _ in 0..LEASING.max_leases_per_worker {
+        claim(&conn, "greedy", 0, LEASING).unwrap().unwrap();
+    }
+    assert!(matches!(
+        claim(&conn, "greedy", 0, LEASING),
+        Err(QueueError::TooManyLeases { .. })
+    ));
+    assert!(claim(&conn, "other", 0, LEASING).unwrap().is_some());
+    assert_eq!(workers(&conn), 2);
+    let late = LEASING.worker_retention_ms + 1;
+    // Holding leases, neither is forgotten; once they hold none, both are.
+    assert_eq!(
+        expire_workers(&conn, late, LEASING.worker_retention_ms).unwrap(),
+        0
+    );
+    reap(&conn, LEASING.max_lifetime_ms + 1, LEASING).unwrap();
+    assert_eq!(
+        expire_workers(&conn, late, LEASING.worker_retention_ms).unwrap(),
+        2
+    );
+    assert_eq!(workers(&conn), 0);
+}
+
+#[test]
+fn a_lease_lives_no_longer_than_its_lifetime_and_progress_never_goes_back() {
+    let conn = memory();
+    let s = study(1, None);
+    submit(&conn, &s, 0).unwrap();
+    let c = claim(&conn, "w", 0, LEASING).unwrap().unwrap();
+    let secret = c.secret.as_str().to_string();
+    let runs = |conn: &Connection| -> i64 {
+        conn.query_row("SELECT runs_done FROM batches", [], |r| r.get(0))
+            .unwrap()
+    };
+    // Beats every half lease keep it until its lifetime, and no further.
+    let mut t = 0;
+    let mut done = 0;
+    while t + LEASING.lease_ms / 2 < LEASING.max_lifetime_ms {
+        t += LEASING.lease_ms / 2;
+        done = (done + 1).min(10);
+        heartbeat(&conn, c.batch_id, c.attempt, &secret, done, t, LEASING).unwrap();
+    }
+    heartbeat(&conn, c.batch_id, c.attempt, &secret, 0, t, LEASING).unwrap();
+    assert_eq!(runs(&conn), 10, "a lower count keeps the higher one");
+    let past = LEASING.max_lifetime_ms + 1;
+    assert!(matches!(
+        heartbeat(&conn, c.batch_id, c.attempt, &secret, 10, past, LEASING),
+        Err(QueueError::Expired { .. })
+    ));
+    assert_eq!(reap(&conn, past, LEASING).unwrap(), vec![c.batch_id]);
+    let error: String = conn
+        .query_row("SELECT last_error FROM batches", [], |r| r.get(0))
+        .unwrap();
+    assert!(error.contains("--max-lease-lifetime-seconds"), "{error}");
+}
+
+#[test]
+fn an_idempotency_key_compares_numbers_by_value_and_keys_in_any_order() {
+    let conn = memory();
+    let mut s = study(1, Some("k"));
+    s.definition = r#"{"name":"t","samples":7,"seed":1}"#.into();
+    submit(&conn, &s, 0).unwrap();
+    let mut again = study(1, Some("k"));
+    for same in [
+        r#"{"seed":1,"name":"t","samples":7.0}"#,
+        r#"{"name":"t","samples":7e0,"seed":1.0}"#,
+    ] {
+        again.definition = same.into();
+        assert_eq!(
+            submit(&conn, &again, 0).unwrap(),
+            Submitted::Replayed(s.id),
+            "{same}"
+        );
+    }
+    for other in [
+        r#"{"name":"t","samples":7.5,"seed":1}"#,
+        r#"{"name":"t","samples":7,"seed":2}"#,
+        // 2^53 + 1 is no float: as integers the two differ.
+        r#"{"name":"t","samples":7,"seed":9007199254740993}"#,
+    ] {
+        again.definition = other.into();
+        assert!(
+            matches!(submit(&conn, &again, 0), Err(QueueError::KeyReused { .. })),
+            "{other}"
+        );
+    }
 }
 
 #[test]

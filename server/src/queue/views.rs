@@ -1,10 +1,11 @@
 //! The read side: studies, their progress and their outputs as the API shows them, the workers
 //! seen and the counts of `/metrics`, read on a reader connection (one snapshot per request).
 
-use super::codec::{decode_values, parse_id, parse_study_state, read_spec, BatchState};
+use super::codec::{checksum, decode_values, parse_id, parse_study_state, read_spec, BatchState};
 use super::error::QueueError;
 use super::studies::parse_check;
 use crate::metrics::{Gauges, Scrape};
+use crate::store::StoreError;
 use crate::time::rfc3339;
 use rusqlite::{params, Connection, OptionalExtension, Row};
 use uuid::Uuid;
@@ -286,45 +287,119 @@ fn done_outputs(
 ) -> Result<Vec<BatchOutput>, QueueError> {
     let outputs = conn
         .prepare_cached(
-            "SELECT phase_set, row_start, row_end, output FROM batches
+            "SELECT phase_set, row_start, row_end, output, output_checksum, id FROM batches
              WHERE study_id = ?1 AND state = ?2 AND (?3 IS NULL OR phase_set = ?3) ORDER BY seq",
         )?
         .query_map(params![id.to_string(), BatchState::Done, phase_set], |r| {
             let bytes: Vec<u8> = r.get(3)?;
+            let sum: Option<i64> = r.get(4)?;
+            let batch: i64 = r.get(5)?;
+            Ok((read_spec(r, 0)?, bytes, sum, batch))
+        })?
+        .map(|row| {
+            let (spec, bytes, sum, batch) = row?;
+            // Every read of an output checks it against the checksum stored with it
+            // (docs/service.md §3.8): a damaged page is refused, never served or aggregated.
+            if bytes.len() % 8 != 0 || sum.is_some_and(|s| s != checksum(&bytes)) {
+                return Err(QueueError::Store(StoreError::Damaged(format!(
+                    "the stored output of batch {batch} (phase set {}, rows {}..{}) fails its \
+                     checksum; restore the database from a backup",
+                    spec.phase_set, spec.row_start, spec.row_end
+                ))));
+            }
             Ok(BatchOutput {
-                batch: read_spec(r, 0)?,
+                batch: spec,
                 values: decode_values(&bytes),
             })
-        })?
-        .collect::<Result<_, _>>()?;
+        })
+        .collect::<Result<_, QueueError>>()?;
     Ok(outputs)
 }
 
-/// Every worker seen, most recently seen first.
-pub fn workers(conn: &Connection, now: i64) -> Result<WorkerList, QueueError> {
-    let workers = conn
+/// Where a page of workers starts: after the worker last seen at `last_seen` named `id` (the
+/// last of the previous page), in the listing's order.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct WorkerCursor {
+    /// Its last contact (Unix ms).
+    pub last_seen: i64,
+    /// Its name.
+    pub id: String,
+}
+
+impl WorkerCursor {
+    /// The cursor a `next_page_token` names; `None` when it names none.
+    pub fn parse(token: &str) -> Option<WorkerCursor> {
+        let (seen, id) = token.split_once(':')?;
+        Some(WorkerCursor {
+            last_seen: seen.parse().ok()?,
+            id: id.to_string(),
+        })
+    }
+
+    /// Its `next_page_token`.
+    fn token(&self) -> String {
+        format!("{}:{}", self.last_seen, self.id)
+    }
+}
+
+/// A page of the workers seen, most recently seen first (ties by name), at most `limit`,
+/// after `after`; with the token of the next page when there is one.
+pub fn workers(
+    conn: &Connection,
+    now: i64,
+    after: Option<&WorkerCursor>,
+    limit: usize,
+) -> Result<WorkerList, QueueError> {
+    let (seen, id) = after.map_or((None, None), |c| (Some(c.last_seen), Some(c.id.as_str())));
+    let mut rows: Vec<(i64, WorkerStatus)> = conn
         .prepare_cached(
             "SELECT w.id, w.last_seen, w.batches_done, w.quarantine_reason,
                     (SELECT COALESCE(SUM((b.row_end - b.row_start) * s.runs_per_row), 0)
                      FROM batches b JOIN studies s ON s.id = b.study_id
                      WHERE b.worker = w.id AND b.state = ?2 AND b.finished_at >= ?1)
-             FROM workers w ORDER BY w.last_seen DESC",
+             FROM workers w
+             WHERE ?3 IS NULL OR w.last_seen < ?3 OR (w.last_seen = ?3 AND w.id > ?4)
+             ORDER BY w.last_seen DESC, w.id LIMIT ?5",
         )?
-        .query_map(params![now - RATE_WINDOW_MS, BatchState::Done], |r| {
-            let last_seen: i64 = r.get(1)?;
-            let batches_done: i64 = r.get(2)?;
-            let quarantined: Option<String> = r.get(3)?;
-            let recent_runs: i64 = r.get(4)?;
-            Ok(WorkerStatus {
-                worker: r.get(0)?,
-                last_seen: rfc3339(last_seen),
-                batches_done: batches_done as u64,
-                runs_per_second: recent_runs as f64 * 1000.0 / RATE_WINDOW_MS as f64,
-                quarantined,
-            })
-        })?
+        .query_map(
+            params![
+                now - RATE_WINDOW_MS,
+                BatchState::Done,
+                seen,
+                id,
+                limit as i64 + 1
+            ],
+            |r| {
+                let last_seen: i64 = r.get(1)?;
+                let batches_done: i64 = r.get(2)?;
+                let quarantined: Option<String> = r.get(3)?;
+                let recent_runs: i64 = r.get(4)?;
+                Ok((
+                    last_seen,
+                    WorkerStatus {
+                        worker: r.get(0)?,
+                        last_seen: rfc3339(last_seen),
+                        batches_done: batches_done as u64,
+                        runs_per_second: recent_runs as f64 * 1000.0 / RATE_WINDOW_MS as f64,
+                        quarantined,
+                    },
+                ))
+            },
+        )?
         .collect::<Result<_, _>>()?;
-    Ok(WorkerList { workers })
+    let next_page_token = (rows.len() > limit).then(|| {
+        rows.truncate(limit);
+        let (last_seen, last) = rows.last().expect("a page of at least one worker");
+        WorkerCursor {
+            last_seen: *last_seen,
+            id: last.worker.clone(),
+        }
+        .token()
+    });
+    Ok(WorkerList {
+        workers: rows.into_iter().map(|(_, w)| w).collect(),
+        next_page_token,
+    })
 }
 
 /// What `/metrics` reads from the database: the gauges, the quarantined workers and the runs
@@ -399,10 +474,7 @@ mod tests {
     use crate::store::memory;
     use vbi_shared::batch::BatchSpec;
 
-    const LEASING: Leasing = Leasing {
-        lease_ms: 60_000,
-        max_attempts: 3,
-    };
+    const LEASING: Leasing = Leasing::with(60_000, 3);
 
     /// Four batches of 2 rows of 5 runs: 40 runs.
     fn four_batches() -> NewStudy {

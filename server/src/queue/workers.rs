@@ -18,6 +18,18 @@ pub(super) fn touch_worker(conn: &Connection, worker: &str, now: i64) -> Result<
     Ok(())
 }
 
+/// Forgets the workers not seen since `now - retention` that hold no lease and are not
+/// quarantined (a quarantined worker's record is what refuses it). Returns how many.
+pub fn expire_workers(conn: &Connection, now: i64, retention_ms: i64) -> Result<usize, QueueError> {
+    Ok(conn
+        .prepare_cached(
+            "DELETE FROM workers
+             WHERE last_seen < ?1 AND quarantined_at IS NULL
+               AND NOT EXISTS (SELECT 1 FROM batches b WHERE b.state = ?2 AND b.worker = workers.id)",
+        )?
+        .execute(params![now - retention_ms, BatchState::Leased])?)
+}
+
 /// What the server knows of a leased batch when its result arrives.
 #[derive(Debug, Clone)]
 pub struct Holder {

@@ -94,7 +94,7 @@ impl Tokens {
         let given = headers
             .get(header::AUTHORIZATION)
             .and_then(|v| v.to_str().ok())
-            .and_then(|v| v.strip_prefix("Bearer "))
+            .and_then(bearer)
             .map(str::trim);
         let Some(given) = given else {
             return Err(ApiError::unauthorized(
@@ -117,6 +117,13 @@ impl Tokens {
             Err(ApiError::unauthorized("the token is not valid"))
         }
     }
+}
+
+/// The credentials of an `Authorization` value of the `Bearer` scheme, whose name is
+/// case-insensitive (RFC 9110 §11.1): `Bearer`, `bearer` and `BEARER` are the same scheme.
+fn bearer(value: &str) -> Option<&str> {
+    let (scheme, credentials) = value.split_once(' ')?;
+    scheme.eq_ignore_ascii_case("bearer").then_some(credentials)
 }
 
 /// Compares two byte strings in time that depends only on their lengths, not on where they

@@ -7,9 +7,9 @@
 //! schemas come from `vbi_shared::scenario::schema`, which reads the parser's own document types
 //! and bounds table, and are added here as components.
 
+use super::parse::{NoQuery, Segments, StrictQuery};
 use super::{ops, plots, simulations, studies, work};
 use crate::problem::{ApiError, ProblemKind};
-use axum::extract::Path;
 use axum::http::header;
 use axum::response::{Html, IntoResponse, Response};
 use axum::Json;
@@ -147,14 +147,14 @@ fn merge_tags(schema: &mut Value, components: &Map<String, Value>) {
 /// `GET /openapi.json`.
 #[utoipa::path(get, path = "/openapi.json", tag = "documentation",
     responses((status = 200, description = "This OpenAPI 3.1 document", content_type = "application/json")))]
-pub async fn openapi() -> Json<Value> {
+pub async fn openapi(_: StrictQuery<NoQuery>) -> Json<Value> {
     Json(document())
 }
 
 /// `GET /docs`: the API reference, drawn from `/openapi.json` by the page's own script.
 #[utoipa::path(get, path = "/docs", tag = "documentation",
     responses((status = 200, description = "The API reference as a page, served from the binary", content_type = "text/html")))]
-pub async fn page() -> Html<&'static str> {
+pub async fn page(_: StrictQuery<NoQuery>) -> Html<&'static str> {
     Html(PAGE)
 }
 
@@ -214,7 +214,10 @@ fn collect_refs(schema: &Value, into: &mut Vec<String>) {
     responses((status = 200, description = "The document's JSON Schema (draft 2020-12)", content_type = "application/schema+json"),
               (status = 404, body = Problem, content_type = "application/problem+json",
                description = "No such schema")))]
-pub async fn schema(Path(file): Path<String>) -> Result<Response, ApiError> {
+pub async fn schema(
+    Segments(file): Segments<String>,
+    _: StrictQuery<NoQuery>,
+) -> Result<Response, ApiError> {
     let schema = json_schema_file(&file).ok_or_else(|| {
         ApiError::not_found(format!(
             "no schema {file:?}: there are study.json and scenario.json"
@@ -234,7 +237,10 @@ pub async fn schema(Path(file): Path<String>) -> Result<Response, ApiError> {
     responses((status = 200, description = "What the problem type means and what to do", content_type = "text/html"),
               (status = 404, body = Problem, content_type = "application/problem+json",
                description = "No such problem type")))]
-pub async fn problem(Path(slug): Path<String>) -> Result<Html<String>, ApiError> {
+pub async fn problem(
+    Segments(slug): Segments<String>,
+    _: StrictQuery<NoQuery>,
+) -> Result<Html<String>, ApiError> {
     let kind = ProblemKind::from_slug(&slug)
         .ok_or_else(|| ApiError::not_found(format!("no problem type {slug:?}")))?;
     Ok(Html(format!(

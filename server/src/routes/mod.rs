@@ -17,6 +17,7 @@ mod work;
 use crate::problem::{ApiError, ProblemKind};
 use auth::Role;
 use axum::extract::{DefaultBodyLimit, Request, State};
+use axum::http::header;
 use axum::middleware::{self, Next};
 use axum::response::Response;
 use axum::routing::{get, post};
@@ -90,6 +91,7 @@ pub fn router(state: AppState) -> Router {
         .merge(open)
         .fallback(not_found)
         .method_not_allowed_fallback(method_not_allowed)
+        .layer(middleware::from_fn(typed_errors))
         .layer(middleware::from_fn_with_state(
             state.guard.clone(),
             guard::browser_safety,
@@ -118,6 +120,38 @@ async fn authorised(state: AppState, role: Role, request: Request, next: Next) -
         Ok(()) => next.run(request).await,
         Err(e) => axum::response::IntoResponse::into_response(e),
     }
+}
+
+/// Every error answer is a problem document (docs/service.md §2): one a handler or an extractor
+/// of the framework answered otherwise (plain text) is rewritten as the problem of its status,
+/// its text kept as the detail.
+async fn typed_errors(request: Request, next: Next) -> Response {
+    let response = next.run(request).await;
+    let status = response.status();
+    let problem = response
+        .headers()
+        .get(header::CONTENT_TYPE)
+        .is_some_and(|v| v.as_bytes().starts_with(b"application/problem+json"));
+    if problem || !(status.is_client_error() || status.is_server_error()) {
+        return response;
+    }
+    let text = axum::body::to_bytes(response.into_body(), 4096)
+        .await
+        .map(|b| String::from_utf8_lossy(&b).into_owned())
+        .unwrap_or_default();
+    let kind = match status.as_u16() {
+        400 => ProblemKind::BadParameter,
+        422 => ProblemKind::InvalidDocument,
+        s => ProblemKind::ALL
+            .into_iter()
+            .find(|k| k.status().as_u16() == s)
+            .unwrap_or(if status.is_client_error() {
+                ProblemKind::BadParameter
+            } else {
+                ProblemKind::Internal
+            }),
+    };
+    axum::response::IntoResponse::into_response(ApiError::new(kind, text))
 }
 
 async fn not_found() -> ApiError {

@@ -2,10 +2,10 @@
 //! per output (docs/physics.md §6.1), a sensitivity study's S1/ST bars per output
 //! (docs/statistics.md §4); the list of its plots and each one's SVG.
 
-use super::parse::path_id;
+use super::parse::{path_id, NoQuery, Segments, StrictQuery};
 use super::state::AppState;
 use crate::problem::ApiError;
-use axum::extract::{Path, State};
+use axum::extract::State;
 use axum::http::header;
 use axum::response::{IntoResponse, Response};
 use axum::Json;
@@ -73,7 +73,8 @@ async fn drawable(state: &AppState, id: Uuid) -> Result<(Drawable, bool), ApiErr
               (status = 409, body = Problem, content_type = "application/problem+json")))]
 pub async fn list(
     State(state): State<AppState>,
-    Path(id): Path<String>,
+    Segments(id): Segments<String>,
+    _: StrictQuery<NoQuery>,
 ) -> Result<Json<serde_json::Value>, ApiError> {
     let id: Uuid = path_id(&id, "study")?;
     let (results, partial) = drawable(&state, id).await?;
@@ -101,7 +102,8 @@ pub async fn list(
               (status = 409, body = Problem, content_type = "application/problem+json")))]
 pub async fn svg(
     State(state): State<AppState>,
-    Path((id, file)): Path<(String, String)>,
+    Segments((id, file)): Segments<(String, String)>,
+    _: StrictQuery<NoQuery>,
 ) -> Result<Response, ApiError> {
     let id: Uuid = path_id(&id, "study")?;
     let Some(name) = file.strip_suffix(".svg") else {

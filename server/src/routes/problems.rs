@@ -13,19 +13,34 @@ use vbi_shared::api::LEASE_SECRET_HEADER;
 /// How long a client refused for too many unfinished studies waits (s).
 const RETRY_STUDIES_SECONDS: u32 = 10;
 
+/// How long a client refused because the database cannot be written waits (s).
+pub(super) const RETRY_NOT_READY_SECONDS: u32 = 5;
+
 impl From<StoreError> for ApiError {
-    /// A failure of the database (500).
+    /// A database that cannot be written now (a full disk, a read-only, moved or damaged
+    /// file) is 503 `not-ready` with `Retry-After`; any other failure of the database 500.
     fn from(e: StoreError) -> Self {
+        if e.is_unwritable() || matches!(e, StoreError::Damaged(_)) {
+            tracing::error!(error = %e, "the database cannot serve the request");
+            return ApiError::new(
+                ProblemKind::NotReady,
+                format!("the database cannot be used now: {e}"),
+            )
+            .retry_after(RETRY_NOT_READY_SECONDS);
+        }
         ApiError::internal(e)
     }
 }
 
 impl From<QueueError> for ApiError {
     /// 404, 409 (naming `Lease-Secret` when the sender does not hold the lease) or 422 by the
-    /// refusal's class; 500 for a failure of the database.
+    /// refusal's class; a failure of the database as [`StoreError`]'s answer.
     fn from(e: QueueError) -> Self {
         let Some(refusal) = e.refusal() else {
-            return ApiError::internal(e);
+            return match e {
+                QueueError::Store(e) => e.into(),
+                e => ApiError::internal(e),
+            };
         };
         let detail = e.to_string();
         match refusal {
@@ -71,7 +86,9 @@ impl From<SubmitError> for ApiError {
     /// (429 with `Retry-After`).
     fn from(e: SubmitError) -> Self {
         match e {
-            SubmitError::Malformed(_) => ApiError::malformed(e.to_string()),
+            SubmitError::Malformed(errors) => {
+                ApiError::malformed(format!("the body is not valid JSON: {errors}")).listing(errors)
+            }
             SubmitError::Invalid(errors) => ApiError::invalid("study definition", errors),
             SubmitError::TooMany { .. } => {
                 ApiError::new(ProblemKind::TooManyStudies, e.to_string())
@@ -88,7 +105,9 @@ impl From<SimulationRefusal> for ApiError {
     /// history too long to return (400 naming `history`), a client gone (503).
     fn from(e: SimulationRefusal) -> Self {
         match e {
-            SimulationRefusal::Malformed(_) => ApiError::malformed(e.to_string()),
+            SimulationRefusal::Malformed(errors) => {
+                ApiError::malformed(format!("the body is not valid JSON: {errors}")).listing(errors)
+            }
             SimulationRefusal::Invalid(errors) => ApiError::invalid("scenario", errors),
             SimulationRefusal::HistoryTooLong { .. } => {
                 ApiError::bad_parameter("history", e.to_string())

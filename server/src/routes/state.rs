@@ -68,9 +68,13 @@ impl AppState {
                 config.listen
             );
         }
+        let ms = |seconds: f64| (seconds * 1000.0).round() as i64;
         let leasing = Leasing {
-            lease_ms: (config.lease_seconds * 1000.0).round() as i64,
+            lease_ms: ms(config.lease_seconds),
             max_attempts: config.max_attempts,
+            max_lifetime_ms: ms(config.max_lease_lifetime_seconds),
+            max_leases_per_worker: config.max_leases_per_worker,
+            worker_retention_ms: ms(config.worker_retention_seconds),
         };
         let sizing = BatchSizing {
             batch_seconds: config.batch_seconds,

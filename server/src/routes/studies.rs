@@ -1,15 +1,15 @@
 //! Studies: submit (validated whole before anything is queued), list, read, results, cancel,
 //! delete.
 
-use super::parse::{body, path_id};
+use super::parse::{body, path_id, NoQuery, Segments, StrictQuery};
 use super::state::AppState;
 use crate::problem::ApiError;
 use crate::queue::views;
 use crate::services::export::{self, ExportFormat};
 use crate::time::now_ms;
 use axum::body::Bytes;
-use axum::extract::rejection::{BytesRejection, QueryRejection};
-use axum::extract::{Path, Query, State};
+use axum::extract::rejection::BytesRejection;
+use axum::extract::State;
 use axum::http::{header, HeaderMap, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
@@ -79,11 +79,11 @@ fn idempotency_key(headers: &HeaderMap) -> Result<Option<String>, ApiError> {
     let key = value
         .to_str()
         .ok()
-        .filter(|k| !k.is_empty() && k.len() <= MAX_KEY_LEN)
+        .filter(|k| (1..=MAX_KEY_LEN).contains(&k.len()) && k.bytes().all(|b| b.is_ascii_graphic()))
         .ok_or_else(|| {
             ApiError::bad_parameter(
                 "Idempotency-Key",
-                format!("must be 1 to {MAX_KEY_LEN} visible ASCII characters"),
+                format!("must be 1 to {MAX_KEY_LEN} visible ASCII characters (! to ~, no spaces)"),
             )
         })?;
     Ok(Some(key.to_string()))
@@ -92,6 +92,7 @@ fn idempotency_key(headers: &HeaderMap) -> Result<Option<String>, ApiError> {
 /// Query of `GET /v1/studies`.
 #[derive(Debug, Deserialize, utoipa::IntoParams)]
 #[into_params(parameter_in = Query)]
+#[serde(deny_unknown_fields)]
 pub struct ListQuery {
     /// Only studies in this state.
     #[param(value_type = Option<StudyState>)]
@@ -112,9 +113,8 @@ pub struct ListQuery {
               (status = 400, body = Problem, content_type = "application/problem+json")))]
 pub async fn list(
     State(state): State<AppState>,
-    query: Result<Query<ListQuery>, QueryRejection>,
+    StrictQuery(q): StrictQuery<ListQuery>,
 ) -> Result<Json<StudyList>, ApiError> {
-    let Query(q) = query.map_err(|e| ApiError::bad_parameter("query", e.body_text()))?;
     let filter = match &q.state {
         None => None,
         Some(s) => Some(StudyState::parse(s).ok_or_else(|| {
@@ -171,7 +171,8 @@ pub async fn list(
               (status = 404, body = Problem, content_type = "application/problem+json")))]
 pub async fn get_one(
     State(state): State<AppState>,
-    Path(id): Path<String>,
+    Segments(id): Segments<String>,
+    _: StrictQuery<NoQuery>,
 ) -> Result<Json<StudyStatus>, ApiError> {
     let id: Uuid = path_id(&id, "study")?;
     let status = state
@@ -190,7 +191,8 @@ pub async fn get_one(
               (status = 404, body = Problem, content_type = "application/problem+json")))]
 pub async fn results(
     State(state): State<AppState>,
-    Path(id): Path<String>,
+    Segments(id): Segments<String>,
+    _: StrictQuery<NoQuery>,
 ) -> Result<Response, ApiError> {
     let id: Uuid = path_id(&id, "study")?;
     let text = state.results.text(id).await?;
@@ -210,7 +212,7 @@ pub async fn results(
     security(("bearer" = [])))]
 pub async fn cancel(
     State(state): State<AppState>,
-    Path(id): Path<String>,
+    Segments(id): Segments<String>,
 ) -> Result<Json<StudyStatus>, ApiError> {
     let id: Uuid = path_id(&id, "study")?;
     state.studies.cancel(id).await?;
@@ -231,7 +233,7 @@ pub async fn cancel(
     security(("bearer" = [])))]
 pub async fn delete(
     State(state): State<AppState>,
-    Path(id): Path<String>,
+    Segments(id): Segments<String>,
 ) -> Result<StatusCode, ApiError> {
     let id: Uuid = path_id(&id, "study")?;
     state.studies.delete(id).await?;
@@ -241,6 +243,7 @@ pub async fn delete(
 /// Query of `GET /v1/studies/{id}/export`.
 #[derive(Debug, Deserialize, utoipa::IntoParams)]
 #[into_params(parameter_in = Query)]
+#[serde(deny_unknown_fields)]
 pub struct ExportQuery {
     /// `json` (default): the `SalibExport` document; `csv`: one line per run (phase_set, row,
     /// run label, the inputs and the outputs by name), numbers in their shortest exact form.
@@ -261,12 +264,11 @@ pub struct ExportQuery {
               (status = 409, body = Problem, content_type = "application/problem+json", description = "The study's outputs do not make an export")))]
 pub async fn export(
     State(state): State<AppState>,
-    Path(id): Path<String>,
-    query: Result<Query<ExportQuery>, QueryRejection>,
+    Segments(id): Segments<String>,
+    StrictQuery(q): StrictQuery<ExportQuery>,
     headers: HeaderMap,
 ) -> Result<Response, ApiError> {
     let id: Uuid = path_id(&id, "study")?;
-    let Query(q) = query.map_err(|e| ApiError::bad_parameter("query", e.body_text()))?;
     let format = export_format(q.format.as_deref())?;
     let definition = state
         .store

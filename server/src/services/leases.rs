@@ -272,6 +272,15 @@ impl Leases {
         Ok(())
     }
 
+    /// Forgets the records of workers not seen for the retention period.
+    pub async fn expire_workers(&self) -> Result<usize, QueueError> {
+        let retention = self.leasing.worker_retention_ms;
+        self.store
+            .writer
+            .write(move |c| queue::expire_workers(c, now_ms(), retention))
+            .await
+    }
+
     /// Puts expired leases back in the queue; returns the batches requeued.
     pub async fn reap(&self) -> Result<Vec<i64>, QueueError> {
         let leasing = self.leasing;

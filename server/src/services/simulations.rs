@@ -5,7 +5,7 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use vbi_shared::physics::{cost, RoadInput, SimulationError, Simulator};
 use vbi_shared::scenario::SimulationScenario;
-use vbi_shared::validation::ValidationErrors;
+use vbi_shared::validation::{read_json_slice, JsonError, ValidationErrors};
 
 /// Most time steps of a run whose time history is returned: a history holds a dozen numbers per
 /// step, so this bounds one answer to a few tens of megabytes.
@@ -16,7 +16,7 @@ const MAX_HISTORY_STEPS: usize = 200_000;
 pub enum SimulationRefusal {
     /// The body is not JSON.
     #[error("the body is not valid JSON: {0}")]
-    Malformed(serde_json::Error),
+    Malformed(ValidationErrors),
     /// The scenario's fields are wrong, it asks too much work, or its run is refused.
     #[error("{0}")]
     Invalid(ValidationErrors),
@@ -45,12 +45,11 @@ pub fn run(
     max_work: f64,
     cancel: &AtomicBool,
 ) -> Result<serde_json::Value, SimulationRefusal> {
-    let value: serde_json::Value =
-        serde_json::from_slice(bytes).map_err(SimulationRefusal::Malformed)?;
-    // The same text again, now refusing duplicate keys (serde_json keeps the last silently).
-    if let Err(e) = vbi_shared::validation::parse_json_slice(bytes) {
-        return Err(SimulationRefusal::Invalid(e));
-    }
+    // Not JSON (or JSON no value holds) is malformed; a duplicate key is an invalid field.
+    let value = read_json_slice(bytes).map_err(|e| match e {
+        JsonError::Malformed(e) => SimulationRefusal::Malformed(e),
+        JsonError::Duplicate(e) => SimulationRefusal::Invalid(e),
+    })?;
     let scenario =
         SimulationScenario::from_value(&value, "").map_err(SimulationRefusal::Invalid)?;
     let speed = scenario.speed().get();

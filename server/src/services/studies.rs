@@ -13,14 +13,15 @@ use std::sync::Arc;
 use uuid::Uuid;
 use vbi_shared::lease::StudyCache;
 use vbi_shared::study::Study;
-use vbi_shared::validation::ValidationErrors;
+use vbi_shared::validation::{read_json_slice, JsonError, ValidationErrors};
 
 /// Why a submission was refused.
 #[derive(Debug, thiserror::Error)]
 pub enum SubmitError {
-    /// The body is not JSON.
+    /// The body is not JSON, or JSON no value can hold (`1e309`, nesting over 128, a lone
+    /// surrogate), the field named.
     #[error("the body is not valid JSON: {0}")]
-    Malformed(serde_json::Error),
+    Malformed(ValidationErrors),
     /// The definition is JSON but some fields are wrong (or it asks too much work).
     #[error("{0}")]
     Invalid(ValidationErrors),
@@ -144,8 +145,11 @@ fn prepare(
     max_work: f64,
 ) -> Result<(NewStudy, Study), SubmitError> {
     // Malformed JSON is a 400; valid JSON with a duplicate key or a bad field is a 422.
-    serde_json::from_str::<serde::de::IgnoredAny>(text).map_err(SubmitError::Malformed)?;
-    let study = Study::from_json_slice(text.as_bytes()).map_err(SubmitError::Invalid)?;
+    let value = read_json_slice(text.as_bytes()).map_err(|e| match e {
+        JsonError::Malformed(e) => SubmitError::Malformed(e),
+        JsonError::Duplicate(e) => SubmitError::Invalid(e),
+    })?;
+    let study = Study::from_value(&value).map_err(SubmitError::Invalid)?;
     let work = study.work() as f64;
     if work > max_work {
         return Err(SubmitError::Invalid(ValidationErrors::single(

@@ -70,6 +70,23 @@ pub struct Config {
           value_parser = positive_seconds)]
     pub lease_seconds: f64,
 
+    /// The longest one lease may be kept by heartbeats, from its claim (s); past it the lease
+    /// expires and the batch is leased again, so no worker holds a batch for ever.
+    #[arg(long, env = "VBI_MAX_LEASE_LIFETIME_SECONDS", default_value_t = 3600.0,
+          value_parser = positive_seconds)]
+    pub max_lease_lifetime_seconds: f64,
+
+    /// The most batches one worker name may hold leased at once; a lease request beyond it is
+    /// refused (409), so one worker cannot take every batch.
+    #[arg(long, env = "VBI_MAX_LEASES_PER_WORKER", default_value_t = 4,
+          value_parser = clap::value_parser!(u32).range(1..=10_000))]
+    pub max_leases_per_worker: u32,
+
+    /// How long the record of a worker not seen is kept (s); a quarantined worker's is kept.
+    #[arg(long, env = "VBI_WORKER_RETENTION_SECONDS", default_value_t = 604_800.0,
+          value_parser = retention_seconds)]
+    pub worker_retention_seconds: f64,
+
     /// Failed or expired attempts after which a batch, and its study, fail.
     #[arg(long, env = "VBI_MAX_ATTEMPTS", default_value_t = 3,
           value_parser = clap::value_parser!(u32).range(1..=100))]
@@ -150,6 +167,15 @@ pub enum Command {
         /// The new file to write (must not exist).
         path: PathBuf,
     },
+}
+
+fn retention_seconds(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(s) if s.is_finite() && (0.1..=3.2e7).contains(&s) => Ok(s),
+        _ => Err(format!(
+            "must be a number of seconds in [0.1, 3.2e7] (a year), got {text:?}"
+        )),
+    }
 }
 
 fn positive_seconds(text: &str) -> Result<f64, String> {

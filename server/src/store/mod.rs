@@ -6,6 +6,7 @@
 
 pub mod backup;
 mod error;
+mod identity;
 mod readers;
 mod writer;
 
@@ -28,6 +29,7 @@ const MIGRATIONS: &[M<'static>] = &[
     M::up(include_str!("../../../migrations/0004_lease_secret.sql")),
     M::up(include_str!("../../../migrations/0005_convergence.sql")),
     M::up(include_str!("../../../migrations/0006_leased_at.sql")),
+    M::up(include_str!("../../../migrations/0007_output_checksum.sql")),
 ];
 
 /// The database: its writer and its readers.
@@ -40,16 +42,40 @@ pub struct Store {
 }
 
 impl Store {
-    /// Opens (creating if absent) and migrates the database at `path`, and starts its writer.
+    /// Opens (creating if absent) and migrates the database at `path`, checks it whole, and
+    /// starts its writer, which refuses writes once the file is no longer the one opened.
+    /// Refuses a missing file beside its write-ahead log, and a damaged file.
     pub fn open(path: &Path, synchronous: Synchronous) -> Result<Store, StoreError> {
+        identity::refuse_lost_wal(path)?;
         let mut conn = Connection::open(path)?;
         configure(&conn, synchronous)?;
+        check_integrity(&conn)?;
         Migrations::from_slice(MIGRATIONS).to_latest(&mut conn)?;
+        let identity = identity::FileIdentity::of(path)
+            .map_err(|e| StoreError::Damaged(format!("cannot read {}: {e}", path.display())))?;
         let readers = Readers::new(PathBuf::from(path));
         Ok(Store {
-            writer: Writer::start(conn),
+            writer: Writer::start(conn, Some(identity)),
             readers,
         })
+    }
+}
+
+/// SQLite's check of the file's structure (`PRAGMA quick_check`: every page, every b-tree,
+/// linear in the file's size), at start: a damaged database is refused with what SQLite found,
+/// rather than served.
+fn check_integrity(conn: &Connection) -> Result<(), StoreError> {
+    let found: Vec<String> = conn
+        .prepare("PRAGMA quick_check(10)")?
+        .query_map([], |r| r.get(0))?
+        .collect::<Result<_, _>>()?;
+    match found.as_slice() {
+        [ok] if ok == "ok" => Ok(()),
+        _ => Err(StoreError::Damaged(format!(
+            "SQLite's integrity check found: {}; restore the database from a backup \
+             (vbi-server backup)",
+            found.join("; ")
+        ))),
     }
 }
 
@@ -83,6 +109,25 @@ pub fn memory() -> Connection {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_damaged_file_is_refused_at_start() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("vbi.sqlite");
+        drop(Store::open(&path, Synchronous::Full).unwrap());
+        // Let the writer thread close and checkpoint.
+        std::thread::sleep(std::time::Duration::from_millis(300));
+        let mut bytes = std::fs::read(&path).unwrap();
+        let page = u16::from_be_bytes([bytes[16], bytes[17]]) as usize;
+        // 2 KiB overwritten at the start of the second page (a b-tree's root).
+        bytes[page..page + 2048].fill(0xA5);
+        std::fs::write(&path, &bytes).unwrap();
+        let e = Store::open(&path, Synchronous::Full)
+            .err()
+            .expect("a damaged database is refused");
+        assert!(matches!(e, StoreError::Damaged(_)), "{e}");
+        assert!(e.to_string().contains("damaged"), "{e}");
+    }
 
     #[test]
     fn migrations_are_valid() {

@@ -6,6 +6,7 @@
 //! workers report at once without each paying for a sync of its own.
 
 use super::error::StoreError;
+use super::identity::FileIdentity;
 use rusqlite::Connection;
 use std::sync::mpsc;
 use tokio::sync::oneshot;
@@ -32,12 +33,13 @@ pub struct Writer {
 }
 
 impl Writer {
-    /// Starts the writer thread on `conn`.
-    pub fn start(conn: Connection) -> Writer {
+    /// Starts the writer thread on `conn`; with `identity`, every group is refused while the
+    /// database file is not the one opened (moved, deleted or replaced).
+    pub fn start(conn: Connection, identity: Option<FileIdentity>) -> Writer {
         let (sender, receiver) = mpsc::channel();
         std::thread::Builder::new()
             .name("vbi-db-writer".into())
-            .spawn(move || run(conn, receiver))
+            .spawn(move || run(conn, identity, receiver))
             .expect("spawning the database writer thread");
         Writer { sender }
     }
@@ -77,12 +79,12 @@ impl Writer {
         let job: Job = Box::new(move |conn| {
             let outcome: Result<R, E> = match conn {
                 Ok(conn) => in_savepoint(conn, f),
-                Err(e) => Err(E::from(StoreError::Group(e.to_string()))),
+                Err(e) => Err(E::from(StoreError::group(e))),
             };
             Box::new(move |commit: Option<&StoreError>| {
                 let answer = match commit {
                     None => outcome,
-                    Some(e) => Err(E::from(StoreError::Group(e.to_string()))),
+                    Some(e) => Err(E::from(StoreError::group(e))),
                 };
                 let _ = tx.send(answer);
             })
@@ -111,7 +113,7 @@ fn in_savepoint<R, E: From<StoreError>>(
     outcome
 }
 
-fn run(conn: Connection, receiver: mpsc::Receiver<Message>) {
+fn run(conn: Connection, identity: Option<FileIdentity>, receiver: mpsc::Receiver<Message>) {
     let mut pending = None;
     loop {
         let first = match pending.take() {
@@ -124,9 +126,12 @@ fn run(conn: Connection, receiver: mpsc::Receiver<Message>) {
         let mut jobs = match first {
             Message::Job(job) => vec![job],
             Message::Checkpoint(reply) => {
-                let result = conn
-                    .execute_batch("PRAGMA wal_checkpoint(TRUNCATE)")
-                    .map_err(StoreError::from);
+                let result = match identity.as_ref().map(FileIdentity::check) {
+                    Some(Err(e)) => Err(e),
+                    _ => conn
+                        .execute_batch("PRAGMA wal_checkpoint(TRUNCATE)")
+                        .map_err(StoreError::from),
+                };
                 let _ = reply.send(result);
                 continue;
             }
@@ -141,21 +146,53 @@ fn run(conn: Connection, receiver: mpsc::Receiver<Message>) {
                 Err(_) => break,
             }
         }
-        commit_group(&conn, jobs);
+        match identity.as_ref().map(FileIdentity::check) {
+            Some(Err(e)) => {
+                tracing::error!(error = %e, "writes refused");
+                refuse(jobs, &e);
+            }
+            _ => commit_group(&conn, jobs),
+        }
     }
-    // Last handle gone: leave a compact database behind.
-    let _ = conn.execute_batch("PRAGMA wal_checkpoint(TRUNCATE)");
+    // Last handle gone: leave a compact database behind. A moved file keeps its log where it
+    // was, unclosed (closing would delete it), so a restart refuses to start empty beside it
+    // and moving the file back replays it.
+    match identity.as_ref().map(FileIdentity::check) {
+        Some(Err(e)) => {
+            tracing::error!(error = %e, "the write-ahead log is left in place");
+            std::mem::forget(conn);
+        }
+        _ => {
+            let _ = conn.execute_batch("PRAGMA wal_checkpoint(TRUNCATE)");
+        }
+    }
+}
+
+/// Answers every request of a group with `e`, running none.
+fn refuse(jobs: Vec<Job>, e: &StoreError) {
+    for job in jobs {
+        job(Err(e))(Some(e));
+    }
 }
 
 fn commit_group(conn: &Connection, jobs: Vec<Job>) {
     if let Err(e) = conn.execute_batch("BEGIN IMMEDIATE") {
-        let e = StoreError::from(e);
-        for job in jobs {
-            job(Err(&e))(Some(&e));
-        }
+        refuse(jobs, &StoreError::from(e));
         return;
     }
     let replies: Vec<Reply> = jobs.into_iter().map(|job| job(Ok(conn))).collect();
+    if conn.is_autocommit() {
+        // SQLite rolled the whole transaction back itself (a full disk, an I/O error): no
+        // request of the group was committed, and the database cannot take writes now.
+        let e = StoreError::Group {
+            message: "the transaction was rolled back by SQLite (a full disk or an I/O error)"
+                .into(),
+            unwritable: true,
+        };
+        tracing::error!(error = %e, "the group's requests are refused");
+        replies.into_iter().for_each(|reply| reply(Some(&e)));
+        return;
+    }
     match conn.execute_batch("COMMIT") {
         Ok(()) => replies.into_iter().for_each(|reply| reply(None)),
         Err(e) => {
@@ -175,7 +212,7 @@ mod tests {
         let conn = Connection::open_in_memory().unwrap();
         conn.execute_batch("CREATE TABLE t (x INTEGER PRIMARY KEY)")
             .unwrap();
-        Writer::start(conn)
+        Writer::start(conn, None)
     }
 
     #[tokio::test]

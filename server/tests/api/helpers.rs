@@ -20,15 +20,21 @@ use vbi_tests::{Api, Reply};
 pub struct TestApp {
     /// `http://127.0.0.1:PORT`.
     pub url: String,
+    /// The database file.
+    pub database: std::path::PathBuf,
     shutdown: Option<tokio::sync::oneshot::Sender<()>>,
     server: Option<JoinHandle<anyhow::Result<()>>>,
-    _dir: tempfile::TempDir,
+    dir: Option<tempfile::TempDir>,
 }
 
 /// Starts the application as `vbi-server ARGS` would, on `127.0.0.1:0` with a fresh database
 /// and no embedded workers unless `args` has `--local-workers`.
 pub fn spawn_app(args: &[&str]) -> TestApp {
-    let dir = tempfile::tempdir().expect("temporary directory");
+    spawn_app_in(tempfile::tempdir().expect("temporary directory"), args)
+}
+
+/// [`spawn_app`] on the database `vbi.sqlite` of `dir` (kept, or created).
+pub fn spawn_app_in(dir: tempfile::TempDir, args: &[&str]) -> TestApp {
     let database = dir.path().join("vbi.sqlite");
     let mut argv = vec!["vbi-server", "--listen", "127.0.0.1:0"];
     if !args.contains(&"--local-workers") {
@@ -55,9 +61,10 @@ pub fn spawn_app(args: &[&str]) -> TestApp {
         .expect("the application did not start");
     TestApp {
         url: format!("http://127.0.0.1:{port}"),
+        database: dir.path().join("vbi.sqlite"),
         shutdown: Some(shutdown),
         server: Some(server),
-        _dir: dir,
+        dir: Some(dir),
     }
 }
 
@@ -65,6 +72,12 @@ impl TestApp {
     /// Shuts the application down and returns how `run_until` ended.
     pub fn stop(mut self) -> anyhow::Result<()> {
         self.shut_down()
+    }
+
+    /// Shuts the application down and hands back its directory, files kept, for a restart.
+    pub fn stop_keeping_files(mut self) -> tempfile::TempDir {
+        let _ = self.shut_down();
+        self.dir.take().expect("the application's directory")
     }
 
     fn shut_down(&mut self) -> anyhow::Result<()> {
@@ -236,12 +249,17 @@ pub fn honest(lease: &Value) -> BatchOutput {
         .unwrap()
 }
 
-/// Submits an Ishigami study of `samples` rows; returns its id.
-pub fn submit_ishigami(app: &TestApp, samples: u32) -> String {
-    app.submit(&json!({
+/// The definition of an Ishigami study of `samples` rows.
+pub fn ishigami_definition(samples: u32) -> Value {
+    json!({
         "name": "t", "model": {"kind": "ishigami"}, "samples": samples,
         "phase_sets": 1, "sampler": "sobol", "seed": 1,
-    }))
+    })
+}
+
+/// Submits an Ishigami study of `samples` rows; returns its id.
+pub fn submit_ishigami(app: &TestApp, samples: u32) -> String {
+    app.submit(&ishigami_definition(samples))
 }
 
 /// Leases a batch as `worker`; returns the lease document.

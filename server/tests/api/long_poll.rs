@@ -31,11 +31,9 @@ fn a_long_poll_is_answered_with_a_batch_as_soon_as_one_is_submitted() {
     let server = spawn_app(&["--rows-per-batch", "8"]);
     let url = server.url.clone();
     let poller = std::thread::spawn(move || long_poll(&url, "20"));
-    // The poll is waiting (its worker was seen) before anything is submitted.
+    // The poll is waiting (a lease waiter is counted) before anything is submitted.
     vbi_tests::wait_until(Duration::from_secs(10), || {
-        server.get("/v1/workers").json()["workers"]
-            .as_array()
-            .is_some_and(|w| !w.is_empty())
+        server.metric("vbi_lease_waiters") >= 1.0
     });
     let id = server.submit(&ishigami("long poll", 16, 1));
     let (reply, took) = poller.join().unwrap();
@@ -94,9 +92,7 @@ fn requests_beyond_the_waiters_allowed_are_answered_at_once() {
     let url = server.url.clone();
     let holder = std::thread::spawn(move || long_poll(&url, "3"));
     vbi_tests::wait_until(Duration::from_secs(10), || {
-        server.get("/v1/workers").json()["workers"]
-            .as_array()
-            .is_some_and(|w| !w.is_empty())
+        server.metric("vbi_lease_waiters") >= 1.0
     });
     // The one permit is taken while the first request waits: the second is not held.
     let (second, took) = long_poll(&server.url, "20");
@@ -113,9 +109,7 @@ fn shutdown_answers_the_waiting_lease_requests() {
     let url = server.url.clone();
     let poller = std::thread::spawn(move || long_poll(&url, "20"));
     vbi_tests::wait_until(Duration::from_secs(10), || {
-        server.get("/v1/workers").json()["workers"]
-            .as_array()
-            .is_some_and(|w| !w.is_empty())
+        server.metric("vbi_lease_waiters") >= 1.0
     });
     let start = Instant::now();
     server.stop().unwrap();
@@ -143,9 +137,7 @@ fn a_long_poll_whose_client_left_leases_nothing() {
     )
     .unwrap();
     vbi_tests::wait_until(Duration::from_secs(10), || {
-        server.get("/v1/workers").json()["workers"]
-            .as_array()
-            .is_some_and(|w| !w.is_empty())
+        server.metric("vbi_lease_waiters") >= 1.0
     });
     drop(stream);
     // The server notices the closed connection and stops waiting for that client.
@@ -198,9 +190,7 @@ fn an_idle_http_worker_starts_a_submitted_study_at_once() {
     let _worker = SlowPoller::start(&server.url, "20");
     // The worker has asked for work and found none: it is waiting in a long poll.
     vbi_tests::wait_until(Duration::from_secs(20), || {
-        server.get("/v1/workers").json()["workers"]
-            .as_array()
-            .is_some_and(|w| !w.is_empty())
+        server.metric("vbi_lease_waiters") >= 1.0
     });
     std::thread::sleep(Duration::from_millis(200));
     let definition = ishigami("at once", 16, 2);

@@ -3,7 +3,8 @@
 
 use super::definition::*;
 use super::road_grid::Edges;
-use crate::validation::ValidationErrors;
+use crate::validation::{has_control, ValidationErrors};
+use unicode_normalization::UnicodeNormalization;
 
 /// Group names a band may not take.
 const RESERVED: [&str; 3] = ["speed", "rest", "phases"];
@@ -150,17 +151,28 @@ pub fn check(bands: &[Band], paths: Paths, errors: &mut ValidationErrors) -> Opt
     for (i, b) in bands.iter().enumerate() {
         let field = paths.band(i);
         let chars = b.name.chars().count();
-        if b.name.trim().is_empty() || RESERVED.contains(&b.name.as_str()) {
+        // Names are compared as they look: after Unicode NFC normalisation (`é` written as one
+        // character or as `e` and an accent is one name), and reserved names whatever their
+        // case and surrounding spaces (docs/statistics.md §1.1).
+        let key: String = b.name.nfc().collect();
+        if b.name.trim().is_empty() || RESERVED.contains(&key.trim().to_lowercase().as_str()) {
             errors.push(
                 paths.field(i, "name"),
-                "must be a non-empty name other than speed, rest and phases",
+                "must be a non-empty name other than speed, rest and phases (in any case, \
+                 with or without spaces around it)",
+            );
+        } else if has_control(&b.name) {
+            errors.push(
+                paths.field(i, "name"),
+                "must hold no control characters (line breaks, escapes, bidirectional \
+                 overrides)",
             );
         } else if chars > MAX_BAND_NAME_CHARS {
             errors.push(
                 paths.field(i, "name"),
                 format!("must be at most {MAX_BAND_NAME_CHARS} characters, got {chars}"),
             );
-        } else if let Some(j) = names.insert(b.name.as_str(), i) {
+        } else if let Some(j) = names.insert(key, i) {
             errors.push(
                 paths.field(i, "name"),
                 format!("`{}` names two bands ({} too)", b.name, paths.band(j)),
@@ -359,5 +371,36 @@ mod tests {
         assert!(errors.errors[0]
             .message
             .contains("overlaps model.bands[0] `a`"));
+    }
+
+    #[test]
+    fn names_are_compared_as_they_look_and_hold_no_control_characters() {
+        let band = |name: &str, lo: f64| Band {
+            name: name.into(),
+            min_hz: Some(lo),
+            max_hz: Some(lo + 1.0),
+            ..Band::default()
+        };
+        let names = |list: &[&str]| {
+            let bands: Vec<Band> = list
+                .iter()
+                .enumerate()
+                .map(|(i, n)| band(n, 2.0 * i as f64))
+                .collect();
+            let mut errors = ValidationErrors::new();
+            check(&bands, Paths::List, &mut errors);
+            fields(&errors)
+        };
+        // `é` as one code point (NFC) and as `e` + U+0301 (NFD) look identical: one name.
+        assert_eq!(names(&["\u{e9}", "e\u{301}"]), ["model.bands[1].name"]);
+        assert!(names(&["\u{e9}", "e"]).is_empty());
+        // Reserved names in any case, with spaces around them.
+        for reserved in ["Rest", " rest", "SPEED ", "Phases"] {
+            assert_eq!(names(&[reserved]), ["model.bands[0].name"], "{reserved:?}");
+        }
+        for control in ["a\u{1}", "a\r\nb", "\u{1b}[31mred"] {
+            assert_eq!(names(&[control]), ["model.bands[0].name"], "{control:?}");
+        }
+        assert!(names(&["restful", "low speed range"]).is_empty());
     }
 }

@@ -125,12 +125,17 @@ pub fn prepare(def: &StudyDefinition) -> Result<Prepared, ValidationErrors> {
     }
 }
 
-/// A study's name: not blank, at most [`MAX_NAME_CHARS`] characters.
+/// A study's name: not blank, at most [`MAX_NAME_CHARS`] characters, no control characters.
 pub fn check_name(name: &str, errors: &mut ValidationErrors) {
     errors.check(
-        !name.trim().is_empty() && name.chars().count() <= MAX_NAME_CHARS,
+        !name.trim().is_empty()
+            && name.chars().count() <= MAX_NAME_CHARS
+            && !crate::validation::has_control(name),
         "name",
-        format!("must be a non-empty name of at most {MAX_NAME_CHARS} characters"),
+        format!(
+            "must be a non-empty name of at most {MAX_NAME_CHARS} characters, with no control \
+             characters (line breaks, escapes, bidirectional overrides)"
+        ),
     );
 }
 
