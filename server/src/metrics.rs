@@ -171,6 +171,10 @@ pub struct Metrics {
     pub spot_check_micros: AtomicU64,
     /// Aggregations of partial results (a running study's `GET …/results` of a new version).
     pub partial_aggregations: AtomicU64,
+    /// Hand-ins held for the quorum, to be computed again by another worker.
+    pub quorum_held: AtomicU64,
+    /// Second hand-ins that differed from the first (each quarantined a worker).
+    pub quorum_mismatches: AtomicU64,
     /// HTTP requests and latencies per route.
     pub http: HttpMetrics,
 }
@@ -271,6 +275,16 @@ impl Metrics {
                 "vbi_partial_aggregations_total",
                 "Partial results aggregated (once per study version read).",
                 &self.partial_aggregations,
+            ),
+            (
+                "vbi_quorum_held_total",
+                "Hand-ins held for the quorum, computed again by another worker.",
+                &self.quorum_held,
+            ),
+            (
+                "vbi_quorum_mismatches_total",
+                "Second hand-ins that differed from the first.",
+                &self.quorum_mismatches,
             ),
         ];
         for (name, help, value) in counters {

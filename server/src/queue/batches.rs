@@ -3,7 +3,7 @@
 //! expired leases. A lease is fenced by its `attempt`: claiming bumps it, and a request is
 //! accepted only with the current attempt of a leased batch and its secret.
 
-use super::codec::{checksum, encode_values, parse_id, read_spec, BatchState};
+use super::codec::{checksum, decode_values, encode_values, parse_id, read_spec, BatchState};
 use super::error::QueueError;
 use super::secrets::{check_secret, new_secret};
 use super::studies::{fail_study, settle_cancelling, study_state};
@@ -59,14 +59,16 @@ pub fn claim(
         .prepare_cached(
             "SELECT s.id, s.definition FROM studies s
              WHERE s.state IN (?1, ?2)
-               AND EXISTS (SELECT 1 FROM batches b WHERE b.study_id = s.id AND b.state = ?3)
+               AND EXISTS (SELECT 1 FROM batches b WHERE b.study_id = s.id AND b.state = ?3
+                           AND (b.quorum_worker IS NULL OR b.quorum_worker != ?4))
              ORDER BY s.claim_order, s.id LIMIT 1",
         )?
         .query_row(
             params![
                 StudyState::Pending.as_str(),
                 StudyState::Running.as_str(),
-                BatchState::Queued
+                BatchState::Queued,
+                worker
             ],
             |r| Ok((r.get(0)?, r.get(1)?)),
         )
@@ -89,9 +91,11 @@ pub fn claim(
     let (batch_id, spec, attempt): (i64, BatchSpec, u32) = conn
         .prepare_cached(
             "SELECT id, phase_set, row_start, row_end, attempt FROM batches
-             WHERE study_id = ?1 AND state = ?2 ORDER BY seq LIMIT 1",
+             WHERE study_id = ?1 AND state = ?2
+               AND (quorum_worker IS NULL OR quorum_worker != ?3)
+             ORDER BY seq LIMIT 1",
         )?
-        .query_row(params![study_id, BatchState::Queued], |r| {
+        .query_row(params![study_id, BatchState::Queued, worker], |r| {
             Ok((r.get(0)?, read_spec(r, 1)?, r.get(4)?))
         })?;
     let attempt = attempt + 1;
@@ -288,28 +292,11 @@ pub fn commit_result(
         };
     }
     check_fence(&row, batch_id, attempt, secret, now)?;
-    let (runs_per_row, values_per_row): (i64, i64) = conn
-        .prepare_cached("SELECT runs_per_row, values_per_row FROM studies WHERE id = ?1")?
-        .query_row([&row.study_id], |r| Ok((r.get(0)?, r.get(1)?)))?;
-    let rows = i64::from(row.spec.row_end - row.spec.row_start);
-    let expected = rows * values_per_row;
-    if output.values.len() as i64 != expected {
-        return Err(QueueError::WrongLength {
-            batch: batch_id,
-            rows,
-            given: output.values.len(),
-            expected,
-        });
-    }
-    if let Some(i) = output.values.iter().position(|v| !v.is_finite()) {
-        return Err(QueueError::NotFinite {
-            index: i,
-            value: output.values[i],
-        });
-    }
+    let (rows, runs_per_row) = check_shape(conn, &row, batch_id, output)?;
     conn.prepare_cached(
         "UPDATE batches SET state = ?5, output = ?2, runs_done = ?3, finished_at = ?4,
-                            lease_expires_at = NULL, output_checksum = ?6
+                            lease_expires_at = NULL, output_checksum = ?6,
+                            quorum_output = NULL, quorum_worker = NULL
          WHERE id = ?1",
     )?
     .execute(params![
@@ -322,7 +309,9 @@ pub fn commit_result(
     ])?;
     if let Some(worker) = &row.worker {
         conn.prepare_cached(
-            "UPDATE workers SET batches_done = batches_done + 1, last_seen = ?2 WHERE id = ?1",
+            "UPDATE workers SET batches_done = batches_done + 1, last_seen = ?2,
+                                unreplicated = unreplicated + 1
+             WHERE id = ?1",
         )?
         .execute(params![worker, now])?;
     }
@@ -347,6 +336,100 @@ pub fn commit_result(
     Ok(Committed {
         duplicate: false,
         study_complete,
+    })
+}
+
+/// Checks a result's values against its batch: as many as the batch owes, all finite.
+/// Returns the batch's rows and its study's runs per row.
+fn check_shape(
+    conn: &Connection,
+    row: &LeaseRow,
+    batch_id: i64,
+    output: &BatchOutput,
+) -> Result<(i64, i64), QueueError> {
+    let (runs_per_row, values_per_row): (i64, i64) = conn
+        .prepare_cached("SELECT runs_per_row, values_per_row FROM studies WHERE id = ?1")?
+        .query_row([&row.study_id], |r| Ok((r.get(0)?, r.get(1)?)))?;
+    let rows = i64::from(row.spec.row_end - row.spec.row_start);
+    let expected = rows * values_per_row;
+    if output.values.len() as i64 != expected {
+        return Err(QueueError::WrongLength {
+            batch: batch_id,
+            rows,
+            given: output.values.len(),
+            expected,
+        });
+    }
+    if let Some(i) = output.values.iter().position(|v| !v.is_finite()) {
+        return Err(QueueError::NotFinite {
+            index: i,
+            value: output.values[i],
+        });
+    }
+    Ok((rows, runs_per_row))
+}
+
+/// Holds the result of the current attempt for the quorum (docs/service.md §4.1): the batch
+/// goes back to the queue for any worker but this one, and is committed once a second
+/// hand-in agrees with this one bit for bit. Fenced and checked like a commit.
+pub fn hold_for_quorum(
+    conn: &Connection,
+    batch_id: i64,
+    attempt: u32,
+    secret: &str,
+    output: &BatchOutput,
+    now: i64,
+) -> Result<(), QueueError> {
+    let row = lease_row(conn, batch_id)?;
+    if output.batch != row.spec {
+        return Err(QueueError::OtherRows {
+            batch: batch_id,
+            given: output.batch,
+            spec: row.spec,
+        });
+    }
+    check_fence(&row, batch_id, attempt, secret, now)?;
+    check_shape(conn, &row, batch_id, output)?;
+    conn.prepare_cached(
+        "UPDATE batches SET state = ?2, worker = NULL, lease_expires_at = NULL,
+                            lease_secret = NULL, runs_done = 0,
+                            quorum_output = ?3, quorum_worker = ?4
+         WHERE id = ?1",
+    )?
+    .execute(params![
+        batch_id,
+        BatchState::Queued,
+        encode_values(&output.values),
+        row.worker
+    ])?;
+    if let Some(worker) = &row.worker {
+        conn.prepare_cached("UPDATE workers SET unreplicated = 0, last_seen = ?2 WHERE id = ?1")?
+            .execute(params![worker, now])?;
+    }
+    Ok(())
+}
+
+/// The first hand-in of a batch held for the quorum, and who handed it in.
+pub fn pending_quorum(
+    conn: &Connection,
+    batch_id: i64,
+) -> Result<Option<(BatchOutput, String)>, QueueError> {
+    let found: Option<(BatchSpec, Option<Vec<u8>>, Option<String>)> = conn
+        .prepare_cached(
+            "SELECT phase_set, row_start, row_end, quorum_output, quorum_worker
+             FROM batches WHERE id = ?1",
+        )?
+        .query_row([batch_id], |r| Ok((read_spec(r, 0)?, r.get(3)?, r.get(4)?)))
+        .optional()?;
+    Ok(match found {
+        Some((batch, Some(bytes), Some(worker))) => Some((
+            BatchOutput {
+                batch,
+                values: decode_values(&bytes),
+            },
+            worker,
+        )),
+        _ => None,
     })
 }
 

@@ -10,7 +10,8 @@
 //! - `workers`: the workers seen (and forgotten after their retention), the holder of a
 //!   lease, quarantine.
 //! - `studies`: submission and admission, cancel, delete, the end of a study, its check.
-//! - `batches`: claims, the fenced lease requests, the reaper's requeue.
+//! - `batches`: claims, the fenced lease requests, the quorum's held results, the reaper's
+//!   requeue.
 //! - `views`: the read side (status, progress, outputs, workers, metrics counts).
 //! - `health`: the write probe of `/healthz`.
 
@@ -24,8 +25,8 @@ pub mod views;
 mod workers;
 
 pub use batches::{
-    check_holder, claim, commit_result, heartbeat, reap, release, report_failure, Beat, Claimed,
-    Committed,
+    check_holder, claim, commit_result, heartbeat, hold_for_quorum, pending_quorum, reap, release,
+    report_failure, Beat, Claimed, Committed,
 };
 pub use error::{QueueError, Refusal};
 pub use health::probe_write;
@@ -33,7 +34,7 @@ pub use studies::{
     admit, awaiting_aggregation, cancel, delete, finish, parse_check, store_check, stored_check,
     submit, unchecked, Admission, AggregationFailure, NewStudy, StoredResults, Submitted,
 };
-pub use workers::{expire_workers, holder, quarantine, quarantine_reason};
+pub use workers::{expire_workers, holder, quarantine, quarantine_reason, Holder};
 
 #[cfg(test)]
 mod tests;

@@ -45,6 +45,8 @@ pub struct Holder {
     pub batches_done: u64,
     /// Why the worker is quarantined, if it is.
     pub quarantined: Option<String>,
+    /// The worker's accepted hand-ins since its last one held for the quorum.
+    pub unreplicated: u64,
 }
 
 /// The holder of the live lease `attempt` of a batch; `None` when there is none (the result
@@ -58,7 +60,7 @@ pub fn holder(
     Ok(conn
         .prepare_cached(
             "SELECT b.study_id, s.definition, b.phase_set, b.row_start, b.row_end, b.worker,
-                    COALESCE(w.batches_done, 0), w.quarantine_reason
+                    COALESCE(w.batches_done, 0), w.quarantine_reason, COALESCE(w.unreplicated, 0)
              FROM batches b JOIN studies s ON s.id = b.study_id
              LEFT JOIN workers w ON w.id = b.worker
              WHERE b.id = ?1 AND b.state = ?4 AND b.attempt = ?2
@@ -72,6 +74,7 @@ pub fn holder(
                 worker: r.get(5)?,
                 batches_done: r.get::<_, i64>(6)?.max(0) as u64,
                 quarantined: r.get(7)?,
+                unreplicated: r.get::<_, i64>(8)?.max(0) as u64,
             })
         })
         .optional()?)
@@ -117,5 +120,11 @@ pub fn quarantine(
             StudyState::Pending.as_str(),
             StudyState::Running.as_str()
         ])?;
+    // A result it handed in and that waits for the quorum is dropped: the batch is computed
+    // again, by two other workers.
+    conn.prepare_cached(
+        "UPDATE batches SET quorum_output = NULL, quorum_worker = NULL WHERE quorum_worker = ?1",
+    )?
+    .execute([worker])?;
     Ok(requeued)
 }

@@ -197,6 +197,12 @@ impl Leases {
         if verify {
             self.spot_check(batch, attempt, &secret, &output).await?;
         }
+        if let Some(held) = self
+            .quorum(batch, attempt, &secret, &output, verify)
+            .await?
+        {
+            return Ok(held);
+        }
         let committed = self
             .store
             .writer
@@ -299,6 +305,147 @@ impl Leases {
         Ok(ids)
     }
 
+    /// The quorum (docs/service.md §4.1), before a result is committed: `Some` when the result
+    /// was held for a second worker's (a batch handed in over HTTP, chosen at
+    /// `--quorum-fraction`, or the worker's first in ceil(1 / fraction)); `None` to commit it
+    /// (no quorum, or a second hand-in that agrees with the first bit for bit, or one found
+    /// right where the two differ). Where they differ, the server recomputes the rows that
+    /// differ and quarantines each worker whose values are not the recomputation's;
+    /// [`LeaseError::Mismatch`] when that is this worker.
+    async fn quorum(
+        &self,
+        batch: i64,
+        attempt: u32,
+        secret: &LeaseSecret,
+        output: &Arc<BatchOutput>,
+        verify: bool,
+    ) -> Result<Option<Committed>, LeaseError> {
+        let now = now_ms();
+        let (holder, pending) = self
+            .store
+            .readers
+            .read(move |c| {
+                Ok::<_, QueueError>((
+                    queue::holder(c, batch, attempt, now)?,
+                    queue::pending_quorum(c, batch)?,
+                ))
+            })
+            .await?;
+        let Some(holder) = holder else {
+            return Ok(None); // the fence refuses it
+        };
+        match pending {
+            Some((first, first_worker)) if first_worker != holder.worker => {
+                self.settle_quorum(batch, attempt, &holder, first, first_worker, output)
+                    .await?;
+                Ok(None)
+            }
+            Some(_) => Ok(None),
+            None => {
+                let q = self.verification.quorum_fraction;
+                // At least one of every ceil(1/q) batches of each worker, and each batch at q.
+                let every = (1.0 / q).ceil() as u64;
+                let chosen = verify
+                    && q > 0.0
+                    && (holder.unreplicated + 1 >= every || rand::random::<f64>() < q);
+                if !chosen {
+                    return Ok(None);
+                }
+                let (held, given) = (secret.clone(), output.clone());
+                self.store
+                    .writer
+                    .write(move |c| {
+                        queue::hold_for_quorum(c, batch, attempt, held.as_str(), &given, now_ms())
+                    })
+                    .await?;
+                let m = &self.metrics;
+                m.inc(&m.quorum_held);
+                self.events.work_available();
+                tracing::debug!(batch, attempt, "result held for the quorum");
+                Ok(Some(Committed {
+                    duplicate: false,
+                    study_complete: false,
+                }))
+            }
+        }
+    }
+
+    /// Compares a second hand-in with the first of a batch held for the quorum; where they
+    /// differ, recomputes those rows and quarantines each worker that is wrong.
+    async fn settle_quorum(
+        &self,
+        batch: i64,
+        attempt: u32,
+        holder: &queue::Holder,
+        first: BatchOutput,
+        first_worker: String,
+        output: &Arc<BatchOutput>,
+    ) -> Result<(), LeaseError> {
+        let rows = holder.spec.row_end - holder.spec.row_start;
+        let differ = differing_rows(&first, output, rows);
+        if differ.is_empty() {
+            return Ok(());
+        }
+        let m = &self.metrics;
+        m.inc(&m.quorum_mismatches);
+        let Ok(study_id) = uuid::Uuid::parse_str(&holder.study_id) else {
+            return Ok(());
+        };
+        let definition = holder.definition.clone();
+        let study = self
+            .studies
+            .get_or_parse(study_id, || {
+                vbi_shared::study::Study::from_json_str(&definition)
+            })
+            .map_err(|e| LeaseError::SpotCheck(e.to_string()))?;
+        let given = output.clone();
+        let (this, other) = tokio::task::spawn_blocking(move || {
+            (
+                check(&study, &given, &differ),
+                check(&study, &first, &differ),
+            )
+        })
+        .await
+        .map_err(|e| LeaseError::SpotCheck(e.to_string()))?;
+        if let Err(mismatch) = &other {
+            self.quarantine(
+                &first_worker,
+                &format!("batch {batch} (quorum): {mismatch}"),
+            )
+            .await?;
+        }
+        match this {
+            Ok(()) => Ok(()),
+            Err(mismatch) => {
+                self.quarantine(
+                    &holder.worker,
+                    &format!("batch {batch} attempt {attempt} (quorum): {mismatch}"),
+                )
+                .await?;
+                Err(LeaseError::Mismatch {
+                    batch,
+                    attempt,
+                    worker: holder.worker.clone(),
+                    mismatch,
+                })
+            }
+        }
+    }
+
+    /// Quarantines `worker` for `reason`: its leased batches and held results are dropped.
+    async fn quarantine(&self, worker: &str, reason: &str) -> Result<(), QueueError> {
+        let (name, why) = (worker.to_string(), reason.to_string());
+        let requeued = self
+            .store
+            .writer
+            .write(move |c| queue::quarantine(c, &name, &why, now_ms()))
+            .await?;
+        self.events.work_available();
+        tracing::error!(worker = %log_text(worker), requeued, reason = %reason,
+                        "worker quarantined: its values differ from the recomputation");
+        Ok(())
+    }
+
     /// Spot-checks a handed-in result before it is committed: `Ok` to commit it (checked and
     /// equal, not chosen for a check, or to be refused by the fence or the shape checks
     /// anyway), [`LeaseError::Mismatch`] after quarantining its worker when the recomputation
@@ -396,5 +543,52 @@ impl Leases {
             worker: holder.worker,
             mismatch,
         })
+    }
+}
+
+/// The rows (offsets into the batch) where two hand-ins of one batch differ in any bit.
+fn differing_rows(a: &BatchOutput, b: &BatchOutput, rows: u32) -> Vec<u32> {
+    let per_row = a.values.len() / rows.max(1) as usize;
+    (0..rows)
+        .filter(|&r| {
+            let at = r as usize * per_row..(r as usize + 1) * per_row;
+            match (a.values.get(at.clone()), b.values.get(at)) {
+                (Some(x), Some(y)) => x.iter().zip(y).any(|(x, y)| x.to_bits() != y.to_bits()),
+                _ => true,
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use vbi_shared::batch::BatchSpec;
+
+    #[test]
+    fn rows_differ_where_any_bit_differs() {
+        let batch = BatchSpec {
+            phase_set: 0,
+            row_start: 0,
+            row_end: 3,
+        };
+        let a = BatchOutput {
+            batch,
+            values: vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0],
+        };
+        let mut b = a.clone();
+        assert!(differing_rows(&a, &b, 3).is_empty());
+        b.values[3] = f64::from_bits(4.0f64.to_bits() + 1);
+        b.values[4] = -5.0;
+        assert_eq!(differing_rows(&a, &b, 3), [1, 2]);
+        let mut zero = a.clone();
+        zero.values[0] = -0.0;
+        let mut plus = a.clone();
+        plus.values[0] = 0.0;
+        assert_eq!(
+            differing_rows(&zero, &plus, 3),
+            [0],
+            "-0 and +0 differ in a bit"
+        );
     }
 }

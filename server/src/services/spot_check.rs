@@ -110,6 +110,7 @@ mod tests {
             verify_first_batches: 3,
             verify_max_rows: max,
             verify_concurrency: 1,
+            quorum_fraction: 0.0,
         }
     }
 

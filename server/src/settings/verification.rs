@@ -1,5 +1,5 @@
 //! How often handed-in results are recomputed (docs/service.md §4): the settings of the spot
-//! checks, parsed with the rest of the configuration.
+//! checks and of the quorum, parsed with the rest of the configuration.
 
 /// How often handed-in results are recomputed.
 #[derive(Debug, Clone, Copy, clap::Args)]
@@ -18,6 +18,12 @@ pub struct Verification {
     #[arg(long, env = "VBI_VERIFY_MAX_ROWS", default_value_t = 4,
           value_parser = clap::value_parser!(u32).range(1..))]
     pub verify_max_rows: u32,
+
+    /// Fraction of the batches handed in over HTTP that are computed a second time by another
+    /// worker and committed only when both agree bit for bit (0: off, to 1: every batch);
+    /// each worker has at least one of every ceil(1 / fraction) of its batches so checked.
+    #[arg(long, env = "VBI_QUORUM_FRACTION", default_value_t = 0.0, value_parser = fraction)]
+    pub quorum_fraction: f64,
 
     /// Most spot checks computed at once (each on a blocking thread).
     #[arg(long, env = "VBI_VERIFY_CONCURRENCY", default_value_t = 1,

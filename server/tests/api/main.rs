@@ -16,6 +16,7 @@ mod long_poll;
 mod observability;
 mod openapi;
 mod ops;
+mod quorum;
 mod results;
 mod simulations;
 mod storage;
