@@ -1,5 +1,5 @@
 //! `vbi-worker eigen FILE`: the undamped modes of a scenario's vehicle (frequency and dominant
-//! DOF of each) and the bridge's natural frequencies, as JSON.
+//! DOF of each) and the bridge's natural frequencies, with a beam bridge's mode shapes, as JSON.
 
 use anyhow::Context;
 use std::io::Write;
@@ -21,10 +21,15 @@ pub fn execute(args: Args) -> anyhow::Result<()> {
     let doc = ScenarioDocument::from_json_str(&text)
         .map_err(|e| anyhow::anyhow!("invalid scenario {}:\n{e}", args.file.display()))?;
     let report = eigen::report(&doc.scenario);
-    writeln!(
-        std::io::stdout().lock(),
-        "{}",
-        serde_json::to_string_pretty(&report)?
-    )?;
+    // A beam bridge's modes with their shapes beside its frequencies (docs/physics.md §1.1).
+    let text = match eigen::beam_modes(&doc.scenario) {
+        None => serde_json::to_string_pretty(&report)?,
+        Some(modes) => {
+            let mut value = serde_json::to_value(report)?;
+            value["bridge"]["modes"] = serde_json::to_value(modes)?;
+            serde_json::to_string_pretty(&value)?
+        }
+    };
+    writeln!(std::io::stdout().lock(), "{text}")?;
     Ok(())
 }

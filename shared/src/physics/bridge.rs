@@ -1,9 +1,15 @@
-//! Simply supported Euler–Bernoulli beam by modal superposition (docs/physics.md §1).
+//! The modal bridge the time loop runs on (docs/physics.md §1): a simply supported
+//! Euler–Bernoulli beam with sine modes in closed form, or a finite-element beam over one or
+//! more spans whose modes are tabulated per element (§1.1, [`super::beam`]). Both give the loop
+//! the same things: frequencies, damping, the modal force factor, the output factors at the
+//! section, the shapes under the axles, and the static correction of the truncated modes.
 //!
+//! The simply supported span:
 //! Mode j has shape `sin(j pi x / L)`, circular frequency `(j pi / L)^2 sqrt(EI / mu)` and modal
 //! mass `mu L / 2`. Displacements are positive upward; a downward axle load `P` at `x` drives
 //! mode j with `-(2 / (mu L)) P sin(j pi x / L)` per unit modal mass.
 
+use super::beam::{BeamModel, ModeTable, NodalResidual};
 use crate::scenario::BridgeSpec;
 use std::f64::consts::PI;
 
@@ -26,6 +32,38 @@ pub struct Bridge {
     pub strain_mid: Vec<f64>,
     /// The static correction of the mid-span outputs, when the scenario asks for it.
     pub residual: Option<StaticResidual>,
+    /// Where the mode shapes come from.
+    pub shapes: Shapes,
+}
+
+/// The mode shapes of a bridge: in closed form, or tabulated per finite element.
+#[derive(Debug, Clone)]
+pub enum Shapes {
+    /// `sin(j pi x / L)`, which the time loop forms from a rotating phasor.
+    Sine,
+    /// A finite-element beam's mass-normalised modes (docs/physics.md §1.1).
+    Beam(Box<ModeTable>),
+}
+
+/// The static correction of a bridge's section (docs/physics.md §5).
+#[derive(Debug, Clone, PartialEq)]
+pub enum StaticResidual {
+    /// The simply supported span's, from the closed-form influence lines.
+    Table(ResidualTable),
+    /// A finite-element beam's, exact in the element model.
+    Beam(Box<NodalResidual>),
+}
+
+impl StaticResidual {
+    /// Residual deflection at the section (m/N, positive downward) and strain (1/N) per newton
+    /// of downward load at `x` (m from the left support; zero off the deck).
+    #[inline(always)]
+    pub fn at(&self, x: f64) -> (f64, f64) {
+        match self {
+            StaticResidual::Table(t) => t.at(x),
+            StaticResidual::Beam(b) => b.at(x),
+        }
+    }
 }
 
 /// The quasi-static mid-span response that the truncated modes miss (the mode-acceleration
@@ -38,7 +76,7 @@ pub struct Bridge {
 /// strain, so linear interpolation on `G` intervals errs by at most `n / (2 G^2)` of the
 /// mid-span static strain (1.5e-7 for 5 modes, 6e-6 for 200).
 #[derive(Debug, Clone, PartialEq)]
-pub struct StaticResidual {
+pub struct ResidualTable {
     /// Grid spacing (m).
     step: f64,
     /// Per node: residual mid-span deflection per newton (m/N, positive downward) and
@@ -49,7 +87,7 @@ pub struct StaticResidual {
 /// Intervals of the residual's grid (even, so that mid-span is a node).
 const RESIDUAL_INTERVALS: usize = 4096;
 
-impl StaticResidual {
+impl ResidualTable {
     fn new(bridge: &Bridge, flexural_rigidity: f64, fibre: f64) -> Self {
         let l = bridge.span;
         let step = l / RESIDUAL_INTERVALS as f64;
@@ -100,6 +138,9 @@ pub fn exact_midspan(l: f64, ei: f64, fibre: f64, x: f64) -> (f64, f64) {
 impl Bridge {
     /// The bridge of a parsed scenario.
     pub fn new(spec: &BridgeSpec) -> Self {
+        if spec.beam().is_some() {
+            return Self::beam(spec);
+        }
         let n = spec.modes();
         let l = spec.span();
         let c = (spec.flexural_rigidity() / spec.mass_per_length()).sqrt();
@@ -114,15 +155,46 @@ impl Bridge {
                 .map(|j| -spec.extreme_fibre_distance() * wave(j).powi(2) * mid_shape(j))
                 .collect(),
             residual: None,
+            shapes: Shapes::Sine,
         };
         if spec.static_correction() {
-            bridge.residual = Some(StaticResidual::new(
+            bridge.residual = Some(StaticResidual::Table(ResidualTable::new(
                 &bridge,
                 spec.flexural_rigidity(),
                 spec.extreme_fibre_distance(),
-            ));
+            )));
         }
         bridge
+    }
+
+    /// A finite-element beam bridge (docs/physics.md §1.1), its outputs at the first span's
+    /// mid-span; mass-normalised modes, so the modal force factor is 1.
+    fn beam(spec: &BridgeSpec) -> Self {
+        let model = Self::beam_model(spec);
+        let fibre = spec.extreme_fibre_distance();
+        let node = model.mesh.mid_node(0);
+        let (phi_mid, strain_mid) = model.section(node, fibre);
+        let residual = spec.static_correction().then(|| {
+            StaticResidual::Beam(Box::new(model.residual(node, fibre, &phi_mid, &strain_mid)))
+        });
+        Self {
+            span: model.mesh.length(),
+            omega: model.modes.iter().map(|m| m.omega).collect(),
+            zeta: spec.damping_ratios().to_vec(),
+            force_factor: 1.0,
+            phi_mid,
+            strain_mid,
+            residual,
+            shapes: Shapes::Beam(Box::new(model.table)),
+        }
+    }
+
+    /// The finite-element model of a beam bridge's spec.
+    pub(crate) fn beam_model(spec: &BridgeSpec) -> BeamModel {
+        let beam = spec.beam().expect("a beam bridge");
+        // The scenario's bounds (positive sections, at least two supports, no more modes than
+        // free deflections) make both matrices positive definite.
+        BeamModel::new(beam, spec.modes()).expect("positive definite beam matrices")
     }
 
     /// Number of modes.
@@ -152,6 +224,19 @@ impl Bridge {
 
     /// Quasi-static mid-span deflection (m, positive upward) and strain (-) of the modes alone.
     fn truncated_midspan(&self, positions: &[f64], loads: &[f64]) -> (f64, f64) {
+        if let Shapes::Beam(table) = &self.shapes {
+            let mut f = vec![0.0; self.modes()];
+            for (x, p) in positions.iter().zip(loads) {
+                table.at(*x, self.modes(), |j, phi, _| f[j] += p * phi);
+            }
+            let (mut u, mut e) = (0.0, 0.0);
+            for (j, w) in self.omega.iter().enumerate() {
+                let q = -self.force_factor * f[j] / (w * w);
+                u += q * self.phi_mid[j];
+                e += q * self.strain_mid[j];
+            }
+            return (u, e);
+        }
         let mut u = 0.0;
         let mut e = 0.0;
         for (j, w) in self.omega.iter().enumerate() {

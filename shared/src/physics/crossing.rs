@@ -17,7 +17,8 @@
 // the arithmetic of one run, and vectorise over the lanes.
 #![allow(clippy::needless_range_loop)]
 
-use super::bridge::{Bridge, StaticResidual};
+use super::beam::ModeTable;
+use super::bridge::{Bridge, Shapes, StaticResidual};
 use super::coupling::{
     Geometry, Loads, Scheme, Scratch, Sizes, State, Step, System, TyreRoad, MAX_TYRES,
 };
@@ -320,6 +321,9 @@ impl<'a> Crossing<'a> {
         for (on, x) in geo.on[..n.axles].iter_mut().zip(&geo.x[..n.axles]) {
             *on = (0.0..=l).contains(x);
         }
+        if let Shapes::Beam(table) = &sys.bridge.shapes {
+            return self.update_beam_modes(n, geo, table);
+        }
         let (phi, dphi, wave) = (
             &mut geo.tyre_phi[..nb],
             &mut geo.tyre_dphi[..nb],
@@ -350,6 +354,35 @@ impl<'a> Crossing<'a> {
                     p *= z[i];
                 }
             } else {
+                row.fill(0.0);
+            }
+        }
+    }
+
+    /// [`Crossing::update_modes`] of a finite-element beam: each tyre's and loose axle's
+    /// element located once, every mode's shape and slope the element's Hermite interpolation
+    /// of its tabulated DOFs (docs/physics.md §1.1).
+    #[inline(always)]
+    fn update_beam_modes(&self, n: Sizes, geo: &mut Geometry, table: &ModeTable) {
+        let sys = self.system;
+        let nb = n.modes;
+        let (phi, dphi) = (&mut geo.tyre_phi[..nb], &mut geo.tyre_dphi[..nb]);
+        for t in 0..n.tyres {
+            let x = geo.x[sys.tyre_axle[t]];
+            let on = table.at(x, nb, |j, p, dp| {
+                phi[j][t] = p;
+                dphi[j][t] = dp;
+            });
+            if !on {
+                for j in 0..nb {
+                    phi[j][t] = 0.0;
+                    dphi[j][t] = 0.0;
+                }
+            }
+        }
+        for &i in &sys.loose_axles {
+            let row = &mut geo.loose_phi[i * nb..(i + 1) * nb];
+            if !table.at(geo.x[i], nb, |j, p, _| row[j] = p) {
                 row.fill(0.0);
             }
         }

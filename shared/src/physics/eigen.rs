@@ -14,8 +14,15 @@ pub struct VehicleMode {
     pub frequency_hz: f64,
     /// Name of the DOF holding the largest share of the mode's kinetic energy.
     pub dominant_dof: String,
-    /// Share of the mode's kinetic energy per DOF, `phi_i (M phi)_i / phi^T M phi` (-; sums to 1).
+    /// Per DOF, `phi_i (M phi)_i / phi^T M phi` (-): a split of the mode's kinetic energy that
+    /// gives each DOF its own term and its coupling terms with the others. It sums to 1 but is
+    /// not a share: where `M` couples DOFs (the tractor–semitrailer's hinge) entries can be
+    /// negative or above 1 (docs/physics.md §2). Kept as it was; see `inertia_share`.
     pub energy_share: Vec<f64>,
+    /// Per DOF, `M_ii phi_i² / sum_k M_kk phi_k²` (-): each DOF's share of the mode's kinetic
+    /// energy counted with each DOF's own inertia alone (the diagonal of `M`, without the
+    /// coupling terms). Non-negative and sums to 1 (docs/physics.md §2).
+    pub inertia_share: Vec<f64>,
     /// Mode shape, scaled to unit largest component (m or rad per DOF).
     pub shape: Vec<f64>,
 }
@@ -47,6 +54,11 @@ pub fn vehicle_modes(model: &VehicleModel) -> Vec<VehicleMode> {
             let mphi = &model.mass * &phi;
             let total = phi.dot(&mphi);
             let share: Vec<f64> = (0..n).map(|k| phi[k] * mphi[k] / total).collect();
+            let own: Vec<f64> = (0..n)
+                .map(|k| model.mass[(k, k)] * phi[k] * phi[k])
+                .collect();
+            let own_total: f64 = own.iter().sum();
+            let inertia_share = own.iter().map(|e| e / own_total).collect();
             let dominant = (0..n)
                 .max_by(|&a, &b| share[a].total_cmp(&share[b]))
                 .unwrap_or(0);
@@ -58,6 +70,7 @@ pub fn vehicle_modes(model: &VehicleModel) -> Vec<VehicleMode> {
                 frequency_hz: eig.eigenvalues[i].max(0.0).sqrt() / (2.0 * PI),
                 dominant_dof: model.dof_names[dominant].clone(),
                 energy_share: share,
+                inertia_share,
                 shape: phi.iter().map(|v| v / big).collect(),
             }
         })
@@ -98,6 +111,44 @@ pub struct VehicleEigen {
 pub struct BridgeEigen {
     /// One per mode in the model (Hz).
     pub frequencies_hz: Vec<f64>,
+}
+
+/// One mode of a finite-element beam bridge.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BridgeMode {
+    /// Natural frequency (Hz).
+    pub frequency_hz: f64,
+    /// Node positions (m from the left abutment).
+    pub x: Vec<f64>,
+    /// Deflection at each node, scaled to unit largest magnitude (-), signed as the model's
+    /// mode (its first significant entry positive).
+    pub shape: Vec<f64>,
+}
+
+/// A finite-element beam bridge's modes with their shapes (docs/physics.md §1.1); `None` for the
+/// simply supported span, whose shapes are `sin(j pi x / L)`.
+pub fn beam_modes(scenario: &Scenario) -> Option<Vec<BridgeMode>> {
+    let spec = scenario.bridge();
+    spec.beam().map(|_| {
+        let model = Bridge::beam_model(spec);
+        let x: Vec<f64> = (0..=model.mesh.elements())
+            .map(|i| model.mesh.node_x(i))
+            .collect();
+        model
+            .modes
+            .iter()
+            .enumerate()
+            .map(|(j, m)| {
+                let w = model.node_deflections(j);
+                let big = w.iter().fold(0.0, |b: f64, v| b.max(v.abs()));
+                BridgeMode {
+                    frequency_hz: m.omega / (2.0 * PI),
+                    x: x.clone(),
+                    shape: w.iter().map(|v| v / big).collect(),
+                }
+            })
+            .collect()
+    })
 }
 
 /// The eigen-analysis of a scenario's vehicle and bridge.
@@ -158,6 +209,16 @@ mod tests {
         assert_eq!(modes[4].dominant_dof, "y_2");
         let s: f64 = modes[0].energy_share.iter().sum();
         assert!((s - 1.0).abs() < 1e-9);
+        // The coupled mass matrix makes energy_share leave [0, 1]; inertia_share does not.
+        assert!(modes[0]
+            .energy_share
+            .iter()
+            .any(|e| !(0.0..=1.0).contains(e)));
+        for m in &modes {
+            let own: f64 = m.inertia_share.iter().sum();
+            assert!((own - 1.0).abs() < 1e-12);
+            assert!(m.inertia_share.iter().all(|e| (0.0..=1.0).contains(e)));
+        }
     }
 
     #[test]

@@ -8,6 +8,7 @@
 //! allocating only its road profile and a few vectors; runs that share a speed go through the
 //! time loop together (docs/physics.md §4.1).
 
+pub(crate) mod beam;
 pub(crate) mod bridge;
 pub mod cost;
 pub(crate) mod coupling;

@@ -203,6 +203,28 @@ pub const MODES: Count = Count {
 pub const EXTREME_FIBRE_DISTANCE: Bound =
     Bound::positive("bridge.extreme_fibre_distance", 10.0, "m").or(1.0);
 
+/// A beam bridge's spans (m), each (docs/physics.md §1.1).
+pub const BEAM_SPAN: Bound = Bound::closed("bridge.spans", 1.0, 500.0, "m");
+/// A beam bridge's number of spans.
+pub const BEAM_SPANS: Count = Count {
+    field: "bridge.spans",
+    min: 1,
+    max: 10,
+    default: 1,
+};
+/// A beam bridge's finite elements per span: even, so that every mid-span is a node.
+pub const ELEMENTS_PER_SPAN: Count = Count {
+    field: "bridge.elements_per_span",
+    min: 2,
+    max: 200,
+    default: 20,
+};
+/// Most finite elements of a beam bridge, over all its spans: bounds the dense eigenproblem
+/// solved when a scenario is prepared (2 DOFs a node).
+pub const MAX_BEAM_ELEMENTS: usize = 400;
+/// The fraction of EI a damaged interval loses (-).
+pub const STIFFNESS_LOSS: Bound = Bound::closed("bridge.damage.stiffness_loss", 0.0, 0.95, "");
+
 /// Most axles of a moving-forces vehicle.
 pub const MOVING_FORCE_AXLES: Count = Count {
     field: "vehicle.axles",
@@ -288,6 +310,8 @@ pub const TABLE: &[Bound] = &[
     FLEXURAL_RIGIDITY,
     DAMPING_RATIO,
     EXTREME_FIBRE_DISTANCE,
+    BEAM_SPAN,
+    STIFFNESS_LOSS,
     AXLE_LOAD,
     AXLE_OFFSET,
     BODY_MASS,
@@ -314,7 +338,14 @@ pub const TABLE: &[Bound] = &[
 ];
 
 /// Every integer bound of the document, for the documentation.
-pub const COUNTS: &[Count] = &[MODES, MOVING_FORCE_AXLES, FREQUENCIES, ITERATIONS];
+pub const COUNTS: &[Count] = &[
+    MODES,
+    BEAM_SPANS,
+    ELEMENTS_PER_SPAN,
+    MOVING_FORCE_AXLES,
+    FREQUENCIES,
+    ITERATIONS,
+];
 
 /// The bounds as a Markdown table (`| field | range | unit | default |`).
 pub fn markdown() -> String {

@@ -1,6 +1,8 @@
-//! The bridge of a scenario: a simply supported Euler–Bernoulli beam (docs/physics.md §1),
+//! The bridge of a scenario: a simply supported Euler–Bernoulli beam (docs/physics.md §1), or
+//! with `"kind": "beam"` a finite-element beam over one or more spans (§1.1, [`super::beam`]),
 //! parsed from the document's `bridge` member; every field defaults to the Pirton Lane bridge.
 
+use super::beam::{BeamDoc, BeamSpec, BridgeKind, DamageDoc, SegmentDoc, Support};
 use super::bounds::{
     DAMPING_RATIO, EXTREME_FIBRE_DISTANCE, FLEXURAL_RIGIDITY, MASS_PER_LENGTH, MODES, SPAN,
 };
@@ -19,6 +21,18 @@ pub(super) struct BridgeDoc {
     modes: Option<usize>,
     extreme_fibre_distance: Option<f64>,
     static_correction: Option<bool>,
+    /// `simply_supported` (the default, docs/physics.md §1) or `beam` (§1.1).
+    kind: Option<BridgeKind>,
+    /// Beam: the spans, left to right (m).
+    spans: Option<Vec<f64>>,
+    /// Beam: the support at each span end (`pinned`, `roller`; `clamped` at the abutments).
+    supports: Option<Vec<Support>>,
+    /// Beam: intervals with their own EI and mass per length.
+    segments: Option<Vec<SegmentDoc>>,
+    /// Beam: intervals that lost a fraction of their EI.
+    damage: Option<Vec<DamageDoc>>,
+    /// Beam: finite elements per span (even).
+    elements_per_span: Option<usize>,
 }
 
 /// Modal damping ratios as written: one for all modes, or one per mode.
@@ -39,6 +53,7 @@ pub struct BridgeSpec {
     damping: Vec<f64>,
     extreme_fibre_distance: f64,
     static_correction: bool,
+    beam: Option<BeamSpec>,
 }
 
 impl BridgeSpec {
@@ -64,10 +79,45 @@ impl BridgeSpec {
                 z
             }
         };
+        let mass_per_length = MASS_PER_LENGTH.parse(e, prefix, doc.mass_per_length);
+        let flexural_rigidity = FLEXURAL_RIGIDITY.parse(e, prefix, doc.flexural_rigidity);
+        let beam_doc = BeamDoc {
+            spans: doc.spans,
+            supports: doc.supports,
+            segments: doc.segments,
+            damage: doc.damage,
+            elements_per_span: doc.elements_per_span,
+        };
+        let (span, beam) = match doc.kind.unwrap_or_default() {
+            BridgeKind::SimplySupported => {
+                for field in beam_doc.present() {
+                    e.push(
+                        join_path(prefix, &format!("bridge.{field}")),
+                        "belongs to a beam bridge: give \"kind\": \"beam\" with it, or leave it \
+                         out for the simply supported span",
+                    );
+                }
+                (SPAN.parse(e, prefix, doc.span), None)
+            }
+            BridgeKind::Beam => {
+                e.check(
+                    doc.span.is_none(),
+                    join_path(prefix, SPAN.field),
+                    "must be absent for a beam bridge: give bridge.spans",
+                );
+                let beam = BeamSpec::parse(
+                    beam_doc,
+                    (flexural_rigidity, mass_per_length, modes),
+                    prefix,
+                    e,
+                );
+                (beam.length(), Some(beam))
+            }
+        };
         Self {
-            span: SPAN.parse(e, prefix, doc.span),
-            mass_per_length: MASS_PER_LENGTH.parse(e, prefix, doc.mass_per_length),
-            flexural_rigidity: FLEXURAL_RIGIDITY.parse(e, prefix, doc.flexural_rigidity),
+            span,
+            mass_per_length,
+            flexural_rigidity,
             damping,
             extreme_fibre_distance: EXTREME_FIBRE_DISTANCE.parse(
                 e,
@@ -75,6 +125,7 @@ impl BridgeSpec {
                 doc.extreme_fibre_distance,
             ),
             static_correction: doc.static_correction.unwrap_or(true),
+            beam,
         }
     }
 
@@ -86,15 +137,20 @@ impl BridgeSpec {
         errors.into_result(bridge)
     }
 
-    /// Span `L` (m).
+    /// The finite-element beam (docs/physics.md §1.1), when `bridge.kind` is `beam`; `None` for
+    /// the closed-form simply supported span.
+    pub fn beam(&self) -> Option<&BeamSpec> {
+        self.beam.as_ref()
+    }
+    /// Span `L` (m); a beam bridge's length, abutment to abutment.
     pub fn span(&self) -> f64 {
         self.span
     }
-    /// Mass per unit length `mu` (kg/m).
+    /// Mass per unit length `mu` (kg/m); a beam's outside its segments.
     pub fn mass_per_length(&self) -> f64 {
         self.mass_per_length
     }
-    /// Bending stiffness `EI` (N m²).
+    /// Bending stiffness `EI` (N m²); a beam's outside its segments, before damage.
     pub fn flexural_rigidity(&self) -> f64 {
         self.flexural_rigidity
     }

@@ -11,6 +11,7 @@
 //! A simulation's document carries its speed ([`SimulationScenario`]); a study's does not, its
 //! speed being an input (the study parses its scenario as a [`ScenarioDocument`] and checks it).
 
+mod beam;
 pub mod bounds;
 mod bridge;
 mod road;
@@ -19,6 +20,7 @@ pub mod schema;
 mod solver;
 mod vehicle;
 
+pub use beam::{BeamSpec, Damage, Segment, Support};
 pub use bridge::BridgeSpec;
 pub use road::{Amplitudes, Formulation, MeasuredRoad, RandomRoad, RoadClass, RoadSpec};
 pub use solver::{Scheme, SolverSpec};
