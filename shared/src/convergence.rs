@@ -5,16 +5,20 @@
 //!
 //! Modes and time step are checked on the very same road, run for run. Doubling the harmonics
 //! draws a different road (a harmonic road's realisation depends on its grid), so that check
-//! compares the *mean* of each output over the pilot realisations, and warns only when the
-//! change exceeds both the threshold and three standard errors of the difference: a shift that
-//! sampling noise cannot explain.
+//! compares the *mean* of each output over independent roads, each grid on roads of its own, and
+//! warns only when the change exceeds both the threshold and three standard errors of the
+//! difference: a shift that sampling noise cannot explain. A study's roads run at its pilot
+//! runs' speeds (the refined design's would differ: its B matrix takes other Sobol'
+//! coordinates), at least [`STUDY_ROADS`] of them, since the pilot runs themselves share one
+//! phase set's road and are not independent.
 
 use crate::batch::BatchSpec;
 use crate::physics::road::seeded_variates;
 use crate::physics::{time_step_of, RoadInput, RunSummary, SimulationError, Simulator};
 use crate::scenario::{RoadSpec, ScenarioDocument, SimulationScenario};
+use crate::sensitivity::models::ModelError;
 use crate::study::ResultsDocument;
-use crate::study::{EvaluationError, Study};
+use crate::study::{EvaluationError, SensitivityStudy, Study};
 use crate::validation::ValidationErrors;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
@@ -25,7 +29,9 @@ pub const DEFAULT_THRESHOLD: f64 = 0.01;
 /// Base rows of a study's first phase set run as pilots, unless a check says otherwise.
 pub const DEFAULT_PILOT_ROWS: u32 = 2;
 /// Road realisations of a scenario's harmonics check.
-pub(crate) const SCENARIO_REALISATIONS: u64 = 16;
+pub(crate) const SCENARIO_REALISATIONS: u64 = 32;
+/// Independent roads, at least, of a sensitivity study's harmonics check at each grid.
+pub const STUDY_ROADS: usize = 32;
 /// Most modes a refinement asks for (the scenario's bound).
 const MAX_MODES: usize = crate::scenario::bounds::MODES.max;
 
@@ -379,8 +385,15 @@ pub fn check_scenario(
             .as_ref()
             .map(|r| r.amplitudes())
             .expect("harmonic road");
+        // Each grid on roads of its own (seeds 0.. and then the next ones), so the two means
+        // are independent as the standard error of their difference assumes.
         let mut sample = |sim: &Simulator, n: usize| -> Result<Vec<[f64; 3]>, SimulationError> {
-            (0..SCENARIO_REALISATIONS)
+            let first = if n == from as usize {
+                0
+            } else {
+                SCENARIO_REALISATIONS
+            };
+            (first..first + SCENARIO_REALISATIONS)
                 .map(|seed| {
                     let (rayleigh, phases) = seeded_variates(seed, n, amplitudes);
                     let s = run(
@@ -470,6 +483,7 @@ pub fn check_study(
         }
     };
     let mut changes = Vec::new();
+    let mut road_runs = 0u64;
     for r in [
         Refinement::Modes,
         Refinement::TimeStep,
@@ -480,7 +494,23 @@ pub fn check_study(
         };
         let mut doc = document.clone();
         *doc.pointer_mut("/model/scenario").expect("checked above") = refined_scenario;
-        let fine = evaluate(&Study::from_value(&doc)?)?;
+        let refined_study = Study::from_value(&doc)?;
+        if let (Refinement::Harmonics, Ok(coarse), Ok(fine)) =
+            (r, study.sensitivity(), refined_study.sensitivity())
+        {
+            let (a, b) = harmonics_on_independent_roads(coarse, fine, &pilot, &mut road_runs)?;
+            for (o, name) in outputs.iter().enumerate() {
+                changes.push(mean_change(
+                    name,
+                    (from, to),
+                    &column(&a, o),
+                    &column(&b, o),
+                    settings.threshold,
+                ));
+            }
+            continue;
+        }
+        let fine = evaluate(&refined_study)?;
         for (o, name) in outputs.iter().enumerate() {
             let (a, b) = (column(&base, o), column(&fine, o));
             changes.push(if r == Refinement::Harmonics {
@@ -492,10 +522,39 @@ pub fn check_study(
     }
     Ok(ConvergenceReport::new(
         settings.threshold,
-        runs,
+        runs + road_runs,
         changes,
         path,
     ))
+}
+
+/// The outputs (row-major, one row per road) of a sensitivity study's harmonics check at its
+/// own grid (`coarse`) and at twice the harmonics (`fine`): [`STUDY_ROADS`] roads or one per
+/// pilot run if there are more, road `j` at the speed of pilot run `j mod runs`, each grid on
+/// roads of its own. The pilot points' speeds are the study's, not those the refined design
+/// would draw (its B matrix takes other Sobol' coordinates when the inputs double), and each
+/// road is independent, so the standard error of the change of the mean is right; the pilot
+/// runs themselves share their phase set's road.
+fn harmonics_on_independent_roads(
+    coarse: &SensitivityStudy,
+    fine: &SensitivityStudy,
+    pilot: &BatchSpec,
+    runs: &mut u64,
+) -> Result<(Vec<f64>, Vec<f64>), CheckError> {
+    let speeds = coarse.run_speeds(pilot);
+    let roads = speeds.len().max(STUDY_ROADS);
+    let (mut a, mut b) = (Vec::new(), Vec::new());
+    for j in 0..roads {
+        let speed = speeds[j % speeds.len()];
+        for (study, stream, out) in [(coarse, 0, &mut a), (fine, 1, &mut b)] {
+            let values = study
+                .evaluate_on_road(speed, stream, j as u64)
+                .map_err(|ModelError::Simulation(e)| CheckError::Simulation(e))?;
+            out.extend(values);
+            *runs += 1;
+        }
+    }
+    Ok((a, b))
 }
 
 /// Whether a study's outputs converged, as its status and results report it (docs/physics.md
@@ -538,4 +597,64 @@ pub struct PublishedResults<'a> {
     pub results: &'a ResultsDocument,
     /// Whether the outputs converged.
     pub convergence: &'a StudyConvergence,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A two-band truck study on a coarse road grid, cheap enough for a debug build.
+    fn study(frequencies: usize) -> Study {
+        Study::from_value(&serde_json::json!({
+            "name": "pilot speeds",
+            "model": {
+                "kind": "vbi",
+                "scenario": {"bridge": {"modes": 3}, "road": {"class": "A", "frequencies": frequencies}},
+                "speed": {"min": 20.0, "max": 30.0},
+                "bands": [{"name": "low", "min_hz": 0.2, "max_hz": 4.6},
+                          {"name": "high", "min_hz": 4.6, "max_hz": 12.5}]
+            },
+            "samples": 8,
+            "outputs": ["dif_displacement"],
+            "seed": 5
+        }))
+        .unwrap()
+    }
+
+    #[test]
+    fn the_harmonics_check_keeps_the_pilot_speeds_and_draws_independent_roads() {
+        let (coarse, fine) = (study(40), study(80));
+        let (coarse, fine) = (coarse.sensitivity().unwrap(), fine.sensitivity().unwrap());
+        let pilot = BatchSpec {
+            phase_set: 0,
+            row_start: 0,
+            row_end: 1,
+        };
+        let speeds = coarse.run_speeds(&pilot);
+        // A, AB[speed], AB[low], AB[high], B: the speed mix takes B's speed, the bands A's.
+        assert_eq!(speeds.len(), 5);
+        assert_eq!(speeds[0].to_bits(), speeds[2].to_bits());
+        assert_eq!(speeds[1].to_bits(), speeds[4].to_bits());
+        assert!(speeds.iter().all(|v| (20.0..=30.0).contains(v)));
+        // The refined design would move the B speeds: its B matrix takes other coordinates.
+        let refined = fine.run_speeds(&pilot);
+        assert_eq!(refined[0], speeds[0]);
+        assert_ne!(refined[4], speeds[4]);
+        let mut runs = 0;
+        let (a, b) = harmonics_on_independent_roads(coarse, fine, &pilot, &mut runs).unwrap();
+        assert_eq!(
+            (a.len(), b.len(), runs),
+            (STUDY_ROADS, STUDY_ROADS, 2 * STUDY_ROADS as u64)
+        );
+        // Road j runs at pilot speed j mod 5: the same road of the same grid at the same
+        // speed gives the same output, another road another one.
+        assert_eq!(a[7], coarse.evaluate_on_road(speeds[2], 0, 7).unwrap()[0]);
+        assert_ne!(a[7], coarse.evaluate_on_road(speeds[2], 0, 12).unwrap()[0]);
+        // The two grids' roads are drawn from streams of their own.
+        assert_ne!(b[7], fine.evaluate_on_road(speeds[2], 0, 7).unwrap()[0]);
+        assert_eq!(b[7], fine.evaluate_on_road(speeds[2], 1, 7).unwrap()[0]);
+        // Independent roads spread: the outputs are not one road's.
+        let distinct: std::collections::BTreeSet<u64> = a.iter().map(|v| v.to_bits()).collect();
+        assert_eq!(distinct.len(), STUDY_ROADS);
+    }
 }

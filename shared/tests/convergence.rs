@@ -62,8 +62,8 @@ fn the_check_is_deterministic_and_checks_the_road_grid_of_random_roads() {
         assert_eq!((c.from, c.to), (200.0, 400.0));
         assert!(c.standard_error.unwrap() > 0.0);
     }
-    // 1 base run, one per refinement of modes and time step, 16 roads at each grid.
-    assert_eq!(a.runs, 3 + 2 * 16);
+    // 1 base run, one per refinement of modes and time step, 32 roads of its own at each grid.
+    assert_eq!(a.runs, 3 + 2 * 32);
 }
 
 #[test]
@@ -99,8 +99,9 @@ fn a_study_check_runs_its_pilot_rows_under_every_refinement() {
         ]
     );
     // A row of a two-band study is A, B and one mix per group (speed, low, high): 5 runs, at
-    // the base and under each of the three refinements.
-    assert_eq!(report.runs, 4 * 5);
+    // the base and with twice the modes and half the time step; the harmonics on 32
+    // independent roads at each grid.
+    assert_eq!(report.runs, 3 * 5 + 2 * 32);
     // The plain 5-mode strain of the truck moves by more than 1 % with 10 modes.
     assert_eq!(flagged(&report, "dif_strain")[0], Refinement::Modes);
     assert!(report.warnings[0]

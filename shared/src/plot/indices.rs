@@ -1,8 +1,8 @@
 //! Pictures of a sensitivity study (docs/statistics.md §4, §5): per output, the first-order and
-//! total indices of every group as bars (the mean over phase sets), their bootstrap half-widths
-//! as error bars, and each phase set's own indices as points, whose spread is the between-set
-//! uncertainty the mean averages away. A study of variants puts its variants side by side in
-//! every group.
+//! total indices of every group as bars (the mean over phase sets), their intervals over phase
+//! sets as error bars (docs/statistics.md §4.1), the spread over roads as a box (quartiles) with
+//! whiskers (range) beside each bar, and each phase set's own indices as points. A study of
+//! variants puts its variants side by side in every group.
 
 use super::{colour, PlotError};
 use crate::study::{OutputResults, StudyResults};
@@ -77,6 +77,12 @@ fn draw(
             lo = lo.min(g.S1 - g.S1_conf).min(g.ST - g.ST_conf);
             hi = hi.max(g.S1 + g.S1_conf).max(g.ST + g.ST_conf);
         }
+        for g in &o.mean_of_ratios.groups {
+            for spread in [g.S1_spread, g.ST_spread].into_iter().flatten() {
+                lo = lo.min(spread.min);
+                hi = hi.max(spread.max);
+            }
+        }
         for p in &o.per_phase_set {
             for g in &p.indices.groups {
                 lo = lo.min(g.S1).min(g.ST);
@@ -114,10 +120,15 @@ fn draw(
         root.fill(&WHITE)?;
         let r = series[0].1.per_phase_set.len();
         let title = format!(
-            "{output}: S1 (light) and ST (dark) per group, mean of {r} phase set{} with {} % \
-             intervals; points: each phase set",
+            "{output}: S1 (light), ST (dark), mean of {r} phase set{} with {} % intervals {}; \
+             box: quartiles and range over roads; points: each set",
             if r == 1 { "" } else { "s" },
-            (100.0 * results.conf_level).round()
+            (100.0 * results.conf_level).round(),
+            if r == 1 {
+                "within the set (no road interval)"
+            } else {
+                "over roads"
+            }
         );
         let mut chart = ChartBuilder::on(&root)
             .caption(title, ("sans-serif", 17))
@@ -192,6 +203,34 @@ fn draw(
                         BLACK.stroke_width(1),
                     )
                 }))?;
+                // The spread over roads: a box from q1 to q3 and whiskers to the range, at the
+                // bar's right edge.
+                let spread = |i: &crate::sensitivity::report::GroupIndices| {
+                    if total {
+                        i.ST_spread
+                    } else {
+                        i.S1_spread
+                    }
+                };
+                let boxes = o.mean_of_ratios.groups.iter().enumerate();
+                chart.draw_series(boxes.filter_map(|(g, i)| {
+                    let s = spread(i)?;
+                    let x = g as f64 + sl.offset + 0.5 * sl.width;
+                    let half = 0.12 * sl.width;
+                    Some(Rectangle::new(
+                        [(x - half, clip(s.q1)), (x + half, clip(s.q3))],
+                        BLACK.stroke_width(1),
+                    ))
+                }))?;
+                let whiskers = o.mean_of_ratios.groups.iter().enumerate();
+                chart.draw_series(whiskers.flat_map(|(g, i)| {
+                    let x = g as f64 + sl.offset + 0.5 * sl.width;
+                    spread(i).into_iter().flat_map(move |s| {
+                        [(s.min, s.q1), (s.q3, s.max)].map(|(a, b)| {
+                            PathElement::new([(x, clip(a)), (x, clip(b))], BLACK.stroke_width(1))
+                        })
+                    })
+                }))?;
                 // Each phase set's own value.
                 chart.draw_series(o.per_phase_set.iter().flat_map(|p| {
                     p.indices.groups.iter().enumerate().map(move |(g, i)| {
@@ -258,8 +297,9 @@ mod tests {
         for name in ["x1", "x2", "x3", "S1", "ST"] {
             assert!(texts.contains(&name), "{name} missing from {texts:?}");
         }
-        // 6 bars + 2 legend keys, and the background.
-        assert!(svg.matches("<rect").count() >= 6 + 2, "{svg}");
+        // 6 bars + 6 boxes of the spread over roads + 2 legend keys, and the background.
+        assert!(svg.matches("<rect").count() >= 6 + 6 + 2, "{svg}");
+        assert!(svg.contains("over roads"), "{svg}");
         assert!(indices_svg(&r, "indices_z").is_none());
         assert!(indices_svg(&r, "y").is_none());
     }

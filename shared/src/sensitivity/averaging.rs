@@ -25,19 +25,32 @@ pub fn mean_of_ratios(sets: &[&DesignAnalysis], layout: RowLayout) -> (Indices, 
 /// Pooled estimate over the designs: point indices and one set of indices per resample.
 pub fn pooled(sets: &[&DesignAnalysis], layout: RowLayout) -> (Indices, Vec<Indices>) {
     let resamples = sets.first().map_or(0, |s| s.resamples.len());
-    let total: f64 = sets.iter().map(|s| s.std * s.std).sum();
-    let pool = |pick: &dyn Fn(&DesignAnalysis) -> &Moments| {
-        let mut m = Moments::zero(layout);
-        if total > 0.0 {
-            for s in sets {
-                m.add_scaled(pick(s), s.std * s.std / total);
-            }
-        }
-        m.indices(layout)
-    };
-    let point = pool(&|s| &s.point);
-    let per_resample = (0..resamples).map(|b| pool(&|s| &s.resamples[b])).collect();
+    let point = pool(sets, layout, &|s| &s.point);
+    let per_resample = (0..resamples)
+        .map(|b| pool(sets, layout, &|s| &s.resamples[b]))
+        .collect();
     (point, per_resample)
+}
+
+/// Pooled point indices over the designs, without resamples.
+pub fn pooled_point(sets: &[&DesignAnalysis], layout: RowLayout) -> Indices {
+    pool(sets, layout, &|s| &s.point)
+}
+
+/// The moments `pick` of every set, weighted by the set's variance `std_r^2`, as indices.
+fn pool(
+    sets: &[&DesignAnalysis],
+    layout: RowLayout,
+    pick: &dyn Fn(&DesignAnalysis) -> &Moments,
+) -> Indices {
+    let total: f64 = sets.iter().map(|s| s.std * s.std).sum();
+    let mut m = Moments::zero(layout);
+    if total > 0.0 {
+        for s in sets {
+            m.add_scaled(pick(s), s.std * s.std / total);
+        }
+    }
+    m.indices(layout)
 }
 
 /// Between-set standard error of each index, `None` with fewer than two sets.

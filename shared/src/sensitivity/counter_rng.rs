@@ -20,6 +20,9 @@ pub enum Purpose {
     Phases = 3,
     /// Row indices drawn by the bootstrap.
     Bootstrap = 4,
+    /// The independent roads of the convergence check's harmonics refinement (phase set = 0
+    /// at the study's grid, 1 at the refined one; index = road), docs/physics.md §8.
+    CheckRoad = 5,
 }
 
 /// Bits of the stream number given to the index (row, resample or dimension).

@@ -13,6 +13,7 @@ mod batches;
 mod definition;
 mod error;
 mod export;
+pub mod plan;
 mod prepare;
 mod results;
 mod road_grid;
@@ -31,7 +32,7 @@ use crate::batch::{BatchOutput, BatchSpec};
 use crate::sweep::results::SweepResults;
 use crate::sweep::SpeedSweep;
 use crate::validation::ValidationErrors;
-use sensitivity::SensitivityStudy;
+pub(crate) use sensitivity::SensitivityStudy;
 use serde::Serialize;
 use speed_sweep::SweepStudy;
 use std::ops::ControlFlow;
@@ -247,7 +248,7 @@ impl Study {
 
     /// The sensitivity study behind this study (a study of variants: its first variant, whose
     /// inputs every variant shares), or the error for a sweep.
-    fn sensitivity(&self) -> Result<&SensitivityStudy, AggregationError> {
+    pub(crate) fn sensitivity(&self) -> Result<&SensitivityStudy, AggregationError> {
         match &self.kind {
             Kind::Sensitivity(s) => Ok(s),
             Kind::Variants(s) => Ok(s.first()),

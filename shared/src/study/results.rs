@@ -34,6 +34,10 @@ pub struct StudyResults {
     pub groups: Vec<GroupDescription>,
     /// What the numbers mean and do not mean, for a person.
     pub notes: Vec<String>,
+    /// Which `±` is which: the headline intervals over phase sets, their within-set part and
+    /// the spread over roads (docs/statistics.md §4.1); absent before any phase set has entered.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub intervals: Option<Intervals>,
     /// Indices per analysed output; empty while no phase set is complete, and for a study of
     /// variants, whose indices are each variant's.
     pub outputs: BTreeMap<String, OutputResults>,
@@ -43,6 +47,31 @@ pub struct StudyResults {
     pub variants: Option<Vec<VariantResults>>,
     /// The study definition, echoed.
     pub definition: StudyDefinition,
+}
+
+/// Which `±` of a results document is which (docs/statistics.md §4.1), in words and numbers.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct Intervals {
+    /// Phase sets R the averages are over (the complete ones and any running one that entered).
+    pub phase_sets: u32,
+    /// Degrees of freedom `R - 1` of the interval over phase sets; absent with one set.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub degrees_of_freedom: Option<u32>,
+    /// Student's quantile `t(0.5 + conf/2; R - 1)` the half-widths over phase sets use; absent
+    /// with one set.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub t_quantile: Option<f64>,
+    /// What `S1_conf`, `ST_conf` (and `S2_conf`) of the averaged tables are.
+    pub conf: String,
+    /// What `S1_conf_within`, `ST_conf_within` (and `S2_conf_within`) are.
+    pub conf_within: String,
+    /// What `S1_spread`, `ST_spread` (and `S2_spread`) are.
+    pub spread: String,
+    /// What the `_conf` of each `per_phase_set` entry are.
+    pub per_phase_set: String,
+    /// When the interval over phase sets is missing (one set) or means little (few sets).
+    pub warnings: Vec<String>,
 }
 
 /// One variant of a study of variants.

@@ -191,6 +191,7 @@ impl VariantStudy {
             resamples: self.definition.resamples,
             groups: first.groups.clone(),
             notes,
+            intervals: first.intervals.clone(),
             outputs: Default::default(),
             variants: Some(variants),
             definition: self.definition.clone(),
