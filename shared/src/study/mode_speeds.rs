@@ -161,6 +161,7 @@ mod tests {
             frequency_hz: f,
             dominant_dof: dof.to_string(),
             energy_share: vec![],
+            inertia_share: vec![],
             shape: vec![],
         };
         EigenReport {
