@@ -8,6 +8,7 @@ mod client;
 mod connection;
 mod eigen;
 mod format;
+mod plan;
 mod run;
 mod simulate;
 mod study;
@@ -47,6 +48,8 @@ enum Command {
     Analyze(analyze::Args),
     /// Check that a scenario's or a study's outputs converge in modes, time step and harmonics.
     Check(check::Args),
+    /// Recommend base rows and phase sets for a run budget or a target half-width.
+    Plan(plan::Args),
     #[command(flatten)]
     Client(client::Command),
 }
@@ -64,6 +67,7 @@ fn main() -> ExitCode {
             Ok(false) => return ExitCode::from(2),
             Err(e) => Err(e),
         },
+        Some(Command::Plan(args)) => plan::execute(args),
         Some(Command::Client(command)) => client::execute(command),
         None => run::execute(cli.run),
     };

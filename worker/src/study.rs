@@ -156,7 +156,11 @@ pub(crate) fn print_json(text: &str) -> anyhow::Result<()> {
 }
 
 /// Evaluates every batch of `study` on `threads` threads; stops all at the first failure.
-fn run_batches(study: &Study, rows: u32, threads: usize) -> anyhow::Result<Vec<BatchOutput>> {
+pub(crate) fn run_batches(
+    study: &Study,
+    rows: u32,
+    threads: usize,
+) -> anyhow::Result<Vec<BatchOutput>> {
     let plan = study.plan(rows);
     let bar = progress_bar(study.total_runs());
     let next = AtomicUsize::new(0);
