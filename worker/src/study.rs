@@ -40,7 +40,8 @@ pub struct Args {
     pub salib_dir: Option<PathBuf>,
     /// Also write the study's pictures to this directory: for a speed sweep the paper's Fig. 5
     /// of each output, `<output>.svg` (docs/physics.md §6.1); for a sensitivity study the S1/ST
-    /// bars of each output, `indices_<output>.svg` (docs/statistics.md §4).
+    /// bars of each output, `indices_<output>.svg`, and their convergence over phase sets,
+    /// `convergence_<output>.svg` (docs/statistics.md §4, §4.1).
     #[arg(long, value_name = "DIR")]
     pub plot: Option<PathBuf>,
     /// How the results are printed: the JSON document (default), an aligned table of the
@@ -116,16 +117,24 @@ fn report_convergence(convergence: &StudyConvergence) {
 }
 
 /// Writes every picture of a study's results under `dir`: a sweep's Fig. 5 of each output,
-/// `<output>.svg`; a sensitivity study's indices of each output, `indices_<output>.svg`.
+/// `<output>.svg`; a sensitivity study's indices of each output, `indices_<output>.svg`, and
+/// (without variants) their convergence over phase sets, `convergence_<output>.svg`.
 fn write_plots(results: &ResultsDocument, dir: &Path) -> anyhow::Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let names = match results {
         ResultsDocument::SpeedSweep(sweep) => plot::names(sweep),
-        ResultsDocument::Sensitivity(study) => plot::index_plot_names(study),
+        ResultsDocument::Sensitivity(study) => {
+            let mut names = plot::index_plot_names(study);
+            names.extend(plot::convergence_plot_names(study));
+            names
+        }
     };
     for name in names {
         let svg = match results {
             ResultsDocument::SpeedSweep(sweep) => plot::fig5_svg(sweep, &name),
+            ResultsDocument::Sensitivity(study) if name.starts_with("convergence_") => {
+                plot::convergence_svg(study, &name)
+            }
             ResultsDocument::Sensitivity(study) => plot::indices_svg(study, &name),
         };
         let Some(svg) = svg else {
@@ -303,10 +312,12 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("vbi-plots-{}", std::process::id()));
         write_plots(&results, &dir).unwrap();
         let svg = std::fs::read_to_string(dir.join("indices_y.svg")).unwrap();
+        let convergence = std::fs::read_to_string(dir.join("convergence_y.svg")).unwrap();
         std::fs::remove_dir_all(&dir).unwrap();
         assert!(svg.starts_with("<svg"));
         // 3 groups x (S1, ST) x 2 phase sets.
         assert_eq!(svg.matches("<circle").count(), 12);
+        assert!(convergence.starts_with("<svg") && convergence.contains("phase sets r"));
     }
 
     #[test]

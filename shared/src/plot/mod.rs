@@ -6,10 +6,12 @@
 //! the SVG names the `sans-serif` family and the viewer renders it.
 
 mod colour;
+mod convergence;
 mod indices;
 pub mod road;
 pub mod simulation;
 
+pub use convergence::{convergence_plot_names, convergence_svg};
 pub use indices::{index_plot_names, indices_svg};
 
 use crate::sweep::results::{SweepOutput, SweepResults};
