@@ -164,27 +164,33 @@ fn group<'a>(table: &'a Value, name: &Value) -> &'a Value {
         .unwrap()
 }
 
-/// The README's Table IV: mean of ratios ± between-set error, pooled, and the paper's values.
-fn table_iv_block() -> String {
-    let r = committed_results("paper-table-iv");
+/// The README's Table IV of the committed study `name`: the mean over phase sets ± its interval
+/// over roads (t over phase sets), the within-set bootstrap ± of ST beside it, ST's spread over
+/// the single roads, the pooled estimate and the paper's values.
+fn table_iv_block(name: &str) -> String {
+    let r = committed_results(name);
     let mut lines = vec![
-        "| output | group | S1 | ST | pooled S1 / ST | paper S1 / ST |".to_string(),
-        "|---|---|---|---|---|---|".to_string(),
+        "| output | group | S1 ± roads | ST ± roads | ST ± within set | ST on single roads | pooled S1 / ST | paper S1 / ST |"
+            .to_string(),
+        "|---|---|---|---|---|---|---|---|".to_string(),
     ];
     for (output, paper) in PAPER_TABLE_IV {
         let o = &r["outputs"][output];
         let groups = o["groups"].as_array().unwrap();
         assert_eq!(groups.len(), paper.len(), "speed and three bands");
         for (g, (p1, pt)) in groups.iter().zip(paper) {
-            let se = group(&o["between_set"], &g["name"]);
             let pooled = group(&o["pooled"], &g["name"]);
             let f = |v: &Value, k: &str| v[k].as_f64().unwrap();
+            let spread = &g["ST_spread"];
             let name = g["name"].as_str().unwrap().replace('-', "–");
             lines.push(format!(
-                "| {} | {name} | {} | {} | {} / {} | {} / {} |",
+                "| {} | {name} | {} | {} | {} | {}–{} | {} / {} | {} / {} |",
                 output_label(output),
-                with_se(f(g, "S1"), f(se, "S1_se")),
-                with_se(f(g, "ST"), f(se, "ST_se")),
+                with_se(f(g, "S1"), f(g, "S1_conf")),
+                with_se(f(g, "ST"), f(g, "ST_conf")),
+                with_se(f(g, "ST"), f(g, "ST_conf_within")),
+                d2(f(spread, "min")),
+                d2(f(spread, "max")),
                 d2(f(pooled, "S1")),
                 d2(f(pooled, "ST")),
                 d2(p1),
@@ -195,8 +201,112 @@ fn table_iv_block() -> String {
     lines.join("\n")
 }
 
-/// The README's tables of the wavelength study: per output, S1 / ST ± between-set error of ST
-/// of every band, one column per road-class variant.
+/// The README's sentence on how additive the road's effect is over speed: the mean correlation
+/// of the road's effect on DIF_u at two speeds, binned by the difference of their crossing
+/// times, from `examples/results/crossing-time-correlation.json` (written by
+/// `examples/python/crossing_time_correlation.py`).
+fn crossing_time_block() -> String {
+    let path = root().join("examples/results/crossing-time-correlation.json");
+    let r: Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    let mut lines = vec![
+        "| crossing times differ by (s) | pairs of speeds | mean correlation of the road's effect on DIF_u |"
+            .to_string(),
+        "|---|---|---|".to_string(),
+    ];
+    for b in r["bins"].as_array().unwrap() {
+        let edges = &b["crossing_time_difference_s"];
+        lines.push(format!(
+            "| {}–{} | {} | {} |",
+            edges[0].as_f64().unwrap(),
+            edges[1].as_f64().unwrap(),
+            b["pairs"],
+            d2(b["mean_correlation"].as_f64().unwrap()),
+        ));
+    }
+    let t = &r["crossing_time_range_s"];
+    lines.push(String::new());
+    lines.push(format!(
+        "({} roads, {} speeds from {} to {} m/s, crossing times span / v of {}–{} s.)",
+        r["roads"],
+        r["speeds_m_s"][2],
+        r["speeds_m_s"][0],
+        r["speeds_m_s"][1],
+        d2(t[0].as_f64().unwrap()),
+        d2(t[1].as_f64().unwrap()),
+    ));
+    lines.join("\n")
+}
+
+/// The README's list of which modes each band of the wavelength study excites at which speeds:
+/// the generated sentence of every band's coverage.
+fn wavelength_modes_block() -> String {
+    let r = committed_results("paper-wavelengths");
+    r["groups"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|g| g["coverage"]["explanation"].as_str())
+        .map(|sentence| format!("- {sentence}"))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// The README's speed map: per fixed speed and output, the two bands of largest ST (± the
+/// interval over roads).
+fn speed_map_block() -> String {
+    let r = committed_results("paper-wavelength-map");
+    let outputs = ["dif_displacement", "dif_strain", "normalized_acceleration"];
+    let mut lines = vec![
+        format!(
+            "| speed (m/s) | {} |",
+            outputs
+                .iter()
+                .map(|o| format!("{}: first, second band (ST)", output_label(o)))
+                .collect::<Vec<_>>()
+                .join(" | ")
+        ),
+        format!("|---|{}", "---|".repeat(outputs.len())),
+    ];
+    for at in r["speed_map"]["speeds"].as_array().unwrap() {
+        let cells: Vec<String> = outputs
+            .iter()
+            .map(|o| {
+                let mut groups: Vec<&Value> = at["outputs"][o]["groups"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .filter(|g| g["name"] != "speed")
+                    .collect();
+                groups.sort_by(|a, b| {
+                    b["ST"]
+                        .as_f64()
+                        .unwrap()
+                        .total_cmp(&a["ST"].as_f64().unwrap())
+                });
+                groups[..2]
+                    .iter()
+                    .map(|g| {
+                        format!(
+                            "{} {}",
+                            g["name"].as_str().unwrap(),
+                            with_se(g["ST"].as_f64().unwrap(), g["ST_conf"].as_f64().unwrap())
+                        )
+                    })
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            })
+            .collect();
+        lines.push(format!(
+            "| {:.1} | {} |",
+            at["speed"].as_f64().unwrap(),
+            cells.join(" | ")
+        ));
+    }
+    lines.join("\n")
+}
+
+/// The README's tables of the wavelength study: per output, S1 / ST ± the interval over roads of
+/// ST (t over phase sets) of every band, one column per road-class variant.
 fn wavelengths_block() -> String {
     let r = committed_results("paper-wavelengths");
     let variants = r["variants"].as_array().unwrap();
@@ -221,13 +331,12 @@ fn wavelengths_block() -> String {
                 .map(|v| {
                     let o = &v["results"]["outputs"][output];
                     let i = &o["groups"][g];
-                    let se = &o["between_set"]["groups"][g];
                     assert_eq!(i["name"], group["name"]);
                     let f = |v: &Value, k: &str| v[k].as_f64().unwrap();
                     format!(
                         "{} / {}",
                         d2(f(i, "S1")),
-                        with_se(f(i, "ST"), f(se, "ST_se"))
+                        with_se(f(i, "ST"), f(i, "ST_conf"))
                     )
                 })
                 .collect();
@@ -329,8 +438,12 @@ fn the_readmes_printed_outputs_are_those_of_real_runs() {
     let blocks = [
         ("simulate", simulate_block()),
         ("eigen", eigen_block()),
-        ("table-iv", table_iv_block()),
+        ("table-iv", table_iv_block("paper-table-iv")),
+        ("table-iv-80-130", table_iv_block("paper-table-iv-80-130")),
+        ("crossing-time", crossing_time_block()),
+        ("wavelength-modes", wavelength_modes_block()),
         ("wavelengths", wavelengths_block()),
+        ("speed-map", speed_map_block()),
         ("table-iii", table_iii_block()),
     ];
     let mismatches: Vec<String> = blocks

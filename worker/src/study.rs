@@ -124,14 +124,12 @@ fn write_plots(results: &ResultsDocument, dir: &Path) -> anyhow::Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let names = match results {
         ResultsDocument::SpeedSweep(sweep) => plot::names(sweep),
-        ResultsDocument::Sensitivity(study) => {
-            [
-                plot::index_plot_names(study),
-                plot::convergence_plot_names(study),
-                plot::heat_map_names(study),
-            ]
-            .concat()
-        }
+        ResultsDocument::Sensitivity(study) => [
+            plot::index_plot_names(study),
+            plot::convergence_plot_names(study),
+            plot::heat_map_names(study),
+        ]
+        .concat(),
     };
     for name in names {
         let svg = match results {

@@ -275,3 +275,59 @@ fn text_cells_that_a_spreadsheet_would_run_are_neutralised_and_numbers_stay() {
     // A negative index is a number, written as JSON has it.
     assert_eq!(rows[1][2], "-0.01");
 }
+
+#[test]
+fn a_speed_map_adds_one_row_per_fixed_speed_output_and_group_after_the_averaged_ones() {
+    let study = Study::from_value(&json!({"name": "map", "model": {"kind": "vbi",
+        "scenario": {"bridge": {"span": 20.0, "mass_per_length": 6000.0,
+            "flexural_rigidity": 2.0e10, "damping_ratio": 0.02, "modes": 2},
+            "vehicle": {"kind": "sprung_mass", "mass": 5750.0, "stiffness": 1595000.0, "damping": 0.0},
+            "road": {"class": "A", "omega_min": 1.0, "omega_max": 40.0, "frequencies": 8}},
+        "speed": {"min": 15.0, "max": 25.0},
+        "bands": [{"name": "low", "min_hz": 0.1, "max_hz": 3.0}],
+        "speed_map": {"speeds": [15.0, 25.0]}},
+        "samples": 8, "phase_sets": 2, "outputs": ["dif_displacement"], "seed": 5}));
+    let Ok(study) = study else {
+        panic!("{:?}", study.err())
+    };
+    let outputs: Vec<_> = study
+        .plan(64)
+        .iter()
+        .map(|b| {
+            study
+                .evaluate(b, &mut |_| std::ops::ControlFlow::Continue(()))
+                .unwrap()
+                .unwrap()
+        })
+        .collect();
+    let results = serde_json::to_value(study.aggregate_document(&outputs).unwrap()).unwrap();
+    let (header, rows) = csv_rows(&render(&results, Format::Csv).unwrap());
+    assert!(
+        header.starts_with("speed,output,group,S1,S1_conf,ST,ST_conf"),
+        "{header}"
+    );
+    let mut expected = Vec::new();
+    for (label, doc) in [("all", &results)].into_iter().chain(
+        results["speed_map"]["speeds"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|s| (if s["speed"] == 15.0 { "15" } else { "25" }, s)),
+    ) {
+        for g in doc["outputs"]["dif_displacement"]["groups"]
+            .as_array()
+            .unwrap()
+        {
+            expected.push((
+                label.to_string(),
+                g["name"].as_str().unwrap().to_string(),
+                g["ST"].as_f64().unwrap(),
+            ));
+        }
+    }
+    let got: Vec<(String, String, f64)> = rows
+        .iter()
+        .map(|f| (f[0].clone(), f[2].clone(), f[5].parse().unwrap()))
+        .collect();
+    assert_eq!(got, expected);
+}

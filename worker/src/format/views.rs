@@ -68,19 +68,70 @@ pub(super) fn view(results: &Value, detail: Detail) -> View {
                 },
             }
         }
-        None => {
-            let columns = index_columns(&[results], detail);
-            let mut header = vec!["output".to_string(), "group".to_string()];
-            header.extend(columns.iter().map(|c| c.name.clone()));
-            View {
-                notes: index_notes(results, &[results], &columns),
-                table: Table {
-                    columns: header,
-                    labels: 2,
-                    rows: index_rows(results, &columns),
-                },
-            }
+        None => match results["speed_map"]["speeds"]
+            .as_array()
+            .filter(|s| !s.is_empty())
+        {
+            Some(speeds) => speed_map(results, speeds, detail),
+            None => single(results, detail),
+        },
+    }
+}
+
+/// The view of a study of one kind without variants or a speed map: a row per output and group.
+fn single(results: &Value, detail: Detail) -> View {
+    let columns = index_columns(&[results], detail);
+    let mut header = vec!["output".to_string(), "group".to_string()];
+    header.extend(columns.iter().map(|c| c.name.clone()));
+    View {
+        notes: index_notes(results, &[results], &columns),
+        table: Table {
+            columns: header,
+            labels: 2,
+            rows: index_rows(results, &columns),
+        },
+    }
+}
+
+/// The view of a study with a speed map: a leading `speed` column, `all` for the indices over
+/// the whole speed range, then the bands' indices at each fixed speed (m/s) of the map
+/// (docs/statistics.md §1.4).
+fn speed_map(results: &Value, speeds: &[Value], detail: Detail) -> View {
+    let mut docs = vec![results];
+    docs.extend(speeds.iter());
+    let columns = index_columns(&docs, detail);
+    let mut rows = Vec::new();
+    for (label, doc) in
+        std::iter::once(("all".to_string(), results)).chain(speeds.iter().map(|s| {
+            (
+                s["speed"].as_f64().map_or(String::new(), |v| v.to_string()),
+                s,
+            )
+        }))
+    {
+        for (mut labels, values) in index_rows(doc, &columns) {
+            labels.insert(0, label.clone());
+            rows.push((labels, values));
         }
+    }
+    let mut header = vec![
+        "speed".to_string(),
+        "output".to_string(),
+        "group".to_string(),
+    ];
+    header.extend(columns.iter().map(|c| c.name.clone()));
+    let mut notes = index_notes(results, &docs, &columns);
+    notes.push(
+        "speed: `all` is the study over its whole speed range; a number (m/s) is the bands' study at that one speed"
+            .to_string(),
+    );
+    View {
+        notes,
+        table: Table {
+            columns: header,
+            labels: 3,
+            rows,
+        },
     }
 }
 
@@ -169,11 +220,21 @@ fn index_notes(results: &Value, docs: &[&Value], columns: &[Column]) -> Vec<Stri
             .or_else(|| docs.first().and_then(|d| d["conf_level"].as_f64()))
             .map_or("the".to_string(), |l| format!("{} %", 100.0 * l));
         match &results["intervals"] {
-            Value::Object(described) => notes.extend(
-                described
-                    .iter()
-                    .map(|(k, v)| format!("{k}: {}", v.as_str().map_or(v.to_string(), str::to_string))),
-            ),
+            Value::Object(described) => {
+                for (key, value) in described {
+                    match value {
+                        Value::String(text) => notes.push(format!("{key}: {text}")),
+                        Value::Array(items) => notes.extend(
+                            items
+                                .iter()
+                                .map(|i| i.as_str().map_or(i.to_string(), str::to_string))
+                                .map(|text| format!("warning: {text}")),
+                        ),
+                        Value::Null => {}
+                        other => notes.push(format!("{key}: {other}")),
+                    }
+                }
+            }
             Value::String(text) => notes.push(text.clone()),
             _ => notes.extend([
                 format!(
