@@ -81,11 +81,19 @@ fn variables(program: &str, args: &[&str]) -> Vec<String> {
         .arg("--help")
         .output()
         .expect("--help");
-    String::from_utf8_lossy(&out.stdout)
+    let help = String::from_utf8_lossy(&out.stdout);
+    // clap's `[env: NAME=…]`, and the `$NAME` a flag's help names where the variable it falls
+    // back on depends on the command (the token of the client commands and of `run`).
+    let clap = help
         .split("[env: ")
         .skip(1)
-        .map(|rest| rest.split(['=', ']']).next().unwrap().to_string())
-        .collect()
+        .map(|rest| rest.split(['=', ']']).next().unwrap().to_string());
+    let named = help.split('$').skip(1).map(|rest| {
+        rest.chars()
+            .take_while(|c| c.is_ascii_uppercase() || c.is_ascii_digit() || *c == '_')
+            .collect::<String>()
+    });
+    clap.chain(named).filter(|name| !name.is_empty()).collect()
 }
 
 /// The secret the README tells to create, with test values.

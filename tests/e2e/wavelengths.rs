@@ -100,6 +100,8 @@ fn a_speed_map_through_workers_is_the_local_study_with_its_heat_maps() {
         [
             "indices_dif_displacement",
             "indices_dif_strain",
+            "convergence_dif_displacement",
+            "convergence_dif_strain",
             "speed_map_dif_displacement",
             "speed_map_dif_strain"
         ]

@@ -28,7 +28,12 @@ impl Drawable {
     fn names(&self) -> Vec<String> {
         match self {
             Drawable::Sweep(r) => plot::names(r),
-            Drawable::Indices(r) => [plot::index_plot_names(r), plot::heat_map_names(r)].concat(),
+            Drawable::Indices(r) => [
+                plot::index_plot_names(r),
+                plot::convergence_plot_names(r),
+                plot::heat_map_names(r),
+            ]
+            .concat(),
         }
     }
 
@@ -36,9 +41,9 @@ impl Drawable {
     fn svg(&self, name: &str) -> Option<Result<String, plot::PlotError>> {
         match self {
             Drawable::Sweep(r) => plot::fig5_svg(r, name),
-            Drawable::Indices(r) => {
-                plot::indices_svg(r, name).or_else(|| plot::heat_map_svg(r, name))
-            }
+            Drawable::Indices(r) => plot::indices_svg(r, name)
+                .or_else(|| plot::convergence_svg(r, name))
+                .or_else(|| plot::heat_map_svg(r, name)),
         }
     }
 }

@@ -119,6 +119,11 @@ fn a_sweep_runs_in_batches_and_serves_its_plots() {
     assert_eq!(list["plots"][0]["name"], "indices_y", "{list}");
     let svg = app.get(&format!("/v1/studies/{other}/plots/indices_y.svg"));
     assert!(svg.body.starts_with("<svg"), "{}", svg.body);
+    // And the convergence of its indices over phase sets, as `vbi-worker study --plot` draws it.
+    assert_eq!(list["plots"][1]["name"], "convergence_y", "{list}");
+    let svg = app.get(&format!("/v1/studies/{other}/plots/convergence_y.svg"));
+    assert_eq!(svg.status, 200);
+    assert!(svg.body.starts_with("<svg"), "{}", svg.body);
 }
 
 #[test]

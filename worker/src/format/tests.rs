@@ -4,9 +4,15 @@ use serde_json::json;
 use vbi_shared::study::Study;
 
 fn ishigami_results() -> Value {
-    let study = Study::from_value(&json!({"name": "t", "model": {"kind": "ishigami"},
-        "samples": 64, "phase_sets": 2, "seed": 3}))
-    .unwrap();
+    results_of(
+        &Study::from_value(&json!({"name": "t", "model": {"kind": "ishigami"},
+            "samples": 64, "phase_sets": 2, "seed": 3}))
+        .unwrap(),
+    )
+}
+
+/// The results document of `study`, every batch run here.
+fn results_of(study: &Study) -> Value {
     let outputs: Vec<_> = study
         .plan(16)
         .iter()
@@ -287,20 +293,7 @@ fn a_speed_map_adds_one_row_per_fixed_speed_output_and_group_after_the_averaged_
         "bands": [{"name": "low", "min_hz": 0.1, "max_hz": 3.0}],
         "speed_map": {"speeds": [15.0, 25.0]}},
         "samples": 8, "phase_sets": 2, "outputs": ["dif_displacement"], "seed": 5}));
-    let Ok(study) = study else {
-        panic!("{:?}", study.err())
-    };
-    let outputs: Vec<_> = study
-        .plan(64)
-        .iter()
-        .map(|b| {
-            study
-                .evaluate(b, &mut |_| std::ops::ControlFlow::Continue(()))
-                .unwrap()
-                .unwrap()
-        })
-        .collect();
-    let results = serde_json::to_value(study.aggregate_document(&outputs).unwrap()).unwrap();
+    let results = results_of(&study.unwrap());
     let (header, rows) = csv_rows(&render(&results, Format::Csv).unwrap());
     assert!(
         header.starts_with("speed,output,group,S1,S1_conf,ST,ST_conf"),
