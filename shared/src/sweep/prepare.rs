@@ -109,6 +109,16 @@ impl SpeedSweep {
                      model.bridge_frequency at the scenario's mass and span",
                 );
             }
+            // The rigidity from a first frequency is the closed form of one simply supported
+            // span (docs/physics.md §6.1); a beam bridge's first frequency is not.
+            if bridge.get("kind").is_some_and(|k| k != "simply_supported") {
+                errors.push(
+                    "model.scenario.bridge.kind",
+                    "must be absent or \"simply_supported\" in a speed_sweep: each bridge's \
+                     rigidity is set from its first frequency by the closed form of one simply \
+                     supported span",
+                );
+            }
         }
         let doc = match ScenarioDocument::from_value(&m.scenario, "model.scenario") {
             Ok(doc) => doc,

@@ -267,6 +267,15 @@ fn bad_sweeps_are_refused_with_their_fields() {
         fields(with(&["model", "scenario", "speed"], json!(20.0))),
         ["model.scenario.speed"]
     );
+    // A finite-element beam's first frequency is not the closed form the sweep inverts.
+    let beam = fields(with(
+        &["model", "scenario", "bridge", "kind"],
+        json!("beam"),
+    ));
+    assert!(
+        beam.contains(&"model.scenario.bridge.kind".to_string()),
+        "{beam:?}"
+    );
     // Realisations need a random road; the default road is smooth.
     assert_eq!(
         fields(with(&["model", "realisations"], json!(3))),
