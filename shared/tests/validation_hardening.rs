@@ -339,3 +339,12 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn counts_at_the_edge_of_u32_are_refused_by_name_not_overflowed() {
+    let mut def = paper_study();
+    def["samples"] = json!(u32::MAX);
+    def["phase_sets"] = json!(u32::MAX);
+    let e = errors(&def);
+    assert!(fields(&e).contains(&"samples"), "{e}");
+}

@@ -97,7 +97,10 @@ pub fn prepare(def: &StudyDefinition) -> Result<Prepared, ValidationErrors> {
     if let Some(p) = &built {
         let g = p.groups.len() as u64;
         let runs_per_row = if def.second_order { 2 * g + 2 } else { g + 2 };
-        let runs = u64::from(def.phase_sets) * u64::from(def.samples) * runs_per_row;
+        // Saturating: samples and phase_sets are any u32 here, their own checks aside.
+        let runs = u64::from(def.phase_sets)
+            .saturating_mul(u64::from(def.samples))
+            .saturating_mul(runs_per_row);
         errors.check(
             runs <= MAX_TOTAL_RUNS,
             "samples",

@@ -40,7 +40,7 @@ impl SpeedSweep {
             m.bridge_frequency.count,
             MAX_SWEEP_BRIDGES,
         );
-        let points = u64::from(m.speed.count) * u64::from(m.bridge_frequency.count);
+        let points = u64::from(m.speed.count).saturating_mul(u64::from(m.bridge_frequency.count));
         errors.check(
             points <= u64::from(MAX_SWEEP_POINTS),
             "model.speed.count",
@@ -57,7 +57,8 @@ impl SpeedSweep {
                 m.realisations
             ),
         );
-        let runs = points * u64::from(m.realisations.max(1));
+        // Saturating: the counts are checked above but still arbitrary here.
+        let runs = points.saturating_mul(u64::from(m.realisations.max(1)));
         errors.check(
             runs <= MAX_TOTAL_RUNS,
             "model.realisations",

@@ -281,6 +281,16 @@ fn bad_sweeps_are_refused_with_their_fields() {
         fields(with(&["model", "realisations"], json!(3))),
         ["model.realisations"]
     );
+    // Counts at the edge of u32 are refused by name, not overflowed into a panic.
+    let huge = {
+        let mut h = with(&["model", "speed", "count"], json!(u32::MAX));
+        h["model"]["bridge_frequency"]["count"] = json!(u32::MAX);
+        h["model"]["realisations"] = json!(u32::MAX);
+        fields(h)
+    };
+    for field in ["model.speed.count", "model.realisations"] {
+        assert!(huge.contains(&field.to_string()), "{huge:?}");
+    }
     assert_eq!(fields(with(&["samples"], json!(8))), ["samples"]);
     assert_eq!(fields(with(&["outputs"], json!(["dif"]))), ["outputs[0]"]);
     assert_eq!(
