@@ -62,14 +62,19 @@ fn simulations_beyond_the_concurrency_limit_are_told_to_retry() {
     long["bridge"]["modes"] = json!(90);
     long["road"] = Value::Null;
     long["speed"] = json!(10.0);
-    let running = raw_send(&app, "POST", "/v1/simulations", &[JSON], &long.to_string());
+    let send_long = || raw_send(&app, "POST", "/v1/simulations", &[JSON], &long.to_string());
+    let mut running = send_long();
     let example = scenario().to_string();
     let start = Instant::now();
     let a = loop {
+        std::thread::sleep(Duration::from_millis(100));
         let a = raw(&app, "POST", "/v1/simulations", &[JSON], &example);
         if a.status != 200 {
             break a;
         }
+        // The example took the permit first, so the long crossing was told to retry (or has
+        // not started): send it again, as its client would.
+        running = send_long();
         assert!(
             start.elapsed() < Duration::from_secs(30),
             "the long crossing never held the permit"
