@@ -155,6 +155,19 @@ mod tests {
         )
     }
 
+    /// What a file that became read-only does to the server: reads work, every write fails.
+    async fn refuse_writes(state: &super::AppState) {
+        state
+            .store
+            .writer
+            .write(|c| {
+                c.execute_batch("PRAGMA query_only = ON")
+                    .map_err(StoreError::from)
+            })
+            .await
+            .unwrap();
+    }
+
     fn submission() -> Request<Body> {
         let study = r#"{"name": "t", "model": {"kind": "ishigami"}, "samples": 4096,
                         "phase_sets": 1, "sampler": "sobol", "seed": 1}"#;
@@ -188,15 +201,7 @@ mod tests {
         // A read-only file: reads work, writes are not-ready, not internal errors.
         let dir = tempfile::tempdir().unwrap();
         let (router, state) = app(&dir, &[]);
-        state
-            .store
-            .writer
-            .write(|c| {
-                c.execute_batch("PRAGMA query_only = ON")
-                    .map_err(StoreError::from)
-            })
-            .await
-            .unwrap();
+        refuse_writes(&state).await;
         let (status, retry, p) = send(&router, submission()).await;
         assert_eq!(status, StatusCode::SERVICE_UNAVAILABLE, "{p}");
         assert_eq!(p["type"], "/problems/not-ready");
@@ -206,13 +211,7 @@ mod tests {
     #[tokio::test]
     async fn healthz_is_not_ready_when_the_database_refuses_writes() {
         let dir = tempfile::tempdir().unwrap();
-        let db = dir.path().join("vbi.sqlite");
-        let config =
-            Config::try_parse_from(["vbi-server", "--database", db.to_str().unwrap()]).unwrap();
-        let store = Store::open(&config.database, config.synchronous).unwrap();
-        let state =
-            super::AppState::new(&config, store, "127.0.0.1:8080".parse().unwrap()).unwrap();
-        let router = crate::routes::router(state.clone());
+        let (router, state) = app(&dir, &[]);
         let get = |path: &str| {
             let request = Request::get(path)
                 .header(header::HOST, "127.0.0.1:8080")
@@ -222,15 +221,7 @@ mod tests {
         };
         assert_eq!(get("/healthz").await.unwrap().status(), StatusCode::OK);
         // What a file that became read-only does: reads work, every write is refused.
-        state
-            .store
-            .writer
-            .write(|c| {
-                c.execute_batch("PRAGMA query_only = ON")
-                    .map_err(StoreError::from)
-            })
-            .await
-            .unwrap();
+        refuse_writes(&state).await;
         assert_eq!(
             get("/v1/studies").await.unwrap().status(),
             StatusCode::OK,

@@ -14,6 +14,7 @@ mod definition;
 mod error;
 mod export;
 mod mode_speeds;
+mod parts;
 pub mod plan;
 mod prepare;
 mod results;

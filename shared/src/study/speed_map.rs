@@ -234,32 +234,20 @@ impl SpeedMapStudy {
             .collect()
     }
 
-    /// The part of a study's batch and the batch as that part numbers it; a phase set past the
-    /// last part's is given to the last, whose own check refuses it.
+    /// The part of a study's batch (0 the headline study, `k + 1` speed `k`) and the batch as
+    /// that part numbers it.
     fn local(&self, b: &BatchSpec) -> (usize, BatchSpec) {
-        let r = self.definition.phase_sets;
-        let p = (b.phase_set / r).min(self.studies.len() as u32);
-        (
-            p as usize,
-            BatchSpec {
-                phase_set: b.phase_set - p * r,
-                ..*b
-            },
-        )
+        parts::local(b, self.definition.phase_sets, self.studies.len() + 1)
     }
 
     /// The outputs of part `p` among `outputs`, renumbered as that part numbers them.
     fn outputs_of(&self, p: usize, outputs: &[BatchOutput]) -> Vec<BatchOutput> {
-        outputs
-            .iter()
-            .filter_map(|o| {
-                let (q, batch) = self.local(&o.batch);
-                (q == p).then(|| BatchOutput {
-                    batch,
-                    values: o.values.clone(),
-                })
-            })
-            .collect()
+        parts::outputs_of(
+            p,
+            outputs,
+            self.definition.phase_sets,
+            self.studies.len() + 1,
+        )
     }
 
     /// Runs one batch of the part it belongs to.

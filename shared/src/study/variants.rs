@@ -105,32 +105,14 @@ impl VariantStudy {
             .collect()
     }
 
-    /// The variant of a study's batch and the batch as that variant numbers it; a phase set
-    /// past the last variant's is given to the last, whose own check refuses it.
+    /// The variant of a study's batch and the batch as that variant numbers it.
     fn local(&self, b: &BatchSpec) -> (usize, BatchSpec) {
-        let r = self.per_variant();
-        let v = (b.phase_set / r).min(self.studies.len() as u32 - 1);
-        (
-            v as usize,
-            BatchSpec {
-                phase_set: b.phase_set - v * r,
-                ..*b
-            },
-        )
+        parts::local(b, self.per_variant(), self.studies.len())
     }
 
     /// The outputs of variant `v` among `outputs`, renumbered as that variant numbers them.
     fn outputs_of(&self, v: usize, outputs: &[BatchOutput]) -> Vec<BatchOutput> {
-        outputs
-            .iter()
-            .filter_map(|o| {
-                let (w, batch) = self.local(&o.batch);
-                (w == v).then(|| BatchOutput {
-                    batch,
-                    values: o.values.clone(),
-                })
-            })
-            .collect()
+        parts::outputs_of(v, outputs, self.per_variant(), self.studies.len())
     }
 
     /// Runs one batch of the variant it belongs to.
