@@ -5,12 +5,12 @@ use super::parse::{body, path_id, NoQuery, Segments, StrictQuery};
 use super::state::AppState;
 use crate::problem::ApiError;
 use crate::queue::views;
-use crate::services::export::{self, ExportFormat};
+use crate::services::export::{self, ExportChoice, ExportFormat, ExportInputs};
 use crate::time::now_ms;
 use axum::body::Bytes;
 use axum::extract::rejection::BytesRejection;
 use axum::extract::State;
-use axum::http::{header, HeaderMap, StatusCode};
+use axum::http::{header, HeaderMap, Method, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 use serde::Deserialize;
@@ -246,30 +246,43 @@ pub async fn delete(
 #[serde(deny_unknown_fields)]
 pub struct ExportQuery {
     /// `json` (default): the `SalibExport` document; `csv`: one line per run (phase_set, row,
-    /// run label, the inputs and the outputs by name), numbers in their shortest exact form.
+    /// run label, X's columns and the outputs by name), numbers in their shortest exact form.
     #[param(inline, value_type = Option<ExportFormat>)]
     format: Option<String>,
+    /// `all` (default): every input of every run (Table IV: 711 a run, most of the export's
+    /// size); `groups`: one column per group (a lone input as it is, the speed in m/s; a band
+    /// the mean of its harmonics' probabilities u_k); `none`: the outputs alone, which with the
+    /// problem is all SALib's `sobol.analyze` needs.
+    #[param(inline, value_type = Option<ExportInputs>)]
+    inputs: Option<String>,
 }
+
+/// The header of a `HEAD` answer that gives the export's size (bytes, before compression).
+const SIZE_ESTIMATE: &str = "vbi-export-size-estimate";
 
 /// The design's inputs and outputs in SALib's layout (problem dictionary, and per complete
 /// phase set X and each output's Y in SALib's row order), for re-analysis with SALib; as JSON
-/// or CSV, gzip-compressed when `Accept-Encoding` allows it.
+/// or CSV, with every input, one per group or none, gzip-compressed when `Accept-Encoding`
+/// allows it. `HEAD` answers the same headers and `Vbi-Export-Size-Estimate`, the body's size
+/// before compression, from one phase set (the cost of one phase set, not of the export).
 #[utoipa::path(get, path = "/v1/studies/{id}/export", tag = "studies",
     params(("id" = Uuid, Path, description = "Study id"), ExportQuery,
            ("Accept-Encoding" = Option<String>, Header, description = "`gzip` compresses the streamed body (`Content-Encoding: gzip`)")),
-    responses((status = 200, description = "The SalibExport document (`format=json`) or its runs as CSV (`format=csv`), streamed a phase set at a time",
+    responses((status = 200, description = "The SalibExport document (`format=json`) or its runs as CSV (`format=csv`), streamed a phase set at a time; to `HEAD`, no body and `Vbi-Export-Size-Estimate`",
+                headers(("Vbi-Export-Size-Estimate" = u64, description = "To `HEAD` only: the body's size in bytes before compression, from its first complete phase set times the phase sets that have outputs (exact for one phase set)")),
                 content((SalibExport = "application/json"), (String = "text/csv"))),
-              (status = 400, body = Problem, content_type = "application/problem+json", description = "An unknown `format`"),
+              (status = 400, body = Problem, content_type = "application/problem+json", description = "An unknown `format` or `inputs`"),
               (status = 404, body = Problem, content_type = "application/problem+json"),
               (status = 409, body = Problem, content_type = "application/problem+json", description = "The study's outputs do not make an export")))]
 pub async fn export(
     State(state): State<AppState>,
+    method: Method,
     Segments(id): Segments<String>,
     StrictQuery(q): StrictQuery<ExportQuery>,
     headers: HeaderMap,
 ) -> Result<Response, ApiError> {
     let id: Uuid = path_id(&id, "study")?;
-    let format = export_format(q.format.as_deref())?;
+    let choice = export_choice(q.format.as_deref(), q.inputs.as_deref())?;
     let definition = state
         .store
         .readers
@@ -277,9 +290,23 @@ pub async fn export(
         .await?;
     let study = state.results.study(id, &definition)?;
     let gzip = export::accepts_gzip(&headers);
-    // Streamed one phase set at a time (docs/service.md §2).
-    let body = export::body(state.store.readers.clone(), id, study, format, gzip)?;
-    let mut response = ([(header::CONTENT_TYPE, format.content_type())], body).into_response();
+    let mut response = if method == Method::HEAD {
+        let readers = state.store.readers.clone();
+        let size = tokio::task::spawn_blocking(move || {
+            export::estimated_size(&readers, id, &study, choice)
+        })
+        .await
+        .map_err(|e| ApiError::internal(e.to_string()))??;
+        let mut response = [(header::CONTENT_TYPE, choice.format.content_type())].into_response();
+        response
+            .headers_mut()
+            .insert(SIZE_ESTIMATE, header::HeaderValue::from(size));
+        response
+    } else {
+        // Streamed one phase set at a time (docs/service.md §2).
+        let body = export::body(state.store.readers.clone(), id, study, choice, gzip)?;
+        ([(header::CONTENT_TYPE, choice.format.content_type())], body).into_response()
+    };
     let h = response.headers_mut();
     h.insert(
         header::VARY,
@@ -294,14 +321,25 @@ pub async fn export(
     Ok(response)
 }
 
-/// The format a `format` query value names (absent: JSON); 400 naming the allowed values.
-fn export_format(value: Option<&str>) -> Result<ExportFormat, ApiError> {
-    ExportFormat::parse(value).ok_or_else(|| {
+/// The export a `format` and an `inputs` query value name (absent: JSON with every input); 400
+/// naming the parameter and its allowed values.
+fn export_choice(format: Option<&str>, inputs: Option<&str>) -> Result<ExportChoice, ApiError> {
+    let format = ExportFormat::parse(format).ok_or_else(|| {
         ApiError::bad_parameter(
             "format",
-            format!("must be json or csv, got {:?}", value.unwrap_or_default()),
+            format!("must be json or csv, got {:?}", format.unwrap_or_default()),
         )
-    })
+    })?;
+    let inputs = ExportInputs::parse(inputs).ok_or_else(|| {
+        ApiError::bad_parameter(
+            "inputs",
+            format!(
+                "must be all, groups or none, got {:?}",
+                inputs.unwrap_or_default()
+            ),
+        )
+    })?;
+    Ok(ExportChoice { format, inputs })
 }
 
 #[cfg(test)]
@@ -309,10 +347,20 @@ mod tests {
     use super::*;
 
     #[test]
-    fn unknown_formats_are_bad_parameters() {
-        assert_eq!(export_format(None).unwrap(), ExportFormat::Json);
-        assert_eq!(export_format(Some("csv")).unwrap(), ExportFormat::Csv);
-        let e = export_format(Some("xml")).unwrap_err();
-        assert_eq!(e.into_response().status(), 400);
+    fn unknown_formats_and_input_choices_are_bad_parameters() {
+        let choice = export_choice(None, None).unwrap();
+        assert_eq!(
+            (choice.format, choice.inputs),
+            (ExportFormat::Json, ExportInputs::All)
+        );
+        let choice = export_choice(Some("csv"), Some("none")).unwrap();
+        assert_eq!(
+            (choice.format, choice.inputs),
+            (ExportFormat::Csv, ExportInputs::None)
+        );
+        for (format, inputs) in [(Some("xml"), None), (None, Some("some"))] {
+            let e = export_choice(format, inputs).unwrap_err();
+            assert_eq!(e.into_response().status(), 400);
+        }
     }
 }

@@ -1,16 +1,21 @@
-//! `GET /v1/studies/{id}/export[?format=json|csv]`, streamed: the SALib export written one
-//! phase set at a time from a blocking task through a bounded channel, so the server holds at
-//! most a few phase sets of it however large the study, and gzip-compressed on the way when the
-//! client accepts it (docs/service.md §2).
+//! `GET /v1/studies/{id}/export[?format=json|csv][&inputs=all|groups|none]`, streamed: the
+//! SALib export written one phase set at a time from a blocking task through a bounded channel,
+//! so the server holds at most a few phase sets of it however large the study, and
+//! gzip-compressed on the way when the client accepts it; `HEAD` says its size before it is
+//! asked for (docs/service.md §2).
 //!
-//! JSON: the bytes are those of `serde_json::to_string(&study.salib_export(&outputs))` over all
-//! done batches: the document's head (problem, `second_order`, outputs) is the export of no
-//! batch with its empty `phase_sets` array left open, then each complete phase set's design in
-//! order, comma-separated, then the closing brackets.
+//! JSON: with `inputs=all` (the default) the bytes are those of
+//! `serde_json::to_string(&study.salib_export(&outputs))` over all done batches: the document's
+//! head (problem, `second_order`, outputs) is the export of no batch with its empty
+//! `phase_sets` array left open, then each complete phase set's design in order,
+//! comma-separated, then the closing brackets. With `groups` or `none` the head also says
+//! `inputs` and names X's columns (`x_columns`), and each phase set's `x` holds those columns:
+//! one per group, or none. The problem dictionary is the whole one either way, so SALib's
+//! `sobol.analyze(problem, Y)` reads any of them.
 //!
-//! CSV: a header line `phase_set,row,run,<inputs>,<outputs>`, then one line per run of each
-//! complete phase set in SALib's row order, every number in Rust's shortest round-trip form,
-//! so the CSV reads back to the JSON export's values bit for bit.
+//! CSV: a header line `phase_set,row,run,<X's columns>,<outputs>`, then one line per run of
+//! each complete phase set in SALib's row order, every number in Rust's shortest round-trip
+//! form, so the CSV reads back to the JSON export's values bit for bit.
 
 use super::results::ResultsError;
 use crate::queue::views;
@@ -31,6 +36,9 @@ const CHUNKS_AHEAD: usize = 2;
 
 /// The end of the head: the empty `phase_sets` array, the last field of the export.
 const EMPTY_TAIL: &str = "[]}";
+
+/// The key of the export's last field, before which a choice of inputs names X's columns.
+const PHASE_SETS_KEY: &str = "\"phase_sets\":";
 
 /// Why an export stopped mid-stream (its body then ends in an error).
 #[derive(Debug, thiserror::Error)]
@@ -86,6 +94,51 @@ impl ExportFormat {
     }
 }
 
+/// Which inputs an export carries, the `inputs` query parameter. The outputs are the same in
+/// each; the inputs are most of an export's size (Table IV: 711 numbers a run beside 3 outputs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize, utoipa::ToSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum ExportInputs {
+    /// Every input of every run, one column per problem variable (the default).
+    All,
+    /// One column per group in the problem's order of groups: a group of one input is that
+    /// input (the speed in m/s); a group of several is the mean of its inputs' columns (a band:
+    /// the mean of its harmonics' Rayleigh probabilities u_k, larger when the band is rougher).
+    Groups,
+    /// No inputs: the outputs alone, which is all `sobol.analyze` needs beside the problem.
+    None,
+}
+
+impl ExportInputs {
+    /// The choice an `inputs` query value names (absent: all); `None` for an unknown one.
+    pub(crate) fn parse(value: Option<&str>) -> Option<Self> {
+        match value {
+            None | Some("all") => Some(Self::All),
+            Some("groups") => Some(Self::Groups),
+            Some("none") => Some(Self::None),
+            Some(_) => None,
+        }
+    }
+
+    /// The query value of this choice.
+    fn as_str(self) -> &'static str {
+        match self {
+            Self::All => "all",
+            Self::Groups => "groups",
+            Self::None => "none",
+        }
+    }
+}
+
+/// What an export is made of: its layout and which inputs it carries.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct ExportChoice {
+    /// JSON or CSV.
+    pub(crate) format: ExportFormat,
+    /// All inputs, one per group, or none.
+    pub(crate) inputs: ExportInputs,
+}
+
 /// Whether the request's `Accept-Encoding` accepts gzip (`gzip`, `x-gzip` or `*`, with a
 /// non-zero `q`).
 pub(crate) fn accepts_gzip(headers: &HeaderMap) -> bool {
@@ -106,17 +159,17 @@ pub(crate) fn accepts_gzip(headers: &HeaderMap) -> bool {
         })
 }
 
-/// The export of study `id` in `format` as a streamed body, gzip-compressed when `gzip`; 409
-/// when the document's head cannot be made.
+/// The export of study `id` as `choice` says, as a streamed body, gzip-compressed when `gzip`;
+/// 409 when the document's head cannot be made.
 pub(crate) fn body(
     readers: Readers,
     id: Uuid,
     study: Arc<Study>,
-    format: ExportFormat,
+    choice: ExportChoice,
     gzip: bool,
 ) -> Result<Body, ResultsError> {
     let empty = study.salib_export(&[])?;
-    let layout = Layout::new(format, &study, &empty)?;
+    let layout = Layout::new(choice, &study, &empty)?;
     let (tx, rx) = mpsc::channel(CHUNKS_AHEAD);
     tokio::task::spawn_blocking(move || {
         let mut sink = Sink::new(tx.clone(), gzip);
@@ -153,7 +206,7 @@ fn stream(
             continue;
         }
         let export = study.salib_export(&outputs)?;
-        for set in &export.phase_sets {
+        for set in export.phase_sets {
             let chunk = layout.phase_set(set, first)?;
             first = false;
             // A closed channel: the client went away; stop computing.
@@ -165,15 +218,58 @@ fn stream(
     sink.send(layout.tail).map(|_| ())
 }
 
+/// The size of study `id`'s export as `choice` says, uncompressed, in bytes, without writing
+/// it: its head and tail, and its first complete phase set's bytes once for every phase set
+/// that has outputs (phase sets of one study are laid out alike, their numbers differ in
+/// length by a few characters; a phase set still running counts as complete). Exact when the
+/// study has one phase set; the cost of one phase set's export however large the study. 409
+/// when the document's head cannot be made.
+pub(crate) fn estimated_size(
+    readers: &Readers,
+    id: Uuid,
+    study: &Study,
+    choice: ExportChoice,
+) -> Result<u64, ResultsError> {
+    let empty = study.salib_export(&[])?;
+    let layout = Layout::new(choice, study, &empty)?;
+    let (mut sets, mut per_set) = (0u64, None);
+    for r in 0..study.plan_phase_sets() {
+        let outputs = readers.read_blocking(|c| views::phase_set_outputs(c, id, r))?;
+        if outputs.is_empty() {
+            continue;
+        }
+        sets += 1;
+        if per_set.is_some() {
+            continue;
+        }
+        if let Some(set) = study.salib_export(&outputs)?.phase_sets.into_iter().next() {
+            let chunk = layout
+                .phase_set(set, false)
+                .map_err(|e| ResultsError::Internal(e.to_string()))?;
+            per_set = Some(chunk.len() as u64);
+        }
+    }
+    let phase_sets = match (per_set, layout.choice.format) {
+        (None, _) => 0,
+        // The first JSON phase set has no comma before it.
+        (Some(bytes), ExportFormat::Json) => sets * bytes - 1,
+        (Some(bytes), ExportFormat::Csv) => sets * bytes,
+    };
+    Ok((layout.head.len() + layout.tail.len()) as u64 + phase_sets)
+}
+
 /// How the export's parts are written in one format.
 struct Layout {
-    format: ExportFormat,
+    choice: ExportChoice,
     /// The first chunk: the JSON document up to its `phase_sets` array, or the CSV header.
     head: String,
     /// The last chunk.
     tail: &'static str,
     /// Output names in the export's order (the CSV's last columns).
     outputs: Vec<String>,
+    /// X's columns as the choice lays them out: for each, the problem's columns it is the
+    /// mean of (`None`: every column as it is).
+    columns: Option<Vec<Vec<usize>>>,
     /// The run labels of one base row in SALib's order: `A`, `AB_1..AB_G`, `BA_1..BA_G` (second
     /// order only), `B`.
     runs: Vec<String>,
@@ -181,42 +277,67 @@ struct Layout {
 
 impl Layout {
     /// The layout of `study`'s export, from its export of no batch.
-    fn new(format: ExportFormat, study: &Study, empty: &SalibExport) -> Result<Self, ResultsError> {
+    fn new(choice: ExportChoice, study: &Study, empty: &SalibExport) -> Result<Self, ResultsError> {
         let runs = run_labels(study.runs_per_row() as usize, empty.second_order);
-        let (head, tail) = match format {
+        let (names, columns) = x_columns(choice.inputs, empty);
+        let (head, tail) = match choice.format {
             ExportFormat::Json => {
                 let text = serde_json::to_string(empty)
                     .map_err(|e| ResultsError::Internal(e.to_string()))?;
                 let open = text.strip_suffix(EMPTY_TAIL).ok_or_else(|| {
                     ResultsError::Internal("the export does not end with its phase sets".into())
                 })?;
+                let open = match choice.inputs {
+                    ExportInputs::All => open.to_string(),
+                    inputs => {
+                        let open = open.strip_suffix(PHASE_SETS_KEY).ok_or_else(|| {
+                            ResultsError::Internal(
+                                "the export's last field is not phase_sets".into(),
+                            )
+                        })?;
+                        let names = serde_json::to_string(&names)
+                            .map_err(|e| ResultsError::Internal(e.to_string()))?;
+                        format!(
+                            "{open}\"inputs\":\"{}\",\"x_columns\":{names},{PHASE_SETS_KEY}",
+                            inputs.as_str()
+                        )
+                    }
+                };
                 (format!("{open}["), "]}")
             }
             ExportFormat::Csv => {
-                let mut columns = vec!["phase_set".to_string(), "row".into(), "run".into()];
-                columns.extend(empty.problem.names.iter().cloned());
-                columns.extend(empty.outputs.iter().cloned());
-                let fields: Vec<String> = columns.iter().map(|c| quoted(c)).collect();
+                let mut header = vec!["phase_set".to_string(), "row".into(), "run".into()];
+                header.extend(names);
+                header.extend(empty.outputs.iter().cloned());
+                let fields: Vec<String> = header.iter().map(|c| quoted(c)).collect();
                 (format!("{}\n", fields.join(",")), "")
             }
         };
         Ok(Self {
-            format,
+            choice,
             head,
             tail,
             outputs: empty.outputs.clone(),
+            columns,
             runs,
         })
     }
 
-    /// One phase set's chunk; `first` when it is the first one sent.
-    fn phase_set(&self, set: &SalibPhaseSet, first: bool) -> Result<String, ExportError> {
-        match self.format {
+    /// One phase set's chunk, its inputs as the choice lays them out; `first` when it is the
+    /// first one sent.
+    fn phase_set(&self, mut set: SalibPhaseSet, first: bool) -> Result<String, ExportError> {
+        match &self.columns {
+            None => {}
+            // No inputs: no rows of X either (the CSV counts its runs by the outputs).
+            Some(columns) if columns.is_empty() => set.x = Vec::new(),
+            Some(columns) => set.x = set.x.iter().map(|row| project(row, columns)).collect(),
+        }
+        match self.choice.format {
             ExportFormat::Json => {
-                let text = serde_json::to_string(set)?;
+                let text = serde_json::to_string(&set)?;
                 Ok(if first { text } else { format!(",{text}") })
             }
-            ExportFormat::Csv => self.csv_rows(set),
+            ExportFormat::Csv => self.csv_rows(&set),
         }
     }
 
@@ -232,10 +353,12 @@ impl Layout {
                 })
             })
             .collect::<Result<_, _>>()?;
+        let runs = columns.first().map_or(set.x.len(), |y| y.len());
         let mut out = String::new();
-        for (i, x) in set.x.iter().enumerate() {
+        for i in 0..runs {
             let (row, run) = (i / self.runs.len(), &self.runs[i % self.runs.len()]);
             let _ = write!(out, "{},{row},{run}", set.phase_set);
+            let x = set.x.get(i).map_or(&[][..], Vec::as_slice);
             for v in x.iter().chain(columns.iter().map(|y| &y[i])) {
                 // Display: Rust's shortest representation that parses back to the same f64.
                 let _ = write!(out, ",{v}");
@@ -244,6 +367,41 @@ impl Layout {
         }
         Ok(out)
     }
+}
+
+/// The names of X's columns under `inputs` and, unless every column is kept, the problem's
+/// columns each is the mean of: the groups in order of first appearance (SALib's
+/// `extract_group_names`; every input its own group when the problem has none), or none.
+fn x_columns(inputs: ExportInputs, export: &SalibExport) -> (Vec<String>, Option<Vec<Vec<usize>>>) {
+    let names = &export.problem.names;
+    match inputs {
+        ExportInputs::All => (names.clone(), None),
+        ExportInputs::None => (Vec::new(), Some(Vec::new())),
+        ExportInputs::Groups => {
+            let group_of = export.problem.groups.as_ref().unwrap_or(names);
+            let mut groups: Vec<(String, Vec<usize>)> = Vec::new();
+            for (i, g) in group_of.iter().enumerate() {
+                match groups.iter_mut().find(|(name, _)| name == g) {
+                    Some((_, members)) => members.push(i),
+                    None => groups.push((g.clone(), vec![i])),
+                }
+            }
+            let (names, members) = groups.into_iter().unzip();
+            (names, Some(members))
+        }
+    }
+}
+
+/// A run's row of X reduced to `columns`: each the mean of the row's values at its members
+/// (a member alone: its value, exactly).
+fn project(row: &[f64], columns: &[Vec<usize>]) -> Vec<f64> {
+    columns
+        .iter()
+        .map(|members| match members.as_slice() {
+            [one] => row[*one],
+            many => many.iter().map(|&i| row[i]).sum::<f64>() / many.len() as f64,
+        })
+        .collect()
 }
 
 /// The labels of the runs of one base row (docs/statistics.md §2): `A`, `AB_g` for each group
@@ -343,6 +501,23 @@ mod tests {
         assert!(!accepts_gzip(&headers("gzip;q=0")));
         assert!(!accepts_gzip(&headers("deflate, br")));
         assert!(!accepts_gzip(&HeaderMap::new()));
+    }
+
+    #[test]
+    fn unknown_input_choices_are_refused_and_absent_means_all() {
+        assert_eq!(ExportInputs::parse(None), Some(ExportInputs::All));
+        for choice in [ExportInputs::All, ExportInputs::Groups, ExportInputs::None] {
+            assert_eq!(ExportInputs::parse(Some(choice.as_str())), Some(choice));
+        }
+        assert_eq!(ExportInputs::parse(Some("some")), None);
+    }
+
+    #[test]
+    fn a_group_column_is_its_lone_member_exactly_or_the_mean_of_its_members() {
+        let row = [25.1, 0.25, 0.5, 0.75, 0.1];
+        let columns = vec![vec![0], vec![1, 2, 3], vec![4]];
+        assert_eq!(project(&row, &columns), [25.1, 0.5, 0.1]);
+        assert_eq!(project(&row, &[]), Vec::<f64>::new());
     }
 
     #[test]

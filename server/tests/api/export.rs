@@ -1,6 +1,8 @@
 //! The export's CSV and gzip forms: the CSV read back equals the JSON export's values bit for
 //! bit, gzip decompresses to the plain body's bytes, and an unknown `format` is a 400 naming
-//! the field and the allowed values.
+//! the field and the allowed values. Its choices of inputs: the same outputs with every input,
+//! one column per group (the mean of its members) or none; `HEAD` says each one's size; an
+//! unknown choice is a 400 naming `inputs`.
 
 use crate::helpers::spawn_app;
 use serde_json::{json, Value};
@@ -150,4 +152,131 @@ fn an_unknown_format_is_a_bad_parameter_naming_the_allowed_values() {
         detail.contains("json") && detail.contains("csv") && detail.contains("xlsx"),
         "{detail}"
     );
+}
+
+/// `HEAD url`: status and the size the server estimates.
+fn head_size(url: &str) -> (u16, Option<u64>) {
+    let response = match ureq::head(url).timeout(Duration::from_secs(30)).call() {
+        Ok(r) => r,
+        Err(ureq::Error::Status(_, r)) => r,
+        Err(e) => panic!("HEAD {url}: {e}"),
+    };
+    let size = response
+        .header("Vbi-Export-Size-Estimate")
+        .map(|v| v.parse().unwrap());
+    (response.status(), size)
+}
+
+#[test]
+fn exports_by_choice_keep_the_outputs_and_reduce_the_inputs_to_groups_or_none() {
+    let (app, id, _) = finished_study();
+    let url = format!("{}/v1/studies/{id}/export", app.url());
+    let all: Value = serde_json::from_slice(&fetch(&url, None).3).unwrap();
+    // `inputs=all` is the default, byte for byte.
+    assert_eq!(
+        fetch(&format!("{url}?inputs=all"), None).3,
+        fetch(&url, None).3
+    );
+    let problem = &all["problem"];
+    let group_of: Vec<&str> = problem["groups"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|g| g.as_str().unwrap())
+        .collect();
+    let mut groups: Vec<&str> = Vec::new();
+    for g in &group_of {
+        if !groups.contains(g) {
+            groups.push(g);
+        }
+    }
+    assert_eq!(groups, ["g1", "g2"]);
+    for (choice, columns) in [("groups", groups.clone()), ("none", vec![])] {
+        let body = fetch(&format!("{url}?inputs={choice}"), None).3;
+        let export: Value = serde_json::from_slice(&body).unwrap();
+        assert_eq!(export["inputs"], choice);
+        assert_eq!(export["x_columns"], serde_json::json!(columns));
+        // The whole problem, so SALib's analyze reads the outputs as it reads the full export.
+        assert_eq!(&export["problem"], problem);
+        assert_eq!(export["outputs"], all["outputs"]);
+        let sets = export["phase_sets"].as_array().unwrap();
+        assert_eq!(sets.len(), 3);
+        for (set, full) in sets.iter().zip(all["phase_sets"].as_array().unwrap()) {
+            assert_eq!(set["y"], full["y"], "the outputs are the same");
+            assert_eq!(set["phases"], full["phases"]);
+            let x = set["x"].as_array().unwrap();
+            if columns.is_empty() {
+                assert!(x.is_empty(), "no inputs: no rows of X");
+                continue;
+            }
+            let full_x = full["x"].as_array().unwrap();
+            assert_eq!(x.len(), full_x.len());
+            for (row, full_row) in x.iter().zip(full_x) {
+                // Each group's column: the mean of its members' columns of the full export.
+                for (c, name) in columns.iter().enumerate() {
+                    let members: Vec<f64> = group_of
+                        .iter()
+                        .zip(full_row.as_array().unwrap())
+                        .filter(|(g, _)| *g == name)
+                        .map(|(_, v)| v.as_f64().unwrap())
+                        .collect();
+                    let mean = members.iter().sum::<f64>() / members.len() as f64;
+                    assert_eq!(row[c].as_f64().unwrap(), mean, "{name}");
+                }
+            }
+        }
+        // The CSV: the chosen columns, then the outputs, as many lines as runs.
+        let csv =
+            String::from_utf8(fetch(&format!("{url}?format=csv&inputs={choice}"), None).3).unwrap();
+        let mut header = vec!["phase_set", "row", "run"];
+        header.extend(&columns);
+        header.extend(["y"]);
+        assert_eq!(csv.lines().next().unwrap(), header.join(","));
+        assert_eq!(csv.lines().count(), 1 + 3 * 32 * 6);
+        let first: Vec<&str> = csv.lines().nth(1).unwrap().split(',').collect();
+        let y0 = all["phase_sets"][0]["y"]["y"][0].as_f64().unwrap();
+        assert_eq!(first.last().unwrap().parse::<f64>().unwrap(), y0);
+    }
+}
+
+#[test]
+fn head_says_each_exports_size_before_it_is_downloaded() {
+    let (app, id, _) = finished_study();
+    let url = format!("{}/v1/studies/{id}/export", app.url());
+    let mut sizes = Vec::new();
+    for format in ["json", "csv"] {
+        for inputs in ["all", "groups", "none"] {
+            let path = format!("{url}?format={format}&inputs={inputs}");
+            let (status, estimate) = head_size(&path);
+            assert_eq!(status, 200, "{path}");
+            let estimate = estimate.expect("Vbi-Export-Size-Estimate") as f64;
+            let actual = fetch(&path, None).3.len() as f64;
+            // Three phase sets laid out alike: their numbers differ in length by a few digits.
+            assert!(
+                (estimate - actual).abs() <= 0.02 * actual,
+                "{path}: estimated {estimate}, {actual} bytes"
+            );
+            sizes.push(actual);
+        }
+    }
+    // Fewer inputs, fewer bytes, in both formats.
+    assert!(sizes[0] > sizes[1] && sizes[1] > sizes[2], "{sizes:?}");
+    assert!(sizes[3] > sizes[4] && sizes[4] > sizes[5], "{sizes:?}");
+}
+
+#[test]
+fn an_unknown_choice_of_inputs_is_a_bad_parameter_naming_it() {
+    let app = spawn_app(&[]);
+    let id = app.submit(&vbi_tests::ishigami("inputs", 8, 1));
+    let reply = app.get(&format!("/v1/studies/{id}/export?inputs=some"));
+    assert_eq!(reply.status, 400, "{}", reply.body);
+    assert_eq!(reply.content_type, "application/problem+json");
+    let problem = reply.json();
+    assert_eq!(problem["errors"][0]["field"], "inputs");
+    let detail = problem["detail"].as_str().unwrap();
+    for word in ["all", "groups", "none", "some"] {
+        assert!(detail.contains(word), "{detail}");
+    }
+    let (status, size) = head_size(&format!("{}/v1/studies/{id}/export?inputs=", app.url()));
+    assert_eq!((status, size), (400, None));
 }
