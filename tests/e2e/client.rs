@@ -4,7 +4,7 @@
 
 use serde_json::Value;
 use std::process::{Command, Output, Stdio};
-use vbi_tests::{assert_csv_is_the_indices, binaries, ishigami, request, Server};
+use vbi_tests::{assert_csv_is_the_indices, binaries, ishigami, request, Api, Server};
 
 /// Runs `vbi-worker ARGS` against `server` with `token` in the environment.
 fn client(server: &Server, token: &str, args: &[&str]) -> Output {
@@ -92,4 +92,60 @@ fn submit_wait_prints_the_servers_indices_and_the_other_commands_show_the_api() 
     let anonymous = client(&server, "", &["list"]);
     assert!(!anonymous.status.success());
     assert!(String::from_utf8_lossy(&anonymous.stderr).contains("401"));
+}
+
+#[test]
+fn export_says_its_size_then_streams_each_choice_of_inputs_as_the_server_serves_it() {
+    let server = Server::start(&["--local-workers", "2"]);
+    // One phase set: the size the server estimates from it is the export's, exactly.
+    let id = server.submit(&ishigami("export", 32, 1));
+    let status = server.wait_finished(&id, std::time::Duration::from_secs(60));
+    assert_eq!(status["state"], "succeeded");
+    let dir = tempfile::tempdir().unwrap();
+    for format in ["json", "csv"] {
+        for inputs in ["all", "groups", "none"] {
+            let file = dir.path().join(format!("{inputs}.{format}"));
+            let args = ["export", &id, "--format", format, "--inputs", inputs];
+            let said = stdout(&client(&server, "", &[&args[..], &["--size"]].concat()));
+            let size: u64 = said.split_whitespace().next().unwrap().parse().unwrap();
+            let out = client(
+                &server,
+                "",
+                &[&args[..], &["--output", file.to_str().unwrap()]].concat(),
+            );
+            assert!(
+                out.status.success(),
+                "{}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+            let written = std::fs::read(&file).unwrap();
+            let served = request(
+                "GET",
+                &format!(
+                    "{}/v1/studies/{id}/export?format={format}&inputs={inputs}",
+                    server.url
+                ),
+                None,
+                None,
+                &[],
+            );
+            assert_eq!(written, served.body.as_bytes(), "{format} {inputs}");
+            assert_eq!(size, written.len() as u64, "{format} {inputs}: {said}");
+            let stderr = String::from_utf8_lossy(&out.stderr);
+            assert!(stderr.contains("before compression"), "{stderr}");
+        }
+    }
+    // Refusals name what is wrong: a choice the command does not know, a study the server
+    // does not know (its 404 comes from a GET, HEAD having no body).
+    let bad = client(&server, "", &["export", &id, "--inputs", "some"]);
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--inputs"));
+    let unknown = "0190e2a4-8f43-7cc2-a0a5-5d2c1b7f8e11";
+    let missing = client(&server, "", &["export", unknown, "--size"]);
+    assert!(!missing.status.success());
+    let stderr = String::from_utf8_lossy(&missing.stderr);
+    assert!(
+        stderr.contains("404") && stderr.contains(unknown),
+        "{stderr}"
+    );
 }

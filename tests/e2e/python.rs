@@ -273,3 +273,104 @@ fn study_format_prints_the_table_and_csv_of_the_results_command() {
     let json: Value = serde_json::from_str(&worker(&["study", path, "--format", "json"])).unwrap();
     assert_eq!(json, reference_results(&definition));
 }
+
+#[test]
+fn pandas_reads_the_outputs_only_export_and_salib_on_it_gives_the_servers_indices() {
+    if !python_ready("python exports by choice") {
+        return;
+    }
+    let server = Server::start(&["--local-workers", "2"]);
+    let definition = serde_json::json!({
+        "name": "outputs only", "model": {"kind": "g_function", "a": [0.0, 1.0, 4.5, 9.0, 99.0],
+        "groups": [[0, 1], [2, 3]]}, "samples": 256, "phase_sets": 2, "seed": 7,
+    });
+    let id = server.submit(&definition);
+    let status = server.wait_finished(&id, std::time::Duration::from_secs(120));
+    assert_eq!(status["state"], "succeeded", "{status}");
+    // The client asks each size first; pandas reads the CSV of the outputs alone straight from
+    // the URL (gzip on the wire); SALib analyses each phase set with the problem of its head.
+    let script = r#"
+import json, sys, urllib.request
+import pandas as pd
+from SALib.analyze import sobol
+from SALib.util import extract_group_names
+from vbi_client import Client
+from vbi_client.frames import exact_floats
+url, study = sys.argv[1], sys.argv[2]
+client = Client(url)
+sizes = {}
+for inputs in ("all", "groups", "none"):
+    estimate = client.export_size(study, "csv", inputs)
+    with urllib.request.urlopen(f"{url}/v1/studies/{study}/export?format=csv&inputs={inputs}") as r:
+        sizes[inputs] = [estimate, len(r.read())]
+head = client.export_head(study, "none")
+runs = pd.read_csv(f"{url}/v1/studies/{study}/export?format=csv&inputs=none",
+                   storage_options={"Accept-Encoding": "gzip"}, **exact_floats())
+groups = [str(g) for g in extract_group_names(head["problem"])[0]]
+salib = []
+for phase_set, part in runs.groupby("phase_set", sort=True):
+    si = sobol.analyze(head["problem"], part["y"].to_numpy(), calc_second_order=False,
+                       num_resamples=100, seed=1)
+    for g, name in enumerate(groups):
+        salib.append({"phase_set": int(phase_set), "group": name,
+                      "S1": float(si["S1"][g]), "ST": float(si["ST"][g])})
+frames = client.export_frames(study, "groups")
+print(json.dumps({"sizes": sizes, "columns": list(runs.columns), "x_columns": head["x_columns"],
+                  "salib": salib, "group_columns": list(frames.phase_sets[0].x.columns),
+                  "first_group_value": float(frames.phase_sets[0].x.iloc[0, 0])}))
+"#;
+    let out = run(Command::new("python3")
+        .args(["-c", script, &server.url, &id])
+        .env("PYTHONPATH", package_dir())
+        .env("PYTHONDONTWRITEBYTECODE", "1"));
+    let out: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(
+        out["columns"],
+        serde_json::json!(["phase_set", "row", "run", "y"])
+    );
+    assert_eq!(out["x_columns"], serde_json::json!([]));
+    assert_eq!(
+        out["group_columns"],
+        serde_json::json!(["g1", "g2", "rest"])
+    );
+    // The groups export's first column is the mean of x1 and x2 of the full export's first run.
+    let full: Value = server.get(&format!("/v1/studies/{id}/export")).json();
+    let x = &full["phase_sets"][0]["x"][0];
+    let mean = (x[0].as_f64().unwrap() + x[1].as_f64().unwrap()) / 2.0;
+    assert_eq!(out["first_group_value"].as_f64().unwrap(), mean);
+    // Sizes as stated: within 2 % of the bytes served (two phase sets laid out alike), and the
+    // outputs alone a fraction of every input.
+    for (inputs, pair) in out["sizes"].as_object().unwrap() {
+        let (estimate, actual) = (pair[0].as_f64().unwrap(), pair[1].as_f64().unwrap());
+        assert!(
+            (estimate - actual).abs() <= 0.02 * actual,
+            "{inputs}: estimated {estimate}, served {actual}"
+        );
+    }
+    let size = |k: &str| out["sizes"][k][1].as_f64().unwrap();
+    assert!(size("none") < size("groups") && size("groups") < size("all"));
+    // SALib on the outputs alone: the server's indices of every phase set (to 1e-12).
+    let results = server.results(&id);
+    let output = &results["outputs"]["y"];
+    for (gi, g) in output["groups"].as_array().unwrap().iter().enumerate() {
+        for r in 0..2 {
+            let theirs = out["salib"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|s| s["phase_set"] == r && s["group"] == g["name"])
+                .expect("SALib's indices of every phase set and group");
+            for key in ["S1", "ST"] {
+                let ours = output["per_phase_set"][r]["groups"][gi][key]
+                    .as_f64()
+                    .unwrap();
+                let salib = theirs[key].as_f64().unwrap();
+                assert!(
+                    (ours - salib).abs() <= 1e-12,
+                    "{key} of {} in phase set {r}: server {ours}, SALib {salib}",
+                    g["name"]
+                );
+            }
+        }
+    }
+}

@@ -1,6 +1,6 @@
 //! The user's side of the API (docs/service.md §2): `vbi-worker submit FILE [--wait]`,
-//! `status ID`, `results ID`, `cancel ID`, `list`, with the client token from the environment
-//! or a file. `submit --wait` shows a progress bar (runs, rate, ETA, as the server measures
+//! `status ID`, `results ID`, `export ID`, `cancel ID`, `list`, with the client token from the
+//! environment or a file. `submit --wait` shows a progress bar (runs, rate, ETA, as the server measures
 //! them) until the study finishes, then prints its results in the chosen format.
 
 use crate::connection::{Endpoint, Role};
@@ -44,6 +44,26 @@ pub enum Command {
         #[arg(long, value_enum, default_value_t = Format::Json)]
         format: Format,
     },
+    /// Download a study's export in SALib's layout (every input, one column per group, or the
+    /// outputs alone), streamed to a file or standard output; its size is said first.
+    Export {
+        /// The study's id.
+        id: String,
+        /// `json`: the SalibExport document; `csv`: one line per run.
+        #[arg(long, value_enum, default_value_t = ExportFormat::Json)]
+        format: ExportFormat,
+        /// Which inputs: `all` (every run's every input: Table IV's are hundreds of MB),
+        /// `groups` (one column per group) or `none` (the outputs alone, all SALib needs).
+        #[arg(long, value_enum, default_value_t = ExportInputs::All)]
+        inputs: ExportInputs,
+        /// Write the export to this file instead of standard output.
+        #[arg(long, short)]
+        output: Option<PathBuf>,
+        /// Only print the export's size (bytes before compression, estimated by the server
+        /// from one phase set) and download nothing.
+        #[arg(long)]
+        size: bool,
+    },
     /// Cancel a study.
     Cancel {
         /// The study's id.
@@ -85,6 +105,35 @@ pub fn execute(command: Command, remote: &Endpoint) -> anyhow::Result<()> {
         }
         Command::Status { id, .. } => print(&pretty(&api.status(&id)?)),
         Command::Results { id, format, .. } => results(&api, &id, format),
+        Command::Export {
+            id,
+            format,
+            inputs,
+            output,
+            size,
+        } => {
+            let query = format!("format={}&inputs={}", format.as_str(), inputs.as_str());
+            let bytes = api.export_size(&id, &query)?;
+            if size {
+                return print(&format!("{bytes} bytes ({})", size_words(bytes)));
+            }
+            eprintln!(
+                "export of study {id} ({query}): about {} before compression",
+                size_words(bytes)
+            );
+            let mut body = api.export(&id, &query)?;
+            let written = match output {
+                Some(path) => {
+                    let mut file = std::fs::File::create(&path)
+                        .with_context(|| format!("cannot create {}", path.display()))?;
+                    std::io::copy(&mut body, &mut file)
+                        .with_context(|| format!("writing {}", path.display()))?
+                }
+                None => std::io::copy(&mut body, &mut std::io::stdout().lock())?,
+            };
+            eprintln!("{written} bytes written");
+            Ok(())
+        }
         Command::Cancel { id, .. } => print(&pretty(&api.cancel(&id)?)),
         Command::List => {
             let list: StudyList =
@@ -118,6 +167,58 @@ fn results(api: &Api, id: &str, format: Format) -> anyhow::Result<()> {
         }
     }
     print(&render(&results, format)?)
+}
+
+/// The layouts of `vbi-worker export` (the server's `format`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ExportFormat {
+    /// The SalibExport document.
+    Json,
+    /// One line per run.
+    Csv,
+}
+
+impl ExportFormat {
+    /// The query value.
+    fn as_str(self) -> &'static str {
+        match self {
+            Self::Json => "json",
+            Self::Csv => "csv",
+        }
+    }
+}
+
+/// The inputs `vbi-worker export` asks for (the server's `inputs`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ExportInputs {
+    /// Every input of every run.
+    All,
+    /// One column per group.
+    Groups,
+    /// None: the outputs alone.
+    None,
+}
+
+impl ExportInputs {
+    /// The query value.
+    fn as_str(self) -> &'static str {
+        match self {
+            Self::All => "all",
+            Self::Groups => "groups",
+            Self::None => "none",
+        }
+    }
+}
+
+/// A size in bytes in words: `812 B`, `3.4 kB`, `846.2 MB`, `1.2 GB` (powers of 1000).
+fn size_words(bytes: u64) -> String {
+    let b = bytes as f64;
+    match bytes {
+        0..1_000 => format!("{bytes} B"),
+        1_000..1_000_000 => format!("{:.1} kB", b / 1e3),
+        1_000_000..1_000_000_000 => format!("{:.1} MB", b / 1e6),
+        _ => format!("{:.1} GB", b / 1e9),
+    }
 }
 
 /// How often `--wait` asks for the status.
@@ -254,6 +355,35 @@ impl Api {
         )
     }
 
+    /// The export's size before compression, from the `Vbi-Export-Size-Estimate` of a `HEAD`.
+    fn export_size(&self, id: &str, query: &str) -> anyhow::Result<u64> {
+        let path = format!("/v1/studies/{id}/export?{query}");
+        let response = match self.request("HEAD", &path).call() {
+            Ok(r) => r,
+            // A HEAD answer has no body: the refusal's problem comes with a GET's.
+            Err(ureq::Error::Status(..)) => {
+                return Err(match self.request("GET", &path).call() {
+                    Ok(_) => anyhow::anyhow!("the server refused HEAD {path} but not GET"),
+                    Err(e) => refusal(e),
+                })
+            }
+            Err(e) => return Err(refusal(e)),
+        };
+        response
+            .header("vbi-export-size-estimate")
+            .and_then(|v| v.parse().ok())
+            .with_context(|| format!("HEAD {path} gave no Vbi-Export-Size-Estimate"))
+    }
+
+    /// The export's body as it streams (not compressed: read as it comes).
+    fn export(&self, id: &str, query: &str) -> anyhow::Result<impl std::io::Read + Send> {
+        let path = format!("/v1/studies/{id}/export?{query}");
+        self.request("GET", &path)
+            .call()
+            .map(ureq::Response::into_reader)
+            .map_err(refusal)
+    }
+
     fn cancel(&self, id: &str) -> anyhow::Result<String> {
         answer(
             self.request("POST", &format!("/v1/studies/{id}/cancel"))
@@ -266,15 +396,23 @@ impl Api {
     }
 }
 
-/// The JSON text of a successful answer, as the server wrote it; for a refusal, its problem's
-/// title, detail and every field error, as an error a person can act on.
+/// The JSON text of a successful answer, as the server wrote it; for a refusal, its problem as
+/// [`refusal`] says it.
 fn answer(response: Result<ureq::Response, ureq::Error>) -> anyhow::Result<String> {
     match response {
         Ok(r) => Ok(r.into_string()?),
-        Err(ureq::Error::Status(code, r)) => {
+        Err(e) => Err(refusal(e)),
+    }
+}
+
+/// A refusal's problem (title, detail and every field error) or why the server could not be
+/// reached, as an error a person can act on.
+fn refusal(error: ureq::Error) -> anyhow::Error {
+    match error {
+        ureq::Error::Status(code, r) => {
             let text = r.into_string().unwrap_or_default();
             let Ok(problem) = serde_json::from_str::<Value>(&text) else {
-                anyhow::bail!("the server answered {code}: {text}");
+                return anyhow::anyhow!("the server answered {code}: {text}");
             };
             let mut message = format!(
                 "the server answered {code} {}: {}",
@@ -288,9 +426,9 @@ fn answer(response: Result<ureq::Response, ureq::Error>) -> anyhow::Result<Strin
                     e["message"].as_str().unwrap_or_default()
                 ));
             }
-            anyhow::bail!(message)
+            anyhow::anyhow!(message)
         }
-        Err(ureq::Error::Transport(t)) => anyhow::bail!("cannot reach the server: {t}"),
+        ureq::Error::Transport(t) => anyhow::anyhow!("cannot reach the server: {t}"),
     }
 }
 
@@ -330,5 +468,13 @@ mod tests {
             "succeeded"
         );
         assert_eq!(eta_words(7300.0), "2 h 01 min");
+    }
+
+    #[test]
+    fn sizes_are_said_in_powers_of_a_thousand() {
+        assert_eq!(size_words(812), "812 B");
+        assert_eq!(size_words(3_449), "3.4 kB");
+        assert_eq!(size_words(846_204_000), "846.2 MB");
+        assert_eq!(size_words(1_240_000_000), "1.2 GB");
     }
 }

@@ -10,8 +10,8 @@
 HTTP with the standard library only; pandas for the frames.
 """
 
-from .client import EXPORT_FORMATS, FINISHED, Client, VbiError
+from .client import EXPORT_FORMATS, EXPORT_INPUTS, FINISHED, Client, VbiError
 from .frames import ExportFrames, PhaseSetFrames, indices_frame, read_export_csv
 
 __all__ = ["Client", "VbiError", "ExportFrames", "PhaseSetFrames", "indices_frame",
-           "read_export_csv", "EXPORT_FORMATS", "FINISHED"]
+           "read_export_csv", "EXPORT_FORMATS", "EXPORT_INPUTS", "FINISHED"]

@@ -1,6 +1,6 @@
 """The HTTP side of the vbi client: submit a study, read its status, wait for it, fetch its
-results and stream its SALib export (JSON or CSV, gzip on the wire) over the standard
-library's ``urllib``; the indices and the export as pandas DataFrames (``frames``).
+results and stream its SALib export (JSON or CSV; every input, one per group or none; gzip on
+the wire; its size asked first) over the standard library's ``urllib``; the indices and the export as pandas DataFrames (``frames``).
 
 Every refusal of the server (an ``application/problem+json`` answer) is raised as
 :class:`VbiError` carrying the problem's ``detail`` and its field ``errors``.
@@ -23,6 +23,11 @@ FINISHED = ("succeeded", "failed", "cancelled")
 
 #: The formats of ``GET /v1/studies/{id}/export``.
 EXPORT_FORMATS = ("json", "csv")
+
+#: The choices of inputs of ``GET /v1/studies/{id}/export``: every input of every run (Table
+#: IV: 711 a run, hundreds of MB), one column per group, or none (the outputs alone, which with
+#: the problem is all ``sobol.analyze`` needs).
+EXPORT_INPUTS = ("all", "groups", "none")
 
 
 class VbiError(Exception):
@@ -119,25 +124,44 @@ class Client:
         """The results document (partial while the study runs: ``partial`` says so)."""
         return self._json("GET", f"/v1/studies/{_quote(study_id)}/results")
 
-    def export(self, study_id: str, format: str = "json") -> IO[bytes]:
-        """The study's SALib export as a binary stream to read (and close, or use in ``with``):
-        ``json``, the ``SalibExport`` document, or ``csv``, one line per run. It is streamed:
-        the server sends a phase set at a time, compressed with gzip, which this undoes."""
+    def _export_path(self, study_id: str, format: str, inputs: str) -> str:
         if format not in EXPORT_FORMATS:
             raise ValueError(f"format must be one of {', '.join(EXPORT_FORMATS)}, got {format!r}")
-        response = self._open("GET", f"/v1/studies/{_quote(study_id)}/export?format={format}",
-                               headers={"Accept-Encoding": "gzip"})
+        if inputs not in EXPORT_INPUTS:
+            raise ValueError(f"inputs must be one of {', '.join(EXPORT_INPUTS)}, got {inputs!r}")
+        return f"/v1/studies/{_quote(study_id)}/export?format={format}&inputs={inputs}"
+
+    def export(self, study_id: str, format: str = "json", inputs: str = "all") -> IO[bytes]:
+        """The study's SALib export as a binary stream to read (and close, or use in ``with``):
+        ``json``, the ``SalibExport`` document, or ``csv``, one line per run, with ``inputs``
+        ``all``, ``groups`` or ``none`` (see :data:`EXPORT_INPUTS`). It is streamed: the server
+        sends a phase set at a time, compressed with gzip, which this undoes."""
+        response = self._open("GET", self._export_path(study_id, format, inputs),
+                              headers={"Accept-Encoding": "gzip"})
         if response.headers.get("Content-Encoding", "").lower() == "gzip":
             return _Closing(gzip.GzipFile(fileobj=response, mode="rb"), response)
         return response
 
-    def export_head(self, study_id: str) -> Dict[str, Any]:
+    def export_size(self, study_id: str, format: str = "json", inputs: str = "all") -> int:
+        """The export's size in bytes before compression, as the server estimates it from one
+        phase set (``HEAD``, whose ``Vbi-Export-Size-Estimate`` says it), before downloading."""
+        path = self._export_path(study_id, format, inputs)
+        try:
+            with self._open("HEAD", path) as response:
+                return int(response.headers["Vbi-Export-Size-Estimate"])
+        except VbiError:
+            # A HEAD answer has no body: the refusal's problem comes with a GET's.
+            with self._open("GET", path):
+                raise VbiError(0, {}, f"the server refused HEAD {path} but not GET") from None
+
+    def export_head(self, study_id: str, inputs: str = "all") -> Dict[str, Any]:
         """The export's head without its designs: SALib's ``problem`` dictionary,
-        ``second_order`` and the ``outputs``. Only the first chunk of the streamed JSON export
-        is read (the server stops when the connection closes)."""
+        ``second_order``, the ``outputs`` and, unless ``inputs`` is ``all``, ``inputs`` and X's
+        columns ``x_columns``. Only the first chunk of the streamed JSON export is read (the
+        server stops when the connection closes)."""
         marker = b'"phase_sets":['
         head = b""
-        with self.export(study_id, "json") as stream:
+        with self.export(study_id, "json", inputs) as stream:
             while marker not in head:
                 chunk = stream.read1(65536) if hasattr(stream, "read1") else stream.read(65536)
                 if not chunk:
@@ -153,12 +177,14 @@ class Client:
         group (see :func:`vbi_client.frames.indices_frame`)."""
         return frames.indices_frame(results)
 
-    def export_frames(self, study_id: str) -> frames.ExportFrames:
+    def export_frames(self, study_id: str, inputs: str = "all") -> frames.ExportFrames:
         """The study's SALib export as DataFrames: the problem from the JSON export's head,
-        then the CSV export streamed into pandas and split per phase set."""
-        head = self.export_head(study_id)
-        with self.export(study_id, "csv") as stream:
-            sets = frames.read_export_csv(stream, head["problem"]["names"], head["outputs"])
+        then the CSV export with ``inputs`` streamed into pandas and split per phase set (``x``
+        has no columns with ``none``, one per group with ``groups``)."""
+        head = self.export_head(study_id, inputs)
+        columns = head.get("x_columns", head["problem"]["names"])
+        with self.export(study_id, "csv", inputs) as stream:
+            sets = frames.read_export_csv(stream, columns, head["outputs"])
         return frames.ExportFrames(head["problem"], bool(head["second_order"]),
                                    list(head["outputs"]), sets)
 

@@ -36,7 +36,7 @@ def indices_frame(results: Dict[str, Any]) -> pd.DataFrame:
 
 class PhaseSetFrames(NamedTuple):
     """One phase set of an export: its index, the inputs ``x`` (one column per problem
-    variable) and the outputs ``y`` (one column per output), one row per run in SALib's order,
+    variable, per group, or none, as the export's ``inputs`` chose) and the outputs ``y`` (one column per output), one row per run in SALib's order,
     indexed by base ``row`` and ``run`` label (``A``, ``AB_g``, [``BA_g``], ``B``)."""
 
     phase_set: int
