@@ -403,6 +403,102 @@ fn table_iii_block() -> String {
     lines.join("\n")
 }
 
+/// A size in bytes as the README prints it, in powers of 1000: `846 MB`, `3.92 MB`, `412 kB`
+/// (three significant digits, or the whole number when it has more).
+fn size_words(bytes: f64) -> String {
+    let (value, unit) = match bytes {
+        b if b >= 1e9 => (b / 1e9, "GB"),
+        b if b >= 1e6 => (b / 1e6, "MB"),
+        b if b >= 1e3 => (b / 1e3, "kB"),
+        b => (b, "B"),
+    };
+    let decimals = if value >= 100.0 {
+        0
+    } else if value >= 10.0 {
+        1
+    } else {
+        2
+    };
+    format!("{value:.decimals$} {unit}")
+}
+
+/// The committed measurement `examples/results/NAME.json` (written by a `.ci/` script).
+fn measurement(name: &str) -> Value {
+    let path = root().join(format!("examples/results/{name}.json"));
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| {
+        panic!(
+            "{}: {e} (see the .ci/ script that writes it)",
+            path.display()
+        )
+    });
+    serde_json::from_str(&text).unwrap()
+}
+
+/// The README's table of export sizes, from `examples/results/export-sizes.json` (written by
+/// `.ci/bench-exports`): each choice of inputs and format, plain and gzip-compressed, for the
+/// whole study (its measured phase sets scaled to the study's, as the server's estimate does).
+fn export_sizes_block() -> String {
+    let m = measurement("export-sizes");
+    let study = m["study"].as_str().unwrap();
+    let example: Value = serde_json::from_str(
+        &std::fs::read_to_string(root().join("examples").join(study)).unwrap(),
+    )
+    .unwrap();
+    let full = m["study_phase_sets"].as_f64().unwrap();
+    assert_eq!(
+        example["phase_sets"].as_f64(),
+        Some(full),
+        "examples/results/export-sizes.json is not of examples/{study} as it stands: run .ci/bench-exports"
+    );
+    let measured = m["measured_phase_sets"].as_f64().unwrap();
+    let scale = full / measured;
+    let choices = m["choices"].as_array().unwrap();
+    let cell = |inputs: &str, format: &str, key: &str| {
+        let c = choices
+            .iter()
+            .find(|c| c["inputs"] == inputs && c["format"] == format)
+            .unwrap_or_else(|| panic!("no {inputs} {format} in export-sizes.json"));
+        size_words(c[key].as_f64().unwrap() * scale)
+    };
+    let mut lines = vec![
+        "| `inputs=` | JSON | CSV | JSON, gzip | CSV, gzip |".to_string(),
+        "|---|---|---|---|---|".to_string(),
+    ];
+    for inputs in ["all", "groups", "none"] {
+        lines.push(format!(
+            "| `{inputs}` | {} | {} | {} | {} |",
+            cell(inputs, "json", "bytes"),
+            cell(inputs, "csv", "bytes"),
+            cell(inputs, "json", "gzip_bytes"),
+            cell(inputs, "csv", "gzip_bytes"),
+        ));
+    }
+    let worst = choices
+        .iter()
+        .map(|c| {
+            let (e, b) = (
+                c["estimate"].as_f64().unwrap(),
+                c["bytes"].as_f64().unwrap(),
+            );
+            (e - b).abs() / b
+        })
+        .fold(0.0, f64::max);
+    let agreement = if worst == 0.0 {
+        "to the byte".to_string()
+    } else {
+        format!("within {:.2} %", 100.0 * worst)
+    };
+    lines.push(String::new());
+    lines.push(format!(
+        "(`.ci/bench-exports`: `examples/{study}` run with {measured} phase set{} of its {full}, \
+         {} runs, each export measured and scaled to the {full}; the server's `HEAD` estimate \
+         agreed {agreement}.)",
+        if measured == 1.0 { "" } else { "s" },
+        m["runs"],
+    ));
+    lines.join("\n")
+}
+
 /// Replaces (or, with `write`, rewrites) the block `name` of `readme`; returns the mismatch.
 fn check_block(readme: &mut String, name: &str, rendered: &str, write: bool) -> Option<String> {
     let begin = format!("<!-- generated: {name} -->\n");
@@ -445,6 +541,7 @@ fn the_readmes_printed_outputs_are_those_of_real_runs() {
         ("wavelengths", wavelengths_block()),
         ("speed-map", speed_map_block()),
         ("table-iii", table_iii_block()),
+        ("export-sizes", export_sizes_block()),
     ];
     let mismatches: Vec<String> = blocks
         .iter()
@@ -520,6 +617,14 @@ fn table_faults(text: &str) -> Vec<String> {
         }
     }
     faults
+}
+
+#[test]
+fn sizes_are_printed_in_powers_of_a_thousand_to_three_digits() {
+    assert_eq!(size_words(845_848_590.0), "846 MB");
+    assert_eq!(size_words(3_921_000.0), "3.92 MB");
+    assert_eq!(size_words(41_379_088.0), "41.4 MB");
+    assert_eq!(size_words(412.0), "412 B");
 }
 
 #[test]
