@@ -499,6 +499,56 @@ fn export_sizes_block() -> String {
     lines.join("\n")
 }
 
+/// The README's table of what each example study cost, from
+/// `examples/results/performance.json` (written by `.ci/readme-results` as it recomputes the
+/// results): runs (from the committed results), wall and CPU seconds, runs per CPU second, peak
+/// memory and the load average the run started under.
+fn performance_block() -> String {
+    let m = measurement("performance");
+    let studies = m["studies"].as_object().unwrap();
+    let mut lines = vec![
+        "| study | runs | wall (s) | CPU (s) | runs per CPU second | peak memory | load average before |"
+            .to_string(),
+        "|---|---|---|---|---|---|---|".to_string(),
+    ];
+    let mut machine = None;
+    for name in [
+        "paper-table-iv",
+        "paper-table-iv-80-130",
+        "paper-wavelengths",
+        "paper-wavelength-map",
+        "paper-fig5",
+        "paper-fig5-moving-forces",
+    ] {
+        let Some(p) = studies.get(name) else {
+            continue;
+        };
+        let runs = committed_results(name)["total_runs"].as_u64().unwrap();
+        let f = |k: &str| p[k].as_f64().unwrap();
+        lines.push(format!(
+            "| `examples/{name}.json` | {runs} | {:.1} | {:.1} | {:.0} | {} | {:.1} |",
+            f("wall_seconds"),
+            f("cpu_seconds"),
+            runs as f64 / f("cpu_seconds"),
+            // GNU time reports KiB.
+            size_words(f("peak_kb") * 1024.0),
+            f("load_average"),
+        ));
+        machine.get_or_insert_with(|| {
+            format!(
+                "({} threads of {} CPUs, {}; commit {}.)",
+                p["threads"],
+                p["cpus"],
+                p["cpu"].as_str().unwrap(),
+                p["commit"].as_str().unwrap()
+            )
+        });
+    }
+    lines.push(String::new());
+    lines.push(machine.expect("performance.json records at least one study"));
+    lines.join("\n")
+}
+
 /// Replaces (or, with `write`, rewrites) the block `name` of `readme`; returns the mismatch.
 fn check_block(readme: &mut String, name: &str, rendered: &str, write: bool) -> Option<String> {
     let begin = format!("<!-- generated: {name} -->\n");
@@ -542,6 +592,7 @@ fn the_readmes_printed_outputs_are_those_of_real_runs() {
         ("speed-map", speed_map_block()),
         ("table-iii", table_iii_block()),
         ("export-sizes", export_sizes_block()),
+        ("performance", performance_block()),
     ];
     let mismatches: Vec<String> = blocks
         .iter()

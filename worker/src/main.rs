@@ -1,6 +1,6 @@
 //! `vbi-worker`: joins a vbi-server and runs its batches (the default command), runs the
 //! physics and the sensitivity engine locally without a server, or submits and follows studies
-//! on a server as a client (`submit`, `status`, `results`, `cancel`, `list`).
+//! on a server as a client (`submit`, `status`, `results`, `export`, `cancel`, `list`).
 
 mod analyze;
 mod check;
