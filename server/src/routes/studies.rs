@@ -297,7 +297,11 @@ pub async fn export(
         })
         .await
         .map_err(|e| ApiError::internal(e.to_string()))??;
-        let mut response = [(header::CONTENT_TYPE, choice.format.content_type())].into_response();
+        let mut response = (
+            [(header::CONTENT_TYPE, choice.format.content_type())],
+            export::head_body(),
+        )
+            .into_response();
         response
             .headers_mut()
             .insert(SIZE_ESTIMATE, header::HeaderValue::from(size));

@@ -187,6 +187,13 @@ pub(crate) fn body(
     Ok(Body::from_stream(Chunks(rx)))
 }
 
+/// The body of a `HEAD` answer: none, but of unknown length, as the streamed GET's is, so the
+/// answer claims no `Content-Length` (a `0` would misstate the GET's size).
+pub(crate) fn head_body() -> Body {
+    let (_, rx) = mpsc::channel(1);
+    Body::from_stream(Chunks(rx))
+}
+
 /// Sends the head, each complete phase set and the tail into `sink`; `Ok` also when the client
 /// went away (nothing more to do), `Err` when a phase set cannot be read or laid out.
 fn stream(

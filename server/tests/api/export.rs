@@ -154,7 +154,8 @@ fn an_unknown_format_is_a_bad_parameter_naming_the_allowed_values() {
     );
 }
 
-/// `HEAD url`: status and the size the server estimates.
+/// `HEAD url`: status and the size the server estimates; a `Content-Length` it would claim is a
+/// failure (the streamed GET has none, and a HEAD must not say another).
 fn head_size(url: &str) -> (u16, Option<u64>) {
     let response = match ureq::head(url).timeout(Duration::from_secs(30)).call() {
         Ok(r) => r,
@@ -164,6 +165,9 @@ fn head_size(url: &str) -> (u16, Option<u64>) {
     let size = response
         .header("Vbi-Export-Size-Estimate")
         .map(|v| v.parse().unwrap());
+    if size.is_some() {
+        assert_eq!(response.header("Content-Length"), None, "HEAD {url}");
+    }
     (response.status(), size)
 }
 
