@@ -143,10 +143,31 @@ pub struct StudyStatus {
     /// has run it (docs/physics.md §8).
     #[serde(default)]
     pub convergence: StudyConvergence,
+    /// A target study's progress at its last checkpoint decided: the named indices'
+    /// half-widths and the runs projected to the target (docs/statistics.md §4.3); absent for
+    /// a fixed study and before the first checkpoint.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target: Option<crate::study::TargetProgress>,
     /// The definition as submitted; left out of list pages unless `view=full` is asked.
     #[cfg_attr(feature = "openapi", schema(value_type = Option<crate::study::StudyDefinition>))]
     #[serde(default, skip_serializing_if = "serde_json::Value::is_null")]
     pub definition: serde_json::Value,
+}
+
+/// The body of `POST /v1/studies/{id}/extend`: the bigger study's phase sets, base rows, or
+/// both (docs/statistics.md §4.4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct StudyExtension {
+    /// Phase sets R of the bigger study, at least the study's own (at most 1000).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[cfg_attr(feature = "openapi", schema(minimum = 1, maximum = 1000))]
+    pub phase_sets: Option<u32>,
+    /// Base rows N per phase set of the bigger study, at least the study's own (at most 2^24).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[cfg_attr(feature = "openapi", schema(minimum = 2, maximum = 16777216))]
+    pub samples: Option<u32>,
 }
 
 /// One page of `GET /v1/studies`, newest first.

@@ -13,11 +13,11 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
-use vbi_shared::batch::BatchOutput;
+use vbi_shared::batch::{BatchOutput, BatchSpec};
 use vbi_shared::convergence::{PublishedResults, StudyConvergence};
 use vbi_shared::plot;
 use vbi_shared::sensitivity::salib::{column_text, matrix_text};
-use vbi_shared::study::{BatchSizing, ResultsDocument, Study};
+use vbi_shared::study::{BatchSizing, ResultsDocument, Study, TargetState};
 use vbi_shared::validation::parse_json;
 
 /// Flags of `vbi-worker study`.
@@ -72,14 +72,18 @@ pub fn execute(args: Args) -> anyhow::Result<()> {
     let convergence = StudyConvergence::of_study(&document);
     report_convergence(&convergence);
     let started = Instant::now();
-    let outputs = run_batches(&study, rows, threads)?;
+    let outputs = run_to_target(&study, rows, threads)?;
     let seconds = started.elapsed().as_secs_f64();
     let results = study.aggregate_document(&outputs)?;
+    let runs: u64 = outputs
+        .iter()
+        .map(|b| u64::from(b.batch.row_end - b.batch.row_start))
+        .sum::<u64>()
+        * u64::from(study.runs_per_row());
     eprintln!(
-        "{} runs in {seconds:.2} s on {threads} thread(s): {:.0} runs/s ({:.0} runs/s per thread)",
-        study.total_runs(),
-        study.total_runs() as f64 / seconds,
-        study.total_runs() as f64 / seconds / threads as f64
+        "{runs} runs in {seconds:.2} s on {threads} thread(s): {:.0} runs/s ({:.0} runs/s per thread)",
+        runs as f64 / seconds,
+        runs as f64 / seconds / threads as f64
     );
     if let Some(dir) = &args.salib_dir {
         write_salib(&study, &outputs, dir)?;
@@ -168,14 +172,61 @@ pub(crate) fn print_json(text: &str) -> anyhow::Result<()> {
     }
 }
 
-/// Evaluates every batch of `study` on `threads` threads; stops all at the first failure.
+/// Evaluates the batches of `study` on `threads` threads: a fixed study's, or a target
+/// study's checkpoint by checkpoint until it stops, as the server does (docs/statistics.md
+/// §4.3); stops all at the first failure.
+pub(crate) fn run_to_target(
+    study: &Study,
+    rows: u32,
+    threads: usize,
+) -> anyhow::Result<Vec<BatchOutput>> {
+    let mut outputs = run_batches(study, rows, threads)?;
+    let mut planned = study.definition().phase_sets;
+    while let Some(progress) = study.target_progress(&outputs)? {
+        let widest = progress
+            .indices
+            .iter()
+            .max_by(|a, b| a.half_width.total_cmp(&b.half_width));
+        if let (Some(checkpoint), Some(w)) = (progress.checkpoint, widest) {
+            eprintln!(
+                "checkpoint {checkpoint} phase sets: widest named index {} {:?} of {} at ±{:.4} \
+                 (target ±{})",
+                w.group, w.index, w.output, w.half_width, progress.half_width
+            );
+        }
+        if progress.state != TargetState::Running {
+            eprintln!(
+                "target study stopped at {} phase sets: {:?}",
+                progress.phase_sets, progress.state
+            );
+            break;
+        }
+        let plan = study.plan_range(rows, planned..progress.phase_sets);
+        outputs.extend(run_plan(study, &plan, threads)?);
+        planned = progress.phase_sets;
+    }
+    Ok(outputs)
+}
+
+/// Evaluates every batch of `study` (a target study's up to its first checkpoint) on
+/// `threads` threads; stops all at the first failure.
 pub(crate) fn run_batches(
     study: &Study,
     rows: u32,
     threads: usize,
 ) -> anyhow::Result<Vec<BatchOutput>> {
-    let plan = study.plan(rows);
-    let bar = progress_bar(study.total_runs());
+    run_plan(study, &study.plan(rows), threads)
+}
+
+/// Evaluates the batches `plan` of `study` on `threads` threads; stops all at the first
+/// failure.
+fn run_plan(study: &Study, plan: &[BatchSpec], threads: usize) -> anyhow::Result<Vec<BatchOutput>> {
+    let runs: u64 = plan
+        .iter()
+        .map(|b| u64::from(b.row_end - b.row_start))
+        .sum::<u64>()
+        * u64::from(study.runs_per_row());
+    let bar = progress_bar(runs);
     let next = AtomicUsize::new(0);
     let failed = AtomicBool::new(false);
     let done: Mutex<Vec<BatchOutput>> = Mutex::new(Vec::with_capacity(plan.len()));
@@ -281,6 +332,33 @@ mod tests {
         assert_eq!(
             serde_json::to_string(&one).unwrap(),
             serde_json::to_string(&three).unwrap()
+        );
+    }
+
+    #[test]
+    fn a_target_study_runs_checkpoint_by_checkpoint_to_the_fixed_studys_results() {
+        let definition = serde_json::json!({"name": "t", "model": {"kind": "ishigami"},
+            "samples": 32, "phase_sets": 2, "sampler": "random", "seed": 3, "resamples": 20,
+            "target": {"half_width": 0.08, "checkpoint_every": 2}});
+        let s = Study::from_value(&definition).unwrap();
+        let one = s.aggregate(&run_to_target(&s, 32, 1).unwrap()).unwrap();
+        let three = s.aggregate(&run_to_target(&s, 5, 3).unwrap()).unwrap();
+        assert_eq!(
+            serde_json::to_string(&one).unwrap(),
+            serde_json::to_string(&three).unwrap()
+        );
+        let target = one.target.as_ref().unwrap();
+        assert_eq!(target.state, TargetState::TargetMet);
+        assert!(target.phase_sets > 2);
+        // The fixed study of that many sets.
+        let mut fixed = definition.clone();
+        fixed.as_object_mut().unwrap().remove("target");
+        fixed["phase_sets"] = target.phase_sets.into();
+        let f = Study::from_value(&fixed).unwrap();
+        let reference = f.aggregate(&run_batches(&f, 32, 2).unwrap()).unwrap();
+        assert_eq!(
+            serde_json::to_string(&one.outputs).unwrap(),
+            serde_json::to_string(&reference.outputs).unwrap()
         );
     }
 

@@ -34,6 +34,7 @@ pub use studies::{
     admit, awaiting_aggregation, cancel, delete, finish, parse_check, store_check, stored_check,
     submit, unchecked, Admission, AggregationFailure, NewStudy, StoredResults, Submitted,
 };
+pub use studies::{extend, queue_checkpoint, store_target};
 pub use workers::{expire_workers, holder, quarantine, quarantine_reason, Holder};
 
 #[cfg(test)]

@@ -249,6 +249,136 @@ pub fn finish(
     }
 }
 
+/// Queues a running target study's next checkpoint (docs/statistics.md §4.3): `batches`, the
+/// phase sets from the first one not yet planned, after every batch planned so far; its runs
+/// total becomes `runs_total` and its progress `progress` (a `TargetProgress` document).
+/// Does nothing unless the study is running with every batch done and none of those phase sets
+/// planned yet, so a repeated decision (after a restart) queues nothing twice. Returns whether
+/// it queued them.
+pub fn queue_checkpoint(
+    conn: &Connection,
+    study_id: Uuid,
+    batches: &[BatchSpec],
+    runs_total: u64,
+    progress: &str,
+) -> Result<bool, QueueError> {
+    let id = study_id.to_string();
+    let Some(first) = batches.first() else {
+        return Ok(false);
+    };
+    let [q, l, f, c] = BatchState::OPEN;
+    let (state, open, planned, next_seq): (String, i64, i64, i64) = conn
+        .prepare_cached(
+            "SELECT s.state,
+                    (SELECT COUNT(*) FROM batches b WHERE b.study_id = s.id
+                     AND b.state IN (?2, ?3, ?4, ?5)),
+                    (SELECT COUNT(*) FROM batches b WHERE b.study_id = s.id
+                     AND b.phase_set >= ?6),
+                    (SELECT COALESCE(MAX(b.seq), -1) + 1 FROM batches b WHERE b.study_id = s.id)
+             FROM studies s WHERE s.id = ?1",
+        )?
+        .query_row(params![id, q, l, f, c, first.phase_set], |r| {
+            Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?))
+        })
+        .optional()?
+        .ok_or(QueueError::NoStudy(study_id))?;
+    if parse_study_state(&state)? != StudyState::Running || open > 0 || planned > 0 {
+        return Ok(false);
+    }
+    let mut insert = conn.prepare_cached(
+        "INSERT INTO batches (study_id, seq, phase_set, row_start, row_end, state)
+         VALUES (?1, ?2, ?3, ?4, ?5, ?6)",
+    )?;
+    for (k, b) in batches.iter().enumerate() {
+        insert.execute(params![
+            id,
+            next_seq + k as i64,
+            b.phase_set,
+            b.row_start,
+            b.row_end,
+            BatchState::Queued
+        ])?;
+    }
+    conn.execute(
+        "UPDATE studies SET runs_total = ?2, target = ?3 WHERE id = ?1",
+        params![id, runs_total as i64, progress],
+    )?;
+    Ok(true)
+}
+
+/// Queues `new`, the extension of the study `old_id` (docs/statistics.md §4.4), in one
+/// transaction: the new study, a copy of every done batch of the old one with its output (the
+/// runs reused), the old study's batches not done yet, and `new.batches` (the new rows and
+/// sets) after them. An old study still pending or running is cancelled, as a client's cancel
+/// would: its queued batches dropped, leased ones told on their next heartbeat; its done runs
+/// live on in the new study. Refused (`Ok(Err(state))`) unless the old study is pending,
+/// running or succeeded.
+pub fn extend(
+    conn: &Connection,
+    old_id: Uuid,
+    new: &NewStudy,
+    now: i64,
+) -> Result<Result<Uuid, StudyState>, QueueError> {
+    let state = study_state_or_404(conn, old_id)?;
+    if !matches!(
+        state,
+        StudyState::Pending | StudyState::Running | StudyState::Succeeded
+    ) {
+        return Ok(Err(state));
+    }
+    let (old, id) = (old_id.to_string(), new.id.to_string());
+    let fresh = NewStudy {
+        batches: Vec::new(),
+        idempotency_key: None,
+        ..new.clone()
+    };
+    submit(conn, &fresh, now)?;
+    conn.execute(
+        "INSERT INTO batches (study_id, seq, phase_set, row_start, row_end, state, attempt,
+                              worker, runs_done, output, output_checksum, finished_at, leased_at)
+         SELECT ?2, seq, phase_set, row_start, row_end, state, attempt, worker, runs_done,
+                output, output_checksum, finished_at, leased_at
+         FROM batches WHERE study_id = ?1 AND state = ?3",
+        params![old, id, BatchState::Done],
+    )?;
+    conn.execute(
+        "INSERT INTO batches (study_id, seq, phase_set, row_start, row_end, state)
+         SELECT ?2, seq, phase_set, row_start, row_end, ?4
+         FROM batches WHERE study_id = ?1 AND state != ?3",
+        params![old, id, BatchState::Done, BatchState::Queued],
+    )?;
+    let next_seq: i64 = conn
+        .prepare_cached("SELECT COALESCE(MAX(seq), -1) + 1 FROM batches WHERE study_id = ?1")?
+        .query_row([&id], |r| r.get(0))?;
+    let mut insert = conn.prepare_cached(
+        "INSERT INTO batches (study_id, seq, phase_set, row_start, row_end, state)
+         VALUES (?1, ?2, ?3, ?4, ?5, ?6)",
+    )?;
+    for (k, b) in new.batches.iter().enumerate() {
+        insert.execute(params![
+            id,
+            next_seq + k as i64,
+            b.phase_set,
+            b.row_start,
+            b.row_end,
+            BatchState::Queued
+        ])?;
+    }
+    if state != StudyState::Succeeded {
+        cancel(conn, old_id, now)?;
+    }
+    Ok(Ok(new.id))
+}
+
+/// Stores a target study's progress (a `TargetProgress` document), which its status shows.
+pub fn store_target(conn: &Connection, study_id: Uuid, progress: &str) -> Result<(), QueueError> {
+    conn.execute(
+        "UPDATE studies SET target = ?2 WHERE id = ?1",
+        params![study_id.to_string(), progress],
+    )?;
+    Ok(())
+}
+
 /// Fails a study: its queued batches are dropped, leased ones told on their next heartbeat.
 pub(super) fn fail_study(
     conn: &Connection,

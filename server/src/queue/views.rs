@@ -19,7 +19,7 @@ use vbi_shared::convergence::StudyConvergence;
 const RATE_WINDOW_MS: i64 = 60_000;
 
 const STUDY_COLUMNS: &str = "id, name, state, error, definition, runs_total, created_at, \
-                             started_at, finished_at, convergence";
+                             started_at, finished_at, convergence, target";
 
 /// One study's status.
 pub fn study(conn: &Connection, id: Uuid, now: i64) -> Result<StudyStatus, QueueError> {
@@ -96,6 +96,7 @@ fn study_row(r: &Row<'_>) -> Result<Partial, QueueError> {
     let started_at: Option<i64> = r.get(7)?;
     let finished_at: Option<i64> = r.get(8)?;
     let convergence: Option<String> = r.get(9)?;
+    let target: Option<String> = r.get(10)?;
     Ok(Partial {
         status: StudyStatus {
             id: parse_id(&id)?,
@@ -119,6 +120,10 @@ fn study_row(r: &Row<'_>) -> Result<Partial, QueueError> {
                 Some(text) => parse_check(&text)?,
                 None => StudyConvergence::Pending,
             },
+            target: target
+                .map(|t| serde_json::from_str(&t))
+                .transpose()
+                .map_err(|e| StoreError::Corrupt(format!("unreadable target progress: {e}")))?,
             definition: serde_json::from_str(&definition).unwrap_or(serde_json::Value::Null),
         },
         started_at,

@@ -8,7 +8,7 @@
 //! and bounds table, and are added here as components.
 
 use super::parse::{NoQuery, Segments, StrictQuery};
-use super::{ops, plots, simulations, studies, work};
+use super::{ops, plans, plots, simulations, studies, work};
 use crate::problem::{ApiError, ProblemKind};
 use axum::http::header;
 use axum::response::{Html, IntoResponse, Response};
@@ -29,7 +29,8 @@ use vbi_shared::scenario::schema::{json_schema, ScenarioKind};
         plots::list, plots::svg,
         studies::delete, work::lease, work::heartbeat, work::result, work::failure,
         work::release, ops::workers, ops::healthz, ops::metrics,
-        openapi, page, schema, problem
+        openapi, page, schema, problem,
+        plans::create, studies::extend
     ),
     components(schemas(
         vbi_shared::api::StudyStatus, vbi_shared::api::StudyList, vbi_shared::api::StudyState,
@@ -40,7 +41,8 @@ use vbi_shared::scenario::schema::{json_schema, ScenarioKind};
         vbi_shared::api::WorkerStatus, vbi_shared::api::WorkerList, vbi_shared::api::Problem,
         vbi_shared::api::ResultsDocument, vbi_shared::api::ListView,
         vbi_shared::study::StudyDefinition, vbi_shared::study::SalibExport,
-        vbi_shared::physics::RunSummary, vbi_shared::physics::recorder::TimeHistory
+        vbi_shared::physics::RunSummary, vbi_shared::physics::recorder::TimeHistory,
+        plans::PlanBody, vbi_shared::study::plan::Plan, vbi_shared::study::TargetProgress
     )),
     modifiers(&BearerAuth)
 )]

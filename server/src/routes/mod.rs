@@ -7,6 +7,7 @@ mod fenced;
 pub(crate) mod guard;
 mod ops;
 mod parse;
+mod plans;
 mod plots;
 mod problems;
 mod simulations;
@@ -30,6 +31,8 @@ pub fn router(state: AppState) -> Router {
     let client_json = Router::new()
         .route("/v1/studies", post(studies::submit))
         .route("/v1/simulations", post(simulations::simulate))
+        .route("/v1/plans", post(plans::create))
+        .route("/v1/studies/{id}/extend", post(studies::extend))
         .layer(DefaultBodyLimit::max(state.max_body_bytes))
         .route_layer(middleware::from_fn(guard::require_json));
     let client = Router::new()

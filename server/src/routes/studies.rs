@@ -15,7 +15,9 @@ use axum::response::{IntoResponse, Response};
 use axum::Json;
 use serde::Deserialize;
 use uuid::Uuid;
-use vbi_shared::api::{ListView, Problem, ResultsDocument, StudyList, StudyState, StudyStatus};
+use vbi_shared::api::{
+    ListView, Problem, ResultsDocument, StudyExtension, StudyList, StudyState, StudyStatus,
+};
 use vbi_shared::study::{SalibExport, StudyDefinition};
 
 /// Longest `Idempotency-Key` accepted (characters).
@@ -199,6 +201,44 @@ pub async fn results(
     Ok((
         [(header::CONTENT_TYPE, "application/json")],
         text.as_str().to_owned(),
+    )
+        .into_response())
+}
+
+/// Extends a study: a new study of more phase sets and/or base rows that reuses every run the
+/// study has done, whose results are those of the bigger study asked for from the start, bit
+/// for bit (docs/statistics.md §4.4). A study still pending or running is cancelled, its done
+/// runs carried over. Only a plain fixed sensitivity study can be extended.
+#[utoipa::path(post, path = "/v1/studies/{id}/extend", tag = "studies",
+    params(("id" = Uuid, Path, description = "Study id")),
+    request_body(content = StudyExtension, description = "The bigger study's phase_sets and/or samples", content_type = "application/json"),
+    responses(
+        (status = 201, body = StudyStatus, description = "The new study, queued; `Location` names it"),
+        (status = 400, body = Problem, content_type = "application/problem+json"),
+        (status = 404, body = Problem, content_type = "application/problem+json"),
+        (status = 422, body = Problem, content_type = "application/problem+json", description = "Invalid fields, each named with its allowed range; a study that cannot be extended"),
+    ),
+    security(("bearer" = [])))]
+pub async fn extend(
+    State(state): State<AppState>,
+    Segments(id): Segments<String>,
+    raw: Result<Bytes, BytesRejection>,
+) -> Result<Response, ApiError> {
+    let id: Uuid = path_id(&id, "study")?;
+    let bytes = body(raw, state.max_body_bytes)?;
+    let text = std::str::from_utf8(&bytes)
+        .map_err(|e| ApiError::malformed(format!("the body is not UTF-8: {e}")))?
+        .to_string();
+    let new = state.studies.extend(id, text).await?;
+    let status = state
+        .store
+        .readers
+        .read(move |c| views::study(c, new, now_ms()))
+        .await?;
+    Ok((
+        StatusCode::CREATED,
+        [(header::LOCATION, format!("/v1/studies/{new}"))],
+        Json(status),
     )
         .into_response())
 }

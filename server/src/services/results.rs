@@ -13,9 +13,10 @@ use crate::time;
 use std::sync::Arc;
 use std::time::Duration;
 use uuid::Uuid;
+use vbi_shared::batch::{BatchOutput, BatchSpec};
 use vbi_shared::convergence::{PublishedResults, StudyConvergence};
 use vbi_shared::lease::StudyCache;
-use vbi_shared::study::{AggregationError, Study};
+use vbi_shared::study::{AggregationError, ResultsDocument, Study, TargetProgress, TargetState};
 use vbi_shared::validation::ValidationErrors;
 
 /// Why the results (or the export) of a stored study cannot be made.
@@ -134,7 +135,9 @@ impl Results {
         }
     }
 
-    /// Aggregates one complete study and stores its results, or its failure.
+    /// Aggregates one complete study and stores its results, or its failure; a target study
+    /// that has not stopped at the checkpoint just completed gets its next checkpoint's
+    /// batches instead (docs/statistics.md §4.3).
     async fn finish(&self, id: Uuid) -> Result<(), QueueError> {
         let ((definition, outputs), stored) = self
             .store
@@ -144,30 +147,136 @@ impl Results {
             })
             .await?;
         let studies = self.studies.clone();
-        let outcome = tokio::task::spawn_blocking(move || {
+        let step = tokio::task::spawn_blocking(move || {
             let study = studies
                 .get_or_parse(id, || Study::from_json_str(&definition))
                 .map_err(AggregationFailure::Definition)?;
+            if let Some(next) = next_checkpoint(&study, &outputs)? {
+                return Ok(Step::Next(next));
+            }
             let results = study.aggregate_document(&outputs)?;
+            let target = match &results {
+                ResultsDocument::Sensitivity(r) => r.target.as_ref().map(progress_text),
+                ResultsDocument::SpeedSweep(_) => None,
+            };
             // The checker normally ran long before; if not (a study that finished within
             // seconds of a restart), check here: the check is deterministic, so the report is
             // the same.
             let convergence = stored.unwrap_or_else(|| checks::check(&definition));
-            StoredResults::new(&PublishedResults {
+            let stored = StoredResults::new(&PublishedResults {
                 results: &results,
                 convergence: &convergence,
-            })
+            })?;
+            Ok(Step::Finished(stored, target))
         })
         .await
         .unwrap_or_else(|e| Err(AggregationFailure::Panicked(e.to_string())));
-        let ok = outcome.is_ok();
-        self.store
-            .writer
-            .write(move |c| queue::finish(c, id, outcome, time::now_ms()))
-            .await?;
+        match step {
+            Ok(Step::Next(next)) => {
+                let phase_sets = next.phase_sets;
+                let queued = self
+                    .store
+                    .writer
+                    .write(move |c| {
+                        queue::queue_checkpoint(
+                            c,
+                            id,
+                            &next.batches,
+                            next.runs_total,
+                            &next.progress,
+                        )
+                    })
+                    .await?;
+                if queued {
+                    self.events.work_available();
+                    tracing::info!(study = %id, phase_sets, "target not met: next checkpoint queued");
+                }
+                Ok(())
+            }
+            Ok(Step::Finished(stored, target)) => {
+                self.store
+                    .writer
+                    .write(move |c| {
+                        if let Some(text) = &target {
+                            queue::store_target(c, id, text)?;
+                        }
+                        queue::finish(c, id, Ok(stored), time::now_ms())
+                    })
+                    .await?;
+                self.forget(id, true);
+                Ok(())
+            }
+            Err(failure) => {
+                self.store
+                    .writer
+                    .write(move |c| queue::finish(c, id, Err(failure), time::now_ms()))
+                    .await?;
+                self.forget(id, false);
+                Ok(())
+            }
+        }
+    }
+
+    /// Drops a finished study's cached parse and partial results.
+    fn forget(&self, id: Uuid, succeeded: bool) {
         self.studies.forget(id);
         self.cache.forget(id);
-        tracing::info!(study = %id, succeeded = ok, "study finished");
-        Ok(())
+        tracing::info!(study = %id, succeeded, "study finished");
     }
+}
+
+/// What the aggregator does with a study whose batches are all done.
+enum Step {
+    /// Store its results (and a target study's final progress).
+    Finished(StoredResults, Option<String>),
+    /// Queue a target study's next checkpoint.
+    Next(Checkpoint),
+}
+
+/// A target study's next checkpoint: its batches, its runs total and the progress so far.
+struct Checkpoint {
+    phase_sets: u32,
+    batches: Vec<BatchSpec>,
+    runs_total: u64,
+    progress: String,
+}
+
+/// The next checkpoint of a target study that has not stopped, planned after the phase sets
+/// of `outputs` with the rows per batch its first batches had; `None` for a fixed study or
+/// one that stopped (docs/statistics.md §4.3).
+fn next_checkpoint(
+    study: &Study,
+    outputs: &[BatchOutput],
+) -> Result<Option<Checkpoint>, AggregationError> {
+    let Some(progress) = study.target_progress(outputs)? else {
+        return Ok(None);
+    };
+    if progress.state != TargetState::Running {
+        return Ok(None);
+    }
+    let planned = outputs
+        .iter()
+        .map(|b| b.batch.phase_set + 1)
+        .max()
+        .unwrap_or(0);
+    let rows = outputs
+        .iter()
+        .map(|b| b.batch.row_end - b.batch.row_start)
+        .max()
+        .unwrap_or(1);
+    let batches = study.plan_range(rows, planned..progress.phase_sets);
+    let runs_total = u64::from(progress.phase_sets)
+        * u64::from(study.definition().samples)
+        * u64::from(study.runs_per_row());
+    Ok(Some(Checkpoint {
+        phase_sets: progress.phase_sets,
+        batches,
+        runs_total,
+        progress: progress_text(&progress),
+    }))
+}
+
+/// A target study's progress as stored.
+fn progress_text(progress: &TargetProgress) -> String {
+    serde_json::to_string(progress).expect("a progress document serialises")
 }

@@ -11,9 +11,10 @@ use crate::store::Store;
 use crate::time::now_ms;
 use std::sync::Arc;
 use uuid::Uuid;
+use vbi_shared::api::StudyExtension;
 use vbi_shared::lease::StudyCache;
-use vbi_shared::study::Study;
-use vbi_shared::validation::{read_json_slice, JsonError, ValidationErrors};
+use vbi_shared::study::{Study, StudyDefinition};
+use vbi_shared::validation::{from_value, read_json_slice, JsonError, ValidationErrors};
 
 /// Why a submission was refused.
 #[derive(Debug, thiserror::Error)]
@@ -115,6 +116,49 @@ impl Studies {
         }
     }
 
+    /// Extends the study `id` by the body `text`, `{"phase_sets": R2, "samples": N2}` (either
+    /// or both): queues a new study of the bigger definition that reuses every run done
+    /// (docs/statistics.md §4.4) and cancels the old one if it still runs. Returns the new
+    /// study's id.
+    pub async fn extend(&self, id: Uuid, text: String) -> Result<Uuid, SubmitError> {
+        let old = self
+            .store
+            .readers
+            .read(move |c| queue::views::definition(c, id))
+            .await?;
+        let (sizing, max_work) = (self.sizing, self.max_study_work);
+        let (new, study) =
+            tokio::task::spawn_blocking(move || prepare_extension(&old, &text, sizing, max_work))
+                .await
+                .map_err(|e| SubmitError::Panicked(e.to_string()))??;
+        let now = now_ms();
+        let extended = self
+            .store
+            .writer
+            .write(move |c| queue::extend(c, id, &new, now))
+            .await?;
+        match extended {
+            Err(state) => Err(SubmitError::Invalid(ValidationErrors::single(
+                "study",
+                format!(
+                    "study {id} is {}: only a pending, running or succeeded study can be \
+                     extended",
+                    state.as_str()
+                ),
+            ))),
+            Ok(new_id) => {
+                self.studies.insert(new_id, study.into());
+                self.studies.forget(id);
+                self.results.forget(id);
+                self.metrics.inc(&self.metrics.studies_submitted);
+                self.events.work_available();
+                self.events.check_wanted();
+                tracing::info!(study = %new_id, extends = %id, "study extended");
+                Ok(new_id)
+            }
+        }
+    }
+
     /// Cancels a study: queued batches at once, leased ones on their next heartbeat.
     pub async fn cancel(&self, id: Uuid) -> Result<(), QueueError> {
         self.store
@@ -150,26 +194,7 @@ fn prepare(
         JsonError::Duplicate(e) => SubmitError::Invalid(e),
     })?;
     let study = Study::from_value(&value).map_err(SubmitError::Invalid)?;
-    let work = study.work() as f64;
-    if work > max_work {
-        return Err(SubmitError::Invalid(ValidationErrors::single(
-            // The field that sets the number of runs, by the study's kind.
-            if study.speed_sweep().is_some() {
-                "model.speed.count"
-            } else {
-                "samples"
-            },
-            format!(
-                "the study takes {} runs x {:.3e} work units per run = {work:.3e}, over the \
-                 server's limit of {max_work:.3e} (--max-study-work: runs x time steps x \
-                 modes x road harmonics): lower samples or phase_sets (a speed sweep: \
-                 model.speed.count, model.bridge_frequency.count or model.realisations), \
-                 bridge.modes or road.frequencies, or split it into several studies",
-                study.total_runs(),
-                study.work_per_run() as f64
-            ),
-        )));
-    }
+    check_work(&study, max_work)?;
     let rows = sizing.rows(&study);
     let batches = study.plan(rows);
     let new = NewStudy {
@@ -183,4 +208,83 @@ fn prepare(
         batches,
     };
     Ok((new, study))
+}
+
+/// Parses an extension `text` of the stored definition `old`, validates the bigger study and
+/// plans the batches it adds.
+fn prepare_extension(
+    old: &str,
+    text: &str,
+    sizing: BatchSizing,
+    max_work: f64,
+) -> Result<(NewStudy, Study), SubmitError> {
+    let value = read_json_slice(text.as_bytes()).map_err(|e| match e {
+        JsonError::Malformed(e) => SubmitError::Malformed(e),
+        JsonError::Duplicate(e) => SubmitError::Invalid(e),
+    })?;
+    let ask: StudyExtension = from_value(&value, "").map_err(SubmitError::Invalid)?;
+    if ask.phase_sets.is_none() && ask.samples.is_none() {
+        return Err(SubmitError::Invalid(ValidationErrors::single(
+            "phase_sets",
+            "give the study's new phase_sets, samples or both",
+        )));
+    }
+    let mut definition: serde_json::Value = serde_json::from_str(old).map_err(|e| {
+        SubmitError::Invalid(ValidationErrors::single(
+            "",
+            format!("the stored definition does not parse: {e}"),
+        ))
+    })?;
+    let old = StudyDefinition::from_value(&definition).map_err(SubmitError::Invalid)?;
+    if let Some(r) = ask.phase_sets {
+        definition["phase_sets"] = r.into();
+    }
+    if let Some(n) = ask.samples {
+        definition["samples"] = n.into();
+    }
+    let study = Study::from_value(&definition).map_err(SubmitError::Invalid)?;
+    let batches = study
+        .extension_plan(&old, sizing.rows(&study))
+        .map_err(SubmitError::Invalid)?;
+    check_work(&study, max_work)?;
+    let new = NewStudy {
+        id: Uuid::now_v7(),
+        name: study.definition().name.clone(),
+        definition: definition.to_string(),
+        runs_per_row: study.runs_per_row(),
+        values_per_row: u64::from(study.runs_per_row()) * study.output_names().len() as u64,
+        runs_total: study.total_runs(),
+        idempotency_key: None,
+        batches,
+    };
+    Ok((new, study))
+}
+
+/// Refuses a study whose work is over the server's `--max-study-work`, naming the field that
+/// sets its number of runs.
+fn check_work(study: &Study, max_work: f64) -> Result<(), SubmitError> {
+    let work = study.work() as f64;
+    if work > max_work {
+        return Err(SubmitError::Invalid(ValidationErrors::single(
+            // The field that sets the number of runs, by the study's kind.
+            if study.speed_sweep().is_some() {
+                "model.speed.count"
+            } else if study.target().is_some() {
+                "target.max_runs"
+            } else {
+                "samples"
+            },
+            format!(
+                "the study takes {} runs x {:.3e} work units per run = {work:.3e}, over the \
+                 server's limit of {max_work:.3e} (--max-study-work: runs x time steps x \
+                 modes x road harmonics): lower samples or phase_sets (a speed sweep: \
+                 model.speed.count, model.bridge_frequency.count or model.realisations; a \
+                 target study: target.max_runs or target.max_phase_sets), bridge.modes or \
+                 road.frequencies, or split it into several studies",
+                study.most_runs(),
+                study.work_per_run() as f64
+            ),
+        )));
+    }
+    Ok(())
 }

@@ -31,6 +31,7 @@ const MIGRATIONS: &[M<'static>] = &[
     M::up(include_str!("../../../migrations/0006_leased_at.sql")),
     M::up(include_str!("../../../migrations/0007_output_checksum.sql")),
     M::up(include_str!("../../../migrations/0008_quorum.sql")),
+    M::up(include_str!("../../../migrations/0010_target.sql")),
 ];
 
 /// The database: its writer and its readers.

@@ -1,12 +1,13 @@
 //! The study definition document (docs/statistics.md §2.1) and its validation.
 //!
 //! `{"name", "model": {"kind": "vbi" | "ishigami" | "g_function", ...}, "samples", "phase_sets",
-//! "outputs", "sampler", "second_order", "seed", "resamples", "conf_level"}`, or a speed study
-//! `{"name", "model": {"kind": "speed_sweep", ...}, "outputs", "seed"}` (docs/physics.md §6.1),
-//! which has no sampling fields. Parsing is strict (unknown fields are errors); the checks that
+//! "outputs", "sampler", "second_order", "seed", "resamples", "conf_level", "target"}`, or a
+//! speed study `{"name", "model": {"kind": "speed_sweep", ...}, "outputs", "seed"}`
+//! (docs/physics.md §6.1), which has no sampling fields. Parsing is strict (unknown fields are errors); the checks that
 //! follow report every bad field at once.
 
 pub use super::speed_map::SpeedMapDefinition;
+pub use super::target::{IndexKind, Target, TargetIndex};
 use crate::sensitivity::design::SamplerKind;
 pub use crate::sweep::definition::{FrequencyGrid, SpeedGrid, SpeedSweepDefinition};
 use crate::validation::{from_value, join_path, ValidationErrors};
@@ -75,6 +76,12 @@ pub struct StudyDefinition {
     #[serde(default = "default_conf_level")]
     #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0.0, exclusive_maximum = 1.0, default = default_conf_level))]
     pub conf_level: f64,
+    /// A study that stops when precise enough (docs/statistics.md §4.3): `phase_sets` is then
+    /// its first checkpoint, and it adds phase sets checkpoint by checkpoint until the named
+    /// indices' honest half-widths meet `target.half_width` or the budget is spent; absent: a
+    /// fixed study of `phase_sets` sets.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target: Option<Target>,
 }
 
 /// The top level as serde reads it, with the model kept as a value so that the model's own
@@ -100,6 +107,8 @@ struct DefinitionDoc {
     resamples: Option<u32>,
     #[serde(default)]
     conf_level: Option<f64>,
+    #[serde(default)]
+    target: Option<serde_json::Value>,
 }
 
 impl DefinitionDoc {
@@ -112,6 +121,7 @@ impl DefinitionDoc {
             ("second_order", self.second_order.is_some()),
             ("resamples", self.resamples.is_some()),
             ("conf_level", self.conf_level.is_some()),
+            ("target", self.target.is_some()),
         ]
         .into_iter()
         .filter_map(|(name, given)| given.then_some(name))
@@ -137,6 +147,11 @@ impl StudyDefinition {
             }
         };
         let model = ModelDefinition::from_value(&doc.model, "model")?;
+        let target = doc
+            .target
+            .as_ref()
+            .map(|t| from_value::<Target>(t, "target"))
+            .transpose()?;
         let samples = if matches!(model, ModelDefinition::SpeedSweep(_)) {
             let given = doc.sampling_fields();
             if !given.is_empty() {
@@ -166,6 +181,7 @@ impl StudyDefinition {
             seed: doc.seed,
             resamples: doc.resamples.unwrap_or_else(default_resamples),
             conf_level: doc.conf_level.unwrap_or_else(default_conf_level),
+            target,
         })
     }
 }

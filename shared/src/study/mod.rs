@@ -13,6 +13,7 @@ mod batches;
 mod definition;
 mod error;
 mod export;
+mod extend;
 mod mode_speeds;
 mod parts;
 pub mod plan;
@@ -23,6 +24,7 @@ mod sensitivity;
 mod sizing;
 mod speed_map;
 mod speed_sweep;
+mod target;
 mod variants;
 
 pub use definition::*;
@@ -33,6 +35,7 @@ pub use sizing::BatchSizing;
 pub use speed_map::{
     single_speed_definition, SpeedMapResults, SpeedMapRow, SpeedPoint, MAX_MAP_SPEEDS,
 };
+pub use target::{IndexWidth, TargetProgress, TargetState, DEFAULT_CHECKPOINT_EVERY};
 
 use crate::batch::{BatchOutput, BatchSpec};
 use crate::sweep::results::SweepResults;
@@ -92,6 +95,18 @@ impl Study {
 
     /// Validates an already parsed definition and prepares the study.
     pub fn new(definition: StudyDefinition) -> Result<Self, ValidationErrors> {
+        let plain = match &definition.model {
+            ModelDefinition::SpeedSweep(_) => false,
+            ModelDefinition::Vbi(v) => v.variants.is_none() && v.speed_map.is_none(),
+            _ => true,
+        };
+        if definition.target.is_some() && !plain {
+            return Err(ValidationErrors::single(
+                "target",
+                "a target study is a plain sensitivity study: not a speed_sweep, and without \
+                 model.variants or model.speed_map (docs/statistics.md §4.3)",
+            ));
+        }
         let kind = match definition.model {
             ModelDefinition::SpeedSweep(_) => {
                 Kind::SpeedSweep(Box::new(SweepStudy::new(definition)?))
@@ -183,10 +198,62 @@ impl Study {
         }
     }
 
-    /// Work units of the whole study, at most: [`Study::work_per_run`] × [`Study::total_runs`],
+    /// Most model runs the study may take: [`Study::total_runs`], or a target study's at its
+    /// cap (docs/statistics.md §4.3).
+    pub fn most_runs(&self) -> u64 {
+        match &self.kind {
+            Kind::Sensitivity(s) => s.most_runs(),
+            _ => self.total_runs(),
+        }
+    }
+
+    /// Work units of the whole study, at most: [`Study::work_per_run`] × [`Study::most_runs`],
     /// saturating.
     pub fn work(&self) -> u64 {
-        self.work_per_run().saturating_mul(self.total_runs())
+        self.work_per_run().saturating_mul(self.most_runs())
+    }
+
+    /// The definition's precision target, for a study that stops when precise enough.
+    pub fn target(&self) -> Option<&Target> {
+        self.definition().target.as_ref()
+    }
+
+    /// A target study's progress from its batch outputs in any order: the decision at each
+    /// checkpoint whose phase sets are all complete (docs/statistics.md §4.3); `None` for a
+    /// fixed study.
+    pub fn target_progress(
+        &self,
+        outputs: &[BatchOutput],
+    ) -> Result<Option<TargetProgress>, AggregationError> {
+        match &self.kind {
+            Kind::Sensitivity(s) => s.target_progress(outputs),
+            _ => Ok(None),
+        }
+    }
+
+    /// The batches that extend a study of definition `old` to this one, which differs from it
+    /// by more `phase_sets` and/or `samples` only: the new rows of the old phase sets, then
+    /// the new sets (docs/statistics.md §4.4). Refused, naming the field, for anything but a
+    /// plain fixed sensitivity study that grows.
+    pub fn extension_plan(
+        &self,
+        old: &StudyDefinition,
+        rows_per_batch: u32,
+    ) -> Result<Vec<BatchSpec>, ValidationErrors> {
+        extend::plan(old, self.definition(), rows_per_batch)
+    }
+
+    /// The batches of the phase sets `sets` (a target study's next checkpoint), in order;
+    /// only a plain sensitivity study plans a range, the others plan all or nothing.
+    pub fn plan_range(&self, rows_per_batch: u32, sets: std::ops::Range<u32>) -> Vec<BatchSpec> {
+        match &self.kind {
+            Kind::Sensitivity(s) => s.plan_range(rows_per_batch, sets),
+            _ => {
+                let mut batches = self.plan(rows_per_batch);
+                batches.retain(|b| sets.contains(&b.phase_set));
+                batches
+            }
+        }
     }
 
     /// Rows of each phase set of the plan: the base rows N of a sensitivity study, the grid
@@ -209,7 +276,8 @@ impl Study {
         )
     }
 
-    /// Every batch of the study, in order (phase set, then rows).
+    /// Every batch of the study, in order (phase set, then rows); a target study's up to its
+    /// first checkpoint (docs/statistics.md §4.3).
     pub fn plan(&self, rows_per_batch: u32) -> Vec<BatchSpec> {
         match &self.kind {
             Kind::Sensitivity(s) => s.plan(rows_per_batch),

@@ -2,6 +2,7 @@
 
 use super::definition::StudyDefinition;
 use super::speed_map::SpeedMapResults;
+use super::target::TargetProgress;
 use crate::sensitivity::averaging::Sanity;
 use crate::sensitivity::report::{GroupIndices, IndexTable, PairMatrix};
 use serde::{Deserialize, Serialize};
@@ -50,6 +51,11 @@ pub struct StudyResults {
     /// (docs/statistics.md §1.4).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub speed_map: Option<SpeedMapResults>,
+    /// A target study (docs/statistics.md §4.3): which way it stopped (or that it runs), the
+    /// named indices' half-widths at its last checkpoint and the runs projected to the target.
+    /// Its indices are those of the phase sets up to `target.phase_sets`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target: Option<TargetProgress>,
     /// The study definition, echoed.
     pub definition: StudyDefinition,
 }

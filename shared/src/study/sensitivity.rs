@@ -3,6 +3,7 @@
 
 use super::batches::{check_spec, complete_phase_sets, done_rows, DoneRows, Shape};
 use super::prepare::{self, GroupInfo};
+use super::target::TargetProgress;
 use super::*;
 use crate::batch::{BatchOutput, BatchSpec};
 use crate::sensitivity::averaging::{between_set_se, mean_of_ratios, pooled, Sanity};
@@ -14,7 +15,7 @@ use crate::sensitivity::over_sets;
 use crate::sensitivity::report::{pair_matrix, IndexTable};
 use crate::validation::ValidationErrors;
 use std::collections::BTreeMap;
-use std::ops::ControlFlow;
+use std::ops::{ControlFlow, Range};
 
 /// One phase set's analysis of one output.
 struct SetAnalysis {
@@ -39,6 +40,28 @@ impl SensitivityStudy {
     /// Validates an already parsed definition and prepares the study.
     pub fn new(definition: StudyDefinition) -> Result<Self, ValidationErrors> {
         let prepared = prepare::prepare(&definition)?;
+        if definition.target.is_some() {
+            let groups: Vec<String> = prepared
+                .groups
+                .iter()
+                .map(|g| g.group.name.clone())
+                .collect();
+            let g = groups.len() as u64;
+            let runs_per_row = if definition.second_order {
+                2 * g + 2
+            } else {
+                g + 2
+            };
+            let mut errors = ValidationErrors::new();
+            super::target::check(
+                &definition,
+                prepared.model.outputs(),
+                &groups,
+                u64::from(definition.samples) * runs_per_row,
+                &mut errors,
+            );
+            errors.into_result(())?;
+        }
         let laws = prepared.model.inputs().iter().map(|i| i.law).collect();
         let groups: Vec<_> = prepared.groups.iter().map(|g| g.group.clone()).collect();
         let design = Design::new(
@@ -91,6 +114,26 @@ impl SensitivityStudy {
             * u64::from(self.runs_per_row())
     }
 
+    /// Model runs of one phase set (`N` rows of runs).
+    fn runs_per_set(&self) -> u64 {
+        u64::from(self.definition.samples) * u64::from(self.runs_per_row())
+    }
+
+    /// Most phase sets the study may run: `phase_sets`, or a target study's cap
+    /// (docs/statistics.md §4.3).
+    pub fn most_phase_sets(&self) -> u32 {
+        match &self.definition.target {
+            Some(t) => t.cap(self.runs_per_set()).max(self.definition.phase_sets),
+            None => self.definition.phase_sets,
+        }
+    }
+
+    /// Most model runs the study may take: [`SensitivityStudy::total_runs`], or a target
+    /// study's at its cap.
+    pub fn most_runs(&self) -> u64 {
+        u64::from(self.most_phase_sets()) * self.runs_per_set()
+    }
+
     /// Work units of one run, at most: for the simulator `steps × modes × harmonics` of a
     /// crossing at the lowest speed (the longest) with the study's time step (see
     /// [`crate::physics::cost::work`]); for an analytic model its number of inputs.
@@ -98,9 +141,21 @@ impl SensitivityStudy {
         self.work_per_run
     }
 
-    /// Every batch of the study, in order (phase set, then rows).
+    /// Every batch of the study, in order (phase set, then rows): a target study's up to its
+    /// first checkpoint.
     pub fn plan(&self, rows_per_batch: u32) -> Vec<BatchSpec> {
-        super::batches::plan(self.shape(), rows_per_batch)
+        self.plan_range(rows_per_batch, 0..self.definition.phase_sets)
+    }
+
+    /// The batches of the phase sets `sets`, in order (phase set, then rows).
+    pub fn plan_range(&self, rows_per_batch: u32, sets: Range<u32>) -> Vec<BatchSpec> {
+        let shape = Shape {
+            phase_sets: sets.end.min(self.most_phase_sets()),
+            ..self.shape()
+        };
+        let mut batches = super::batches::plan(shape, rows_per_batch);
+        batches.retain(|b| b.phase_set >= sets.start);
+        batches
     }
 
     /// Runs one batch. `observer` is called after each base row with the runs done so far in
@@ -210,8 +265,84 @@ impl SensitivityStudy {
     }
 
     /// Combines batch outputs given in any order into the results document; phase sets whose
-    /// batches are not all present are left out and the results marked partial.
+    /// batches are not all present are left out and the results marked partial. A target
+    /// study's results are those at the checkpoint it stopped at (the fixed study of that many
+    /// phase sets, bit for bit), or while it runs those toward its next checkpoint, with its
+    /// progress (docs/statistics.md §4.3).
     pub fn aggregate(&self, outputs: &[BatchOutput]) -> Result<StudyResults, AggregationError> {
+        let Some(progress) = self.target_progress(outputs)? else {
+            return self.aggregate_at(outputs, self.definition.phase_sets);
+        };
+        let r = progress.phase_sets;
+        let kept: Vec<BatchOutput> = outputs
+            .iter()
+            .filter(|b| b.batch.phase_set < r)
+            .cloned()
+            .collect();
+        let mut results = self.aggregate_at(&kept, r)?;
+        results.target = Some(progress);
+        Ok(results)
+    }
+
+    /// A target study's progress from its batch outputs (any order): the decision at each
+    /// checkpoint whose phase sets are all complete, in order (docs/statistics.md §4.3);
+    /// `None` for a fixed study.
+    pub fn target_progress(
+        &self,
+        outputs: &[BatchOutput],
+    ) -> Result<Option<TargetProgress>, AggregationError> {
+        let Some(target) = &self.definition.target else {
+            return Ok(None);
+        };
+        let shape = self.shape();
+        let done = done_rows(outputs, shape)?;
+        // The complete sets from set 0 on, without a gap.
+        let complete = (0..shape.phase_sets)
+            .take_while(|r| done.get(r).is_some_and(|set| set.rows == shape.rows))
+            .count();
+        let layout = self.layout();
+        let n_out = shape.outputs;
+        let point_only = BootstrapSettings {
+            resamples: 0,
+            ..self.settings
+        };
+        let per_set: Vec<Vec<DesignAnalysis>> = (0..n_out)
+            .map(|o| {
+                (0..complete as u32)
+                    .map(|r| {
+                        let y: Vec<f64> = done[&r]
+                            .values
+                            .iter()
+                            .skip(o)
+                            .step_by(n_out)
+                            .copied()
+                            .collect();
+                        DesignAnalysis::new(&y, layout, &point_only, r)
+                    })
+                    .collect()
+            })
+            .collect();
+        let groups = self.group_names();
+        Ok(Some(super::target::progress(
+            target,
+            &super::target::Decision {
+                first: self.definition.phase_sets,
+                runs_per_set: self.runs_per_set(),
+                conf_level: self.definition.conf_level,
+                outputs: self.model.outputs(),
+                groups: &groups,
+                layout,
+                per_set: &per_set,
+            },
+        )))
+    }
+
+    /// The results document of the first `phase_sets` phase sets from `outputs`.
+    fn aggregate_at(
+        &self,
+        outputs: &[BatchOutput],
+        phase_sets: u32,
+    ) -> Result<StudyResults, AggregationError> {
         let done = done_rows(outputs, self.shape())?;
         let rows = self.definition.samples;
         // A phase set still running contributes the base rows done so far, as soon as there are
@@ -254,13 +385,13 @@ impl SensitivityStudy {
             .sum();
         Ok(StudyResults {
             name: self.definition.name.clone(),
-            partial: complete.len() < self.definition.phase_sets as usize,
-            phase_sets: self.definition.phase_sets,
+            partial: complete.len() < phase_sets as usize,
+            phase_sets,
             phase_sets_complete: complete,
             samples: self.definition.samples,
             runs_per_row: self.runs_per_row(),
             runs_completed,
-            total_runs: self.total_runs(),
+            total_runs: u64::from(phase_sets) * self.runs_per_set(),
             conf_level: self.definition.conf_level,
             resamples: self.definition.resamples,
             groups: self.groups.iter().map(|g| g.description.clone()).collect(),
@@ -269,6 +400,7 @@ impl SensitivityStudy {
             outputs: per_output,
             variants: None,
             speed_map: None,
+            target: None,
             definition: self.definition.clone(),
         })
     }
@@ -394,7 +526,7 @@ impl SensitivityStudy {
     /// Phase sets, rows, runs per row and outputs, as batches are checked against them.
     fn shape(&self) -> Shape {
         Shape {
-            phase_sets: self.definition.phase_sets,
+            phase_sets: self.most_phase_sets(),
             rows: self.definition.samples,
             runs_per_row: self.runs_per_row(),
             outputs: self.model.outputs().len(),

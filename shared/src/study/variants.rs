@@ -177,6 +177,7 @@ impl VariantStudy {
             outputs: Default::default(),
             variants: Some(variants),
             speed_map: None,
+            target: None,
             definition: self.definition.clone(),
         })
     }
