@@ -188,9 +188,13 @@ pub(crate) fn run_to_target(
             .iter()
             .max_by(|a, b| a.half_width.total_cmp(&b.half_width));
         if let (Some(checkpoint), Some(w)) = (progress.checkpoint, widest) {
+            let projected = progress
+                .projected_runs
+                .map(|runs| format!("; projected to the target: {runs} runs"))
+                .unwrap_or_default();
             eprintln!(
                 "checkpoint {checkpoint} phase sets: widest named index {} {:?} of {} at ±{:.4} \
-                 (target ±{})",
+                 (target ±{}){projected}",
                 w.group, w.index, w.output, w.half_width, progress.half_width
             );
         }
