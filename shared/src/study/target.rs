@@ -37,10 +37,11 @@ pub struct Target {
     /// output.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub indices: Vec<TargetIndex>,
-    /// The run budget: most model runs the study may take (at least those of its first
-    /// checkpoint, `phase_sets x samples x runs per row`); absent: up to `max_phase_sets`.
+    /// The run budget: most model runs the study may take, in [the runs of its first
+    /// checkpoint (`phase_sets x samples x runs per row`), 2e7]; absent: up to
+    /// `max_phase_sets`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    #[cfg_attr(feature = "openapi", schema(minimum = 1))]
+    #[cfg_attr(feature = "openapi", schema(minimum = 1, maximum = 20000000))]
     pub max_runs: Option<u64>,
     /// Most phase sets, in [`phase_sets`, 1000] (default 1000).
     #[serde(default = "default_max_phase_sets")]
@@ -227,7 +228,7 @@ pub(crate) fn check(
     let first = u64::from(def.phase_sets).saturating_mul(runs_per_set);
     if let Some(budget) = t.max_runs {
         errors.check(
-            budget >= first,
+            (first..=MAX_TOTAL_RUNS).contains(&budget),
             "target.max_runs",
             format!(
                 "must be at least the runs of the first checkpoint (phase_sets x samples x \
