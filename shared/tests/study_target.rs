@@ -196,7 +196,10 @@ fn every_bad_target_field_is_named_with_its_range() {
     );
     let huge = target_definition(0.05, Some(20_000_001));
     let text = Study::from_value(&huge).unwrap_err().to_string();
-    assert!(text.contains("target.max_runs") && text.contains("20000000"), "{text}");
+    assert!(
+        text.contains("target.max_runs") && text.contains("20000000"),
+        "{text}"
+    );
     let mut one = target_definition(0.05, None);
     one["phase_sets"] = json!(1);
     let text = Study::from_value(&one).unwrap_err().to_string();
