@@ -283,3 +283,201 @@ fn two_moving_forces_are_the_sum_of_each_alone() {
         );
     }
 }
+
+/// The two-span beam's static deflection (m, downward) and moment (N m, sagging positive) at the
+/// section `at` (m: the first mid-span `l / 2`, the support `l`, or the second mid-span
+/// `3 l / 2`) under a downward force `p` at `x`: the beam formulas, the three-moment equation,
+/// and the beam's symmetry.
+fn two_span_static_at(l: f64, p: f64, x: f64, at: f64) -> (f64, f64) {
+    if !(0.0..=2.0 * l).contains(&x) {
+        return (0.0, 0.0);
+    }
+    if at == l {
+        let a = if x <= l { x } else { 2.0 * l - x };
+        return (0.0, -p * a * (l * l - a * a) / (4.0 * l * l));
+    }
+    if at > l {
+        return two_span_static(l, p, 2.0 * l - x);
+    }
+    two_span_static(l, p, x)
+}
+
+/// [`reference`] at the section `at` (m): deflection (m, downward) and strain (c = 1 m).
+fn reference_at(
+    l: f64,
+    (p, v): (f64, f64),
+    dt: f64,
+    steps: usize,
+    at: f64,
+) -> (Vec<f64>, Vec<f64>) {
+    let modes = two_span_modes(l, 16);
+    let (mut u, mut e) = (vec![0.0; steps + 1], vec![0.0; steps + 1]);
+    let sub = 20;
+    let h = dt / sub as f64;
+    for (w, phi, curv) in &modes {
+        let force = |t: f64| {
+            let x = v * t;
+            if (0.0..=2.0 * l).contains(&x) {
+                -p * phi(x)
+            } else {
+                0.0
+            }
+        };
+        let (mut q, mut qd) = (0.0, 0.0);
+        let (shape, curvature) = (phi(at), curv(at));
+        for n in 0..=steps {
+            let t = n as f64 * dt;
+            let quasi = force(t) / (w * w);
+            u[n] -= (q - quasi) * shape;
+            e[n] += (q - quasi) * curvature;
+            for s in 0..sub {
+                let t0 = t + s as f64 * h;
+                let acc = |t: f64, q: f64| force(t) - w * w * q;
+                let (k1q, k1v) = (qd, acc(t0, q));
+                let (k2q, k2v) = (qd + 0.5 * h * k1v, acc(t0 + 0.5 * h, q + 0.5 * h * k1q));
+                let (k3q, k3v) = (qd + 0.5 * h * k2v, acc(t0 + 0.5 * h, q + 0.5 * h * k2q));
+                let (k4q, k4v) = (qd + h * k3v, acc(t0 + h, q + h * k3q));
+                q += h / 6.0 * (k1q + 2.0 * k2q + 2.0 * k3q + k4q);
+                qd += h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
+            }
+        }
+    }
+    for n in 0..=steps {
+        let (su, sm) = two_span_static_at(l, p, v * n as f64 * dt, at);
+        u[n] += su;
+        e[n] += sm / EI;
+    }
+    (u, e)
+}
+
+/// A force `p` (N) crossing two spans `l` (m) at `v` (m/s) with `modes` modes, undamped, from
+/// the left abutment: its summary and histories at every default section.
+fn two_spans(
+    l: f64,
+    (p, v): (f64, f64),
+    modes: usize,
+    correction: bool,
+) -> (RunSummary, TimeHistory) {
+    simulate(json!({
+        "bridge": {"kind": "beam", "spans": [l, l], "modes": modes, "damping_ratio": 0.0,
+                   "elements_per_span": 20, "static_correction": correction},
+        "vehicle": {"kind": "moving_forces", "axles": [{"load": p, "offset": 0.0}]},
+        "speed": v, "approach": 0.0, "solver": {"time_step": 1e-4}}))
+}
+
+#[test]
+fn the_moment_over_the_support_matches_an_independent_modal_solution() {
+    // docs/physics.md §5.2: the hogging strain over the interior support of two spans, and the
+    // second mid-span, against exact continuous-beam modes plus the three-moment equation (a
+    // finer step than at mid-span: Newmark's period error shows more over the support, 0.7 %
+    // at 2e-4 s).
+    let (l, p, v, dt) = (20.0, 1e5, 20.0, 1e-4);
+    let (summary, history) = two_spans(l, (p, v), 8, true);
+    let names: Vec<&str> = history.sections.iter().map(|s| s.name.as_str()).collect();
+    assert_eq!(names, ["mid_span_1", "mid_span_2", "support_1"]);
+    let steps = history.time.len() - 1;
+    let worst = |a: &[f64], b: &[f64]| {
+        let peak = b.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max)
+            / peak
+    };
+    for (k, at) in [(2, l), (1, 1.5 * l)] {
+        let (ref_u, ref_e) = reference_at(l, (p, v), dt, steps, at);
+        let s = &history.sections[k];
+        assert_eq!(s.x, at);
+        let err = worst(&s.strain, &ref_e);
+        assert!(err < 5e-3, "{}: strain off by {err} of its peak", s.name);
+        if at != l {
+            let err = worst(&s.deflection, &ref_u);
+            assert!(err < 5e-3, "{}: deflection off by {err}", s.name);
+        } else {
+            assert!(s.deflection.iter().all(|u| u.abs() < 1e-15));
+        }
+    }
+    // Fewer modes: at the support too the correction always helps, and the plain strain
+    // converges.
+    let (_, ref_e) = reference_at(l, (p, v), dt, steps, l);
+    let mut last_plain = f64::INFINITY;
+    for modes in [2, 4, 8] {
+        let plain = worst(
+            &two_spans(l, (p, v), modes, false).1.sections[2].strain,
+            &ref_e,
+        );
+        let corrected = worst(
+            &two_spans(l, (p, v), modes, true).1.sections[2].strain,
+            &ref_e,
+        );
+        assert!(
+            corrected < plain,
+            "{modes} modes: corrected {corrected} vs plain {plain}"
+        );
+        assert!(
+            plain < last_plain,
+            "{modes} modes: plain {plain} after {last_plain}"
+        );
+        last_plain = plain;
+    }
+    // The DIF over the support is the hogging extreme over the hogging static extreme.
+    let support = &summary.sections[2];
+    let least = history.sections[2]
+        .strain
+        .iter()
+        .cloned()
+        .fold(f64::INFINITY, f64::min);
+    assert_eq!(support.max_strain, least);
+    assert_eq!(support.dif_strain, least / support.static_strain);
+    assert!(support.dif_displacement.is_none() && support.normalized_acceleration.is_none());
+}
+
+#[test]
+fn section_dif_denominators_are_the_beam_theory_static_extremes() {
+    // Static extremes over every position of one force, against the beam formulas: over the
+    // support the three-moment equation's largest hogging moment, p l / (6 sqrt 3) at
+    // a = l / sqrt 3; at each mid-span the largest of the two-span influence line (scanned
+    // finely, independently of the code).
+    let (l, p) = (20.0, 1e5);
+    for modes in [3, 8] {
+        let (s, _) = two_spans(l, (p, 20.0), modes, true);
+        let support = &s.sections[2];
+        let hogging = -p * l / (6.0 * 3f64.sqrt()) / EI;
+        assert!(
+            close(support.static_strain, hogging, 1e-6),
+            "{modes} modes: {} vs {hogging}",
+            support.static_strain
+        );
+        assert!(support.static_deflection.is_none());
+        let n = 200_000;
+        let (mut u, mut m) = (0.0f64, 0.0f64);
+        for i in 0..=n {
+            let x = 2.0 * l * i as f64 / n as f64;
+            let (du, dm) = two_span_static_at(l, p, x, 1.5 * l);
+            (u, m) = (u.max(du), m.max(dm));
+        }
+        for k in [0, 1] {
+            let mid = &s.sections[k];
+            let su = mid.static_deflection.expect("a mid-span deflects");
+            assert!(
+                close(su, u, 1e-6),
+                "{modes}: {} deflection {su} vs {u}",
+                mid.name
+            );
+            assert!(close(mid.static_strain, m / EI, 1e-6), "{}", mid.name);
+        }
+        // The first mid-span section is the bridge's mid-span output.
+        let mid = &s.sections[0];
+        assert!(close(
+            mid.dif_displacement.unwrap(),
+            s.dif_displacement,
+            1e-12
+        ));
+        assert!(close(mid.dif_strain, s.dif_strain, 1e-12));
+        assert!(close(
+            mid.normalized_acceleration.unwrap(),
+            s.normalized_acceleration,
+            1e-12
+        ));
+    }
+}

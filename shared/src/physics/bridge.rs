@@ -34,6 +34,27 @@ pub struct Bridge {
     pub residual: Option<StaticResidual>,
     /// Where the mode shapes come from.
     pub shapes: Shapes,
+    /// A beam bridge's output sections (docs/physics.md §5.2); none for the simple span, whose
+    /// one section is the mid-span above.
+    pub sections: Vec<Section>,
+}
+
+/// An output section of a beam bridge prepared for the time loop (docs/physics.md §5.2): its
+/// output factors per unit modal coordinate and its static correction.
+#[derive(Debug, Clone)]
+pub struct Section {
+    /// Its name in output names.
+    pub name: String,
+    /// Position (m from the left abutment).
+    pub x: f64,
+    /// Whether a support holds its deflection (deflection and acceleration are then zero).
+    pub held: bool,
+    /// Deflection per unit modal coordinate, per mode (m, upward).
+    pub phi: Vec<f64>,
+    /// Bottom-fibre strain per unit modal coordinate, per mode (1/m, tension positive).
+    pub strain: Vec<f64>,
+    /// The static correction of its deflection and strain, when the scenario asks for it.
+    pub residual: Option<NodalResidual>,
 }
 
 /// The mode shapes of a bridge: in closed form, or tabulated per finite element.
@@ -156,6 +177,7 @@ impl Bridge {
                 .collect(),
             residual: None,
             shapes: Shapes::Sine,
+            sections: Vec::new(),
         };
         if spec.static_correction() {
             bridge.residual = Some(StaticResidual::Table(ResidualTable::new(
@@ -177,6 +199,25 @@ impl Bridge {
         let residual = spec.static_correction().then(|| {
             StaticResidual::Beam(Box::new(model.residual(node, fibre, &phi_mid, &strain_mid)))
         });
+        let beam = spec.beam().expect("a beam bridge");
+        let sections = beam
+            .sections()
+            .iter()
+            .map(|s| {
+                let (phi, strain) = model.section(s.node, fibre);
+                let residual = spec
+                    .static_correction()
+                    .then(|| model.residual(s.node, fibre, &phi, &strain));
+                Section {
+                    name: s.name.clone(),
+                    x: s.x,
+                    held: s.held,
+                    phi,
+                    strain,
+                    residual,
+                }
+            })
+            .collect();
         Self {
             span: model.mesh.length(),
             omega: model.modes.iter().map(|m| m.omega).collect(),
@@ -186,6 +227,7 @@ impl Bridge {
             strain_mid,
             residual,
             shapes: Shapes::Beam(Box::new(model.table)),
+            sections,
         }
     }
 
@@ -225,17 +267,7 @@ impl Bridge {
     /// Quasi-static mid-span deflection (m, positive upward) and strain (-) of the modes alone.
     fn truncated_midspan(&self, positions: &[f64], loads: &[f64]) -> (f64, f64) {
         if let Shapes::Beam(table) = &self.shapes {
-            let mut f = vec![0.0; self.modes()];
-            for (x, p) in positions.iter().zip(loads) {
-                table.at(*x, self.modes(), |j, phi, _| f[j] += p * phi);
-            }
-            let (mut u, mut e) = (0.0, 0.0);
-            for (j, w) in self.omega.iter().enumerate() {
-                let q = -self.force_factor * f[j] / (w * w);
-                u += q * self.phi_mid[j];
-                e += q * self.strain_mid[j];
-            }
-            return (u, e);
+            return self.truncated_beam(table, (&self.phi_mid, &self.strain_mid), positions, loads);
         }
         let mut u = 0.0;
         let mut e = 0.0;
@@ -254,52 +286,140 @@ impl Bridge {
         (u, e)
     }
 
+    /// Quasi-static deflection (m, positive upward) and strain (-) of a beam's modes alone at
+    /// the section of output factors `(phi, strain)`, under downward `loads` (N) at `positions`.
+    fn truncated_beam(
+        &self,
+        table: &ModeTable,
+        (phi, strain): (&[f64], &[f64]),
+        positions: &[f64],
+        loads: &[f64],
+    ) -> (f64, f64) {
+        let mut f = vec![0.0; self.modes()];
+        for (x, p) in positions.iter().zip(loads) {
+            table.at(*x, self.modes(), |j, phi, _| f[j] += p * phi);
+        }
+        let (mut u, mut e) = (0.0, 0.0);
+        for (j, w) in self.omega.iter().enumerate() {
+            let q = -self.force_factor * f[j] / (w * w);
+            u += q * phi[j];
+            e += q * strain[j];
+        }
+        (u, e)
+    }
+
+    /// Quasi-static deflection (m, positive downward) and strain (-) at a beam's `section`
+    /// under downward `loads` (N) at `positions` (m): the modal sum plus the section's static
+    /// residual when it has one (docs/physics.md §5.2).
+    pub fn static_section(
+        &self,
+        section: &Section,
+        positions: &[f64],
+        loads: &[f64],
+    ) -> (f64, f64) {
+        let Shapes::Beam(table) = &self.shapes else {
+            return (0.0, 0.0);
+        };
+        let (u, mut e) =
+            self.truncated_beam(table, (&section.phi, &section.strain), positions, loads);
+        let mut u = -u;
+        if let Some(r) = &section.residual {
+            for (x, p) in positions.iter().zip(loads) {
+                let (du, de) = r.at(*x);
+                u += p * du;
+                e += p * de;
+            }
+        }
+        (u, e)
+    }
+
+    /// The governing static extremes at `section` over every position of the vehicle (axle
+    /// `offsets` behind the front one, m, static `loads`, N): the DIF denominators of §5.2.
+    pub fn section_extremes(
+        &self,
+        section: &Section,
+        offsets: &[f64],
+        loads: &[f64],
+    ) -> SectionExtremes {
+        let scan = |which: usize, sign: f64| {
+            self.largest(offsets, |positions| {
+                let (u, e) = self.static_section(section, positions, loads);
+                sign * if which == 0 { u } else { e }
+            })
+        };
+        let governing = |which: usize| {
+            let (down, up) = (scan(which, 1.0), scan(which, -1.0));
+            if down >= up {
+                down
+            } else {
+                -up
+            }
+        };
+        SectionExtremes {
+            deflection: (!section.held).then(|| governing(0)),
+            strain: governing(1),
+        }
+    }
+
     /// Maxima over every position of the vehicle of the quasi-static mid-span deflection (m,
     /// positive downward) and strain (-): the denominators of the DIFs. Scans the front axle over
     /// the crossing on a fine grid and refines the best point by golden-section search.
     pub fn static_maxima(&self, offsets: &[f64], loads: &[f64]) -> (f64, f64) {
+        let u = self.largest(offsets, |positions| {
+            -self.static_midspan(positions, loads).0
+        });
+        let e = self.largest(offsets, |positions| self.static_midspan(positions, loads).1);
+        (u, e)
+    }
+
+    /// The largest value of `value(positions)` over every position of a vehicle with axle
+    /// `offsets` (m) behind its front one: the front axle scanned over the crossing on 4 000
+    /// points, the best refined by golden-section search on one grid cell either side.
+    fn largest(&self, offsets: &[f64], mut value: impl FnMut(&[f64]) -> f64) -> f64 {
         let length = offsets.iter().cloned().fold(0.0, f64::max);
         let travel = self.span + length;
         let mut positions = vec![0.0; offsets.len()];
-        let mut eval = |front: f64, which: usize| {
+        let mut eval = |front: f64| {
             for (p, o) in positions.iter_mut().zip(offsets) {
                 *p = front - o;
             }
-            let (u, e) = self.static_midspan(&positions, loads);
-            if which == 0 {
-                -u
-            } else {
-                e
-            }
+            value(&positions)
         };
         let grid = 4000;
         let h = travel / grid as f64;
-        let mut out = [0.0; 2];
-        for (which, best) in out.iter_mut().enumerate() {
-            let (mut arg, mut max) = (0.0, f64::NEG_INFINITY);
-            for i in 0..=grid {
-                let x = i as f64 * h;
-                let v = eval(x, which);
-                if v > max {
-                    (arg, max) = (x, v);
-                }
+        let (mut arg, mut max) = (0.0, f64::NEG_INFINITY);
+        for i in 0..=grid {
+            let x = i as f64 * h;
+            let v = eval(x);
+            if v > max {
+                (arg, max) = (x, v);
             }
-            // Golden-section search on [arg - h, arg + h].
-            let g = (5f64.sqrt() - 1.0) / 2.0;
-            let (mut a, mut b) = (arg - h, arg + h);
-            for _ in 0..60 {
-                let c = b - g * (b - a);
-                let d = a + g * (b - a);
-                if eval(c, which) > eval(d, which) {
-                    b = d;
-                } else {
-                    a = c;
-                }
-            }
-            *best = max.max(eval(0.5 * (a + b), which));
         }
-        (out[0], out[1])
+        // Golden-section search on [arg - h, arg + h].
+        let g = (5f64.sqrt() - 1.0) / 2.0;
+        let (mut a, mut b) = (arg - h, arg + h);
+        for _ in 0..60 {
+            let c = b - g * (b - a);
+            let d = a + g * (b - a);
+            if eval(c) > eval(d) {
+                b = d;
+            } else {
+                a = c;
+            }
+        }
+        max.max(eval(0.5 * (a + b)))
     }
+}
+
+/// The governing static response of a section over every position of the vehicle
+/// (docs/physics.md §5.2): of its largest downward and largest upward value the larger in
+/// magnitude, signed (a hogging strain is negative).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SectionExtremes {
+    /// Deflection (m, positive downward); `None` where a support holds the section.
+    pub deflection: Option<f64>,
+    /// Bottom-fibre strain (-, tension positive).
+    pub strain: f64,
 }
 
 /// `sin(j pi / 2)` for 0-based mode index j, exactly 0 or ±1.

@@ -23,7 +23,7 @@ use super::coupling::{
     Geometry, Loads, Scheme, Scratch, Sizes, State, Step, System, TyreRoad, MAX_TYRES,
 };
 use super::isa::Isa;
-use super::recorder::{Recorder, Sample};
+use super::recorder::{Recorder, Sample, SectionSample};
 use super::road::profile::LaneProfiles;
 use super::road::SampledProfile;
 use super::SimulationError;
@@ -167,7 +167,7 @@ fn record<const L: usize, R: Recorder<L>>(
     geo: &Geometry,
     road: &TyreRoad<L>,
     st: &State<L>,
-    recs: &mut R,
+    (recs, sections): (&mut R, &mut [SectionSample<L>]),
 ) {
     let (mut u, mut e, a) = midspan(n.modes, bridge, st);
     let (x, on, force) = (&geo.x[..n.axles], &geo.on[..n.axles], &st.force[..n.axles]);
@@ -186,6 +186,7 @@ fn record<const L: usize, R: Recorder<L>>(
             (u[l], e[l]) = (u[l] + du[l], e[l] + de[l]);
         }
     }
+    at_sections(n, bridge, geo, st, sections);
     recs.record(&Sample {
         time,
         deflection: u,
@@ -195,7 +196,54 @@ fn record<const L: usize, R: Recorder<L>>(
         on,
         force,
         road: &road.height,
+        sections,
     });
+}
+
+/// Every lane's deflection (m, downward), strain (-) and acceleration (m/s², upward) at each of
+/// a beam bridge's output sections (docs/physics.md §5.2), into `out`: summed mode after mode as
+/// at mid-span, each corrected by its own static residual under the axle forces on the deck.
+#[inline(always)]
+fn at_sections<const L: usize>(
+    n: Sizes,
+    bridge: &Bridge,
+    geo: &Geometry,
+    st: &State<L>,
+    out: &mut [SectionSample<L>],
+) {
+    let (nb, axles) = (n.modes, n.axles);
+    let (q, qdd) = (&st.q[..nb], &st.qdd[..nb]);
+    for (section, out) in bridge.sections.iter().zip(out.iter_mut()) {
+        let (mut u, mut e, mut a) = ([0.0; L], [0.0; L], [0.0; L]);
+        let (phi, strain) = (&section.phi[..nb], &section.strain[..nb]);
+        for j in 0..nb {
+            for l in 0..L {
+                u[l] += phi[j] * q[j][l];
+                e[l] += strain[j] * q[j][l];
+                a[l] += phi[j] * qdd[j][l];
+            }
+        }
+        for u in &mut u {
+            *u = -*u;
+        }
+        if let Some(residual) = &section.residual {
+            for i in 0..axles {
+                if geo.on[i] {
+                    let (ru, re) = residual.at(geo.x[i]);
+                    let p = &st.force[i];
+                    for l in 0..L {
+                        u[l] += p[l] * ru;
+                        e[l] += p[l] * re;
+                    }
+                }
+            }
+        }
+        *out = SectionSample {
+            deflection: u,
+            strain: e,
+            acceleration: a,
+        };
+    }
 }
 
 impl<'a> Crossing<'a> {
@@ -462,7 +510,17 @@ impl<'a> Crossing<'a> {
         let mut state = sys.initial_state(self.loads, &geo, &road);
         let mut scratch = Scratch::<L>::new(n.modes);
         let bridge = &sys.bridge;
-        record(n, bridge, residual, 0.0, &geo, &road, &state, recs);
+        let mut sections = vec![SectionSample::<L>::default(); bridge.sections.len()];
+        record(
+            n,
+            bridge,
+            residual,
+            0.0,
+            &geo,
+            &road,
+            &state,
+            (recs, &mut sections),
+        );
         let mut failed: [Option<SimulationError>; L] = std::array::from_fn(|_| None);
         for step in 1..=self.steps {
             let t = step as f64 * dt;
@@ -470,7 +528,16 @@ impl<'a> Crossing<'a> {
             self.update_modes(n, &mut geo, &motion.z, &motion.wave);
             self.tyre_roads(n, roads, shared.as_ref(), &geo.x, &mut road);
             scheme.step(n, sys, self.loads, &geo, &road, &mut state, &mut scratch);
-            record(n, bridge, residual, t, &geo, &road, &state, recs);
+            record(
+                n,
+                bridge,
+                residual,
+                t,
+                &geo,
+                &road,
+                &state,
+                (recs, &mut sections),
+            );
             // A diverging run is stopped where it would be stopped alone.
             if resync || step == self.steps {
                 for (lane, failed) in failed.iter_mut().enumerate() {

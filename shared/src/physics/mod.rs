@@ -105,6 +105,46 @@ pub struct RunSummary {
     pub dynamic_load_coefficient: Vec<f64>,
     /// Per axle: static load (N).
     pub static_axle_load: Vec<f64>,
+    /// A beam bridge's outputs at each of its sections (docs/physics.md §5.2); absent for the
+    /// simple span, whose section is the mid-span above.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub sections: Vec<SectionSummary>,
+}
+
+/// One crossing's outputs at one output section of a beam bridge (docs/physics.md §5.2). Each
+/// extreme is the one of the governing sign, the sign of the larger static extreme: downward
+/// deflection and sagging (positive) strain at a mid-span, hogging (negative) strain over a
+/// support. Deflection and acceleration are absent where a support holds the section.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct SectionSummary {
+    /// The section's name (outputs `dif_displacement@<name>`, `dif_strain@<name>`,
+    /// `normalized_acceleration@<name>`).
+    pub name: String,
+    /// Position (m from the left abutment).
+    pub x: f64,
+    /// Extreme deflection / the static one, both of the governing sign (-).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dif_displacement: Option<f64>,
+    /// Extreme bottom-fibre strain / the static one, both of the governing sign (-): the DIF
+    /// of the bending moment.
+    pub dif_strain: f64,
+    /// Max |acceleration| / g (-).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub normalized_acceleration: Option<f64>,
+    /// Extreme deflection of the governing sign (m, positive downward).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_deflection: Option<f64>,
+    /// Static extreme deflection of the governing sign, the DIF reference (m, downward).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub static_deflection: Option<f64>,
+    /// Extreme bottom-fibre strain of the governing sign (-, tension positive).
+    pub max_strain: f64,
+    /// Static extreme strain of the governing sign, the DIF reference (-).
+    pub static_strain: f64,
+    /// Max |acceleration| (m/s²).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_acceleration: Option<f64>,
 }
 
 /// Most time steps one crossing may take. A slow vehicle on a long approach with a tiny time step

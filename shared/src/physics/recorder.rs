@@ -27,6 +27,75 @@ pub struct Sample<'a, const L: usize> {
     pub force: &'a [[f64; L]],
     /// Per tyre, per lane: road height under it (m).
     pub road: &'a [[f64; L]; MAX_TYRES],
+    /// Per output section of a beam bridge (docs/physics.md §5.2), per lane: its response
+    /// (statically corrected as the mid-span's is); empty for the simple span.
+    pub sections: &'a [SectionSample<L>],
+}
+
+/// Every lane's response at one output section of a beam bridge after one step
+/// (docs/physics.md §5.2).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SectionSample<const L: usize> {
+    /// Deflection (m, positive downward).
+    pub deflection: [f64; L],
+    /// Bottom-fibre strain (-, positive in tension).
+    pub strain: [f64; L],
+    /// Acceleration (m/s², positive upward).
+    pub acceleration: [f64; L],
+}
+
+impl<const L: usize> Default for SectionSample<L> {
+    fn default() -> Self {
+        Self {
+            deflection: [0.0; L],
+            strain: [0.0; L],
+            acceleration: [0.0; L],
+        }
+    }
+}
+
+/// Running extremes of every lane's response at one output section (docs/physics.md §5.2):
+/// both signs of deflection and strain (the governing one is chosen against the static
+/// response), and the largest |acceleration|.
+#[derive(Debug, Clone, Copy)]
+pub struct SectionRecord<const L: usize> {
+    /// Largest deflection (m, downward).
+    pub max_deflection: [f64; L],
+    /// Least deflection (m, downward; negative when the section rises).
+    pub min_deflection: [f64; L],
+    /// Largest strain (-).
+    pub max_strain: [f64; L],
+    /// Least strain (-; negative in compression, as over a support).
+    pub min_strain: [f64; L],
+    /// Largest |acceleration| (m/s²).
+    pub max_acceleration: [f64; L],
+}
+
+impl<const L: usize> Default for SectionRecord<L> {
+    fn default() -> Self {
+        Self {
+            max_deflection: [f64::NEG_INFINITY; L],
+            min_deflection: [f64::INFINITY; L],
+            max_strain: [f64::NEG_INFINITY; L],
+            min_strain: [f64::INFINITY; L],
+            max_acceleration: [0.0; L],
+        }
+    }
+}
+
+// Lane loops index several arrays by the same lane.
+#[allow(clippy::needless_range_loop)]
+impl<const L: usize> SectionRecord<L> {
+    #[inline(always)]
+    fn record(&mut self, s: &SectionSample<L>) {
+        for l in 0..L {
+            self.max_deflection[l] = self.max_deflection[l].max(s.deflection[l]);
+            self.min_deflection[l] = self.min_deflection[l].min(s.deflection[l]);
+            self.max_strain[l] = self.max_strain[l].max(s.strain[l]);
+            self.min_strain[l] = self.min_strain[l].min(s.strain[l]);
+            self.max_acceleration[l] = self.max_acceleration[l].max(s.acceleration[l].abs());
+        }
+    }
 }
 
 /// Something that observes the `L` runs of a time loop step by step.
@@ -67,6 +136,8 @@ pub struct SummaryRecorder<const L: usize = 1> {
     count: Vec<usize>,
     /// Per run: least axle force over the whole run, approach included (N).
     pub min_force_overall: [f64; L],
+    /// Per output section of a beam bridge: its extremes (docs/physics.md §5.2).
+    pub sections: Vec<SectionRecord<L>>,
 }
 
 // Lane loops index several arrays by the same lane, and vectorise over the lanes.
@@ -85,6 +156,16 @@ impl<const L: usize> SummaryRecorder<L> {
             sum_sq: vec![[0.0; L]; axles],
             count: vec![0; axles],
             min_force_overall: [f64::INFINITY; L],
+            sections: Vec::new(),
+        }
+    }
+
+    /// A recorder of `L` runs of a vehicle with `axles` axles over a bridge with `sections`
+    /// output sections (docs/physics.md §5.2).
+    pub fn with_sections(axles: usize, sections: usize) -> Self {
+        Self {
+            sections: vec![SectionRecord::default(); sections],
+            ..Self::new(axles)
         }
     }
 
@@ -148,6 +229,9 @@ impl<const L: usize> Recorder<L> for SummaryRecorder<L> {
     fn record(&mut self, s: &Sample<'_, L>) {
         let response = (&s.deflection, &s.strain, &s.acceleration);
         self.record_runs(s.time, response, s.on, |i| s.force[i]);
+        for (rec, sample) in self.sections.iter_mut().zip(s.sections) {
+            rec.record(sample);
+        }
     }
 }
 
@@ -169,6 +253,25 @@ pub struct TimeHistory {
     pub axle_force: Vec<Vec<f64>>,
     /// Road height under each tyre (m), tyre-major.
     pub road: Vec<Vec<f64>>,
+    /// A beam bridge's output sections (docs/physics.md §5.2); absent for the simple span.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub sections: Vec<SectionHistory>,
+}
+
+/// The time histories at one output section of a beam bridge (docs/physics.md §5.2).
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct SectionHistory {
+    /// The section's name.
+    pub name: String,
+    /// Its position (m from the left abutment).
+    pub x: f64,
+    /// Deflection (m, positive downward).
+    pub deflection: Vec<f64>,
+    /// Bottom-fibre strain (-, tension positive).
+    pub strain: Vec<f64>,
+    /// Acceleration (m/s², upward).
+    pub acceleration: Vec<f64>,
 }
 
 impl TimeHistory {
@@ -182,6 +285,10 @@ impl TimeHistory {
         }
         for i in 0..self.road.len() {
             let _ = write!(out, ",road{}_m", i + 1);
+        }
+        for s in &self.sections {
+            let n = &s.name;
+            let _ = write!(out, ",{n}_deflection_m,{n}_strain,{n}_acceleration_m_s2");
         }
         out.push('\n');
         for n in 0..self.time.len() {
@@ -199,6 +306,13 @@ impl TimeHistory {
             }
             for r in &self.road {
                 let _ = write!(out, ",{}", r[n]);
+            }
+            for s in &self.sections {
+                let _ = write!(
+                    out,
+                    ",{},{},{}",
+                    s.deflection[n], s.strain[n], s.acceleration[n]
+                );
             }
             out.push('\n');
         }
@@ -223,6 +337,15 @@ impl HistoryRecorder {
             history: TimeHistory {
                 axle_force: vec![Vec::new(); weights.len()],
                 road: vec![Vec::new(); tyres],
+                sections: bridge
+                    .sections
+                    .iter()
+                    .map(|s| SectionHistory {
+                        name: s.name.clone(),
+                        x: s.x,
+                        ..SectionHistory::default()
+                    })
+                    .collect(),
                 ..TimeHistory::default()
             },
             bridge: bridge.clone(),
@@ -246,6 +369,11 @@ impl Recorder<1> for HistoryRecorder {
         }
         for (r, [v]) in h.road.iter_mut().zip(&s.road[..self.tyres]) {
             r.push(*v);
+        }
+        for (h, s) in h.sections.iter_mut().zip(s.sections) {
+            h.deflection.push(s.deflection[0]);
+            h.strain.push(s.strain[0]);
+            h.acceleration.push(s.acceleration[0]);
         }
     }
 }

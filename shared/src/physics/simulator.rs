@@ -2,13 +2,15 @@
 //! at one speed together (§4.1), the Fig. 2 decomposition, and the time step and step count of a
 //! scenario's runs.
 
-use super::bridge::Bridge;
+use super::bridge::{Bridge, SectionExtremes};
 use super::coupling::{Loads, Scheme, System, MAX_LANES};
 use super::crossing::{step_count, Crossing};
 use super::isa::Isa;
+use super::recorder::SectionRecord;
 use super::recorder::{HistoryRecorder, Recorder, SummaryRecorder, TimeHistory};
 use super::road::harmonic::SpeedTerms;
 use super::road::{HarmonicRoad, Road, SampledProfile};
+use super::SectionSummary;
 use super::{eigen, time_step, Decomposition, HarmonicGrid, RoadInput, RunSummary};
 use super::{SimulationError, MAX_STEPS};
 use crate::scenario::{Formulation, Scenario, SimulationScenario, Speed};
@@ -56,6 +58,8 @@ pub struct Simulator {
     design_speed: f64,
     static_deflection: f64,
     static_strain: f64,
+    /// The DIF references of a beam bridge's output sections (docs/physics.md §5.2).
+    section_statics: Vec<SectionExtremes>,
 }
 
 impl Simulator {
@@ -80,6 +84,11 @@ impl Simulator {
         let scheme = Scheme::prepare(scenario_scheme, &system)?;
         let (static_deflection, static_strain) =
             bridge.static_maxima(&system.offsets, &system.weights);
+        let section_statics = bridge
+            .sections
+            .iter()
+            .map(|s| bridge.section_extremes(s, &system.offsets, &system.weights))
+            .collect();
         Ok(Self {
             bridge,
             vehicle,
@@ -92,7 +101,23 @@ impl Simulator {
             design_speed,
             static_deflection,
             static_strain,
+            section_statics,
         })
+    }
+
+    /// A beam bridge's output sections (docs/physics.md §5.2), each its name and whether a
+    /// support holds its deflection; none for the simple span.
+    pub fn sections(&self) -> Vec<(&str, bool)> {
+        self.bridge
+            .sections
+            .iter()
+            .map(|s| (s.name.as_str(), s.held))
+            .collect()
+    }
+
+    /// A summary recorder of `L` runs of this simulator's vehicle and bridge.
+    fn recorder<const L: usize>(&self) -> SummaryRecorder<L> {
+        SummaryRecorder::with_sections(self.system.axles(), self.bridge.sections.len())
     }
 
     /// The harmonic grid of the scenario's road, when it is a random temporal road.
@@ -169,7 +194,7 @@ impl Simulator {
         road: RoadInput<'_>,
         how: Run<'_>,
     ) -> Result<RunSummary, SimulationError> {
-        let mut rec = SummaryRecorder::new(self.system.axles());
+        let mut rec = self.recorder::<1>();
         let steps = self.run_own(speed, road, &mut rec, how)?;
         self.summary(&rec, 0, steps)
     }
@@ -181,7 +206,7 @@ impl Simulator {
         how: Run<'_>,
     ) -> Result<(RunSummary, TimeHistory), SimulationError> {
         let mut rec = (
-            SummaryRecorder::new(self.system.axles()),
+            self.recorder::<1>(),
             HistoryRecorder::new(&self.bridge, &self.system.weights, self.system.tyres),
         );
         let steps = self.run_own(speed, road, &mut rec, how)?;
@@ -264,7 +289,7 @@ impl Simulator {
             }
         };
         let roads: [Option<&SampledProfile>; L] = std::array::from_fn(|l| profiles[l].as_ref());
-        let mut recs = SummaryRecorder::<L>::new(self.system.axles());
+        let mut recs = self.recorder::<L>();
         let residual = self.bridge.residual.as_ref();
         match crossing.run(how.isa, &self.scheme, &roads, residual, &mut recs) {
             Err(e) => out.extend(roads.iter().map(|_| Err(e.clone()))),
@@ -485,7 +510,19 @@ impl Simulator {
             min_axle_force: per_axle(&rec.min_force),
             dynamic_load_coefficient: rec.dynamic_load_coefficients(l, weights),
             static_axle_load: weights.clone(),
+            sections: (self.bridge.sections.iter())
+                .zip(&self.section_statics)
+                .zip(&rec.sections)
+                .map(|((section, statics), r)| section_summary(section, statics, r, l))
+                .collect(),
         };
+        let at_sections = s.sections.iter().flat_map(|s| {
+            [
+                s.dif_displacement.unwrap_or(0.0),
+                s.dif_strain,
+                s.normalized_acceleration.unwrap_or(0.0),
+            ]
+        });
         let scalars = [
             s.dif_displacement,
             s.dif_strain,
@@ -494,7 +531,12 @@ impl Simulator {
             s.max_strain,
             s.min_tyre_force,
         ];
-        if scalars.iter().all(|v| v.is_finite()) {
+        if scalars
+            .iter()
+            .copied()
+            .chain(at_sections)
+            .all(f64::is_finite)
+        {
             Ok(s)
         } else {
             Err(SimulationError::NonFiniteOutput {
@@ -503,6 +545,34 @@ impl Simulator {
                 normalized_acceleration: s.normalized_acceleration,
             })
         }
+    }
+}
+
+/// Run `l`'s outputs at a beam bridge's `section` from its record `r` and its static
+/// references (docs/physics.md §5.2): each extreme of the governing sign over the static one.
+fn section_summary<const L: usize>(
+    section: &super::bridge::Section,
+    statics: &SectionExtremes,
+    r: &SectionRecord<L>,
+    l: usize,
+) -> SectionSummary {
+    let governing = |reference: f64, max: f64, min: f64| if reference >= 0.0 { max } else { min };
+    let deflection = statics
+        .deflection
+        .map(|s| governing(s, r.max_deflection[l], r.min_deflection[l]));
+    let strain = governing(statics.strain, r.max_strain[l], r.min_strain[l]);
+    let acceleration = (!section.held).then_some(r.max_acceleration[l]);
+    SectionSummary {
+        name: section.name.clone(),
+        x: section.x,
+        dif_displacement: deflection.zip(statics.deflection).map(|(d, s)| d / s),
+        dif_strain: strain / statics.strain,
+        normalized_acceleration: acceleration.map(|a| a / GRAVITY),
+        max_deflection: deflection,
+        static_deflection: statics.deflection,
+        max_strain: strain,
+        static_strain: statics.strain,
+        max_acceleration: acceleration,
     }
 }
 

@@ -309,6 +309,7 @@ pub(super) mod tests {
             ],
             road: vec![wave(2.0, 1e-3), wave(2.0, 1e-3)],
             time,
+            sections: Vec::new(),
         }
     }
 
@@ -394,6 +395,7 @@ pub(super) mod tests {
             acceleration: vec![0.0],
             axle_force: vec![vec![0.0]],
             road: vec![vec![0.0]],
+            sections: Vec::new(),
         };
         let e = history_svgs(&h).unwrap_err();
         assert!(e.to_string().contains("fewer than two samples"), "{e}");

@@ -5,7 +5,7 @@
 
 use super::bounds::{
     Count, BEAM_SPAN, BEAM_SPANS, ELEMENTS_PER_SPAN, FLEXURAL_RIGIDITY, MASS_PER_LENGTH,
-    MAX_BEAM_ELEMENTS, STIFFNESS_LOSS,
+    MAX_BEAM_ELEMENTS, MAX_SECTIONS, MAX_SECTION_NAME, STIFFNESS_LOSS,
 };
 use crate::validation::{join_path, ValidationErrors};
 use serde::Deserialize;
@@ -64,6 +64,17 @@ pub(super) struct DamageDoc {
     stiffness_loss: f64,
 }
 
+/// An output section, as written (docs/physics.md §5.2).
+#[derive(Debug, Clone, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub(super) struct SectionDoc {
+    /// The section's name in output names (`dif_strain@<name>`): 1-32 of `a-z`, `0-9`, `_`.
+    name: String,
+    /// Position (m from the left abutment): a node of the mesh.
+    x: f64,
+}
+
 /// The beam members of `bridge` as written.
 #[derive(Debug, Clone, Default)]
 pub(super) struct BeamDoc {
@@ -72,6 +83,7 @@ pub(super) struct BeamDoc {
     pub(super) segments: Option<Vec<SegmentDoc>>,
     pub(super) damage: Option<Vec<DamageDoc>>,
     pub(super) elements_per_span: Option<usize>,
+    pub(super) sections: Option<Vec<SectionDoc>>,
 }
 
 impl BeamDoc {
@@ -83,6 +95,7 @@ impl BeamDoc {
             ("segments", self.segments.is_some()),
             ("damage", self.damage.is_some()),
             ("elements_per_span", self.elements_per_span.is_some()),
+            ("sections", self.sections.is_some()),
         ]
         .into_iter()
         .filter_map(|(name, on)| on.then_some(name))
@@ -114,6 +127,19 @@ pub struct Damage {
     pub stiffness_loss: f64,
 }
 
+/// A section where a beam bridge reports its outputs (docs/physics.md §5.2): a node of the mesh.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Section {
+    /// Its name in output names (`dif_strain@<name>`).
+    pub name: String,
+    /// Position (m from the left abutment).
+    pub x: f64,
+    /// The mesh node it sits on.
+    pub node: usize,
+    /// Whether a support holds its deflection (then only its strain is an output).
+    pub held: bool,
+}
+
 /// A parsed beam bridge: every value within [`super::bounds`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct BeamSpec {
@@ -124,6 +150,7 @@ pub struct BeamSpec {
     elements_per_span: usize,
     flexural_rigidity: f64,
     mass_per_length: f64,
+    sections: Vec<Section>,
 }
 
 impl BeamSpec {
@@ -137,6 +164,7 @@ impl BeamSpec {
         e: &mut ValidationErrors,
     ) -> Self {
         let path = |field: &str| join_path(prefix, &format!("bridge.{field}"));
+        let before = e.errors.len();
         let spans = doc.spans.unwrap_or_default();
         let count_ok = check_count(e, prefix, &BEAM_SPANS, spans.len());
         for (i, s) in spans.iter().enumerate() {
@@ -240,6 +268,17 @@ impl BeamSpec {
                 stiffness_loss: d.stiffness_loss,
             });
         }
+        // Sections sit on the mesh, which means nothing while the spans are wrong.
+        let sections = if count_ok && e.errors.len() == before {
+            sections(
+                doc.sections,
+                (&spans, elements_per_span),
+                &path("sections"),
+                e,
+            )
+        } else {
+            Vec::new()
+        };
         Self {
             spans,
             supports,
@@ -248,7 +287,14 @@ impl BeamSpec {
             elements_per_span,
             flexural_rigidity,
             mass_per_length,
+            sections,
         }
+    }
+
+    /// The output sections (docs/physics.md §5.2): as the document lists them, or every
+    /// mid-span (`mid_span_1`, ...) and then every interior support (`support_1`, ...).
+    pub fn sections(&self) -> &[Section] {
+        &self.sections
     }
 
     /// The spans, left to right (m).
@@ -294,6 +340,107 @@ impl BeamSpec {
         }
         (ei, mu)
     }
+}
+
+/// The output sections of a beam of `spans` (m) with `per_span` elements each: `given` checked
+/// (names unique, of `a-z`, `0-9` and `_`, at most [`MAX_SECTION_NAME`] bytes; positions on a
+/// node), or the defaults, every mid-span then every interior support.
+fn sections(
+    given: Option<Vec<SectionDoc>>,
+    (spans, per_span): (&[f64], usize),
+    path: &str,
+    e: &mut ValidationErrors,
+) -> Vec<Section> {
+    let mut ends = vec![0.0];
+    for s in spans {
+        ends.push(ends.last().copied().unwrap_or(0.0) + s);
+    }
+    let length = ends.last().copied().unwrap_or(0.0);
+    let node_x = |node: usize| {
+        let s = (node / per_span).min(spans.len() - 1);
+        let k = node - s * per_span;
+        ends[s] + spans[s] * k as f64 / per_span as f64
+    };
+    let held = |node: usize| node.is_multiple_of(per_span);
+    let Some(given) = given else {
+        let mids =
+            (0..spans.len()).map(|s| (format!("mid_span_{}", s + 1), s * per_span + per_span / 2));
+        let supports = (1..spans.len()).map(|s| (format!("support_{s}"), s * per_span));
+        return mids
+            .chain(supports)
+            .map(|(name, node)| Section {
+                name,
+                x: node_x(node),
+                node,
+                held: held(node),
+            })
+            .collect();
+    };
+    e.check(
+        (1..=MAX_SECTIONS).contains(&given.len()),
+        path,
+        format!(
+            "must list [1, {MAX_SECTIONS}] sections, got {}",
+            given.len()
+        ),
+    );
+    let mut out: Vec<Section> = Vec::new();
+    let mut names: Vec<String> = Vec::new();
+    for (i, s) in given.into_iter().enumerate() {
+        let at = format!("{path}[{i}]");
+        let name_ok = (1..=MAX_SECTION_NAME).contains(&s.name.len())
+            && s.name
+                .bytes()
+                .all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'_');
+        e.check(
+            name_ok,
+            format!("{at}.name"),
+            format!(
+                "must be 1-{MAX_SECTION_NAME} characters of a-z, 0-9 and _, got {:?}",
+                s.name
+            ),
+        );
+        if names.contains(&s.name) {
+            e.push(format!("{at}.name"), format!("`{}` is given twice", s.name));
+        }
+        names.push(s.name.clone());
+        if !(s.x.is_finite() && (0.0..=length).contains(&s.x)) {
+            e.push(
+                format!("{at}.x"),
+                format!("must lie on the beam, in [0, {length}] m, got {}", s.x),
+            );
+            continue;
+        }
+        // The span holding x, and the nearest node on it.
+        let span = (0..spans.len())
+            .find(|&k| s.x <= ends[k + 1])
+            .unwrap_or(spans.len() - 1);
+        let local = (s.x - ends[span]) / spans[span] * per_span as f64;
+        let node = span * per_span + (local.round() as usize).min(per_span);
+        let tolerance = 1e-9 * length;
+        if (node_x(node) - s.x).abs() > tolerance {
+            let below = span * per_span + (local.floor() as usize).min(per_span);
+            let above = (below + 1).min(span * per_span + per_span);
+            e.push(
+                format!("{at}.x"),
+                format!(
+                    "must be a node of the mesh (every span / bridge.elements_per_span), got \
+                     {} m; the nearest nodes are {} m and {} m",
+                    s.x,
+                    node_x(below),
+                    node_x(above)
+                ),
+            );
+            continue;
+        }
+        out.push(Section {
+            name: s.name,
+            x: node_x(node),
+            node,
+            held: held(node),
+        });
+    }
+    out
 }
 
 /// Checks a list's length against `count`, recording an error; true when it is within.

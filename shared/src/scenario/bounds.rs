@@ -222,6 +222,10 @@ pub const ELEMENTS_PER_SPAN: Count = Count {
 /// Most finite elements of a beam bridge, over all its spans: bounds the dense eigenproblem
 /// solved when a scenario is prepared (2 DOFs a node).
 pub const MAX_BEAM_ELEMENTS: usize = 400;
+/// Most output sections of a beam bridge (docs/physics.md §5.2).
+pub const MAX_SECTIONS: usize = 50;
+/// Longest name of a beam bridge's output section (bytes, of `a-z`, `0-9` and `_`).
+pub const MAX_SECTION_NAME: usize = 32;
 /// The fraction of EI a damaged interval loses (-).
 pub const STIFFNESS_LOSS: Bound = Bound::closed("bridge.damage.stiffness_loss", 0.0, 0.95, "");
 

@@ -2,7 +2,7 @@
 //! with `"kind": "beam"` a finite-element beam over one or more spans (§1.1, [`super::beam`]),
 //! parsed from the document's `bridge` member; every field defaults to the Pirton Lane bridge.
 
-use super::beam::{BeamDoc, BeamSpec, BridgeKind, DamageDoc, SegmentDoc, Support};
+use super::beam::{BeamDoc, BeamSpec, BridgeKind, DamageDoc, SectionDoc, SegmentDoc, Support};
 use super::bounds::{
     DAMPING_RATIO, EXTREME_FIBRE_DISTANCE, FLEXURAL_RIGIDITY, MASS_PER_LENGTH, MODES, SPAN,
 };
@@ -33,6 +33,9 @@ pub(super) struct BridgeDoc {
     damage: Option<Vec<DamageDoc>>,
     /// Beam: finite elements per span (even).
     elements_per_span: Option<usize>,
+    /// Beam: the output sections, each `{name, x}` on a node (docs/physics.md §5.2); every
+    /// mid-span and every interior support when absent.
+    sections: Option<Vec<SectionDoc>>,
 }
 
 /// Modal damping ratios as written: one for all modes, or one per mode.
@@ -87,6 +90,7 @@ impl BridgeSpec {
             segments: doc.segments,
             damage: doc.damage,
             elements_per_span: doc.elements_per_span,
+            sections: doc.sections,
         };
         let (span, beam) = match doc.kind.unwrap_or_default() {
             BridgeKind::SimplySupported => {

@@ -20,7 +20,7 @@ pub mod schema;
 mod solver;
 mod vehicle;
 
-pub use beam::{BeamSpec, Damage, Segment, Support};
+pub use beam::{BeamSpec, Damage, Section, Segment, Support};
 pub use bridge::BridgeSpec;
 pub use road::{Amplitudes, Formulation, MeasuredRoad, RandomRoad, RoadClass, RoadSpec};
 pub use solver::{Scheme, SolverSpec};

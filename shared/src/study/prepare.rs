@@ -262,7 +262,8 @@ pub fn select_outputs(outputs: Option<&[String]>, errors: &mut ValidationErrors)
                         format!("outputs[{i}]"),
                         format!(
                             "unknown output `{name}`; allowed: dif_displacement, dif_strain, \
-                             normalized_acceleration"
+                             normalized_acceleration, or one of them at a beam bridge's section \
+                             as `<output>@<section>` (e.g. dif_strain@support_1)"
                         ),
                     ),
                 }
@@ -336,6 +337,7 @@ fn vbi_model(
             return None;
         }
     };
+    crate::sensitivity::models::vbi::check_outputs(&selected, &simulator.sections(), errors);
     let steps = simulator.steps_at(min.get());
     if steps > crate::physics::MAX_STEPS {
         errors.push(

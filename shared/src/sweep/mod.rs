@@ -158,11 +158,7 @@ impl SpeedSweep {
     }
 
     fn push(&self, summary: &crate::physics::RunSummary, values: &mut Vec<f64>) {
-        values.extend(self.selected.iter().map(|o| match o {
-            Output::DifDisplacement => summary.dif_displacement,
-            Output::DifStrain => summary.dif_strain,
-            Output::NormalizedAcceleration => summary.normalized_acceleration,
-        }));
+        values.extend(self.selected.iter().map(|o| o.value(summary)));
     }
 
     /// The per-output results from every point's values in point order (per point, per run,

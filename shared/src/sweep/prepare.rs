@@ -32,6 +32,8 @@ impl SpeedSweep {
         errors: &mut ValidationErrors,
     ) -> Option<Self> {
         let before = errors.errors.len();
+        // A sweep's bridges are simple spans, which have no sections.
+        crate::sensitivity::models::vbi::check_outputs(&selected, &[], errors);
         // Counts and the speed range.
         count(errors, "model.speed.count", m.speed.count, MAX_SWEEP_SPEEDS);
         count(

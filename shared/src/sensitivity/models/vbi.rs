@@ -7,6 +7,7 @@
 
 use super::{FailedRun, Input, Law, Model, ModelError};
 use crate::physics::{RoadInput, RunSummary, Simulator};
+use crate::validation::ValidationErrors;
 use std::f64::consts::PI;
 
 /// An analysed output of a crossing.
@@ -18,10 +19,50 @@ pub enum Output {
     DifStrain,
     /// Max |mid-span acceleration| / g (-).
     NormalizedAcceleration,
+    /// One of the three at an output section of a beam bridge (docs/physics.md §5.2),
+    /// named `<output>@<section>`, e.g. `dif_strain@support_1`.
+    At(SectionOutput),
+}
+
+/// Longest output name at a section: the longest quantity, `@`, the longest section name.
+const MAX_SECTION_OUTPUT: usize = 24 + crate::scenario::bounds::MAX_SECTION_NAME;
+
+/// An output at a named section of a beam bridge (docs/physics.md §5.2): which quantity, and
+/// its whole name kept inline so that outputs stay plain values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SectionOutput {
+    /// The quantity: one of the three mid-span outputs' kinds.
+    quantity: Quantity,
+    /// Bytes of the name `<output>@<section>` (ASCII).
+    name: [u8; MAX_SECTION_OUTPUT],
+    /// How many of them.
+    len: u8,
+    /// Where the section name starts (after the `@`).
+    at: u8,
+}
+
+/// What an output measures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Quantity {
+    Displacement,
+    Strain,
+    Acceleration,
+}
+
+impl SectionOutput {
+    /// The section's name.
+    pub fn section(&self) -> &str {
+        &self.full()[self.at as usize..]
+    }
+
+    fn full(&self) -> &str {
+        // Built from ASCII only (`Output::from_name`).
+        std::str::from_utf8(&self.name[..self.len as usize]).unwrap_or_default()
+    }
 }
 
 impl Output {
-    /// Every output, in the order of docs/physics.md §5.
+    /// Every mid-span output, in the order of docs/physics.md §5.
     pub const ALL: [Output; 3] = [
         Output::DifDisplacement,
         Output::DifStrain,
@@ -29,17 +70,108 @@ impl Output {
     ];
 
     /// The output's name in study documents.
-    pub fn name(self) -> &'static str {
+    pub fn name(&self) -> &str {
         match self {
             Output::DifDisplacement => "dif_displacement",
             Output::DifStrain => "dif_strain",
             Output::NormalizedAcceleration => "normalized_acceleration",
+            Output::At(s) => s.full(),
         }
     }
 
-    /// The output of that name.
+    /// The output of that name: a mid-span one, or `<output>@<section>` with a section name
+    /// of 1-32 of `a-z`, `0-9` and `_` (whether the bridge has it is
+    /// [`check_outputs`]' question).
     pub(crate) fn from_name(name: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|o| o.name() == name)
+        if let Some(o) = Self::ALL.into_iter().find(|o| o.name() == name) {
+            return Some(o);
+        }
+        let (base, section) = name.split_once('@')?;
+        let quantity = match base {
+            "dif_displacement" => Quantity::Displacement,
+            "dif_strain" => Quantity::Strain,
+            "normalized_acceleration" => Quantity::Acceleration,
+            _ => return None,
+        };
+        let section_ok = (1..=crate::scenario::bounds::MAX_SECTION_NAME).contains(&section.len())
+            && (section.bytes()).all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'_');
+        if !section_ok {
+            return None;
+        }
+        let mut bytes = [0; MAX_SECTION_OUTPUT];
+        bytes[..name.len()].copy_from_slice(name.as_bytes());
+        Some(Output::At(SectionOutput {
+            quantity,
+            name: bytes,
+            len: name.len() as u8,
+            at: (base.len() + 1) as u8,
+        }))
+    }
+
+    /// This output of a run's `summary`; NaN for a section the run does not have (which
+    /// [`check_outputs`] refuses before any run).
+    pub fn value(&self, summary: &RunSummary) -> f64 {
+        match self {
+            Output::DifDisplacement => summary.dif_displacement,
+            Output::DifStrain => summary.dif_strain,
+            Output::NormalizedAcceleration => summary.normalized_acceleration,
+            Output::At(s) => {
+                let found = summary.sections.iter().find(|x| x.name == s.section());
+                found
+                    .and_then(|x| match s.quantity {
+                        Quantity::Displacement => x.dif_displacement,
+                        Quantity::Strain => Some(x.dif_strain),
+                        Quantity::Acceleration => x.normalized_acceleration,
+                    })
+                    .unwrap_or(f64::NAN)
+            }
+        }
+    }
+}
+
+/// Checks that every output at a section names one of the bridge's `sections` (name, and
+/// whether a support holds it) and asks for what it has (a held section has a strain only),
+/// recording errors against `outputs[i]`.
+pub fn check_outputs(
+    selected: &[Output],
+    sections: &[(&str, bool)],
+    errors: &mut ValidationErrors,
+) {
+    let names: Vec<&str> = sections.iter().map(|s| s.0).collect();
+    for (i, o) in selected.iter().enumerate() {
+        let Output::At(s) = o else { continue };
+        let field = format!("outputs[{i}]");
+        match sections.iter().find(|x| x.0 == s.section()) {
+            None if sections.is_empty() => errors.push(
+                field,
+                format!(
+                    "`{}` asks for a section, and only a beam bridge (model.scenario.bridge.kind \
+                     \"beam\") has sections; the simple span's outputs are dif_displacement, \
+                     dif_strain, normalized_acceleration",
+                    o.name()
+                ),
+            ),
+            None => errors.push(
+                field,
+                format!(
+                    "`{}`: the bridge has no section `{}`; its sections are {}",
+                    o.name(),
+                    s.section(),
+                    names.join(", ")
+                ),
+            ),
+            Some((_, true)) if s.quantity != Quantity::Strain => errors.push(
+                field,
+                format!(
+                    "`{}`: section `{}` sits on a support, whose deflection and acceleration are \
+                     zero; ask for dif_strain@{}",
+                    o.name(),
+                    s.section(),
+                    s.section()
+                ),
+            ),
+            Some(_) => {}
+        }
     }
 }
 
@@ -179,11 +311,7 @@ impl VbiModel {
     /// The selected outputs of `summary`, into `out`.
     fn write(&self, summary: &RunSummary, out: &mut [f64]) {
         for (o, which) in out.iter_mut().zip(&self.selected) {
-            *o = match which {
-                Output::DifDisplacement => summary.dif_displacement,
-                Output::DifStrain => summary.dif_strain,
-                Output::NormalizedAcceleration => summary.normalized_acceleration,
-            };
+            *o = which.value(summary);
         }
     }
 }
