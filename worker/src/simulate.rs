@@ -35,8 +35,9 @@ pub struct Args {
     pub speed: Option<f64>,
     /// Draw the crossing into this directory (created if missing) as SVG: `deflection.svg`
     /// (with the quasi-static line), `strain.svg`, `acceleration.svg`, `tyre_forces.svg`,
-    /// `decomposition.svg` (Fig. 2) and, on an uneven road, `road_profile.svg` and
-    /// `road_periodogram.svg` (against the target PSD for a random road).
+    /// `decomposition.svg` (Fig. 2), on a beam bridge `sections_deflection.svg` and
+    /// `sections_strain.svg` (every output section) and, on an uneven road, `road_profile.svg`
+    /// and `road_periodogram.svg` (against the target PSD for a random road).
     #[arg(long, value_name = "DIR")]
     pub plot: Option<PathBuf>,
 }

@@ -1,6 +1,7 @@
 //! Pictures of one crossing (docs/physics.md §5): the time histories of mid-span deflection
-//! (with its quasi-static line), strain, acceleration and tyre forces, and the paper's Fig. 2
-//! decomposition of the deflection, each as SVG text.
+//! (with its quasi-static line), strain, acceleration and tyre forces, a beam bridge's
+//! deflection and strain at each of its sections (§5.2), and the paper's Fig. 2 decomposition of
+//! the deflection, each as SVG text.
 
 use super::PlotError;
 use crate::physics::recorder::TimeHistory;
@@ -192,11 +193,57 @@ pub fn history_svgs(history: &TimeHistory) -> Result<Vec<(String, String)>, Plot
                 .collect::<Vec<_>>(),
         )?,
     ];
-    Ok(HISTORY_PLOTS
+    let mut out: Vec<(String, String)> = HISTORY_PLOTS
         .iter()
         .map(|n| n.to_string())
         .zip(pictures)
-        .collect())
+        .collect();
+    out.extend(section_svgs(history)?);
+    Ok(out)
+}
+
+/// One curve per `(label, values)`.
+fn curves(v: &[(String, Vec<f64>)]) -> Vec<Curve<'_>> {
+    v.iter()
+        .map(|(label, y)| Curve {
+            label: label.clone(),
+            y,
+        })
+        .collect()
+}
+
+/// A beam bridge's section histories (docs/physics.md §5.2), none for the simple span:
+/// `sections_deflection` (mm, downward; the sections a support does not hold) and
+/// `sections_strain` (µε, every section, hogging negative), one curve per section.
+fn section_svgs(history: &TimeHistory) -> Result<Vec<(String, String)>, PlotError> {
+    if history.sections.is_empty() {
+        return Ok(Vec::new());
+    }
+    let moving: Vec<_> = (history.sections.iter())
+        .filter(|s| s.deflection.iter().any(|u| *u != 0.0))
+        .map(|s| (s.name.clone(), scaled(&s.deflection, 1e3)))
+        .collect();
+    let strains: Vec<_> = (history.sections.iter())
+        .map(|s| (s.name.clone(), scaled(&s.strain, 1e6)))
+        .collect();
+    let mut out = Vec::new();
+    if !moving.is_empty() {
+        let axes = Axes {
+            title: "Deflection at the sections",
+            x: "time (s)",
+            y: "deflection (mm, downward)",
+        };
+        let svg = line_chart(&axes, &history.time, &curves(&moving))?;
+        out.push(("sections_deflection".to_string(), svg));
+    }
+    let axes = Axes {
+        title: "Bottom-fibre strain at the sections",
+        x: "time (s)",
+        y: "strain (microstrain, tension +)",
+    };
+    let svg = line_chart(&axes, &history.time, &curves(&strains))?;
+    out.push(("sections_strain".to_string(), svg));
+    Ok(out)
 }
 
 /// The paper's Fig. 2 as SVG text: the total mid-span deflection (mm, downward) and its three
@@ -383,6 +430,41 @@ pub(super) mod tests {
             assert!((total.1 - zero - sum).abs() <= 3.0, "sample {i}");
         }
         assert!(svg.contains("source II: road"));
+    }
+
+    #[test]
+    fn each_section_is_drawn_point_for_point_and_a_held_one_has_no_deflection() {
+        let mut h = history();
+        let section = |name: &str, deflection: Vec<f64>, strain: Vec<f64>| {
+            crate::physics::recorder::SectionHistory {
+                name: name.into(),
+                x: 0.0,
+                acceleration: vec![0.0; deflection.len()],
+                deflection,
+                strain,
+            }
+        };
+        let n = h.time.len();
+        h.sections = vec![
+            section("mid_span_1", h.deflection.clone(), h.strain.clone()),
+            section("support_1", vec![0.0; n], scaled(&h.strain, -0.4)),
+        ];
+        let svgs = history_svgs(&h).unwrap();
+        let names: Vec<&str> = svgs.iter().map(|(n, _)| n.as_str()).collect();
+        assert_eq!(names[4..], ["sections_deflection", "sections_strain"]);
+        // The curves, without their two-point legend lines.
+        let curves = |svg: &str| -> Vec<Vec<(f64, f64)>> {
+            polylines(svg).into_iter().filter(|l| l.len() > 2).collect()
+        };
+        let deflection = curves(&svgs[4].1);
+        // One curve: the held support is left out.
+        assert_eq!(deflection.len(), 1);
+        assert_drawn(&deflection[0], &h.time, &scaled(&h.deflection, 1e3));
+        let strain = curves(&svgs[5].1);
+        assert_eq!(strain.len(), 2);
+        assert_drawn(&strain[0], &h.time, &scaled(&h.strain, 1e6));
+        assert_drawn(&strain[1], &h.time, &scaled(&h.strain, -0.4e6));
+        assert!(svgs[5].1.contains("support_1"));
     }
 
     #[test]
