@@ -4,7 +4,13 @@
 //! resident memory. Not run in CI: `cargo bench -p vbi-server --bench roundtrip`.
 //!
 //! Flags after `--`: `--clients N` (default 8), `--batches N` (default 8192),
-//! `--synchronous full|normal` (default full).
+//! `--synchronous full|normal` (default full), `--rows N` (base rows per batch, default 8).
+//!
+//! The figure to compare builds with is the server's CPU per batch (a lease and a hand-in):
+//! its user + system time (`/proc/PID/stat`) over the round trips, from the submission to the
+//! last hand-in, divided by the batches. `--verify-fraction F` is passed to the server
+//! (default: the server's own). Under callgrind: `VBI_SERVER_WRAPPER="valgrind
+//! --tool=callgrind --callgrind-out-file=/tmp/cg.out"` runs the server through that command.
 
 use std::io::{BufRead, BufReader};
 use std::ops::ControlFlow;
@@ -14,9 +20,6 @@ use std::sync::Arc;
 use std::time::Instant;
 use vbi_shared::api::{Lease, ResultSubmission, LEASE_SECRET_HEADER};
 use vbi_shared::study::Study;
-
-/// Base rows per batch: a few microseconds of Ishigami work, so the service dominates.
-const ROWS: u32 = 8;
 
 /// Time spent evaluating batches, summed over client threads (ns).
 static EVAL_NS: AtomicU64 = AtomicU64::new(0);
@@ -29,20 +32,46 @@ fn flag(args: &[String], name: &str, default: &str) -> String {
         .unwrap_or_else(|| default.to_string())
 }
 
+/// A process's user + system CPU time (s), from `/proc/PID/stat` (clock ticks of 10 ms).
+fn cpu_seconds(pid: &str) -> f64 {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+    let fields: Vec<&str> = stat
+        .rsplit(')')
+        .next()
+        .unwrap_or("")
+        .split_whitespace()
+        .collect();
+    let ticks = |i: usize| {
+        fields
+            .get(i)
+            .and_then(|f| f.parse::<f64>().ok())
+            .unwrap_or(0.0)
+    };
+    (ticks(11) + ticks(12)) / 100.0
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let clients: usize = flag(&args, "--clients", "8").parse().expect("--clients");
     let batches: u32 = flag(&args, "--batches", "8192").parse().expect("--batches");
+    // Base rows per batch: a few microseconds of Ishigami work, so the service dominates.
+    let rows: u32 = flag(&args, "--rows", "8").parse().expect("--rows");
     let synchronous = flag(&args, "--synchronous", "full");
+    let verify = flag(&args, "--verify-fraction", "");
     let dir = tempfile::tempdir().expect("temporary directory");
-    let mut server = Command::new(env!("CARGO_BIN_EXE_vbi-server"))
+    let wrapper = std::env::var("VBI_SERVER_WRAPPER").unwrap_or_default();
+    let mut command: Vec<String> = wrapper.split_whitespace().map(String::from).collect();
+    command.push(env!("CARGO_BIN_EXE_vbi-server").to_string());
+    let mut server = Command::new(&command[0]);
+    server
+        .args(&command[1..])
         .args(["--listen", "127.0.0.1:0", "--local-workers", "0"])
-        .args([
-            "--rows-per-batch",
-            &ROWS.to_string(),
-            "--synchronous",
-            &synchronous,
-        ])
+        .args(["--rows-per-batch", &rows.to_string()])
+        .args(["--synchronous", &synchronous]);
+    if !verify.is_empty() {
+        server.args(["--verify-fraction", &verify]);
+    }
+    let mut server = server
         .arg("--database")
         .arg(dir.path().join("bench.sqlite"))
         .env("RUST_LOG", "warn")
@@ -56,13 +85,15 @@ fn main() {
     let url = line.trim().trim_start_matches("listening on ").to_string();
     let definition = serde_json::json!({
         "name": "roundtrip bench", "model": {"kind": "ishigami"},
-        "samples": batches * ROWS, "phase_sets": 1, "sampler": "sobol", "seed": 1
+        "samples": batches * rows, "phase_sets": 1, "sampler": "sobol", "seed": 1
     });
     let study = Arc::new(Study::from_value(&definition).expect("valid study"));
     ureq::post(&format!("{url}/v1/studies"))
         .send_string(&definition.to_string())
         .expect("submission");
     let done = Arc::new(AtomicU64::new(0));
+    let pid = server.id().to_string();
+    let cpu_before = cpu_seconds(&pid);
     let start = Instant::now();
     let threads: Vec<_> = (0..clients)
         .map(|i| {
@@ -104,28 +135,13 @@ fn main() {
         .for_each(|t| t.join().expect("client thread"));
     let elapsed = start.elapsed().as_secs_f64();
     let n = done.load(Ordering::Relaxed);
-    let status =
-        std::fs::read_to_string(format!("/proc/{}/status", server.id())).unwrap_or_default();
-    let cpu = |pid: String| -> f64 {
-        let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
-        let fields: Vec<&str> = stat
-            .rsplit(')')
-            .next()
-            .unwrap_or("")
-            .split_whitespace()
-            .collect();
-        let ticks = |i: usize| {
-            fields
-                .get(i)
-                .and_then(|f| f.parse::<f64>().ok())
-                .unwrap_or(0.0)
-        };
-        (ticks(11) + ticks(12)) / 100.0 // utime + stime, in clock ticks of 10 ms
-    };
+    let server_cpu = cpu_seconds(&pid) - cpu_before;
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
     println!(
-        "CPU: server {:.2} s, clients {:.2} s",
-        cpu(server.id().to_string()),
-        cpu("self".into())
+        "CPU over the round trips: server {server_cpu:.2} s, {:.3} ms per batch \
+         (a lease and a hand-in); clients {:.2} s",
+        server_cpu * 1e3 / done.load(Ordering::Relaxed).max(1) as f64,
+        cpu_seconds("self")
     );
     let peak = status
         .lines()
@@ -141,6 +157,8 @@ fn main() {
         "of which evaluating batches: {:.1} ms per batch per client thread",
         EVAL_NS.load(Ordering::Relaxed) as f64 / 1e6 / n.max(1) as f64
     );
-    let _ = server.kill();
+    // SIGTERM, so a server under callgrind writes its profile.
+    // SAFETY: kill(2) on the child's pid, which has not been reaped.
+    unsafe { libc::kill(server.id() as i32, libc::SIGTERM) };
     let _ = server.wait();
 }

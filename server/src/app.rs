@@ -48,6 +48,10 @@ impl Application {
         let listener = TcpListener::bind(config.listen).await?;
         let address = listener.local_addr()?;
         let state = AppState::new(&config, store, address)?;
+        let _ = state
+            .metrics
+            .store_commits
+            .set(state.store.writer.commits());
         if let Err(e) = queue::probe_write(&state.store).await {
             tracing::error!(error = %e, database = %config.database.display(),
                             "the database cannot be written: /healthz answers 503 and every \

@@ -177,6 +177,9 @@ pub struct Metrics {
     pub quorum_mismatches: AtomicU64,
     /// HTTP requests and latencies per route.
     pub http: HttpMetrics,
+    /// The store's committed transactions (each a group of requests), once the server has
+    /// connected its writer's count (docs/service.md §3.8).
+    pub store_commits: std::sync::OnceLock<Arc<AtomicU64>>,
 }
 
 impl Metrics {
@@ -290,6 +293,15 @@ impl Metrics {
         for (name, help, value) in counters {
             let _ = writeln!(out, "# HELP {name} {help}\n# TYPE {name} counter");
             let _ = writeln!(out, "{name} {}", value.load(Ordering::Relaxed));
+        }
+        if let Some(commits) = self.store_commits.get() {
+            let name = "vbi_store_commits_total";
+            let _ = writeln!(
+                out,
+                "# HELP {name} Transactions the store committed (each a group of requests).\n\
+                 # TYPE {name} counter\n{name} {}",
+                commits.load(Ordering::Relaxed)
+            );
         }
         let study_states: Vec<&str> = StudyState::ALL.iter().map(|s| s.as_str()).collect();
         let labelled = [

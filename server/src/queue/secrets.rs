@@ -7,8 +7,14 @@ use vbi_shared::api::LeaseSecret;
 /// A fresh lease secret: 128 random bits from the thread's cryptographic generator (seeded by
 /// the operating system), as 32 lowercase hex digits.
 pub fn new_secret() -> LeaseSecret {
+    const HEX: &[u8; 16] = b"0123456789abcdef";
     let bytes: [u8; 16] = rand::random();
-    LeaseSecret::new(bytes.iter().map(|b| format!("{b:02x}")).collect::<String>())
+    let text: String = bytes
+        .iter()
+        .flat_map(|b| [HEX[usize::from(b >> 4)], HEX[usize::from(b & 15)]])
+        .map(char::from)
+        .collect();
+    LeaseSecret::new(text)
 }
 
 /// Checks that `secret` is the secret of the batch's last lease, in constant time.

@@ -92,7 +92,6 @@ pub async fn lease(
         ));
     }
     let leases = &state.leases;
-    leases.refuse_quarantined(&request.worker).await?;
     let deadline = tokio::time::Instant::now() + wait;
     // Held only while this request waits; none left: answered at once.
     let permit = if wait.is_zero() {
@@ -103,7 +102,7 @@ pub async fn lease(
     let claimed = loop {
         // Taken before the claim, so work that appears between the claim and the wait wakes it.
         let ticket = leases.events().next_work();
-        let claimed = leases.claim(&request.worker).await?;
+        let claimed = leases.claim_for(&request.worker).await?;
         if claimed.is_some() || permit.is_none() {
             break claimed;
         }

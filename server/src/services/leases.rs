@@ -100,20 +100,28 @@ impl Leases {
         &self.studies
     }
 
-    /// Refuses a quarantined worker.
-    pub async fn refuse_quarantined(&self, worker: &str) -> Result<(), LeaseError> {
-        let name = worker.to_string();
-        let reason = self
+    /// Leases the next batch to `worker` unless it is quarantined; `None` when there is no
+    /// work. The quarantine is read in the claim's own transaction, so a lease costs one
+    /// request to the store.
+    pub async fn claim_for(&self, worker: &str) -> Result<Option<Claimed>, LeaseError> {
+        let (name, leasing) = (worker.to_string(), self.leasing);
+        let claimed = self
             .store
-            .readers
-            .read(move |c| queue::quarantine_reason(c, &name))
+            .writer
+            .write(move |c| match queue::quarantine_reason(c, &name)? {
+                Some(reason) => Ok(Err(reason)),
+                None => queue::claim(c, &name, now_ms(), leasing).map(Ok),
+            })
             .await?;
-        match reason {
-            Some(reason) => Err(LeaseError::Quarantined {
+        match claimed {
+            Ok(claimed) => {
+                self.count_claim(&claimed);
+                Ok(claimed)
+            }
+            Err(reason) => Err(LeaseError::Quarantined {
                 worker: worker.to_string(),
                 reason,
             }),
-            None => Ok(()),
         }
     }
 
@@ -125,11 +133,15 @@ impl Leases {
             .writer
             .write(move |c| queue::claim(c, &worker, now_ms(), leasing))
             .await?;
-        if let Some(c) = &claimed {
+        self.count_claim(&claimed);
+        Ok(claimed)
+    }
+
+    fn count_claim(&self, claimed: &Option<Claimed>) {
+        if let Some(c) = claimed {
             self.metrics.inc(&self.metrics.leases);
             tracing::debug!(study = %c.study_id, batch = c.batch_id, attempt = c.attempt, "leased");
         }
-        Ok(claimed)
     }
 
     /// Checks, before a request's body is read, that `secret` is the secret of the batch's
@@ -194,15 +206,44 @@ impl Leases {
         output: Arc<BatchOutput>,
         verify: bool,
     ) -> Result<Committed, LeaseError> {
+        // One read serves the spot check and the quorum: who holds the lease, and the first
+        // hand-in of a batch held for the quorum.
+        let now = now_ms();
+        let (holder, pending) = self
+            .store
+            .readers
+            .read(move |c| {
+                Ok::<_, QueueError>((
+                    queue::holder(c, batch, attempt, now)?,
+                    queue::pending_quorum(c, batch)?,
+                ))
+            })
+            .await?;
+        // No live lease: the fence refuses the result, unchecked.
+        let Some(holder) = holder else {
+            return self.commit(batch, attempt, secret, output).await;
+        };
         if verify {
-            self.spot_check(batch, attempt, &secret, &output).await?;
+            self.spot_check(batch, attempt, &secret, &output, &holder)
+                .await?;
         }
         if let Some(held) = self
-            .quorum(batch, attempt, &secret, &output, verify)
+            .quorum(batch, attempt, &secret, &output, verify, holder, pending)
             .await?
         {
             return Ok(held);
         }
+        self.commit(batch, attempt, secret, output).await
+    }
+
+    /// Commits a hand-in (fenced), counting it.
+    async fn commit(
+        &self,
+        batch: i64,
+        attempt: u32,
+        secret: LeaseSecret,
+        output: Arc<BatchOutput>,
+    ) -> Result<Committed, LeaseError> {
         let committed = self
             .store
             .writer
@@ -312,6 +353,7 @@ impl Leases {
     /// right where the two differ). Where they differ, the server recomputes the rows that
     /// differ and quarantines each worker whose values are not the recomputation's;
     /// [`LeaseError::Mismatch`] when that is this worker.
+    #[allow(clippy::too_many_arguments)]
     async fn quorum(
         &self,
         batch: i64,
@@ -319,21 +361,9 @@ impl Leases {
         secret: &LeaseSecret,
         output: &Arc<BatchOutput>,
         verify: bool,
+        holder: queue::Holder,
+        pending: Option<(BatchOutput, String)>,
     ) -> Result<Option<Committed>, LeaseError> {
-        let now = now_ms();
-        let (holder, pending) = self
-            .store
-            .readers
-            .read(move |c| {
-                Ok::<_, QueueError>((
-                    queue::holder(c, batch, attempt, now)?,
-                    queue::pending_quorum(c, batch)?,
-                ))
-            })
-            .await?;
-        let Some(holder) = holder else {
-            return Ok(None); // the fence refuses it
-        };
         match pending {
             Some((first, first_worker)) if first_worker != holder.worker => {
                 self.settle_quorum(batch, attempt, &holder, first, first_worker, output)
@@ -456,20 +486,12 @@ impl Leases {
         attempt: u32,
         secret: &LeaseSecret,
         output: &Arc<BatchOutput>,
+        holder: &queue::Holder,
     ) -> Result<(), LeaseError> {
-        let now = now_ms();
-        let found = self
-            .store
-            .readers
-            .read(move |c| queue::holder(c, batch, attempt, now))
-            .await?;
-        let Some(holder) = found else {
-            return Ok(());
-        };
-        if let Some(reason) = holder.quarantined {
+        if let Some(reason) = &holder.quarantined {
             return Err(LeaseError::Quarantined {
-                worker: holder.worker,
-                reason,
+                worker: holder.worker.clone(),
+                reason: reason.clone(),
             });
         }
         let Ok(study_id) = uuid::Uuid::parse_str(&holder.study_id) else {
@@ -540,7 +562,7 @@ impl Leases {
         Err(LeaseError::Mismatch {
             batch,
             attempt,
-            worker: holder.worker,
+            worker: holder.worker.clone(),
             mismatch,
         })
     }

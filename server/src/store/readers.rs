@@ -54,11 +54,13 @@ impl Readers {
             Ok(Some(conn)) => conn,
             _ => self.open().map_err(E::from)?,
         };
-        // A read transaction gives every statement of `f` the same snapshot.
-        let result = match conn.execute_batch("BEGIN") {
-            Ok(()) => {
+        // A read transaction gives every statement of `f` the same snapshot; its two
+        // statements are parsed once per connection.
+        let sql = |text: &str| conn.prepare_cached(text).and_then(|mut s| s.execute([]));
+        let result = match sql("BEGIN") {
+            Ok(_) => {
                 let r = f(&conn);
-                let _ = conn.execute_batch("COMMIT");
+                let _ = sql("COMMIT");
                 r
             }
             Err(e) => Err(E::from(StoreError::from(e))),

@@ -8,7 +8,8 @@
 use super::error::StoreError;
 use super::identity::FileIdentity;
 use rusqlite::Connection;
-use std::sync::mpsc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{mpsc, Arc};
 use tokio::sync::oneshot;
 
 /// Most requests committed in one transaction.
@@ -30,6 +31,7 @@ enum Message {
 #[derive(Clone)]
 pub struct Writer {
     sender: mpsc::Sender<Message>,
+    commits: Arc<AtomicU64>,
 }
 
 impl Writer {
@@ -37,11 +39,19 @@ impl Writer {
     /// database file is not the one opened (moved, deleted or replaced).
     pub fn start(conn: Connection, identity: Option<FileIdentity>) -> Writer {
         let (sender, receiver) = mpsc::channel();
+        let commits = Arc::new(AtomicU64::new(0));
+        let counted = commits.clone();
         std::thread::Builder::new()
             .name("vbi-db-writer".into())
-            .spawn(move || run(conn, identity, receiver))
+            .spawn(move || run(conn, identity, receiver, &counted))
             .expect("spawning the database writer thread");
-        Writer { sender }
+        Writer { sender, commits }
+    }
+
+    /// The transactions committed so far (each one group of requests, one sync of the log),
+    /// shared with `/metrics`.
+    pub fn commits(&self) -> Arc<AtomicU64> {
+        self.commits.clone()
     }
 
     /// Runs `f` in the writer's next transaction and returns its value once committed. If `f`
@@ -101,19 +111,28 @@ fn in_savepoint<R, E: From<StoreError>>(
     conn: &Connection,
     f: impl FnOnce(&Connection) -> Result<R, E>,
 ) -> Result<R, E> {
-    conn.execute_batch("SAVEPOINT request")
-        .map_err(|e| E::from(e.into()))?;
-    let outcome = f(conn);
-    let end = if outcome.is_ok() {
-        "RELEASE request"
-    } else {
-        "ROLLBACK TO request; RELEASE request"
+    let sql = |text: &str| -> Result<(), E> {
+        // Cached: the statements are parsed once per connection, not once per request.
+        conn.prepare_cached(text)
+            .and_then(|mut s| s.execute([]))
+            .map(drop)
+            .map_err(|e| E::from(e.into()))
     };
-    conn.execute_batch(end).map_err(|e| E::from(e.into()))?;
+    sql("SAVEPOINT request")?;
+    let outcome = f(conn);
+    if outcome.is_err() {
+        sql("ROLLBACK TO request")?;
+    }
+    sql("RELEASE request")?;
     outcome
 }
 
-fn run(conn: Connection, identity: Option<FileIdentity>, receiver: mpsc::Receiver<Message>) {
+fn run(
+    conn: Connection,
+    identity: Option<FileIdentity>,
+    receiver: mpsc::Receiver<Message>,
+    commits: &AtomicU64,
+) {
     let mut pending = None;
     loop {
         let first = match pending.take() {
@@ -151,7 +170,11 @@ fn run(conn: Connection, identity: Option<FileIdentity>, receiver: mpsc::Receive
                 tracing::error!(error = %e, "writes refused");
                 refuse(jobs, &e);
             }
-            _ => commit_group(&conn, jobs),
+            _ => {
+                if commit_group(&conn, jobs) {
+                    commits.fetch_add(1, Ordering::Relaxed);
+                }
+            }
         }
     }
     // Last handle gone: leave a compact database behind. A moved file keeps its log where it
@@ -175,10 +198,12 @@ fn refuse(jobs: Vec<Job>, e: &StoreError) {
     }
 }
 
-fn commit_group(conn: &Connection, jobs: Vec<Job>) {
-    if let Err(e) = conn.execute_batch("BEGIN IMMEDIATE") {
+/// Runs a group in one transaction and answers each of its requests; `true` when committed.
+fn commit_group(conn: &Connection, jobs: Vec<Job>) -> bool {
+    let sql = |text: &str| conn.prepare_cached(text).and_then(|mut s| s.execute([]));
+    if let Err(e) = sql("BEGIN IMMEDIATE") {
         refuse(jobs, &StoreError::from(e));
-        return;
+        return false;
     }
     let replies: Vec<Reply> = jobs.into_iter().map(|job| job(Ok(conn))).collect();
     if conn.is_autocommit() {
@@ -191,15 +216,19 @@ fn commit_group(conn: &Connection, jobs: Vec<Job>) {
         };
         tracing::error!(error = %e, "the group's requests are refused");
         replies.into_iter().for_each(|reply| reply(Some(&e)));
-        return;
+        return false;
     }
-    match conn.execute_batch("COMMIT") {
-        Ok(()) => replies.into_iter().for_each(|reply| reply(None)),
+    match sql("COMMIT") {
+        Ok(_) => {
+            replies.into_iter().for_each(|reply| reply(None));
+            true
+        }
         Err(e) => {
             tracing::error!(error = %e, "commit failed; the group's requests are refused");
             let _ = conn.execute_batch("ROLLBACK");
             let e = StoreError::from(e);
             replies.into_iter().for_each(|reply| reply(Some(&e)));
+            false
         }
     }
 }
