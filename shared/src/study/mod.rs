@@ -29,7 +29,7 @@ pub use definition::*;
 pub use error::{AggregationError, BatchLabel, BatchRangeError, EvaluationError, RunPlace};
 pub use export::{SalibExport, SalibPhaseSet};
 pub use results::*;
-pub use sizing::BatchSizing;
+pub use sizing::{BatchSizing, Crowd};
 pub use speed_map::{
     single_speed_definition, SpeedMapResults, SpeedMapRow, SpeedPoint, MAX_MAP_SPEEDS,
 };

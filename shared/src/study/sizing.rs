@@ -7,8 +7,16 @@
 //! fine-grained; the lease round trip per batch is small beside them (docs/service.md §3.1).
 //! An analytic model's runs cost nanoseconds: its batches are sized by the values they carry.
 //! Results do not depend on the batching.
+//!
+//! Sized for a crowd ([`Crowd`]: the workers that will share the study and the hand-ins a
+//! second the server sustains), no batch is shorter than `2 × workers / ceiling` seconds, so even
+//! with every worker on the shortest batches the hand-ins stay at most half the server's ceiling;
+//! and the study's tail shrinks ([`BatchSizing::plan`]): the batches before the last ones are
+//! split in two, the very last in four, so the workers' last batches end close together instead
+//! of a whole batch apart (docs/service.md §6).
 
 use super::Study;
+use crate::batch::BatchSpec;
 
 /// Output values an analytic-model batch holds at most (its runs cost nanoseconds, so the size
 /// of the document that carries a batch's outputs sets its size).
@@ -60,6 +68,88 @@ impl BatchSizing {
         let most = (most as u32).clamp(1, rows);
         rows.div_ceil(rows.div_ceil(most))
     }
+}
+
+/// The crowd a study is sized for: how many workers share it and how many hand-ins a second
+/// the server sustains at most (its measured ceiling, docs/service.md §6).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Crowd {
+    /// Workers (threads) expected to compute the study at once.
+    pub workers: u32,
+    /// The server's ceiling of lease-and-hand-in pairs a second.
+    pub ceiling_per_second: f64,
+}
+
+impl Crowd {
+    /// The shortest batch (s) that keeps the crowd's hand-ins at most half the ceiling: with
+    /// every worker on batches this short, `workers / seconds <= ceiling / 2`.
+    pub fn shortest_batch_seconds(&self) -> f64 {
+        2.0 * f64::from(self.workers) / self.ceiling_per_second.max(f64::MIN_POSITIVE)
+    }
+}
+
+/// How many pieces the last batches of a plan are cut into, from the end: the last
+/// `workers` pieces are quarters of a batch, the `workers` before them halves.
+const TAIL: [u32; 2] = [4, 2];
+
+impl BatchSizing {
+    /// Base rows per batch of `study` for `crowd`: as [`BatchSizing::rows`], but at least the
+    /// rows that take `TAIL[0]` times the crowd's shortest batch, so even the tail's quarters
+    /// keep the hand-ins under half the ceiling. Forced rows are kept as given; an analytic
+    /// model's batches are sized by their values alone.
+    pub fn rows_for(&self, study: &Study, crowd: &Crowd) -> u32 {
+        let rows = self.rows(study);
+        if self.rows_per_batch.is_some() || !study.simulates() {
+            return rows;
+        }
+        let row_seconds = study.work_per_run() as f64
+            * f64::from(study.runs_per_row())
+            * self.work_unit_ns
+            * 1e-9;
+        let least = (f64::from(TAIL[0]) * crowd.shortest_batch_seconds() / row_seconds).ceil();
+        if !least.is_finite() {
+            return rows;
+        }
+        rows.max(least.min(f64::from(u32::MAX)) as u32)
+            .min(study.rows_per_phase_set())
+    }
+
+    /// Every batch of `study` for `crowd`, in the order they are claimed: batches of
+    /// [`BatchSizing::rows_for`] rows, then a shrinking tail (see [`shrink_tail`]). The same
+    /// rows as `study.plan`, so the same results.
+    pub fn plan(&self, study: &Study, crowd: &Crowd) -> Vec<BatchSpec> {
+        shrink_tail(study.plan(self.rows_for(study, crowd)), crowd.workers)
+    }
+}
+
+/// Cuts the last batches of `plan` so its tail shrinks: going back from the end, enough
+/// batches to make `workers` pieces are each cut into `TAIL[0]` pieces, then enough before
+/// them into `TAIL[1]`; a batch is cut only where it has rows for every piece. The rows covered,
+/// and their order, are unchanged.
+pub fn shrink_tail(plan: Vec<BatchSpec>, workers: u32) -> Vec<BatchSpec> {
+    let mut out: Vec<Vec<BatchSpec>> = Vec::with_capacity(plan.len());
+    let mut batches = plan.into_iter().rev();
+    for pieces in TAIL {
+        let wanted = workers.max(1).div_ceil(pieces);
+        for batch in batches.by_ref().take(wanted as usize) {
+            out.push(split(batch, pieces));
+        }
+    }
+    out.extend(batches.map(|b| vec![b]));
+    out.into_iter().rev().flatten().collect()
+}
+
+/// `batch` cut into at most `pieces` batches of rows as even as can be.
+fn split(batch: BatchSpec, pieces: u32) -> Vec<BatchSpec> {
+    let rows = batch.row_end - batch.row_start;
+    let pieces = pieces.min(rows).max(1);
+    (0..pieces)
+        .map(|i| BatchSpec {
+            phase_set: batch.phase_set,
+            row_start: batch.row_start + rows * i / pieces,
+            row_end: batch.row_start + rows * (i + 1) / pieces,
+        })
+        .collect()
 }
 
 impl Default for BatchSizing {
@@ -191,5 +281,137 @@ mod tests {
             ..SIZING
         };
         assert_eq!(slow.rows(&study), 1190);
+    }
+
+    /// A discrete-event simulation of `workers` workers of mixed speeds (worker i takes
+    /// 0.8 to 1.2 times `row_seconds` a row, spread by the golden ratio) that each claim the
+    /// next batch of `plan` in order as soon as they are free: the time each batch is handed
+    /// in, in order of hand-in.
+    fn simulate(plan: &[BatchSpec], workers: u32, row_seconds: f64) -> Vec<f64> {
+        use std::cmp::Reverse;
+        use std::collections::BinaryHeap;
+        let pace = |i: u32| 0.8 + 0.4 * (f64::from(i) * 0.618_033_988_749_895).fract();
+        // Free times of the workers, as integer nanoseconds so the heap orders them exactly.
+        let mut free: BinaryHeap<Reverse<(u64, u32)>> =
+            (0..workers).map(|i| Reverse((0, i))).collect();
+        let mut done = Vec::with_capacity(plan.len());
+        for b in plan {
+            let Reverse((at, i)) = free.pop().unwrap();
+            let seconds = f64::from(b.row_end - b.row_start) * row_seconds * pace(i);
+            let end = at + (seconds * 1e9) as u64;
+            done.push(end as f64 * 1e-9);
+            free.push(Reverse((end, i)));
+        }
+        done.sort_by(f64::total_cmp);
+        done
+    }
+
+    /// The most hand-ins in any window of `window` seconds, over `window` (a rate, 1/s).
+    fn peak_rate(done: &[f64], window: f64) -> f64 {
+        let mut most = 0usize;
+        let mut first = 0usize;
+        for (i, &t) in done.iter().enumerate() {
+            while done[first] < t - window {
+                first += 1;
+            }
+            most = most.max(i + 1 - first);
+        }
+        most as f64 / window
+    }
+
+    #[test]
+    fn a_crowds_hand_ins_stay_under_half_the_ceiling_and_its_tail_is_short() {
+        let study = table_iv(16384);
+        let row_seconds = f64::from(study.runs_per_row()) * study.work_per_run() as f64 * 0.03e-9;
+        let mut tails = 0;
+        for (workers, ceiling) in [
+            (16u32, 1000.0),
+            (64, 400.0),
+            (200, 4000.0),
+            (10_000, 4000.0),
+        ] {
+            let crowd = Crowd {
+                workers,
+                ceiling_per_second: ceiling,
+            };
+            let plan = SIZING.plan(&study, &crowd);
+            // The same rows as the plain plan, in the same order.
+            let rows: Vec<(u32, u32)> = plan
+                .iter()
+                .flat_map(|b| (b.row_start..b.row_end).map(move |r| (b.phase_set, r)))
+                .collect();
+            let plain: Vec<(u32, u32)> = study
+                .plan(1)
+                .iter()
+                .map(|b| (b.phase_set, b.row_start))
+                .collect();
+            assert_eq!(rows, plain, "{workers} workers: every row once, in order");
+            let done = simulate(&plan, workers, row_seconds);
+            let shortest = plan
+                .iter()
+                .map(|b| f64::from(b.row_end - b.row_start) * row_seconds)
+                .fold(f64::INFINITY, f64::min);
+            // The bound, over windows of the shortest batch: at most half the ceiling (over
+            // the fastest pace, 0.8, and one batch of slack for the window's edge).
+            let bound = ceiling / 2.0 / 0.8 + 1.0 / shortest;
+            let peak = peak_rate(&done, shortest.max(crowd.shortest_batch_seconds()));
+            assert!(
+                peak <= bound,
+                "{workers} workers: {peak:.0} hand-ins/s over a bound of {bound:.0}"
+            );
+            // The tail: the last wave (one batch a worker) is handed in within 1.5 times a
+            // quarter of a body batch at the slowest pace, where an even plan's last wave
+            // spreads over about a whole one.
+            if plan.len() as u32 >= 4 * workers {
+                tails += 1;
+                let wave = workers as usize;
+                let last = &done[done.len() - wave..];
+                let spread = last[last.len() - 1] - last[0];
+                let body = f64::from(SIZING.rows_for(&study, &crowd)) * row_seconds;
+                let quarter = (body / 4.0).max(row_seconds);
+                assert!(
+                    spread <= 1.5 * 1.2 * quarter + row_seconds,
+                    "{workers} workers: the last 5 % over {spread:.3} s, quarters {quarter:.3} s"
+                );
+                let even = simulate(
+                    &study.plan(SIZING.rows_for(&study, &crowd)),
+                    workers,
+                    row_seconds,
+                );
+                let last = &even[even.len() - wave..];
+                assert!(
+                    last[last.len() - 1] - last[0] > spread,
+                    "the shrinking tail ends closer together than an even plan"
+                );
+            }
+        }
+        assert!(tails >= 2, "{tails} crowds had a tail to test");
+    }
+
+    #[test]
+    fn a_batch_is_split_into_even_pieces_and_a_short_one_into_its_rows() {
+        let b = BatchSpec {
+            phase_set: 2,
+            row_start: 10,
+            row_end: 20,
+        };
+        let rows: Vec<(u32, u32)> = split(b, 4)
+            .iter()
+            .map(|p| (p.row_start, p.row_end))
+            .collect();
+        assert_eq!(rows, [(10, 12), (12, 15), (15, 17), (17, 20)]);
+        let short = BatchSpec { row_end: 12, ..b };
+        assert_eq!(split(short, 4).len(), 2);
+        // 6 batches for 8 workers: the last 2 in quarters (8 pieces), the 4 before in halves.
+        let plan: Vec<BatchSpec> = (0..6)
+            .map(|i| BatchSpec {
+                phase_set: 0,
+                row_start: 8 * i,
+                row_end: 8 * (i + 1),
+            })
+            .collect();
+        let tail = shrink_tail(plan, 8);
+        let sizes: Vec<u32> = tail.iter().map(|b| b.row_end - b.row_start).collect();
+        assert_eq!(sizes, [4, 4, 4, 4, 4, 4, 4, 4, 2, 2, 2, 2, 2, 2, 2, 2]);
     }
 }
