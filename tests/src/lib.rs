@@ -3,6 +3,8 @@
 //! database, talks HTTP to them, and kills them when dropped. [`Api`] is the client side, shared
 //! with the in-process tests of the server's routes.
 
+pub mod load;
+
 use serde_json::Value;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};

@@ -1,0 +1,212 @@
+//! `vbi-load`: the capacity simulation against a real `vbi-server` (docs/service.md §6). Starts
+//! the server beside this binary with a fresh database, submits an Ishigami study of
+//! `workers × batches-per-worker` batches of `rows` base rows, runs the simulated workers
+//! (`vbi_tests::load`), then checks the served results against `vbi-worker study` of the same
+//! definition, bit for bit, and prints one line of figures.
+//!
+//! Flags: `--workers N` (100), `--rows R` (8), `--batches-per-worker B` (3), `--run-ms MS`
+//! (emulated compute per run, 25), `--connections C` (min(N, 1000)), `--wait S` (2),
+//! `--server-arg ARG` (repeatable, passed to the server), `--header` (print the table's header).
+
+use std::io::{BufRead, BufReader};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+use vbi_tests::load::{cpu_seconds, metric, peak_rss_mb, simulate, Plan};
+
+fn flag(args: &[String], name: &str, default: &str) -> String {
+    args.iter()
+        .position(|a| a == name)
+        .and_then(|i| args.get(i + 1))
+        .cloned()
+        .unwrap_or_else(|| default.to_string())
+}
+
+fn main() {
+    if let Err(e) = run() {
+        eprintln!("vbi-load: {e}");
+        std::process::exit(1);
+    }
+}
+
+fn run() -> Result<(), String> {
+    let args: Vec<String> = std::env::args().collect();
+    let number = |name: &str, default: &str| -> Result<f64, String> {
+        flag(&args, name, default)
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite() && *v >= 0.0)
+            .ok_or(format!("{name} must be a number >= 0"))
+    };
+    let workers = number("--workers", "100")?.max(1.0) as usize;
+    let rows = number("--rows", "8")?.max(1.0) as u64;
+    let per_worker = number("--batches-per-worker", "3")?.max(1.0) as u64;
+    let connections = number("--connections", &workers.min(1000).to_string())?.max(1.0) as usize;
+    let plan = Plan {
+        workers,
+        run_ms: number("--run-ms", "25")?,
+        connections,
+        wait_seconds: number("--wait", "2")?,
+        read_every: Duration::from_millis(200),
+    };
+    let extra: Vec<&String> = args
+        .iter()
+        .zip(args.iter().skip(1))
+        .filter(|(a, _)| *a == "--server-arg")
+        .map(|(_, v)| v)
+        .collect();
+    let beside = std::env::current_exe()
+        .ok()
+        .and_then(|p| p.parent().map(|d| d.to_path_buf()))
+        .ok_or("cannot find this binary's directory")?;
+    let batches = workers as u64 * per_worker;
+    let definition = serde_json::json!({
+        "name": "capacity simulation", "model": {"kind": "ishigami"},
+        "samples": batches * rows, "phase_sets": 1, "sampler": "random", "seed": 7
+    });
+    let dir = tempfile::tempdir().map_err(|e| e.to_string())?;
+    let mut server = Command::new(beside.join("vbi-server"))
+        .args(["--listen", "127.0.0.1:0", "--local-workers", "0"])
+        .args(["--rows-per-batch", &rows.to_string()])
+        .args(["--max-lease-waiters", &(workers + 16).to_string()])
+        .args(["--max-connections", &(4 * connections + 64).to_string()])
+        .args(&extra)
+        .arg("--database")
+        .arg(dir.path().join("load.sqlite"))
+        .env("RUST_LOG", "warn")
+        .stdout(Stdio::piped())
+        .spawn()
+        .map_err(|e| format!("spawning vbi-server: {e}"))?;
+    let pid = server.id();
+    let mut line = String::new();
+    BufReader::new(server.stdout.take().ok_or("no stdout")?)
+        .read_line(&mut line)
+        .map_err(|e| e.to_string())?;
+    let url = line.trim().trim_start_matches("listening on ").to_string();
+    let address = url
+        .trim_start_matches("http://")
+        .parse()
+        .map_err(|e| format!("{url}: {e}"))?;
+    let runtime = tokio::runtime::Runtime::new().map_err(|e| e.to_string())?;
+    let outcome = runtime.block_on(async {
+        let admin = vbi_tests::load::http::Pool::new(address, 1);
+        let metrics = || async {
+            admin
+                .send("GET", "/metrics", &[], &[])
+                .await
+                .map(|a| String::from_utf8_lossy(&a.body).into_owned())
+                .unwrap_or_default()
+        };
+        let commits_before = metric(&metrics().await, "vbi_store_commits_total");
+        let cpu_before = cpu_seconds(pid);
+        let (id, report) = simulate(address, &definition, batches, &plan).await?;
+        let cpu = cpu_seconds(pid) - cpu_before;
+        let commits = metric(&metrics().await, "vbi_store_commits_total") - commits_before;
+        // The aggregation, then the results.
+        let deadline = Instant::now() + Duration::from_secs(600);
+        let results = loop {
+            let status = admin
+                .send("GET", &format!("/v1/studies/{id}"), &[], &[])
+                .await
+                .map_err(|e| e.to_string())?;
+            let status: serde_json::Value =
+                serde_json::from_slice(&status.body).map_err(|e| e.to_string())?;
+            if status["state"] == "succeeded" {
+                let r = admin
+                    .send("GET", &format!("/v1/studies/{id}/results"), &[], &[])
+                    .await
+                    .map_err(|e| e.to_string())?;
+                break serde_json::from_slice::<serde_json::Value>(&r.body)
+                    .map_err(|e| e.to_string())?;
+            }
+            if Instant::now() > deadline || status["state"] == "failed" {
+                return Err(format!("the study did not succeed: {status}"));
+            }
+            tokio::time::sleep(Duration::from_millis(200)).await;
+        };
+        Ok::<_, String>((report, cpu, commits, results))
+    });
+    let rss = peak_rss_mb(pid);
+    // SAFETY: kill(2) on our own child's pid, not yet reaped.
+    unsafe { libc::kill(pid as i32, libc::SIGTERM) };
+    let _ = server.wait();
+    let (report, cpu, commits, results) = outcome?;
+    let local = local_results(&beside, &definition)?;
+    let same = results["outputs"] == local["outputs"];
+    let n = report.hand_ins.max(1) as f64;
+    if args.iter().any(|a| a == "--header") {
+        println!(
+            "{:>6} {:>7} {:>8} {:>8} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>6} {:>8} {:>7} \
+             {:>7} {:>6} {:>5} {:>6}",
+            "N",
+            "batch_s",
+            "claims/s",
+            "hand/s",
+            "lease_p50",
+            "lease_p99",
+            "hand_p50",
+            "hand_p99",
+            "read_p50",
+            "read_p99",
+            "busy",
+            "cpu_ms/b",
+            "rss_MB",
+            "commit/s",
+            "errors",
+            "dupl",
+            "equal"
+        );
+    }
+    println!(
+        "{:>6} {:>7.2} {:>8.0} {:>8.0} {:>9.4} {:>9.4} {:>9.4} {:>9.4} {:>9.4} {:>9.4} {:>6.3} \
+         {:>8.3} {:>7.1} {:>7.0} {:>6} {:>5} {:>6}",
+        workers,
+        rows as f64 * 5.0 * plan.run_ms / 1e3,
+        report.leases as f64 / report.seconds,
+        report.hand_ins as f64 / report.seconds,
+        report.lease_latency.quantile(0.5),
+        report.lease_latency.quantile(0.99),
+        report.hand_in_latency.quantile(0.5),
+        report.hand_in_latency.quantile(0.99),
+        report.read_latency.quantile(0.5),
+        report.read_latency.quantile(0.99),
+        report.busy_fraction(workers),
+        cpu * 1e3 / n,
+        rss,
+        commits / report.seconds,
+        report.errors,
+        report.duplicates,
+        same
+    );
+    if report.hand_ins != batches || report.duplicates != 0 || !same {
+        return Err(format!(
+            "{} of {batches} batches handed in once, {} duplicates, results {}",
+            report.hand_ins,
+            report.duplicates,
+            if same {
+                "equal to the local run"
+            } else {
+                "DIFFERENT from the local run"
+            }
+        ));
+    }
+    Ok(())
+}
+
+/// `vbi-worker study` of `definition`, the reference the served results must equal.
+fn local_results(
+    beside: &std::path::Path,
+    definition: &serde_json::Value,
+) -> Result<serde_json::Value, String> {
+    let dir = tempfile::tempdir().map_err(|e| e.to_string())?;
+    let file = dir.path().join("study.json");
+    std::fs::write(&file, definition.to_string()).map_err(|e| e.to_string())?;
+    let out = Command::new(beside.join("vbi-worker"))
+        .arg("study")
+        .arg(&file)
+        .output()
+        .map_err(|e| format!("running vbi-worker study: {e}"))?;
+    if !out.status.success() {
+        return Err(String::from_utf8_lossy(&out.stderr).into_owned());
+    }
+    serde_json::from_slice(&out.stdout).map_err(|e| e.to_string())
+}
