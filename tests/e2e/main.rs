@@ -7,6 +7,7 @@
 mod architecture;
 mod auth;
 mod browser;
+mod capacity;
 mod client;
 mod container;
 mod deploy_kit;

@@ -1,0 +1,60 @@
+//! The capacity simulation at a small N (docs/service.md §6): simulated workers speaking the
+//! real protocol to the real server hand in every batch exactly once, and the served results
+//! are those of `vbi-worker study`, bit for bit. The figures at N = 100 to 10 000 come from
+//! `.ci/bench-capacity` (release, not run in CI).
+
+use std::time::Duration;
+use vbi_tests::load::{simulate, Plan};
+use vbi_tests::{reference_results, Api, Server};
+
+#[test]
+fn simulated_workers_hand_in_every_batch_once_and_the_results_are_a_local_runs() {
+    let (workers, rows, per_worker) = (24usize, 4u64, 3u64);
+    let batches = workers as u64 * per_worker;
+    let server = Server::start(&[
+        "--rows-per-batch",
+        &rows.to_string(),
+        "--max-lease-waiters",
+        "64",
+        "--lease-seconds",
+        "2",
+    ]);
+    let definition = serde_json::json!({
+        "name": "capacity", "model": {"kind": "ishigami"}, "samples": batches * rows,
+        "phase_sets": 1, "sampler": "random", "seed": 11
+    });
+    let plan = Plan {
+        workers,
+        // 20 runs a batch at 40 ms: 0.8 s, so each batch sends a heartbeat (every 2/3 s).
+        run_ms: 40.0,
+        connections: 8,
+        wait_seconds: 1.0,
+        read_every: Duration::from_millis(100),
+    };
+    let address = server.url.trim_start_matches("http://").parse().unwrap();
+    let runtime = tokio::runtime::Runtime::new().unwrap();
+    let (id, report) = runtime
+        .block_on(simulate(address, &definition, batches, &plan))
+        .unwrap();
+    assert_eq!(report.hand_ins, batches, "every batch handed in once");
+    assert_eq!(report.duplicates, 0);
+    assert_eq!(report.errors, 0);
+    assert_eq!(report.leases, batches, "no batch leased twice");
+    assert!(
+        report.heartbeats >= batches,
+        "{} heartbeats",
+        report.heartbeats
+    );
+    assert_eq!(report.hand_in_latency.count() as u64, batches);
+    assert!(
+        report.read_latency.count() > 0,
+        "the client read during the load"
+    );
+    // Each worker slept 3 × 0.8 s: busy at least that long in all.
+    assert!(report.busy_seconds >= workers as f64 * 2.4, "{report:?}");
+    vbi_tests::wait_until(Duration::from_secs(30), || {
+        server.get(&format!("/v1/studies/{id}")).json()["state"] == "succeeded"
+    });
+    let results = server.get(&format!("/v1/studies/{id}/results")).json();
+    assert_eq!(results, reference_results(&definition));
+}
