@@ -113,22 +113,32 @@ pub fn submit(conn: &Connection, study: &NewStudy, now: i64) -> Result<Submitted
             StudyState::Pending.as_str()
         ],
     )?;
+    queue_batches(conn, &study.id.to_string(), 0, &study.batches)?;
+    Ok(Submitted::Created(study.id))
+}
+
+/// Queues `batches` of the study `id`, numbered in claim order from `first_seq`.
+fn queue_batches(
+    conn: &Connection,
+    id: &str,
+    first_seq: i64,
+    batches: &[BatchSpec],
+) -> Result<(), QueueError> {
     let mut insert = conn.prepare_cached(
         "INSERT INTO batches (study_id, seq, phase_set, row_start, row_end, state)
          VALUES (?1, ?2, ?3, ?4, ?5, ?6)",
     )?;
-    let id = study.id.to_string();
-    for (seq, b) in study.batches.iter().enumerate() {
+    for (k, b) in batches.iter().enumerate() {
         insert.execute(params![
             id,
-            seq as i64,
+            first_seq + k as i64,
             b.phase_set,
             b.row_start,
             b.row_end,
             BatchState::Queued
         ])?;
     }
-    Ok(Submitted::Created(study.id))
+    Ok(())
 }
 
 /// JSON text as the value an idempotency key compares (docs/service.md §3.7): keys in any
@@ -285,20 +295,7 @@ pub fn queue_checkpoint(
     if parse_study_state(&state)? != StudyState::Running || open > 0 || planned > 0 {
         return Ok(false);
     }
-    let mut insert = conn.prepare_cached(
-        "INSERT INTO batches (study_id, seq, phase_set, row_start, row_end, state)
-         VALUES (?1, ?2, ?3, ?4, ?5, ?6)",
-    )?;
-    for (k, b) in batches.iter().enumerate() {
-        insert.execute(params![
-            id,
-            next_seq + k as i64,
-            b.phase_set,
-            b.row_start,
-            b.row_end,
-            BatchState::Queued
-        ])?;
-    }
+    queue_batches(conn, &id, next_seq, batches)?;
     conn.execute(
         "UPDATE studies SET runs_total = ?2, target = ?3 WHERE id = ?1",
         params![id, runs_total as i64, progress],
@@ -350,20 +347,7 @@ pub fn extend(
     let next_seq: i64 = conn
         .prepare_cached("SELECT COALESCE(MAX(seq), -1) + 1 FROM batches WHERE study_id = ?1")?
         .query_row([&id], |r| r.get(0))?;
-    let mut insert = conn.prepare_cached(
-        "INSERT INTO batches (study_id, seq, phase_set, row_start, row_end, state)
-         VALUES (?1, ?2, ?3, ?4, ?5, ?6)",
-    )?;
-    for (k, b) in new.batches.iter().enumerate() {
-        insert.execute(params![
-            id,
-            next_seq + k as i64,
-            b.phase_set,
-            b.row_start,
-            b.row_end,
-            BatchState::Queued
-        ])?;
-    }
+    queue_batches(conn, &id, next_seq, &new.batches)?;
     if state != StudyState::Succeeded {
         cancel(conn, old_id, now)?;
     }

@@ -12,6 +12,7 @@ use crate::time::now_ms;
 use std::sync::Arc;
 use uuid::Uuid;
 use vbi_shared::api::StudyExtension;
+use vbi_shared::batch::BatchSpec;
 use vbi_shared::lease::StudyCache;
 use vbi_shared::study::{Study, StudyDefinition};
 use vbi_shared::validation::{from_value, read_json_slice, JsonError, ValidationErrors};
@@ -197,17 +198,29 @@ fn prepare(
     check_work(&study, max_work)?;
     let rows = sizing.rows(&study);
     let batches = study.plan(rows);
-    let new = NewStudy {
+    Ok((
+        new_study(&study, text.to_string(), idempotency_key, batches),
+        study,
+    ))
+}
+
+/// The queue's record of `study`, submitted as `definition`, with its `batches` to queue.
+fn new_study(
+    study: &Study,
+    definition: String,
+    idempotency_key: Option<String>,
+    batches: Vec<BatchSpec>,
+) -> NewStudy {
+    NewStudy {
         id: Uuid::now_v7(),
         name: study.definition().name.clone(),
-        definition: text.to_string(),
+        definition,
         runs_per_row: study.runs_per_row(),
         values_per_row: u64::from(study.runs_per_row()) * study.output_names().len() as u64,
         runs_total: study.total_runs(),
         idempotency_key,
         batches,
-    };
-    Ok((new, study))
+    }
 }
 
 /// Parses an extension `text` of the stored definition `old`, validates the bigger study and
@@ -247,17 +260,10 @@ fn prepare_extension(
         .extension_plan(&old, sizing.rows(&study))
         .map_err(SubmitError::Invalid)?;
     check_work(&study, max_work)?;
-    let new = NewStudy {
-        id: Uuid::now_v7(),
-        name: study.definition().name.clone(),
-        definition: definition.to_string(),
-        runs_per_row: study.runs_per_row(),
-        values_per_row: u64::from(study.runs_per_row()) * study.output_names().len() as u64,
-        runs_total: study.total_runs(),
-        idempotency_key: None,
-        batches,
-    };
-    Ok((new, study))
+    Ok((
+        new_study(&study, definition.to_string(), None, batches),
+        study,
+    ))
 }
 
 /// Refuses a study whose work is over the server's `--max-study-work`, naming the field that
