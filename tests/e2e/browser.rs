@@ -526,6 +526,50 @@ fn the_dashboard_lists_watches_shows_plots_and_field_errors_in_chromium() {
         "a finished study cannot be cancelled"
     );
 
+    // A target study's page says where it stopped, its widest named index's half-width and
+    // nothing projected once met: the numbers of its status document.
+    let target_id = submit(
+        &json!({"name": "browser target", "model": {"kind": "ishigami"},
+        "samples": 32, "phase_sets": 2, "sampler": "random", "seed": 3, "resamples": 20,
+        "target": {"half_width": 0.08, "checkpoint_every": 2, "max_phase_sets": 40}}),
+    );
+    let status = || {
+        let url = format!("{}/v1/studies/{target_id}", server.url);
+        request("GET", &url, None, Some(CLIENT), &[]).json()
+    };
+    vbi_tests::wait_until(Duration::from_secs(120), || {
+        status()["state"] == "succeeded"
+    });
+    let target = status()["target"].clone();
+    assert_eq!(target["state"], "target_met", "{target}");
+    let widest = target["indices"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .max_by(|a, b| {
+            a["half_width"]
+                .as_f64()
+                .partial_cmp(&b["half_width"].as_f64())
+                .unwrap()
+        })
+        .unwrap();
+    browser.goto(&format!("{}/#/study/{target_id}", server.url));
+    let line = browser.wait_for(
+        "the target's line",
+        wait,
+        "const t = document.getElementById('study-target').textContent; return t || null",
+    );
+    let expected = format!(
+        "Target ±0.08: met at {} phase sets · widest {} of {} ({}) {:.3} ± {:.3}",
+        target["phase_sets"],
+        widest["index"].as_str().unwrap(),
+        widest["group"].as_str().unwrap(),
+        widest["output"].as_str().unwrap(),
+        widest["value"].as_f64().unwrap(),
+        widest["half_width"].as_f64().unwrap()
+    );
+    assert_eq!(line, json!(expected));
+
     // A bad submission: the server's error is shown beside the field it names.
     browser.goto(&format!("{}/#/submit", server.url));
     let mut bad = ishigami("bad", 64, 1);

@@ -151,6 +151,7 @@ async function renderStudy(id) {
   $("study-times").replaceChildren("created ", localTime(s.created_at),
     ...(s.started_at ? [" · started ", localTime(s.started_at)] : []),
     ...(s.finished_at ? [" · finished ", localTime(s.finished_at)] : []));
+  $("study-target").textContent = targetLine(s.target);
   $("study-error").textContent = s.error || "";
   const finished = ["succeeded", "failed", "cancelled"].includes(s.state);
   $("cancel").disabled = finished || s.state === "cancelling";
@@ -169,6 +170,28 @@ async function renderStudy(id) {
     await renderResults(id);
     await renderPlots(id);
   }
+}
+
+// A target study's progress in one line (docs/statistics.md §4.3): where it stands or which way
+// it stopped, its widest named index's honest half-width at the last checkpoint, and the runs
+// projected to the target; empty for a fixed study.
+function targetLine(t) {
+  if (!t) return "";
+  const where = {
+    running: `running toward ${t.phase_sets} phase sets`,
+    target_met: `met at ${t.phase_sets} phase sets`,
+    budget_spent: `budget spent at ${t.phase_sets} phase sets`,
+  }[t.state] || t.state;
+  const parts = [`Target ±${t.half_width}: ${where}`];
+  const widest = (t.indices || []).reduce((a, b) => (!a || b.half_width > a.half_width ? b : a), null);
+  if (widest) {
+    parts.push(`widest ${widest.index} of ${widest.group} (${widest.output}) ` +
+      `${widest.value.toFixed(3)} ± ${widest.half_width.toFixed(3)}`);
+  }
+  if (t.projected_runs != null) {
+    parts.push(`projected ${t.projected_runs} runs (${t.projected_phase_sets} phase sets) to the target`);
+  }
+  return parts.join(" · ");
 }
 
 async function renderWorkers() {
