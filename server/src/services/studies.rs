@@ -182,6 +182,15 @@ impl Studies {
     }
 }
 
+/// A request body as JSON: malformed JSON is a 400; valid JSON with a duplicate key is a 422,
+/// as a bad field is.
+fn read_body(text: &str) -> Result<serde_json::Value, SubmitError> {
+    read_json_slice(text.as_bytes()).map_err(|e| match e {
+        JsonError::Malformed(e) => SubmitError::Malformed(e),
+        JsonError::Duplicate(e) => SubmitError::Invalid(e),
+    })
+}
+
 /// Parses, validates, bounds and plans a submitted definition.
 fn prepare(
     text: &str,
@@ -189,11 +198,7 @@ fn prepare(
     sizing: BatchSizing,
     max_work: f64,
 ) -> Result<(NewStudy, Study), SubmitError> {
-    // Malformed JSON is a 400; valid JSON with a duplicate key or a bad field is a 422.
-    let value = read_json_slice(text.as_bytes()).map_err(|e| match e {
-        JsonError::Malformed(e) => SubmitError::Malformed(e),
-        JsonError::Duplicate(e) => SubmitError::Invalid(e),
-    })?;
+    let value = read_body(text)?;
     let study = Study::from_value(&value).map_err(SubmitError::Invalid)?;
     check_work(&study, max_work)?;
     let rows = sizing.rows(&study);
@@ -231,10 +236,7 @@ fn prepare_extension(
     sizing: BatchSizing,
     max_work: f64,
 ) -> Result<(NewStudy, Study), SubmitError> {
-    let value = read_json_slice(text.as_bytes()).map_err(|e| match e {
-        JsonError::Malformed(e) => SubmitError::Malformed(e),
-        JsonError::Duplicate(e) => SubmitError::Invalid(e),
-    })?;
+    let value = read_body(text)?;
     let ask: StudyExtension = from_value(&value, "").map_err(SubmitError::Invalid)?;
     if ask.phase_sets.is_none() && ask.samples.is_none() {
         return Err(SubmitError::Invalid(ValidationErrors::single(
