@@ -453,6 +453,19 @@ pub fn phase_set_outputs(
     done_outputs(conn, id, Some(r))
 }
 
+/// How many phase sets of study `id` have a done batch, and the first of them: what an
+/// export's size is estimated from, without reading the others' outputs.
+pub fn phase_sets_done(conn: &Connection, id: Uuid) -> Result<(u64, Option<u32>), QueueError> {
+    Ok(conn
+        .prepare_cached(
+            "SELECT COUNT(DISTINCT phase_set), MIN(phase_set) FROM batches
+             WHERE study_id = ?1 AND state = ?2",
+        )?
+        .query_row(params![id.to_string(), BatchState::Done], |r| {
+            Ok((r.get::<_, i64>(0)? as u64, r.get(1)?))
+        })?)
+}
+
 /// A study's definition (JSON text) (404 for no such study).
 pub fn definition(conn: &Connection, id: Uuid) -> Result<String, QueueError> {
     conn.prepare_cached("SELECT definition FROM studies WHERE id = ?1")?

@@ -239,16 +239,10 @@ pub(crate) fn estimated_size(
 ) -> Result<u64, ResultsError> {
     let empty = study.salib_export(&[])?;
     let layout = Layout::new(choice, study, &empty)?;
-    let (mut sets, mut per_set) = (0u64, None);
-    for r in 0..study.plan_phase_sets() {
+    let (sets, first) = readers.read_blocking(|c| views::phase_sets_done(c, id))?;
+    let mut per_set = None;
+    if let Some(r) = first {
         let outputs = readers.read_blocking(|c| views::phase_set_outputs(c, id, r))?;
-        if outputs.is_empty() {
-            continue;
-        }
-        sets += 1;
-        if per_set.is_some() {
-            continue;
-        }
         if let Some(set) = study.salib_export(&outputs)?.phase_sets.into_iter().next() {
             let chunk = layout
                 .phase_set(set, false)
