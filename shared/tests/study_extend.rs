@@ -2,24 +2,9 @@
 //! the extension plan give the bigger study's results, bit for bit, for both samplers.
 
 use serde_json::{json, Value};
-use std::ops::ControlFlow;
-use vbi_shared::batch::{BatchOutput, BatchSpec};
-use vbi_shared::study::Study;
 
-fn study(def: &Value) -> Study {
-    Study::from_value(def).unwrap_or_else(|e| panic!("{e}"))
-}
-
-fn evaluate(study: &Study, plan: &[BatchSpec]) -> Vec<BatchOutput> {
-    plan.iter()
-        .map(|b| {
-            study
-                .evaluate(b, &mut |_| ControlFlow::Continue(()))
-                .unwrap()
-                .unwrap()
-        })
-        .collect()
-}
+mod common;
+use common::{evaluate, study};
 
 fn definition(sampler: &str, samples: u32, phase_sets: u32) -> Value {
     json!({"name": "g", "model": {"kind": "g_function", "a": [0, 1, 4.5, 9]},

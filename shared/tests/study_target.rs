@@ -4,24 +4,11 @@
 //! errors of a bad target.
 
 use serde_json::{json, Value};
-use std::ops::ControlFlow;
-use vbi_shared::batch::{BatchOutput, BatchSpec};
+use vbi_shared::batch::BatchOutput;
 use vbi_shared::study::{Study, StudyResults, TargetState};
 
-fn study(def: &Value) -> Study {
-    Study::from_value(def).unwrap_or_else(|e| panic!("{e}"))
-}
-
-fn evaluate(study: &Study, plan: &[BatchSpec]) -> Vec<BatchOutput> {
-    plan.iter()
-        .map(|b| {
-            study
-                .evaluate(b, &mut |_| ControlFlow::Continue(()))
-                .unwrap()
-                .unwrap()
-        })
-        .collect()
-}
+mod common;
+use common::{evaluate, study};
 
 /// Runs a study as `vbi-worker study` and the server do: its first checkpoint, then the next
 /// one while the target is not met; each checkpoint's batches handed to the aggregation in
