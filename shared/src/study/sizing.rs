@@ -10,10 +10,13 @@
 //!
 //! Sized for a crowd ([`Crowd`]: the workers that will share the study and the hand-ins a
 //! second the server sustains), no batch is shorter than `2 × workers / ceiling` seconds, so even
-//! with every worker on the shortest batches the hand-ins stay at most half the server's ceiling;
-//! and the study's tail shrinks ([`BatchSizing::plan`]): the batches before the last ones are
-//! split in two, the very last in four, so the workers' last batches end close together instead
-//! of a whole batch apart (docs/service.md §6).
+//! with every worker on the shortest batches the hand-ins stay at most half the server's ceiling
+//! (the workers counted are at most the study's batches: a small study keeps only that many
+//! busy); and the study's tail shrinks ([`BatchSizing::plan`]): the batches before the last ones
+//! are split in two, the very last in four, so the workers' last batches end close together
+//! instead of a whole batch apart (docs/service.md §6.1). Forced rows and an analytic model's
+//! batches are cut as sized, tail and all. The server sizes for its active workers and its
+//! `--hand-in-ceiling`, `vbi-worker study` for its threads and no ceiling ([`Crowd::local`]).
 
 use super::Study;
 use crate::batch::BatchSpec;
@@ -36,8 +39,8 @@ pub struct BatchSizing {
 impl BatchSizing {
     /// The defaults: 0.3 s batches of 0.03 ns work units. A run of the paper's Table IV
     /// (1.77e7 work units) was measured at about 2 100 runs/s a core, 0.027 ns a unit; so a
-    /// batch of that study holds 0.25 s of work, and its 1 024 base rows of 5 runs make 120
-    /// batches per phase set.
+    /// batch of that study holds 86 base rows of 5 runs, 0.25 s of work, and its 1 024 rows
+    /// make 12 batches per phase set, 120 in its 10 phase sets.
     pub const DEFAULT: BatchSizing = BatchSizing {
         batch_seconds: 0.3,
         work_unit_ns: 0.03,
@@ -81,6 +84,15 @@ pub struct Crowd {
 }
 
 impl Crowd {
+    /// The threads of one process computing a study alone (`vbi-worker study`): no server, so
+    /// no ceiling; only the tail follows the threads.
+    pub fn local(threads: u32) -> Crowd {
+        Crowd {
+            workers: threads.max(1),
+            ceiling_per_second: f64::INFINITY,
+        }
+    }
+
     /// The shortest batch (s) that keeps the crowd's hand-ins at most half the ceiling: with
     /// every worker on batches this short, `workers / seconds <= ceiling / 2`.
     pub fn shortest_batch_seconds(&self) -> f64 {
@@ -94,45 +106,118 @@ const TAIL: [u32; 2] = [4, 2];
 
 impl BatchSizing {
     /// Base rows per batch of `study` for `crowd`: as [`BatchSizing::rows`], but at least the
-    /// rows that take `TAIL[0]` times the crowd's shortest batch, so even the tail's quarters
-    /// keep the hand-ins under half the ceiling. Forced rows are kept as given; an analytic
-    /// model's batches are sized by their values alone.
+    /// rows that take `TAIL[0]` times the shortest batch of the workers the study keeps busy,
+    /// spread evenly over a phase set, so even the tail's quarters keep the hand-ins under half
+    /// the ceiling. Forced rows are kept as given; an analytic model's batches are sized by
+    /// their values alone.
     pub fn rows_for(&self, study: &Study, crowd: &Crowd) -> u32 {
         let rows = self.rows(study);
-        if self.rows_per_batch.is_some() || !study.simulates() {
+        if !self.follows_crowd(study) {
             return rows;
         }
-        let row_seconds = study.work_per_run() as f64
-            * f64::from(study.runs_per_row())
-            * self.work_unit_ns
-            * 1e-9;
-        let least = (f64::from(TAIL[0]) * crowd.shortest_batch_seconds() / row_seconds).ceil();
-        if !least.is_finite() {
+        let crowd = &self.busy(study, crowd);
+        let least = TAIL[0].saturating_mul(self.shortest_rows(study, crowd));
+        if rows >= least {
             return rows;
         }
-        rows.max(least.min(f64::from(u32::MAX)) as u32)
-            .min(study.rows_per_phase_set())
+        // As many batches per phase set as hold `least` rows each, the rows spread evenly
+        // over them (the whole phase set when it has fewer).
+        let per_set = study.rows_per_phase_set();
+        per_set.div_ceil((per_set / least).max(1))
     }
 
     /// Every batch of `study` for `crowd`, in the order they are claimed: batches of
     /// [`BatchSizing::rows_for`] rows, then a shrinking tail (see [`shrink_tail`]). The same
     /// rows as `study.plan`, so the same results.
     pub fn plan(&self, study: &Study, crowd: &Crowd) -> Vec<BatchSpec> {
-        shrink_tail(study.plan(self.rows_for(study, crowd)), crowd.workers)
+        self.tail(study, crowd, study.plan(self.rows_for(study, crowd)))
+    }
+
+    /// The batches that extend a study of definition `old` to `study` (see
+    /// [`Study::extension_plan`]) for `crowd`: [`BatchSizing::rows_for`] rows a batch, then a
+    /// shrinking tail.
+    pub fn extension_plan(
+        &self,
+        study: &Study,
+        old: &super::StudyDefinition,
+        crowd: &Crowd,
+    ) -> Result<Vec<BatchSpec>, crate::validation::ValidationErrors> {
+        let plan = study.extension_plan(old, self.rows_for(study, crowd))?;
+        Ok(self.tail(study, crowd, plan))
+    }
+
+    /// The batches of a target study's next checkpoint, the phase sets `sets`, of `rows` a
+    /// batch (its first batches' rows, so every checkpoint is cut alike) for `crowd`, with a
+    /// shrinking tail: each checkpoint ends on the batches its crowd finishes together.
+    pub fn checkpoint_plan(
+        &self,
+        study: &Study,
+        rows: u32,
+        sets: std::ops::Range<u32>,
+        crowd: &Crowd,
+    ) -> Vec<BatchSpec> {
+        self.tail(study, crowd, study.plan_range(rows, sets))
+    }
+
+    /// `plan` with its tail shrunk for `crowd` when the study's batches follow the crowd
+    /// (sized by cost, not forced, not an analytic model's); as given otherwise.
+    fn tail(&self, study: &Study, crowd: &Crowd, plan: Vec<BatchSpec>) -> Vec<BatchSpec> {
+        if !self.follows_crowd(study) {
+            return plan;
+        }
+        let crowd = &self.busy(study, crowd);
+        shrink_tail(plan, crowd.workers, self.shortest_rows(study, crowd))
+    }
+
+    /// The part of `crowd` that `study` can keep busy: at most one worker per batch of
+    /// [`BatchSizing::rows`] rows, so a study too small for the crowd is not cut into batches
+    /// longer than its own workers' hand-ins need (fewer workers on it, fewer hand-ins).
+    fn busy(&self, study: &Study, crowd: &Crowd) -> Crowd {
+        let batches = study.plan(self.rows(study)).len();
+        Crowd {
+            workers: crowd
+                .workers
+                .min(u32::try_from(batches).unwrap_or(u32::MAX))
+                .max(1),
+            ..*crowd
+        }
+    }
+
+    /// Whether `study`'s batches are sized for a crowd: a simulator study's whose rows per
+    /// batch are not forced. An analytic model's runs cost nanoseconds, so its batches are
+    /// sized by the values they carry, and forced rows are the user's.
+    fn follows_crowd(&self, study: &Study) -> bool {
+        self.rows_per_batch.is_none() && study.simulates()
+    }
+
+    /// The fewest rows of `study` that take the crowd's shortest batch, at least 1.
+    fn shortest_rows(&self, study: &Study, crowd: &Crowd) -> u32 {
+        let row_seconds = study.work_per_run() as f64
+            * f64::from(study.runs_per_row())
+            * self.work_unit_ns
+            * 1e-9;
+        let least = (crowd.shortest_batch_seconds() / row_seconds).ceil();
+        if least.is_finite() {
+            least.clamp(1.0, f64::from(u32::MAX)) as u32
+        } else {
+            1
+        }
     }
 }
 
 /// Cuts the last batches of `plan` so its tail shrinks: going back from the end, enough
 /// batches to make `workers` pieces are each cut into `TAIL[0]` pieces, then enough before
-/// them into `TAIL[1]`; a batch is cut only where it has rows for every piece. The rows covered,
-/// and their order, are unchanged.
-pub fn shrink_tail(plan: Vec<BatchSpec>, workers: u32) -> Vec<BatchSpec> {
+/// them into `TAIL[1]`; a batch is cut only into pieces of at least `least_rows` rows (the
+/// crowd's shortest batch), fewer or none where it has not the rows. The rows covered, and
+/// their order, are unchanged.
+pub fn shrink_tail(plan: Vec<BatchSpec>, workers: u32, least_rows: u32) -> Vec<BatchSpec> {
     let mut out: Vec<Vec<BatchSpec>> = Vec::with_capacity(plan.len());
     let mut batches = plan.into_iter().rev();
     for pieces in TAIL {
         let wanted = workers.max(1).div_ceil(pieces);
         for batch in batches.by_ref().take(wanted as usize) {
-            out.push(split(batch, pieces));
+            let fit = (batch.row_end - batch.row_start) / least_rows.max(1);
+            out.push(split(batch, pieces.min(fit)));
         }
     }
     out.extend(batches.map(|b| vec![b]));
@@ -351,10 +436,17 @@ mod tests {
                 .iter()
                 .map(|b| f64::from(b.row_end - b.row_start) * row_seconds)
                 .fold(f64::INFINITY, f64::min);
+            // No batch is shorter than the crowd's shortest (the phase sets have the rows).
+            let busy = SIZING.busy(&study, &crowd);
+            assert!(
+                shortest >= busy.shortest_batch_seconds(),
+                "{workers} workers: a batch of {shortest:.3} s under {:.3} s",
+                busy.shortest_batch_seconds()
+            );
             // The bound, over windows of the shortest batch: at most half the ceiling (over
             // the fastest pace, 0.8, and one batch of slack for the window's edge).
             let bound = ceiling / 2.0 / 0.8 + 1.0 / shortest;
-            let peak = peak_rate(&done, shortest.max(crowd.shortest_batch_seconds()));
+            let peak = peak_rate(&done, shortest.max(busy.shortest_batch_seconds()));
             assert!(
                 peak <= bound,
                 "{workers} workers: {peak:.0} hand-ins/s over a bound of {bound:.0}"
@@ -371,7 +463,17 @@ mod tests {
                 let quarter = (body / 4.0).max(row_seconds);
                 assert!(
                     spread <= 1.5 * 1.2 * quarter + row_seconds,
-                    "{workers} workers: the last 5 % over {spread:.3} s, quarters {quarter:.3} s"
+                    "{workers} workers: the last wave over {spread:.3} s, quarters {quarter:.3} s"
+                );
+                // The last 5 % of the batches are handed in within the time the crowd takes
+                // to compute them as body batches at the slowest pace plus one quarter: no
+                // batch is left to end alone after the others.
+                let k = plan.len().div_ceil(20);
+                let last5 = done[done.len() - 1] - done[done.len() - k];
+                let window = (k as f64 / f64::from(workers)).ceil() * 1.2 * body + quarter;
+                assert!(
+                    last5 <= window,
+                    "{workers} workers: the last {k} batches over {last5:.3} s, window {window:.3} s"
                 );
                 let even = simulate(
                     &study.plan(SIZING.rows_for(&study, &crowd)),
@@ -386,6 +488,80 @@ mod tests {
             }
         }
         assert!(tails >= 2, "{tails} crowds had a tail to test");
+    }
+
+    #[test]
+    fn table_iv_is_cut_for_two_and_for_a_thousand_workers() {
+        // The paper's Table IV (10 phase sets of 1 024 rows) at the default ceiling of 700
+        // hand-ins a second: the counts docs/service.md §6.1 gives, derived here by hand.
+        let study = table_iv(1024);
+        let row_seconds = f64::from(study.runs_per_row()) * study.work_per_run() as f64 * 0.03e-9;
+        let rows = SIZING.rows(&study);
+        assert_eq!(rows, 86, "the most rows in 0.3 s, spread evenly");
+        let before = study.plan(rows).len() as u32;
+        assert_eq!(before, 10 * 1024u32.div_ceil(86));
+        let crowd = |workers| Crowd {
+            workers,
+            ceiling_per_second: 700.0,
+        };
+        // 2 workers: batches of 4/700 s are 2 rows, so the body keeps its 86 rows; the last
+        // batch (78 rows) is cut in quarters and the one before in halves: 3 + 1 more.
+        let two = SIZING.plan(&study, &crowd(2));
+        assert_eq!(SIZING.rows_for(&study, &crowd(2)), 86);
+        assert_eq!(two.len() as u32, before + 3 + 1);
+        let sizes: Vec<u32> = two[two.len() - 7..]
+            .iter()
+            .map(|b| b.row_end - b.row_start)
+            .collect();
+        assert_eq!(sizes, [86, 43, 43, 19, 20, 19, 20]);
+        // 1 000 workers: the study keeps at most its 120 batches' workers busy, whose shortest
+        // batch is 240/700 s; four of those per batch, spread evenly over a phase set; every
+        // batch then lies in the tail and is cut into as many pieces (at most 4) as keep the
+        // shortest batch.
+        let least = (240.0 / 700.0 / row_seconds).ceil() as u32;
+        let per_set = 1024 / (4 * least);
+        let body = 1024u32.div_ceil(per_set);
+        assert_eq!(SIZING.rows_for(&study, &crowd(1000)), body);
+        let pieces = 4.min(body / least);
+        let many = SIZING.plan(&study, &crowd(1000));
+        assert_eq!(many.len() as u32, 10 * per_set * pieces);
+        assert_eq!((least, body, many.len()), (108, 512, 80));
+        assert!(many
+            .iter()
+            .all(|b| f64::from(b.row_end - b.row_start) * row_seconds >= 240.0 / 700.0));
+        // The 1 000 workers all start at once on the 80 batches: their hand-ins stay at most
+        // half the ceiling (at the fastest pace, one batch of slack).
+        let shortest = f64::from(1024 / 8) * row_seconds;
+        let peak = peak_rate(&simulate(&many, 1000, row_seconds), shortest);
+        assert!(peak <= 350.0 / 0.8 + 1.0 / shortest, "{peak:.0} hand-ins/s");
+    }
+
+    #[test]
+    fn forced_rows_and_analytic_models_keep_their_batches() {
+        let study = table_iv(1024);
+        let crowd = Crowd {
+            workers: 1000,
+            ceiling_per_second: 700.0,
+        };
+        let forced = BatchSizing {
+            rows_per_batch: Some(7),
+            ..SIZING
+        };
+        assert_eq!(forced.plan(&study, &crowd), study.plan(7));
+        let ishigami = Study::from_value(&serde_json::json!({
+            "name": "t", "model": {"kind": "ishigami"}, "samples": 8192,
+            "phase_sets": 3, "sampler": "sobol", "seed": 1
+        }))
+        .unwrap();
+        assert_eq!(
+            SIZING.plan(&ishigami, &crowd),
+            ishigami.plan(SIZING.rows(&ishigami))
+        );
+        // Alone on a machine there is no ceiling: only the tail follows the threads.
+        let local = Crowd::local(4);
+        assert_eq!(SIZING.rows_for(&study, &local), SIZING.rows(&study));
+        // 4 threads: the last batch in quarters, the two before it in halves.
+        assert_eq!(SIZING.plan(&study, &local).len(), 120 + 3 + 2);
     }
 
     #[test]
@@ -410,7 +586,7 @@ mod tests {
                 row_end: 8 * (i + 1),
             })
             .collect();
-        let tail = shrink_tail(plan, 8);
+        let tail = shrink_tail(plan, 8, 1);
         let sizes: Vec<u32> = tail.iter().map(|b| b.row_end - b.row_start).collect();
         assert_eq!(sizes, [4, 4, 4, 4, 4, 4, 4, 4, 2, 2, 2, 2, 2, 2, 2, 2]);
     }
