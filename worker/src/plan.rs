@@ -74,14 +74,13 @@ fn run_pilot(args: &Args, mut doc: serde_json::Value) -> anyhow::Result<(StudyRe
         .threads
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
         .max(1);
-    let rows = BatchSizing::default().rows(&study);
     eprintln!(
         "pilot: {} phase sets of {} rows, {} runs",
         args.pilot_phase_sets,
         args.pilot_samples,
         study.total_runs()
     );
-    let outputs = crate::study::run_batches(&study, rows, threads)?;
+    let outputs = crate::study::run_batches(&study, &BatchSizing::default(), threads)?;
     match study.aggregate_document(&outputs)? {
         ResultsDocument::Sensitivity(results) => Ok((*results, own.total_runs())),
         ResultsDocument::SpeedSweep(_) => unreachable!("checked above"),

@@ -17,7 +17,7 @@ use vbi_shared::batch::{BatchOutput, BatchSpec};
 use vbi_shared::convergence::{PublishedResults, StudyConvergence};
 use vbi_shared::plot;
 use vbi_shared::sensitivity::salib::{column_text, matrix_text};
-use vbi_shared::study::{BatchSizing, ResultsDocument, Study, TargetState};
+use vbi_shared::study::{BatchSizing, Crowd, ResultsDocument, Study, TargetState};
 use vbi_shared::validation::parse_json;
 
 /// Flags of `vbi-worker study`.
@@ -30,8 +30,9 @@ pub struct Args {
     #[arg(long)]
     pub threads: Option<usize>,
     /// Base rows per batch (default: the server's sizing, `BatchSizing::default()`: a
-    /// simulator batch holds at most 0.3 s of one core by the study's work per run, an
-    /// analytic one at most 50 000 output values).
+    /// simulator batch holds at most 0.3 s of one core by the study's work per run, the last
+    /// ones cut smaller so the threads finish together; an analytic one at most 50 000 output
+    /// values).
     #[arg(long)]
     pub rows_per_batch: Option<u32>,
     /// Also write the design in SALib's layout to this directory: `problem.json`, and per phase
@@ -64,15 +65,14 @@ pub fn execute(args: Args) -> anyhow::Result<()> {
         .threads
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
         .max(1);
-    let rows = BatchSizing {
+    let sizing = BatchSizing {
         rows_per_batch: args.rows_per_batch,
         ..BatchSizing::default()
-    }
-    .rows(&study);
+    };
     let convergence = StudyConvergence::of_study(&document);
     report_convergence(&convergence);
     let started = Instant::now();
-    let outputs = run_to_target(&study, rows, threads)?;
+    let outputs = run_to_target(&study, &sizing, threads)?;
     let seconds = started.elapsed().as_secs_f64();
     let results = study.aggregate_document(&outputs)?;
     let runs: u64 = outputs
@@ -172,15 +172,18 @@ pub(crate) fn print_json(text: &str) -> anyhow::Result<()> {
     }
 }
 
-/// Evaluates the batches of `study` on `threads` threads: a fixed study's, or a target
-/// study's checkpoint by checkpoint until it stops, as the server does (docs/statistics.md
-/// §4.3); stops all at the first failure.
+/// Evaluates the batches of `study` on `threads` threads, cut by `sizing` for those threads
+/// as the server cuts them for its crowd (`Crowd::local`: no ceiling, a shrinking tail;
+/// docs/service.md §6.1): a fixed study's, or a target study's checkpoint by checkpoint until
+/// it stops, as the server does (docs/statistics.md §4.3); stops all at the first failure.
 pub(crate) fn run_to_target(
     study: &Study,
-    rows: u32,
+    sizing: &BatchSizing,
     threads: usize,
 ) -> anyhow::Result<Vec<BatchOutput>> {
-    let mut outputs = run_batches(study, rows, threads)?;
+    let crowd = Crowd::local(u32::try_from(threads).unwrap_or(u32::MAX));
+    let rows = sizing.rows_for(study, &crowd);
+    let mut outputs = run_batches(study, sizing, threads)?;
     let mut planned = study.definition().phase_sets;
     while let Some(progress) = study.target_progress(&outputs)? {
         let widest = progress
@@ -205,21 +208,22 @@ pub(crate) fn run_to_target(
             );
             break;
         }
-        let plan = study.plan_range(rows, planned..progress.phase_sets);
+        let plan = sizing.checkpoint_plan(study, rows, planned..progress.phase_sets, &crowd);
         outputs.extend(run_plan(study, &plan, threads)?);
         planned = progress.phase_sets;
     }
     Ok(outputs)
 }
 
-/// Evaluates every batch of `study` (a target study's up to its first checkpoint) on
-/// `threads` threads; stops all at the first failure.
+/// Evaluates every batch of `study` (a target study's up to its first checkpoint), cut by
+/// `sizing` for `threads` threads, on those threads; stops all at the first failure.
 pub(crate) fn run_batches(
     study: &Study,
-    rows: u32,
+    sizing: &BatchSizing,
     threads: usize,
 ) -> anyhow::Result<Vec<BatchOutput>> {
-    run_plan(study, &study.plan(rows), threads)
+    let crowd = Crowd::local(u32::try_from(threads).unwrap_or(u32::MAX));
+    run_plan(study, &sizing.plan(study, &crowd), threads)
 }
 
 /// Evaluates the batches `plan` of `study` on `threads` threads; stops all at the first
@@ -320,6 +324,14 @@ mod tests {
     use vbi_shared::sensitivity::bootstrap::BootstrapSettings;
     use vbi_shared::sensitivity::salib::{analyze, parse_outputs, SalibProblem};
 
+    /// The default sizing with `rows` base rows a batch forced.
+    fn forced(rows: u32) -> BatchSizing {
+        BatchSizing {
+            rows_per_batch: Some(rows),
+            ..BatchSizing::default()
+        }
+    }
+
     fn study() -> Study {
         Study::from_value(
             &serde_json::json!({"name": "t", "model": {"kind": "ishigami"},
@@ -331,8 +343,8 @@ mod tests {
     #[test]
     fn threads_do_not_change_the_results() {
         let s = study();
-        let one = s.aggregate(&run_batches(&s, 7, 1).unwrap()).unwrap();
-        let three = s.aggregate(&run_batches(&s, 7, 3).unwrap()).unwrap();
+        let one = s.aggregate(&run_batches(&s, &forced(7), 1).unwrap()).unwrap();
+        let three = s.aggregate(&run_batches(&s, &forced(7), 3).unwrap()).unwrap();
         assert_eq!(
             serde_json::to_string(&one).unwrap(),
             serde_json::to_string(&three).unwrap()
@@ -345,8 +357,8 @@ mod tests {
             "samples": 32, "phase_sets": 2, "sampler": "random", "seed": 3, "resamples": 20,
             "target": {"half_width": 0.08, "checkpoint_every": 2}});
         let s = Study::from_value(&definition).unwrap();
-        let one = s.aggregate(&run_to_target(&s, 32, 1).unwrap()).unwrap();
-        let three = s.aggregate(&run_to_target(&s, 5, 3).unwrap()).unwrap();
+        let one = s.aggregate(&run_to_target(&s, &forced(32), 1).unwrap()).unwrap();
+        let three = s.aggregate(&run_to_target(&s, &forced(5), 3).unwrap()).unwrap();
         assert_eq!(
             serde_json::to_string(&one).unwrap(),
             serde_json::to_string(&three).unwrap()
@@ -359,7 +371,7 @@ mod tests {
         fixed.as_object_mut().unwrap().remove("target");
         fixed["phase_sets"] = target.phase_sets.into();
         let f = Study::from_value(&fixed).unwrap();
-        let reference = f.aggregate(&run_batches(&f, 32, 2).unwrap()).unwrap();
+        let reference = f.aggregate(&run_batches(&f, &forced(32), 2).unwrap()).unwrap();
         assert_eq!(
             serde_json::to_string(&one.outputs).unwrap(),
             serde_json::to_string(&reference.outputs).unwrap()
@@ -381,19 +393,30 @@ mod tests {
             "realisations": 2}, "seed": 5}))
         .unwrap();
         let text = |rows, threads| {
-            let outputs = run_batches(&s, rows, threads).unwrap();
+            let outputs = run_batches(&s, &forced(rows), threads).unwrap();
             serde_json::to_string(&s.aggregate_document(&outputs).unwrap()).unwrap()
         };
         let one = text(1, 1);
         assert_eq!(one, text(3, 2));
         assert_eq!(one, text(7, 3));
+        // Cut by the crowd model for 3 threads: a body and a shrinking tail, the same results.
+        let crowd = Crowd::local(3);
+        let sized = BatchSizing::default().plan(&s, &crowd);
+        let sizes: Vec<u32> = sized.iter().map(|b| b.row_end - b.row_start).collect();
+        assert!(sizes.windows(2).any(|w| w[1] < w[0]), "a tail: {sizes:?}");
+        let outputs = run_batches(&s, &BatchSizing::default(), 3).unwrap();
+        assert_eq!(outputs.len(), sized.len());
+        assert_eq!(
+            one,
+            serde_json::to_string(&s.aggregate_document(&outputs).unwrap()).unwrap()
+        );
     }
 
     #[test]
     fn a_sensitivity_study_writes_its_indices_pictures() {
         let s = study();
         let results = s
-            .aggregate_document(&run_batches(&s, 50, 1).unwrap())
+            .aggregate_document(&run_batches(&s, &forced(50), 1).unwrap())
             .unwrap();
         let dir = std::env::temp_dir().join(format!("vbi-plots-{}", std::process::id()));
         write_plots(&results, &dir).unwrap();
@@ -409,7 +432,7 @@ mod tests {
     #[test]
     fn salib_files_read_back_give_the_studys_indices() {
         let s = study();
-        let outputs = run_batches(&s, 50, 2).unwrap();
+        let outputs = run_batches(&s, &forced(50), 2).unwrap();
         let results = s.aggregate(&outputs).unwrap();
         let dir = std::env::temp_dir().join(format!("vbi-salib-{}", std::process::id()));
         write_salib(&s, &outputs, &dir).unwrap();
