@@ -35,7 +35,7 @@ pub(crate) fn start(leases: &Leases, runtime: Handle, count: usize) -> LocalWork
             let source = Local {
                 leases: leases.clone(),
                 runtime: runtime.clone(),
-                name: format!("local-{}-{i}", std::process::id()),
+                name: crate::settings::sizing::embedded_worker_name(i),
             };
             std::thread::Builder::new()
                 .name(format!("vbi-local-worker-{i}"))

@@ -169,6 +169,9 @@ pub struct Metrics {
     pub spot_check_mismatches: AtomicU64,
     /// Time spent recomputing (µs).
     pub spot_check_micros: AtomicU64,
+    /// Spot checks past the CPU budget whose batches were held for the quorum instead (a
+    /// second hand-in of a held batch is checked by the comparison, not counted here).
+    pub spot_checks_deferred: AtomicU64,
     /// Aggregations of partial results (a running study's `GET …/results` of a new version).
     pub partial_aggregations: AtomicU64,
     /// Hand-ins held for the quorum, to be computed again by another worker.
@@ -278,6 +281,11 @@ impl Metrics {
                 "vbi_partial_aggregations_total",
                 "Partial results aggregated (once per study version read).",
                 &self.partial_aggregations,
+            ),
+            (
+                "vbi_spot_checks_deferred_total",
+                "Spot checks past --verify-cpu-share whose batches were held for the quorum instead.",
+                &self.spot_checks_deferred,
             ),
             (
                 "vbi_quorum_held_total",

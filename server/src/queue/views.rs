@@ -444,6 +444,26 @@ fn gauges(conn: &Connection, now: i64) -> Result<Gauges, QueueError> {
     })
 }
 
+/// How many workers not quarantined, other than this process's embedded ones (named
+/// `embedded_prefix…`), were seen at `since` or later: the HTTP part of the crowd a study is
+/// sized for (docs/service.md §6.1).
+pub fn active_workers(
+    conn: &Connection,
+    since: i64,
+    embedded_prefix: &str,
+) -> Result<u32, QueueError> {
+    let count: i64 = conn
+        .prepare_cached(
+            "SELECT COUNT(*) FROM workers
+             WHERE last_seen >= ?1 AND quarantined_at IS NULL AND substr(id, 1, ?3) != ?2",
+        )?
+        .query_row(
+            params![since, embedded_prefix, embedded_prefix.len() as i64],
+            |r| r.get(0),
+        )?;
+    Ok(u32::try_from(count).unwrap_or(u32::MAX))
+}
+
 /// The outputs of the done batches of phase set `r` of a study, in plan order.
 pub fn phase_set_outputs(
     conn: &Connection,

@@ -10,7 +10,7 @@ use crate::services::results::Results;
 use crate::services::results_cache::ResultsCache;
 use crate::services::studies::Studies;
 use crate::settings::config::Config;
-use crate::settings::{BatchSizing, Gates, Leasing, Limits};
+use crate::settings::{BatchSizing, Gates, Leasing, Limits, Sizing};
 use crate::store::Store;
 use std::net::SocketAddr;
 use std::sync::Arc;
@@ -76,10 +76,14 @@ impl AppState {
             max_leases_per_worker: config.max_leases_per_worker,
             worker_retention_ms: ms(config.worker_retention_seconds),
         };
-        let sizing = BatchSizing {
-            batch_seconds: config.batch_seconds,
-            work_unit_ns: config.work_unit_nanoseconds,
-            rows_per_batch: config.rows_per_batch,
+        let sizing = Sizing {
+            batches: BatchSizing {
+                batch_seconds: config.batch_seconds,
+                work_unit_ns: config.work_unit_nanoseconds,
+                rows_per_batch: config.rows_per_batch,
+            },
+            embedded_workers: u32::try_from(config.embedded_workers()).unwrap_or(u32::MAX),
+            hand_in_ceiling: config.hand_in_ceiling,
         };
         let gates = Arc::new(Gates::new(&config.limits, &config.verification));
         let studies = Arc::new(StudyCache::new(CACHED_STUDIES));
@@ -107,6 +111,7 @@ impl AppState {
             ),
             results: Results::new(
                 store.clone(),
+                sizing,
                 studies,
                 results,
                 events.clone(),

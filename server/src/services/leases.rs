@@ -2,7 +2,7 @@
 //! reaper's requeue, each with its metrics and events, for both the HTTP routes and the
 //! embedded workers (docs/service.md §3.3, §4).
 
-use super::spot_check::{check, rows_to_check, Mismatch};
+use super::spot_check::{check, rows_to_check, CpuBudget, Mismatch};
 use crate::events::Events;
 use crate::metrics::Metrics;
 use crate::queue::{self, Beat, Claimed, Committed, QueueError, Refusal};
@@ -10,7 +10,7 @@ use crate::settings::{log_text, Leasing, Verification};
 use crate::store::Store;
 use crate::time::now_ms;
 use std::sync::Arc;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 use tokio::sync::Semaphore;
 use vbi_shared::api::LeaseSecret;
 use vbi_shared::batch::BatchOutput;
@@ -58,6 +58,7 @@ pub struct Leases {
     leasing: Leasing,
     verification: Verification,
     spot_checks: Arc<Semaphore>,
+    budget: Arc<CpuBudget>,
     studies: Arc<StudyCache>,
     events: Arc<Events>,
     metrics: Arc<Metrics>,
@@ -79,6 +80,7 @@ impl Leases {
             leasing,
             verification,
             spot_checks,
+            budget: Arc::new(CpuBudget::new(verification.verify_cpu_share)),
             studies,
             events,
             metrics,
@@ -223,12 +225,15 @@ impl Leases {
         let Some(holder) = holder else {
             return self.commit(batch, attempt, secret, output).await;
         };
-        if verify {
-            self.spot_check(batch, attempt, &secret, &output, &holder)
+        // A check past the spot checks' CPU budget goes to the quorum instead.
+        let deferred = verify
+            && self
+                .spot_check(batch, attempt, &secret, &output, &holder)
                 .await?;
-        }
         if let Some(held) = self
-            .quorum(batch, attempt, &secret, &output, verify, holder, pending)
+            .quorum(
+                batch, attempt, &secret, &output, verify, deferred, holder, pending,
+            )
             .await?
         {
             return Ok(held);
@@ -348,7 +353,8 @@ impl Leases {
 
     /// The quorum (docs/service.md §4.1), before a result is committed: `Some` when the result
     /// was held for a second worker's (a batch handed in over HTTP, chosen at
-    /// `--quorum-fraction`, or the worker's first in ceil(1 / fraction)); `None` to commit it
+    /// `--quorum-fraction`, or the worker's first in ceil(1 / fraction), or `deferred` by the
+    /// spot checks' CPU budget); `None` to commit it
     /// (no quorum, or a second hand-in that agrees with the first bit for bit, or one found
     /// right where the two differ). Where they differ, the server recomputes the rows that
     /// differ and quarantines each worker whose values are not the recomputation's;
@@ -361,6 +367,7 @@ impl Leases {
         secret: &LeaseSecret,
         output: &Arc<BatchOutput>,
         verify: bool,
+        deferred: bool,
         holder: queue::Holder,
         pending: Option<(BatchOutput, String)>,
     ) -> Result<Option<Committed>, LeaseError> {
@@ -376,8 +383,9 @@ impl Leases {
                 // At least one of every ceil(1/q) batches of each worker, and each batch at q.
                 let every = (1.0 / q).ceil() as u64;
                 let chosen = verify
-                    && q > 0.0
-                    && (holder.unreplicated + 1 >= every || rand::random::<f64>() < q);
+                    && (deferred
+                        || q > 0.0
+                            && (holder.unreplicated + 1 >= every || rand::random::<f64>() < q));
                 if !chosen {
                     return Ok(None);
                 }
@@ -390,6 +398,9 @@ impl Leases {
                     .await?;
                 let m = &self.metrics;
                 m.inc(&m.quorum_held);
+                if deferred {
+                    m.inc(&m.spot_checks_deferred);
+                }
                 self.events.work_available();
                 tracing::debug!(batch, attempt, "result held for the quorum");
                 Ok(Some(Committed {
@@ -476,10 +487,12 @@ impl Leases {
         Ok(())
     }
 
-    /// Spot-checks a handed-in result before it is committed: `Ok` to commit it (checked and
-    /// equal, not chosen for a check, or to be refused by the fence or the shape checks
-    /// anyway), [`LeaseError::Mismatch`] after quarantining its worker when the recomputation
-    /// differs, [`LeaseError::Quarantined`] when the worker is already quarantined.
+    /// Spot-checks a handed-in result before it is committed: `Ok(false)` to commit it (checked
+    /// and equal, not chosen for a check, or to be refused by the fence or the shape checks
+    /// anyway), `Ok(true)` when the check was chosen but is past the CPU budget (the quorum
+    /// takes the batch), [`LeaseError::Mismatch`] after quarantining its worker when the
+    /// recomputation differs, [`LeaseError::Quarantined`] when the worker is already
+    /// quarantined.
     async fn spot_check(
         &self,
         batch: i64,
@@ -487,7 +500,7 @@ impl Leases {
         secret: &LeaseSecret,
         output: &Arc<BatchOutput>,
         holder: &queue::Holder,
-    ) -> Result<(), LeaseError> {
+    ) -> Result<bool, LeaseError> {
         if let Some(reason) = &holder.quarantined {
             return Err(LeaseError::Quarantined {
                 worker: holder.worker.clone(),
@@ -495,13 +508,13 @@ impl Leases {
             });
         }
         let Ok(study_id) = uuid::Uuid::parse_str(&holder.study_id) else {
-            return Ok(());
+            return Ok(false);
         };
         let definition = &holder.definition;
         let Ok(study) = self.studies.get_or_parse(study_id, || {
             vbi_shared::study::Study::from_json_str(definition)
         }) else {
-            return Ok(());
+            return Ok(false);
         };
         let rows = holder.spec.row_end - holder.spec.row_start;
         let per_row = study.runs_per_row() as usize * study.output_names().len();
@@ -509,7 +522,7 @@ impl Leases {
             && output.values.len() == rows as usize * per_row
             && output.values.iter().all(|v| v.is_finite());
         if !well_formed {
-            return Ok(());
+            return Ok(false);
         }
         let m = &self.metrics;
         m.add(&m.result_rows, u64::from(rows));
@@ -517,36 +530,50 @@ impl Leases {
         let early = holder.batches_done < u64::from(v.verify_first_batches);
         let chosen = rows_to_check(rows, &v, early, &mut rand::rng());
         if chosen.is_empty() {
-            return Ok(());
+            return Ok(false);
         }
+        let n = chosen.len() as u64;
+        let Some(estimate) = self.budget.admit(n as u32, early) else {
+            return Ok(true);
+        };
         // Keep the lease alive while the check runs (fenced, like any heartbeat).
         let runs = u64::from(rows) * u64::from(study.runs_per_row());
-        let (leasing, held) = (self.leasing, secret.clone());
-        self.store
-            .writer
-            .write(move |c| {
-                queue::heartbeat(c, batch, attempt, held.as_str(), runs, now_ms(), leasing)
+        let (leasing, held, given) = (self.leasing, secret.clone(), output.clone());
+        let ran = async {
+            self.store
+                .writer
+                .write(move |c| {
+                    queue::heartbeat(c, batch, attempt, held.as_str(), runs, now_ms(), leasing)
+                })
+                .await?;
+            let permit = self
+                .spot_checks
+                .clone()
+                .acquire_owned()
+                .await
+                .map_err(|e| LeaseError::SpotCheck(e.to_string()))?;
+            tokio::task::spawn_blocking(move || {
+                let _permit = permit;
+                let started = Instant::now();
+                let verdict = check(&study, &given, &chosen);
+                (verdict, started.elapsed())
             })
-            .await?;
-        let permit = self
-            .spot_checks
-            .clone()
-            .acquire_owned()
             .await
-            .map_err(|e| LeaseError::SpotCheck(e.to_string()))?;
-        let (given, n) = (output.clone(), chosen.len() as u64);
-        let started = Instant::now();
-        let verdict = tokio::task::spawn_blocking(move || {
-            let _permit = permit;
-            check(&study, &given, &chosen)
-        })
-        .await
-        .map_err(|e| LeaseError::SpotCheck(e.to_string()))?;
+            .map_err(|e| LeaseError::SpotCheck(e.to_string()))
+        }
+        .await;
+        // The budget pays what the recomputation took (nothing, and learns nothing, when it
+        // did not run).
+        match &ran {
+            Ok((_, took)) => self.budget.settle(estimate, *took, n as u32),
+            Err(_) => self.budget.settle(estimate, Duration::ZERO, 0),
+        }
+        let (verdict, took) = ran?;
         m.inc(&m.spot_checks);
         m.add(&m.spot_check_rows, n);
-        m.add(&m.spot_check_micros, started.elapsed().as_micros() as u64);
+        m.add(&m.spot_check_micros, took.as_micros() as u64);
         let Err(mismatch) = verdict else {
-            return Ok(());
+            return Ok(false);
         };
         m.inc(&m.spot_check_mismatches);
         let reason = format!("batch {batch} attempt {attempt}: {mismatch}");

@@ -8,6 +8,7 @@ use super::results_cache::ResultsCache;
 use crate::events::Events;
 use crate::metrics::Metrics;
 use crate::queue::{self, views, AggregationFailure, QueueError, StoredResults};
+use crate::settings::Sizing;
 use crate::store::Store;
 use crate::time;
 use std::sync::Arc;
@@ -16,7 +17,9 @@ use uuid::Uuid;
 use vbi_shared::batch::{BatchOutput, BatchSpec};
 use vbi_shared::convergence::{PublishedResults, StudyConvergence};
 use vbi_shared::lease::StudyCache;
-use vbi_shared::study::{AggregationError, ResultsDocument, Study, TargetProgress, TargetState};
+use vbi_shared::study::{
+    AggregationError, BatchSizing, Crowd, ResultsDocument, Study, TargetProgress, TargetState,
+};
 use vbi_shared::validation::ValidationErrors;
 
 /// Why the results (or the export) of a stored study cannot be made.
@@ -36,11 +39,13 @@ pub enum ResultsError {
     Internal(String),
 }
 
-/// What the results service is given: the store, the parsed studies, the partial results,
+/// What the results service is given: the store, the batch sizing (a target study's
+/// checkpoints are cut for the crowd active then), the parsed studies, the partial results,
 /// the events and the counters.
 #[derive(Clone)]
 pub struct Results {
     store: Store,
+    sizing: Sizing,
     studies: Arc<StudyCache>,
     cache: Arc<ResultsCache>,
     events: Arc<Events>,
@@ -51,6 +56,7 @@ impl Results {
     /// The service over these handles.
     pub fn new(
         store: Store,
+        sizing: Sizing,
         studies: Arc<StudyCache>,
         cache: Arc<ResultsCache>,
         events: Arc<Events>,
@@ -58,6 +64,7 @@ impl Results {
     ) -> Results {
         Results {
             store,
+            sizing,
             studies,
             cache,
             events,
@@ -147,11 +154,15 @@ impl Results {
             })
             .await?;
         let studies = self.studies.clone();
+        let (sizing, crowd) = (
+            self.sizing.batches,
+            super::studies::crowd(&self.store, self.sizing).await?,
+        );
         let step = tokio::task::spawn_blocking(move || {
             let study = studies
                 .get_or_parse(id, || Study::from_json_str(&definition))
                 .map_err(AggregationFailure::Definition)?;
-            if let Some(next) = next_checkpoint(&study, &outputs)? {
+            if let Some(next) = next_checkpoint(&study, &outputs, &sizing, &crowd)? {
                 return Ok(Step::Next(next));
             }
             let results = study.aggregate_document(&outputs)?;
@@ -242,11 +253,14 @@ struct Checkpoint {
 }
 
 /// The next checkpoint of a target study that has not stopped, planned after the phase sets
-/// of `outputs` with the rows per batch its first batches had; `None` for a fixed study or
-/// one that stopped (docs/statistics.md §4.3).
+/// of `outputs` with the rows per batch its first batches had and a tail shrunk for `crowd`;
+/// `None` for a fixed study or one that stopped (docs/statistics.md §4.3, docs/service.md
+/// §6.1).
 fn next_checkpoint(
     study: &Study,
     outputs: &[BatchOutput],
+    sizing: &BatchSizing,
+    crowd: &Crowd,
 ) -> Result<Option<Checkpoint>, AggregationError> {
     let Some(progress) = study.target_progress(outputs)? else {
         return Ok(None);
@@ -264,7 +278,7 @@ fn next_checkpoint(
         .map(|b| b.batch.row_end - b.batch.row_start)
         .max()
         .unwrap_or(1);
-    let batches = study.plan_range(rows, planned..progress.phase_sets);
+    let batches = sizing.checkpoint_plan(study, rows, planned..progress.phase_sets, crowd);
     let runs_total = u64::from(progress.phase_sets)
         * u64::from(study.definition().samples)
         * u64::from(study.runs_per_row());

@@ -6,7 +6,8 @@ use super::results_cache::ResultsCache;
 use crate::events::Events;
 use crate::metrics::Metrics;
 use crate::queue::{self, Admission, NewStudy, QueueError, Submitted};
-use crate::settings::{BatchSizing, Limits};
+use crate::settings::sizing::{embedded_worker_prefix, ACTIVE_WINDOW_MS};
+use crate::settings::{Limits, Sizing};
 use crate::store::Store;
 use crate::time::now_ms;
 use std::sync::Arc;
@@ -14,7 +15,7 @@ use uuid::Uuid;
 use vbi_shared::api::StudyExtension;
 use vbi_shared::batch::BatchSpec;
 use vbi_shared::lease::StudyCache;
-use vbi_shared::study::{Study, StudyDefinition};
+use vbi_shared::study::{BatchSizing, Crowd, Study, StudyDefinition};
 use vbi_shared::validation::{from_value, read_json_slice, JsonError, ValidationErrors};
 
 /// Why a submission was refused.
@@ -47,13 +48,13 @@ pub enum SubmitError {
     Panicked(String),
 }
 
-/// What the study service is given: the store, the batch sizing, the bounds on a study's
+/// What the study service is given: the store, the batch sizing for the crowd, the bounds on a study's
 /// work and on unfinished studies, the caches it fills and empties (parsed studies, partial
 /// results), events and counters.
 #[derive(Clone)]
 pub struct Studies {
     store: Store,
-    sizing: BatchSizing,
+    sizing: Sizing,
     max_study_work: f64,
     max_pending: u32,
     studies: Arc<StudyCache>,
@@ -66,7 +67,7 @@ impl Studies {
     /// The service over these handles.
     pub fn new(
         store: Store,
-        sizing: BatchSizing,
+        sizing: Sizing,
         limits: &Limits,
         studies: Arc<StudyCache>,
         results: Arc<ResultsCache>,
@@ -85,13 +86,14 @@ impl Studies {
         }
     }
 
-    /// Parses, validates, plans and queues the definition `text`, or replays the study first
-    /// submitted under `key`.
+    /// Parses, validates, plans (for the crowd active now) and queues the definition `text`,
+    /// or replays the study first submitted under `key`.
     pub async fn submit(&self, text: String, key: Option<String>) -> Result<Uuid, SubmitError> {
-        let (sizing, max_work) = (self.sizing, self.max_study_work);
+        let (sizing, max_work) = (self.sizing.batches, self.max_study_work);
+        let crowd = self.crowd().await?;
         // Validation and planning are CPU work: keep them off the async threads.
         let (new, study) =
-            tokio::task::spawn_blocking(move || prepare(&text, key, sizing, max_work))
+            tokio::task::spawn_blocking(move || prepare(&text, key, sizing, &crowd, max_work))
                 .await
                 .map_err(|e| SubmitError::Panicked(e.to_string()))??;
         let (now, most) = (now_ms(), i64::from(self.max_pending));
@@ -127,11 +129,13 @@ impl Studies {
             .readers
             .read(move |c| queue::views::definition(c, id))
             .await?;
-        let (sizing, max_work) = (self.sizing, self.max_study_work);
-        let (new, study) =
-            tokio::task::spawn_blocking(move || prepare_extension(&old, &text, sizing, max_work))
-                .await
-                .map_err(|e| SubmitError::Panicked(e.to_string()))??;
+        let (sizing, max_work) = (self.sizing.batches, self.max_study_work);
+        let crowd = self.crowd().await?;
+        let (new, study) = tokio::task::spawn_blocking(move || {
+            prepare_extension(&old, &text, sizing, &crowd, max_work)
+        })
+        .await
+        .map_err(|e| SubmitError::Panicked(e.to_string()))??;
         let now = now_ms();
         let extended = self
             .store
@@ -158,6 +162,12 @@ impl Studies {
                 Ok(new_id)
             }
         }
+    }
+
+    /// The crowd a study submitted now is cut for: the embedded workers and the HTTP workers
+    /// seen in the last [`ACTIVE_WINDOW_MS`] (docs/service.md §6.1).
+    async fn crowd(&self) -> Result<Crowd, QueueError> {
+        crowd(&self.store, self.sizing).await
     }
 
     /// Cancels a study: queued batches at once, leased ones on their next heartbeat.
@@ -191,18 +201,29 @@ fn read_body(text: &str) -> Result<serde_json::Value, SubmitError> {
     })
 }
 
-/// Parses, validates, bounds and plans a submitted definition.
+/// The crowd a study is cut for now under `sizing`: its embedded workers and the HTTP workers
+/// seen in the last [`ACTIVE_WINDOW_MS`], read from the store (docs/service.md §6.1).
+pub(crate) async fn crowd(store: &Store, sizing: Sizing) -> Result<Crowd, QueueError> {
+    let since = now_ms() - ACTIVE_WINDOW_MS;
+    let http = store
+        .readers
+        .read(move |c| queue::views::active_workers(c, since, &embedded_worker_prefix()))
+        .await?;
+    Ok(sizing.crowd(http))
+}
+
+/// Parses, validates, bounds and plans a submitted definition for `crowd`.
 fn prepare(
     text: &str,
     idempotency_key: Option<String>,
     sizing: BatchSizing,
+    crowd: &Crowd,
     max_work: f64,
 ) -> Result<(NewStudy, Study), SubmitError> {
     let value = read_body(text)?;
     let study = Study::from_value(&value).map_err(SubmitError::Invalid)?;
     check_work(&study, max_work)?;
-    let rows = sizing.rows(&study);
-    let batches = study.plan(rows);
+    let batches = sizing.plan(&study, crowd);
     Ok((
         new_study(&study, text.to_string(), idempotency_key, batches),
         study,
@@ -229,11 +250,12 @@ fn new_study(
 }
 
 /// Parses an extension `text` of the stored definition `old`, validates the bigger study and
-/// plans the batches it adds.
+/// plans the batches it adds, for `crowd`.
 fn prepare_extension(
     old: &str,
     text: &str,
     sizing: BatchSizing,
+    crowd: &Crowd,
     max_work: f64,
 ) -> Result<(NewStudy, Study), SubmitError> {
     let value = read_body(text)?;
@@ -258,8 +280,8 @@ fn prepare_extension(
         definition["samples"] = n.into();
     }
     let study = Study::from_value(&definition).map_err(SubmitError::Invalid)?;
-    let batches = study
-        .extension_plan(&old, sizing.rows(&study))
+    let batches = sizing
+        .extension_plan(&study, &old, crowd)
         .map_err(SubmitError::Invalid)?;
     check_work(&study, max_work)?;
     Ok((

@@ -112,6 +112,14 @@ pub struct Config {
           value_parser = work_unit_ns)]
     pub work_unit_nanoseconds: f64,
 
+    /// Lease-and-hand-in pairs a second this server sustains (its measured ceiling,
+    /// docs/service.md §6): a study is cut, at submission, extension and each checkpoint, so
+    /// that its active workers (embedded, and HTTP workers seen in the last 5 minutes) hand
+    /// in at most half of it. Only batch sizes depend on it, never results.
+    #[arg(long, env = "VBI_HAND_IN_CEILING", default_value_t = 700.0,
+          value_parser = hand_in_ceiling)]
+    pub hand_in_ceiling: f64,
+
     /// Largest study definition accepted (bytes); larger bodies get 413.
     #[arg(long, env = "VBI_MAX_BODY_BYTES", default_value_t = 1 << 20)]
     pub max_body_bytes: usize,
@@ -193,6 +201,26 @@ fn work_unit_ns(text: &str) -> Result<f64, String> {
         _ => Err(format!(
             "must be a number of nanoseconds in [1e-6, 1e6], got {text:?}"
         )),
+    }
+}
+
+fn hand_in_ceiling(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(c) if c.is_finite() && (1.0..=1e9).contains(&c) => Ok(c),
+        _ => Err(format!(
+            "must be a number of hand-ins a second in [1, 1e9], got {text:?}"
+        )),
+    }
+}
+
+impl Config {
+    /// The embedded worker threads: `--local-workers`, or the number of cores.
+    pub fn embedded_workers(&self) -> usize {
+        self.local_workers.unwrap_or_else(|| {
+            std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(1)
+        })
     }
 }
 

@@ -25,10 +25,26 @@ pub struct Verification {
     #[arg(long, env = "VBI_QUORUM_FRACTION", default_value_t = 0.0, value_parser = fraction)]
     pub quorum_fraction: f64,
 
+    /// Most CPU the spot checks may take, as a share of one core (0: none beyond each worker's
+    /// first batches; above 1 with --verify-concurrency above 1): a check past it is not run on
+    /// the server, and its batch goes to the quorum, computed again by another worker and
+    /// compared bit for bit, so a big crowd is checked as well as a small one.
+    #[arg(long, env = "VBI_VERIFY_CPU_SHARE", default_value_t = 0.25, value_parser = cpu_share)]
+    pub verify_cpu_share: f64,
+
     /// Most spot checks computed at once (each on a blocking thread).
     #[arg(long, env = "VBI_VERIFY_CONCURRENCY", default_value_t = 1,
           value_parser = clap::value_parser!(u32).range(1..))]
     pub verify_concurrency: u32,
+}
+
+fn cpu_share(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(f) if (0.0..=256.0).contains(&f) => Ok(f),
+        _ => Err(format!(
+            "must be a share of one core in [0, 256], got {text:?}"
+        )),
+    }
 }
 
 fn fraction(text: &str) -> Result<f64, String> {

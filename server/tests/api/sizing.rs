@@ -1,0 +1,71 @@
+//! Batches sized for the crowd (docs/service.md §6.1): a simulator study submitted while many
+//! workers are active is cut into batches no shorter than `2 W / C` seconds of one core (W the
+//! active workers, C `--hand-in-ceiling`), the plan the shared model gives for that crowd; a
+//! study submitted before the workers came keeps the batches it was cut into.
+
+use crate::helpers::{lease, spawn_app, TestApp};
+use serde_json::Value;
+use vbi_shared::study::{BatchSizing, Crowd, Study};
+use vbi_tests::Api;
+
+/// The paper's Table IV study, as in `examples/`.
+fn table_iv() -> Value {
+    serde_json::from_str(include_str!("../../../examples/paper-table-iv.json")).unwrap()
+}
+
+/// The row ranges of a study's batches, in plan order, read from the database.
+fn batches(app: &TestApp, id: &str) -> Vec<(u32, u32, u32)> {
+    let conn = rusqlite::Connection::open(&app.database).unwrap();
+    let mut stmt = conn
+        .prepare(
+            "SELECT phase_set, row_start, row_end FROM batches WHERE study_id = ?1 ORDER BY id",
+        )
+        .unwrap();
+    stmt.query_map([id], |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)))
+        .unwrap()
+        .collect::<Result<_, _>>()
+        .unwrap()
+}
+
+#[test]
+fn a_study_submitted_to_many_active_workers_gets_batches_no_shorter_than_2w_over_c() {
+    let app = spawn_app(&["--hand-in-ceiling", "100"]);
+    let definition = table_iv();
+    let study = Study::from_value(&definition).unwrap();
+    let row_seconds = f64::from(study.runs_per_row()) * study.work_per_run() as f64 * 0.03e-9;
+    let model = |workers| -> Vec<(u32, u32, u32)> {
+        BatchSizing::DEFAULT
+            .plan(
+                &study,
+                &Crowd {
+                    workers,
+                    ceiling_per_second: 100.0,
+                },
+            )
+            .iter()
+            .map(|b| (b.phase_set, b.row_start, b.row_end))
+            .collect()
+    };
+    // No worker yet: cut for one, the plain batches and a shrinking tail.
+    let before = app.submit(&definition);
+    assert_eq!(batches(&app, &before), model(1));
+    assert_eq!(batches(&app, &before).len(), 120 + 3 + 1);
+    // 50 workers become active: each is given a lease.
+    for i in 0..50 {
+        lease(&app, &format!("w{i}"));
+    }
+    let after = app.submit(&definition);
+    let plan = batches(&app, &after);
+    assert_eq!(plan, model(50), "the model's plan for 50 workers");
+    assert_ne!(plan, model(1));
+    let shortest = 2.0 * 50.0 / 100.0;
+    for (r, start, end) in &plan {
+        let seconds = f64::from(end - start) * row_seconds;
+        assert!(
+            seconds >= shortest,
+            "phase set {r} rows {start}..{end}: {seconds:.3} s, under 2W/C = {shortest} s"
+        );
+    }
+    // The first study's batches were not recut when the workers came.
+    assert_eq!(batches(&app, &before).len(), 124);
+}

@@ -1,0 +1,92 @@
+//! The spot checks' CPU budget (docs/service.md §4.1): with no budget beyond each worker's
+//! first batches (`--verify-cpu-share 0`), every later check is sent to the quorum instead of
+//! being recomputed on the server; a worker honest for its first batch and then lying is
+//! caught by a second worker's hand-in, and the results are a local run's bit for bit.
+
+use crate::helpers::{honest, problem, spawn_app, TestApp};
+use serde_json::{json, Value};
+use std::time::Duration;
+use vbi_tests::{ishigami, Api};
+
+fn hand_in(app: &TestApp, lease: &Value, lie: bool) -> vbi_tests::Reply {
+    let mut output = honest(lease);
+    if lie {
+        let v = &mut output.values[1];
+        *v = f64::from_bits(v.to_bits() ^ 1);
+    }
+    let body = json!({"attempt": lease["attempt"], "output": output}).to_string();
+    app.post_held(
+        &format!("/v1/batches/{}/result", lease["batch_id"]),
+        &body,
+        lease,
+    )
+}
+
+#[test]
+fn checks_past_the_cpu_budget_go_to_the_quorum_and_a_liar_is_still_caught() {
+    let app = spawn_app(&[
+        "--rows-per-batch",
+        "2",
+        "--verify-fraction",
+        "1",
+        "--verify-first-batches",
+        "1",
+        "--verify-cpu-share",
+        "0",
+    ]);
+    let definition = ishigami("budget", 16, 2);
+    let id = app.submit(&definition);
+    let (mut handed, mut lies, mut quarantined) = (0, 0, false);
+    for _ in 0..200 {
+        if app.study(&id)["progress"]["batches"]["done"] == 16 {
+            break;
+        }
+        for worker in ["liar", "honest-a", "honest-b"] {
+            if worker == "liar" && quarantined {
+                continue;
+            }
+            let a = app.post("/v1/leases", &json!({"worker": worker}).to_string(), None);
+            if a.status == 204 {
+                continue;
+            }
+            if worker == "liar" && a.status == 403 {
+                quarantined = true;
+                continue;
+            }
+            assert_eq!(a.status, 200, "{worker}: {}", a.body);
+            let lease = a.json();
+            let lie = worker == "liar" && handed >= 1;
+            let reply = hand_in(&app, &lease, lie);
+            if worker == "liar" {
+                handed += 1;
+                lies += u32::from(lie);
+            }
+            match reply.status {
+                200 => {}
+                422 => {
+                    assert_eq!(worker, "liar", "{}", reply.body);
+                    assert_eq!(problem(&reply, 422)["type"], "/problems/result-mismatch");
+                    quarantined = true;
+                }
+                _ => panic!("{worker}: {} {}", reply.status, reply.body),
+            }
+        }
+    }
+    assert!(quarantined, "the liar was caught");
+    assert!((1..=3).contains(&lies), "{lies} lies before it was caught");
+    // The server recomputed only the workers' first batches (one each, and the rows where two
+    // hand-ins differed); every other chosen check went to the quorum.
+    let checks = app.metric("vbi_spot_checks_total");
+    assert!((1.0..=3.0).contains(&checks), "{checks} spot checks");
+    let deferred = app.metric("vbi_spot_checks_deferred_total");
+    assert!(deferred >= 1.0, "{deferred} deferred");
+    assert!(app.metric("vbi_quorum_held_total") >= deferred);
+    assert!(app.metric("vbi_quorum_mismatches_total") >= 1.0);
+    let status = app.wait_finished(&id, Duration::from_secs(60));
+    assert_eq!(status["state"], "succeeded", "{status}");
+    assert_eq!(
+        app.results(&id),
+        vbi_tests::reference_results(&definition),
+        "bit for bit the local run"
+    );
+}
