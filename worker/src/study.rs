@@ -343,8 +343,12 @@ mod tests {
     #[test]
     fn threads_do_not_change_the_results() {
         let s = study();
-        let one = s.aggregate(&run_batches(&s, &forced(7), 1).unwrap()).unwrap();
-        let three = s.aggregate(&run_batches(&s, &forced(7), 3).unwrap()).unwrap();
+        let one = s
+            .aggregate(&run_batches(&s, &forced(7), 1).unwrap())
+            .unwrap();
+        let three = s
+            .aggregate(&run_batches(&s, &forced(7), 3).unwrap())
+            .unwrap();
         assert_eq!(
             serde_json::to_string(&one).unwrap(),
             serde_json::to_string(&three).unwrap()
@@ -357,8 +361,12 @@ mod tests {
             "samples": 32, "phase_sets": 2, "sampler": "random", "seed": 3, "resamples": 20,
             "target": {"half_width": 0.08, "checkpoint_every": 2}});
         let s = Study::from_value(&definition).unwrap();
-        let one = s.aggregate(&run_to_target(&s, &forced(32), 1).unwrap()).unwrap();
-        let three = s.aggregate(&run_to_target(&s, &forced(5), 3).unwrap()).unwrap();
+        let one = s
+            .aggregate(&run_to_target(&s, &forced(32), 1).unwrap())
+            .unwrap();
+        let three = s
+            .aggregate(&run_to_target(&s, &forced(5), 3).unwrap())
+            .unwrap();
         assert_eq!(
             serde_json::to_string(&one).unwrap(),
             serde_json::to_string(&three).unwrap()
@@ -371,7 +379,9 @@ mod tests {
         fixed.as_object_mut().unwrap().remove("target");
         fixed["phase_sets"] = target.phase_sets.into();
         let f = Study::from_value(&fixed).unwrap();
-        let reference = f.aggregate(&run_batches(&f, &forced(32), 2).unwrap()).unwrap();
+        let reference = f
+            .aggregate(&run_batches(&f, &forced(32), 2).unwrap())
+            .unwrap();
         assert_eq!(
             serde_json::to_string(&one.outputs).unwrap(),
             serde_json::to_string(&reference.outputs).unwrap()
