@@ -599,3 +599,246 @@ fn the_dashboard_lists_watches_shows_plots_and_field_errors_in_chromium() {
     assert_eq!(input, json!("-3"), "the field's value beside its error");
     browser.screenshot("submit-error.png", &dirs);
 }
+
+/// Every page of `GET /v1/workers` (page_size 100, the dashboard's page): the workers' names,
+/// page by page.
+fn worker_pages(server: &Server) -> Vec<Vec<String>> {
+    let mut pages = Vec::new();
+    let mut token: Option<String> = None;
+    loop {
+        let mut url = format!("{}/v1/workers?page_size=100", server.url);
+        if let Some(t) = &token {
+            url.push_str(&format!("&page_token={t}"));
+        }
+        let page = request("GET", &url, None, Some(CLIENT), &[]).json();
+        pages.push(
+            page["workers"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|w| w["worker"].as_str().unwrap().to_string())
+                .collect(),
+        );
+        match page["next_page_token"].as_str() {
+            Some(t) => token = Some(t.to_string()),
+            None => return pages,
+        }
+    }
+}
+
+/// `vbi_workers_recent` of the server's `/metrics`.
+fn workers_recent(server: &Server) -> u64 {
+    let text = request(
+        "GET",
+        &format!("{}/metrics", server.url),
+        None,
+        Some(CLIENT),
+        &[],
+    )
+    .body;
+    text.lines()
+        .find_map(|l| l.strip_prefix("vbi_workers_recent "))
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no vbi_workers_recent in /metrics:\n{text}"))
+}
+
+#[test]
+fn the_dashboard_pages_its_workers_and_offers_each_export_in_chromium() {
+    let Some(browser) = Browser::start() else {
+        vbi_tests::skip(
+            "dashboard workers and export in chromium",
+            "chromium or chromedriver is not installed (apt-get install chromium \
+             chromium-driver; .ci/test installs them)",
+        );
+        return;
+    };
+    let dirs = screenshot_dirs();
+    let server = Server::start(&[
+        "--local-workers",
+        "0",
+        "--client-token",
+        CLIENT,
+        "--worker-token",
+        WORKER,
+    ]);
+    let wait = Duration::from_secs(60);
+    // One phase set: the export's size estimate is then exact (docs/service.md §2).
+    let reply = server.post(
+        "/v1/studies",
+        &ishigami("browser export", 256, 1).to_string(),
+        Some(CLIENT),
+    );
+    assert_eq!(reply.status, 201, "{}", reply.body);
+    let id = reply.json()["id"].as_str().unwrap().to_string();
+
+    // More workers than one page, recorded cheaply: each name leases a batch and gives it back.
+    let fakes = 130;
+    for i in 0..fakes {
+        let lease = request(
+            "POST",
+            &format!("{}/v1/leases?wait=0", server.url),
+            Some(&json!({ "worker": format!("paged-{i:03}") }).to_string()),
+            Some(WORKER),
+            &[],
+        );
+        assert_eq!(lease.status, 200, "{}", lease.body);
+        let lease = lease.json();
+        let released = request(
+            "POST",
+            &format!("{}/v1/batches/{}/release", server.url, lease["batch_id"]),
+            Some(&json!({ "attempt": lease["attempt"] }).to_string()),
+            Some(WORKER),
+            &[("Lease-Secret", lease["secret"].as_str().unwrap())],
+        );
+        assert_eq!(released.status, 204, "{}", released.body);
+    }
+    let _worker = Worker::start(&server.url, &["--token", WORKER]);
+    vbi_tests::wait_until(Duration::from_secs(120), || {
+        let url = format!("{}/v1/studies/{id}", server.url);
+        request("GET", &url, None, Some(CLIENT), &[]).json()["state"] == "succeeded"
+    });
+    let pages = worker_pages(&server);
+    assert_eq!(pages.len(), 2, "two pages of workers: {pages:?}");
+    assert!(pages[1].len() > fakes - 100, "{pages:?}");
+
+    browser.goto(&format!("{}/#/study/{id}", server.url));
+    browser.wait_for(
+        "the token panel",
+        wait,
+        "return !document.getElementById('token-panel').hidden",
+    );
+    browser.type_into("#token-input", CLIENT);
+    browser.click("#token-save");
+
+    // The first page only, said so, with the "More workers" control.
+    let names =
+        "return [...document.querySelectorAll('#workers tbody tr')].map(r => r.dataset.worker)";
+    let first = browser.wait_for(
+        "the first page of workers",
+        wait,
+        &format!("const n = (() => {{ {names} }})(); return n.length ? n : null"),
+    );
+    assert_eq!(first, json!(pages[0]), "the first page, in the API's order");
+    let shown = browser.eval(
+        "const s = document.getElementById('workers-shown'); \
+         return [s.dataset.shown, s.dataset.more, s.textContent, \
+                 document.getElementById('workers-more').hidden]",
+    );
+    assert_eq!(shown[0], json!("100"));
+    assert_eq!(shown[1], json!("true"));
+    assert!(
+        shown[2]
+            .as_str()
+            .unwrap()
+            .starts_with("Showing 100 workers")
+            && shown[2].as_str().unwrap().contains("more exist"),
+        "{shown}"
+    );
+    assert_eq!(shown[3], json!(false), "the More control is shown");
+    // The count of workers seen in the last minute, as /metrics gives it (read again until the
+    // page and the metrics agree: the minute's window moves).
+    let mut agreed = None;
+    for _ in 0..50 {
+        let recent = workers_recent(&server);
+        let on_page =
+            browser.eval("return document.getElementById('workers-recent').dataset.recent");
+        if on_page == json!(recent.to_string()) {
+            agreed = Some(recent);
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    let recent = agreed.expect("the page's count of recent workers equals /metrics'");
+    assert_eq!(
+        recent as usize,
+        pages.iter().map(Vec::len).sum::<usize>(),
+        "every worker was seen in the last minute"
+    );
+
+    // "More workers" appends the second page and, the last one, hides itself.
+    browser.click("#workers-more");
+    let all = browser.wait_for(
+        "the second page of workers",
+        wait,
+        &format!("const n = (() => {{ {names} }})(); return n.length > 100 ? n : null"),
+    );
+    assert_eq!(all, json!(pages.concat()), "both pages, in the API's order");
+    let shown = browser.eval(
+        "const s = document.getElementById('workers-shown'); \
+         return [s.dataset.shown, s.dataset.more, document.getElementById('workers-more').hidden, \
+                 document.getElementById('workers-first').hidden]",
+    );
+    assert_eq!(
+        shown,
+        json!([pages.concat().len().to_string(), "false", true, false])
+    );
+    // Held still over refreshes: still both pages a few refreshes later.
+    std::thread::sleep(Duration::from_secs(4));
+    assert_eq!(browser.eval(names), json!(pages.concat()));
+    browser.eval("document.getElementById('workers-shown').scrollIntoView(); return true");
+    browser.screenshot("workers-paged.png", &dirs);
+
+    // The export: one link per `inputs` choice and format, each with the size its HEAD gives,
+    // which for one phase set is the body's exact length.
+    let links = browser.wait_for(
+        "the export links",
+        wait,
+        "const a = [...document.querySelectorAll('#exports a.export')]; \
+         return a.length === 6 && a.every(x => x.parentNode.querySelector('.size')) ? \
+         a.map(x => [x.dataset.inputs, x.dataset.format, x.getAttribute('href'), \
+                     x.parentNode.querySelector('.size').dataset.bytes, \
+                     x.parentNode.querySelector('.size').textContent]) : null",
+    );
+    let links = links.as_array().unwrap();
+    let mut seen = Vec::new();
+    for link in links {
+        let (inputs, format) = (link[0].as_str().unwrap(), link[1].as_str().unwrap());
+        seen.push(format!("{inputs}.{format}"));
+        let href = link[2].as_str().unwrap();
+        assert_eq!(
+            href,
+            format!("/v1/studies/{id}/export?inputs={inputs}&format={format}")
+        );
+        let url = format!("{}{href}", server.url);
+        let head = ureq::head(&url)
+            .set("Authorization", &format!("Bearer {CLIENT}"))
+            .call()
+            .expect("HEAD of the export");
+        let estimate: u64 = head
+            .header("Vbi-Export-Size-Estimate")
+            .expect("the size estimate")
+            .parse()
+            .unwrap();
+        assert_eq!(link[3], json!(estimate.to_string()), "{link}");
+        let body = request("GET", &url, None, Some(CLIENT), &[]);
+        assert_eq!(body.status, 200);
+        assert_eq!(body.body.len() as u64, estimate, "exact for one phase set");
+        // The size in words: three significant digits of SI units.
+        let text = link[4].as_str().unwrap().trim_start_matches("≈ ");
+        let (value, unit) = text.split_once(' ').unwrap();
+        let scale = match unit {
+            "B" => 1.0,
+            "kB" => 1e3,
+            "MB" => 1e6,
+            _ => panic!("unit {unit}"),
+        };
+        let value: f64 = value.parse().unwrap();
+        assert!(
+            (value * scale / estimate as f64 - 1.0).abs() < 5e-3 && value < 1000.0,
+            "{text} for {estimate} bytes"
+        );
+    }
+    assert_eq!(
+        seen,
+        [
+            "all.json",
+            "all.csv",
+            "groups.json",
+            "groups.csv",
+            "none.json",
+            "none.csv"
+        ]
+    );
+    browser.eval("document.getElementById('exports').scrollIntoView(); return true");
+    browser.screenshot("study-export.png", &dirs);
+}

@@ -169,6 +169,7 @@ async function renderStudy(id) {
     current.lastState = s.state;
     await renderResults(id);
     await renderPlots(id);
+    await renderExports(id);
   }
 }
 
@@ -194,15 +195,133 @@ function targetLine(t) {
   return parts.join(" · ");
 }
 
+// The workers table holds one page of `GET /v1/workers` at a time (docs/service.md §3.9): the
+// first page is read again at each refresh; "More workers" appends the next page, and from then
+// on the table holds still (a snapshot) until "First page only" takes it back to the live first
+// page, so a refresh never reads more than one page however many workers there are.
+const WORKER_PAGE = 100;
+// How often, in refreshes, the count of workers seen recently is read from `/metrics`.
+const METRICS_EVERY = 5;
+let workerView = { rows: [], next: null, pages: 0, recent: null, ticks: 0 };
+
+function workersPath(token) {
+  return `/v1/workers?page_size=${WORKER_PAGE}` +
+    (token ? `&page_token=${encodeURIComponent(token)}` : "");
+}
+
 async function renderWorkers() {
-  const answer = await api("/v1/workers");
-  if (!answer.ok) return;
+  if (workerView.pages > 1) return;
+  if (workerView.recent === null || workerView.ticks % METRICS_EVERY === 0) await readWorkerCount();
+  workerView.ticks += 1;
+  const answer = await api(workersPath(null));
+  if (!answer.ok || workerView.pages > 1) return;
   const list = await answer.json();
-  fill($("workers").tBodies[0], list.workers.map((w) => el("tr", {},
+  if (workerView.pages > 1) return;
+  Object.assign(workerView, { rows: list.workers, next: list.next_page_token || null, pages: 1 });
+  drawWorkers();
+}
+
+// `vbi_workers_recent` of `/metrics`: the workers seen in the last minute, counted by the
+// server without listing them; `null` when the metrics cannot be read.
+async function readWorkerCount() {
+  const answer = await api("/metrics");
+  const found = answer.ok ? (await answer.text()).match(/^vbi_workers_recent (\d+)$/m) : null;
+  workerView.recent = found ? Number(found[1]) : null;
+}
+
+async function moreWorkers() {
+  const token = workerView.next;
+  if (!token) return;
+  const answer = await api(workersPath(token));
+  if (!answer.ok) {
+    $("workers-shown").textContent = (await problem(answer)).detail;
+    return;
+  }
+  const list = await answer.json();
+  if (workerView.next !== token) return;
+  workerView.rows = workerView.rows.concat(list.workers);
+  workerView.next = list.next_page_token || null;
+  workerView.pages += 1;
+  drawWorkers();
+}
+
+function drawWorkers() {
+  const v = workerView;
+  fill($("workers").tBodies[0], v.rows.map((w) => el("tr", { "data-worker": w.worker },
     el("td", {}, w.worker), el("td", {}, localTime(w.last_seen)),
     el("td", { class: "num" }, w.batches_done),
     el("td", { class: "num" }, number(w.runs_per_second)),
     el("td", {}, w.quarantined || ""))));
+  const shown = $("workers-shown");
+  shown.dataset.shown = v.rows.length;
+  shown.dataset.more = v.next ? "true" : "false";
+  const parts = [`Showing ${v.rows.length} worker${v.rows.length === 1 ? "" : "s"}, most recently seen first`];
+  parts.push(v.next ? "more exist" : "no more");
+  if (v.pages > 1) parts.push(`${v.pages} pages held still: "First page only" refreshes again`);
+  shown.textContent = parts.join(" · ");
+  const recent = $("workers-recent");
+  recent.dataset.recent = v.recent === null ? "" : v.recent;
+  recent.textContent = v.recent === null ? "" : `${v.recent} seen in the last minute (vbi_workers_recent of /metrics)`;
+  $("workers-more").hidden = !v.next;
+  $("workers-first").hidden = v.pages <= 1;
+}
+
+// ---- the export ----------------------------------------------------------------------------
+
+// The export's choices as the API offers them (docs/service.md §2): every input, one column per
+// group, or none; JSON or CSV.
+const EXPORT_INPUTS = [
+  ["all", "every input of every run"],
+  ["groups", "one column per group"],
+  ["none", "the outputs alone (with the problem, all SALib's analyze needs)"],
+];
+const EXPORT_FORMATS = ["json", "csv"];
+
+function exportPath(id, inputs, format) {
+  return `/v1/studies/${encodeURIComponent(id)}/export?inputs=${inputs}&format=${format}`;
+}
+
+// A size in bytes in SI units, three significant digits (999 B, 1.23 kB, 846 MB).
+function bytes(n) {
+  const units = ["B", "kB", "MB", "GB", "TB"];
+  let v = n;
+  let u = 0;
+  while (v >= 999.5 && u < units.length - 1) {
+    v /= 1000;
+    u += 1;
+  }
+  return u === 0 ? `${n} B` : `${v.toPrecision(3)} ${units[u]}`;
+}
+
+// One link per choice, each with its size estimated by a `HEAD` request
+// (`Vbi-Export-Size-Estimate`, bytes before compression) before anything is downloaded.
+async function renderExports(id) {
+  const choices = EXPORT_INPUTS.flatMap(([inputs]) => EXPORT_FORMATS.map((format) => ({ inputs, format })));
+  const answers = await Promise.all(choices.map((c) => api(exportPath(id, c.inputs, c.format), { method: "HEAD" })));
+  if (current.id !== id) return;
+  const failed = answers.find((a) => !a.ok);
+  $("export-message").textContent = failed ? `No export: the server answered ${failed.status}` +
+    (failed.status === 409 ? " (this study's outputs do not make one)" : "") : "";
+  $("exports").hidden = answers.every((a) => !a.ok);
+  const size = new Map(choices.map((c, i) => [`${c.inputs}.${c.format}`,
+    answers[i].ok ? answers[i].headers.get("Vbi-Export-Size-Estimate") : null]));
+  fill($("exports").tBodies[0], EXPORT_INPUTS.map(([inputs, words]) => el("tr", { "data-inputs": inputs },
+    el("td", {}, el("code", {}, `inputs=${inputs}`), ": ", words),
+    ...EXPORT_FORMATS.map((format) => {
+      const estimate = size.get(`${inputs}.${format}`);
+      const link = el("a", { href: exportPath(id, inputs, format), class: "export",
+        download: `study-${id}-salib-${inputs}.${format}`, "data-inputs": inputs, "data-format": format },
+      `Download ${format.toUpperCase()}`);
+      link.addEventListener("click", (event) => {
+        // A bearer token cannot ride on a plain link: with one, the script fetches the export.
+        if (!sessionStorage.getItem(TOKEN_KEY)) return;
+        event.preventDefault();
+        download(link.getAttribute("href"), link.download);
+      });
+      return el("td", {}, link, " ", estimate === null ? "–" :
+        el("span", { class: "size", "data-bytes": estimate, title: `${estimate} bytes before compression` },
+          `≈ ${bytes(Number(estimate))}`));
+    }))));
 }
 
 async function renderResults(id) {
@@ -457,6 +576,7 @@ function route() {
       $("results").replaceChildren();
     }
     current = { view: "study", id: study[1] };
+    workerView = { rows: [], next: null, pages: 0, recent: null, ticks: 0 };
     $("view-study").hidden = false;
   } else if (hash === "#/submit") {
     current = { view: "submit" };
@@ -505,8 +625,11 @@ function start() {
   });
   $("download-results").addEventListener("click", () =>
     download(`/v1/studies/${encodeURIComponent(current.id)}/results`, `study-${current.id}-results.json`));
-  $("download-export").addEventListener("click", () =>
-    download(`/v1/studies/${encodeURIComponent(current.id)}/export`, `study-${current.id}-salib.json`));
+  $("workers-more").addEventListener("click", moreWorkers);
+  $("workers-first").addEventListener("click", () => {
+    workerView.pages = 0;
+    refresh();
+  });
   $("submit").addEventListener("click", submit);
   $("upload").addEventListener("change", async () => {
     const file = $("upload").files[0];
