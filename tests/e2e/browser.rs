@@ -777,6 +777,18 @@ fn the_dashboard_pages_its_workers_and_offers_each_export_in_chromium() {
     assert_eq!(browser.eval(names), json!(pages.concat()));
     browser.eval("document.getElementById('workers-shown').scrollIntoView(); return true");
     browser.screenshot("workers-paged.png", &dirs);
+    // "First page only" goes back to the live first page.
+    browser.click("#workers-first");
+    let again = browser.wait_for(
+        "the first page again",
+        wait,
+        &format!("const n = (() => {{ {names} }})(); return n.length === 100 ? n : null"),
+    );
+    assert_eq!(again, json!(pages[0]));
+    assert_eq!(
+        browser.eval("return document.getElementById('workers-more').hidden"),
+        json!(false)
+    );
 
     // The export: one link per `inputs` choice and format, each with the size its HEAD gives,
     // which for one phase set is the body's exact length.
