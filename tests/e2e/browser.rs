@@ -2,7 +2,9 @@
 //! HTTP API (plain JSON over HTTP, no WebDriver crate), against the real server guarded by
 //! tokens with a real worker. It checks what a person would: the page asks for the token, lists
 //! the studies, shows progress moving, shows a finished sweep's plots and a study's result
-//! tables, and shows a bad submission's error beside its field. Screenshots go to
+//! tables, and shows a bad submission's error beside its field; with more workers than a page,
+//! it shows one page and loads the next on request, and it offers each export choice with the
+//! size its `HEAD` estimates. Screenshots go to
 //! `<target>/<profile>/browser/` (and to `$VBI_SCREENSHOT_DIR` when set).
 
 use serde_json::{json, Value};

@@ -1,5 +1,6 @@
 // The vbi dashboard: reads the JSON API as any client does (docs/service.md §2) and shows the
-// studies, one study's progress, results, plots, batches and workers, and a submit form.
+// studies, one study's progress, results, plots, export choices, batches and workers (a page at
+// a time), and a submit form.
 // The client token, when the server asks for one (401), is kept in this tab's session storage
 // and sent as a bearer token; it never goes into a URL or the console.
 "use strict";
