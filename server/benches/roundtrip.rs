@@ -50,6 +50,19 @@ fn cpu_seconds(pid: &str) -> f64 {
     (ticks(11) + ticks(12)) / 100.0
 }
 
+/// The spawned server, stopped with SIGTERM when dropped (so a server under callgrind writes its
+/// profile), also when the bench panics: a server left running would keep the bench's output
+/// pipes open and the bench would seem to hang.
+struct Server(std::process::Child);
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        // SAFETY: kill(2) on the child's pid, which has not been reaped.
+        unsafe { libc::kill(self.0.id() as i32, libc::SIGTERM) };
+        let _ = self.0.wait();
+    }
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let clients: usize = flag(&args, "--clients", "8").parse().expect("--clients");
@@ -71,15 +84,17 @@ fn main() {
     if !verify.is_empty() {
         server.args(["--verify-fraction", &verify]);
     }
-    let mut server = server
-        .arg("--database")
-        .arg(dir.path().join("bench.sqlite"))
-        .env("RUST_LOG", "warn")
-        .stdout(Stdio::piped())
-        .spawn()
-        .expect("spawning vbi-server");
+    let mut server = Server(
+        server
+            .arg("--database")
+            .arg(dir.path().join("bench.sqlite"))
+            .env("RUST_LOG", "warn")
+            .stdout(Stdio::piped())
+            .spawn()
+            .expect("spawning vbi-server"),
+    );
     let mut line = String::new();
-    BufReader::new(server.stdout.take().expect("stdout"))
+    BufReader::new(server.0.stdout.take().expect("stdout"))
         .read_line(&mut line)
         .expect("the listening line");
     let url = line.trim().trim_start_matches("listening on ").to_string();
@@ -89,10 +104,10 @@ fn main() {
     });
     let study = Arc::new(Study::from_value(&definition).expect("valid study"));
     ureq::post(&format!("{url}/v1/studies"))
-        .send_string(&definition.to_string())
+        .send_json(&definition)
         .expect("submission");
     let done = Arc::new(AtomicU64::new(0));
-    let pid = server.id().to_string();
+    let pid = server.0.id().to_string();
     let cpu_before = cpu_seconds(&pid);
     let start = Instant::now();
     let threads: Vec<_> = (0..clients)
@@ -104,6 +119,7 @@ fn main() {
                 loop {
                     let response = agent
                         .post(&format!("{url}/v1/leases"))
+                        .set("Content-Type", "application/json")
                         .send_string(&body)
                         .expect("lease");
                     if response.status() == 204 {
@@ -157,8 +173,5 @@ fn main() {
         "of which evaluating batches: {:.1} ms per batch per client thread",
         EVAL_NS.load(Ordering::Relaxed) as f64 / 1e6 / n.max(1) as f64
     );
-    // SIGTERM, so a server under callgrind writes its profile.
-    // SAFETY: kill(2) on the child's pid, which has not been reaped.
-    unsafe { libc::kill(server.id() as i32, libc::SIGTERM) };
-    let _ = server.wait();
+    drop(server);
 }

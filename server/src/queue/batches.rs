@@ -55,24 +55,29 @@ pub fn claim(
     now: i64,
     leasing: Leasing,
 ) -> Result<Option<Claimed>, QueueError> {
-    let study: Option<(String, String)> = conn
-        .prepare_cached(
-            "SELECT s.id, s.definition FROM studies s
-             WHERE s.state IN (?1, ?2)
-               AND EXISTS (SELECT 1 FROM batches b WHERE b.study_id = s.id AND b.state = ?3
-                           AND (b.quorum_worker IS NULL OR b.quorum_worker != ?4))
-             ORDER BY s.claim_order, s.id LIMIT 1",
-        )?
-        .query_row(
-            params![
-                StudyState::Pending.as_str(),
-                StudyState::Running.as_str(),
-                BatchState::Queued,
-                worker
-            ],
-            |r| Ok((r.get(0)?, r.get(1)?)),
-        )
-        .optional()?;
+    // One index-ordered seek per claimable state, the earlier in round-robin order winning:
+    // neither an `IN` list nor an `ORDER BY` sort, which SQLite builds in a temporary b-tree
+    // on every lease (docs/service.md §6).
+    let mut study: Option<(i64, String, String)> = None;
+    for state in [StudyState::Pending, StudyState::Running] {
+        let found: Option<(i64, String, String)> = conn
+            .prepare_cached(
+                "SELECT s.claim_order, s.id, s.definition FROM studies s
+                 WHERE s.state = ?1
+                   AND EXISTS (SELECT 1 FROM batches b WHERE b.study_id = s.id AND b.state = ?2
+                               AND (b.quorum_worker IS NULL OR b.quorum_worker != ?3))
+                 ORDER BY s.claim_order, s.id LIMIT 1",
+            )?
+            .query_row(params![state.as_str(), BatchState::Queued, worker], |r| {
+                Ok((r.get(0)?, r.get(1)?, r.get(2)?))
+            })
+            .optional()?;
+        study = match (study, found) {
+            (Some(a), Some(b)) => Some(if (b.0, &b.1) < (a.0, &a.1) { b } else { a }),
+            (a, b) => a.or(b),
+        };
+    }
+    let study = study.map(|(_, id, definition)| (id, definition));
     let Some((study_id, definition)) = study else {
         return Ok(None);
     };
@@ -317,12 +322,15 @@ pub fn commit_result(
     }
     let study_complete = match study_state(conn, &row.study_id)? {
         StudyState::Running | StudyState::Pending => {
-            // `state IN (...)` rather than `!= 'done'`: index seeks, not a scan of the study.
+            // One index seek per open state rather than `!= 'done'` (a scan of the study) or
+            // `IN (...)` (a temporary b-tree built on every hand-in).
             let [q, l, f, c] = BatchState::OPEN;
             let open: bool = conn
                 .prepare_cached(
-                    "SELECT EXISTS (SELECT 1 FROM batches WHERE study_id = ?1
-                                    AND state IN (?2, ?3, ?4, ?5))",
+                    "SELECT EXISTS (SELECT 1 FROM batches WHERE study_id = ?1 AND state = ?2)
+                         OR EXISTS (SELECT 1 FROM batches WHERE study_id = ?1 AND state = ?3)
+                         OR EXISTS (SELECT 1 FROM batches WHERE study_id = ?1 AND state = ?4)
+                         OR EXISTS (SELECT 1 FROM batches WHERE study_id = ?1 AND state = ?5)",
                 )?
                 .query_row(params![row.study_id, q, l, f, c], |r| r.get(0))?;
             !open

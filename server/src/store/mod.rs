@@ -32,6 +32,7 @@ const MIGRATIONS: &[M<'static>] = &[
     M::up(include_str!("../../../migrations/0007_output_checksum.sql")),
     M::up(include_str!("../../../migrations/0008_quorum.sql")),
     M::up(include_str!("../../../migrations/0010_target.sql")),
+    M::up(include_str!("../../../migrations/0011_claim_order.sql")),
 ];
 
 /// The database: its writer and its readers.
@@ -81,8 +82,14 @@ fn check_integrity(conn: &Connection) -> Result<(), StoreError> {
     }
 }
 
+/// Statements each connection keeps parsed (`prepare_cached`). More than the queue's distinct
+/// statements: with fewer, the lease path's statements evict each other and SQLite parses them
+/// again on every request (a quarter of the server's CPU per batch, docs/service.md §6).
+pub(crate) const STATEMENT_CACHE: usize = 256;
+
 /// Applies the connection settings every connection of the store shares.
 fn configure(conn: &Connection, synchronous: Synchronous) -> Result<(), rusqlite::Error> {
+    conn.set_prepared_statement_cache_capacity(STATEMENT_CACHE);
     conn.busy_timeout(readers::BUSY_TIMEOUT)?;
     conn.pragma_update(None, "journal_mode", "WAL")?;
     conn.pragma_update(

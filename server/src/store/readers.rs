@@ -78,6 +78,7 @@ impl Readers {
             self.path.as_ref(),
             OpenFlags::SQLITE_OPEN_READ_ONLY | OpenFlags::SQLITE_OPEN_NO_MUTEX,
         )?;
+        conn.set_prepared_statement_cache_capacity(super::STATEMENT_CACHE);
         conn.busy_timeout(BUSY_TIMEOUT)?;
         conn.pragma_update(None, "foreign_keys", "ON")?;
         Ok(conn)
