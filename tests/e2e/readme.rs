@@ -549,6 +549,64 @@ fn performance_block() -> String {
     lines.join("\n")
 }
 
+/// The README's capacity table, from `examples/results/capacity.json` (written by
+/// `.ci/bench-capacity`): at each number of simulated workers, the rates, the latencies, the
+/// workers' busy fraction, the server's CPU per batch and memory, the commit rate and whether
+/// every batch was handed in once with the results of a local run.
+fn capacity_block() -> String {
+    let m = measurement("capacity");
+    let mut lines = vec![
+        "| workers | batch | claims/s | hand-ins/s | lease p50 / p99 | hand-in p50 / p99 | read p50 / p99 | busy | server CPU per batch | peak RSS | commits/s | lost / doubled | results equal | load average before |"
+            .to_string(),
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|".to_string(),
+    ];
+    let ms = |s: f64| {
+        if s >= 1.0 {
+            format!("{s:.2} s")
+        } else {
+            format!("{:.1} ms", s * 1e3)
+        }
+    };
+    for r in m["runs"].as_array().unwrap() {
+        let f = |k: &str| r[k].as_f64().unwrap();
+        lines.push(format!(
+            "| {} | {:.1} s, {} a worker | {:.0} | {:.0} | {} / {} | {} / {} | {} / {} | {:.3} | {:.3} ms | {} | {:.0} | {} / {} | {} | {:.1} |",
+            r["workers"],
+            f("batch_seconds"),
+            f("batches") / f("workers"),
+            f("claims_per_second"),
+            f("hand_ins_per_second"),
+            ms(f("lease_p50_s")),
+            ms(f("lease_p99_s")),
+            ms(f("hand_in_p50_s")),
+            ms(f("hand_in_p99_s")),
+            ms(f("read_p50_s")),
+            ms(f("read_p99_s")),
+            f("busy"),
+            f("server_cpu_ms_per_batch"),
+            // VmHWM in KiB, over 1024.
+            size_words(f("peak_rss_mb") * 1024.0 * 1024.0),
+            f("commits_per_second"),
+            r["lost"],
+            r["duplicates"],
+            if r["results_equal"] == true { "yes" } else { "no" },
+            f("load_average"),
+        ));
+    }
+    lines.push(String::new());
+    lines.push(format!(
+        "({}: one release `vbi-server` and the simulated workers sharing {} CPUs, {}; \
+         batches of 40 Ishigami runs, their compute emulated by a sleep of {} s per 1 000 workers; \
+         commit {}.)",
+        m["command"].as_str().unwrap(),
+        m["cpus"],
+        m["cpu"].as_str().unwrap(),
+        m["batch_seconds_per_thousand_workers"],
+        m["commit"].as_str().unwrap()
+    ));
+    lines.join("\n")
+}
+
 /// Replaces (or, with `write`, rewrites) the block `name` of `readme`; returns the mismatch.
 fn check_block(readme: &mut String, name: &str, rendered: &str, write: bool) -> Option<String> {
     let begin = format!("<!-- generated: {name} -->\n");
@@ -593,6 +651,7 @@ fn the_readmes_printed_outputs_are_those_of_real_runs() {
         ("table-iii", table_iii_block()),
         ("export-sizes", export_sizes_block()),
         ("performance", performance_block()),
+        ("capacity", capacity_block()),
     ];
     let mismatches: Vec<String> = blocks
         .iter()

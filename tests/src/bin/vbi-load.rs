@@ -6,7 +6,8 @@
 //!
 //! Flags: `--workers N` (100), `--rows R` (8), `--batches-per-worker B` (3), `--run-ms MS`
 //! (emulated compute per run, 25), `--connections C` (min(N, 1000)), `--wait S` (2),
-//! `--server-arg ARG` (repeatable, passed to the server), `--header` (print the table's header).
+//! `--server-arg ARG` (repeatable, passed to the server), `--header` (print the table's header),
+//! `--json` (print the figures as one JSON object instead, for `.ci/bench-capacity`).
 
 use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
@@ -133,7 +134,51 @@ fn run() -> Result<(), String> {
     let local = local_results(&beside, &definition)?;
     let same = results["outputs"] == local["outputs"];
     let n = report.hand_ins.max(1) as f64;
-    if args.iter().any(|a| a == "--header") {
+    let figures = serde_json::json!({
+        "workers": workers,
+        "batch_seconds": rows as f64 * 5.0 * plan.run_ms / 1e3,
+        "batches": batches,
+        "seconds": report.seconds,
+        "claims_per_second": report.leases as f64 / report.seconds,
+        "hand_ins_per_second": report.hand_ins as f64 / report.seconds,
+        "lease_p50_s": report.lease_latency.quantile(0.5),
+        "lease_p99_s": report.lease_latency.quantile(0.99),
+        "hand_in_p50_s": report.hand_in_latency.quantile(0.5),
+        "hand_in_p99_s": report.hand_in_latency.quantile(0.99),
+        "read_p50_s": report.read_latency.quantile(0.5),
+        "read_p99_s": report.read_latency.quantile(0.99),
+        "busy": report.busy_fraction(workers),
+        "server_cpu_ms_per_batch": cpu * 1e3 / n,
+        "peak_rss_mb": rss,
+        "commits_per_second": commits / report.seconds,
+        "errors": report.errors,
+        "duplicates": report.duplicates,
+        "lost": batches.saturating_sub(report.hand_ins),
+        "results_equal": same,
+    });
+    if args.iter().any(|a| a == "--json") {
+        println!("{figures}");
+    } else {
+        print_line(&figures, args.iter().any(|a| a == "--header"));
+    }
+    if report.hand_ins != batches || report.duplicates != 0 || !same {
+        return Err(format!(
+            "{} of {batches} batches handed in once, {} duplicates, results {}",
+            report.hand_ins,
+            report.duplicates,
+            if same {
+                "equal to the local run"
+            } else {
+                "DIFFERENT from the local run"
+            }
+        ));
+    }
+    Ok(())
+}
+
+/// Prints the figures as one line of the table, under its header when `header`.
+fn print_line(f: &serde_json::Value, header: bool) {
+    if header {
         println!(
             "{:>6} {:>7} {:>8} {:>8} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>6} {:>8} {:>7} \
              {:>7} {:>6} {:>5} {:>6}",
@@ -156,40 +201,28 @@ fn run() -> Result<(), String> {
             "equal"
         );
     }
+    let x = |k: &str| f[k].as_f64().unwrap_or(f64::NAN);
     println!(
         "{:>6} {:>7.2} {:>8.0} {:>8.0} {:>9.4} {:>9.4} {:>9.4} {:>9.4} {:>9.4} {:>9.4} {:>6.3} \
          {:>8.3} {:>7.1} {:>7.0} {:>6} {:>5} {:>6}",
-        workers,
-        rows as f64 * 5.0 * plan.run_ms / 1e3,
-        report.leases as f64 / report.seconds,
-        report.hand_ins as f64 / report.seconds,
-        report.lease_latency.quantile(0.5),
-        report.lease_latency.quantile(0.99),
-        report.hand_in_latency.quantile(0.5),
-        report.hand_in_latency.quantile(0.99),
-        report.read_latency.quantile(0.5),
-        report.read_latency.quantile(0.99),
-        report.busy_fraction(workers),
-        cpu * 1e3 / n,
-        rss,
-        commits / report.seconds,
-        report.errors,
-        report.duplicates,
-        same
+        f["workers"],
+        x("batch_seconds"),
+        x("claims_per_second"),
+        x("hand_ins_per_second"),
+        x("lease_p50_s"),
+        x("lease_p99_s"),
+        x("hand_in_p50_s"),
+        x("hand_in_p99_s"),
+        x("read_p50_s"),
+        x("read_p99_s"),
+        x("busy"),
+        x("server_cpu_ms_per_batch"),
+        x("peak_rss_mb"),
+        x("commits_per_second"),
+        f["errors"],
+        f["duplicates"],
+        f["results_equal"]
     );
-    if report.hand_ins != batches || report.duplicates != 0 || !same {
-        return Err(format!(
-            "{} of {batches} batches handed in once, {} duplicates, results {}",
-            report.hand_ins,
-            report.duplicates,
-            if same {
-                "equal to the local run"
-            } else {
-                "DIFFERENT from the local run"
-            }
-        ));
-    }
-    Ok(())
 }
 
 /// `vbi-worker study` of `definition`, the reference the served results must equal.
