@@ -119,10 +119,17 @@ pub fn claim(
         secret.as_str(),
         now
     ])?;
+    // Round robin: the study goes last. Left as it is when it already is last alone, running
+    // and started (a crowd on one study): the order is the same, and the study's row (with
+    // its definition) is not rewritten on every lease (docs/service.md §6).
     conn.prepare_cached(
         "UPDATE studies SET claim_order = (SELECT MAX(claim_order) FROM studies) + 1,
                             state = ?3, started_at = COALESCE(started_at, ?2)
-         WHERE id = ?1",
+         WHERE id = ?1
+           AND NOT (state = ?3 AND started_at IS NOT NULL
+                    AND claim_order = (SELECT MAX(claim_order) FROM studies)
+                    AND (SELECT COUNT(*) FROM studies
+                         WHERE claim_order = (SELECT MAX(claim_order) FROM studies)) = 1)",
     )?
     .execute(params![study_id, now, StudyState::Running.as_str()])?;
     Ok(Some(Claimed {
