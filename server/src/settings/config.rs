@@ -116,7 +116,7 @@ pub struct Config {
     /// docs/service.md §6): a study is cut, at submission, extension and each checkpoint, so
     /// that its active workers (embedded, and HTTP workers seen in the last 5 minutes) hand
     /// in at most half of it. Only batch sizes depend on it, never results.
-    #[arg(long, env = "VBI_HAND_IN_CEILING", default_value_t = 700.0,
+    #[arg(long, env = "VBI_HAND_IN_CEILING", default_value_t = 2000.0,
           value_parser = hand_in_ceiling)]
     pub hand_in_ceiling: f64,
 

@@ -492,7 +492,7 @@ mod tests {
 
     #[test]
     fn table_iv_is_cut_for_two_and_for_a_thousand_workers() {
-        // The paper's Table IV (10 phase sets of 1 024 rows) at the default ceiling of 700
+        // The paper's Table IV (10 phase sets of 1 024 rows) at a ceiling of 700
         // hand-ins a second: the counts docs/service.md §6.1 gives, derived here by hand.
         let study = table_iv(1024);
         let row_seconds = f64::from(study.runs_per_row()) * study.work_per_run() as f64 * 0.03e-9;
