@@ -10,7 +10,7 @@ use vbi_shared::physics::road::RoadPsd;
 use vbi_shared::physics::{Decomposition, RoadInput, Simulator};
 use vbi_shared::plot::{road, simulation};
 use vbi_shared::scenario::{
-    bounds::SPEED, Formulation, RoadSpec, ScenarioDocument, SimulationScenario, Speed,
+    bounds::SPEED, Direction, Formulation, RoadSpec, ScenarioDocument, SimulationScenario, Speed,
 };
 
 /// Flags of `vbi-worker simulate`.
@@ -72,16 +72,20 @@ fn write_plots(
     scenario: &SimulationScenario,
     speed: f64,
     history: &TimeHistory,
-    decomposition: &Decomposition,
+    decomposition: Option<&Decomposition>,
 ) -> anyhow::Result<Vec<PathBuf>> {
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let mut pictures = simulation::history_svgs(history)?;
-    pictures.push((
-        "decomposition".into(),
-        simulation::decomposition_svg(decomposition)?,
-    ));
+    if let Some(d) = decomposition {
+        pictures.push(("decomposition".into(), simulation::decomposition_svg(d)?));
+    }
     let spec = scenario.scenario().road();
-    if !matches!(spec, RoadSpec::Smooth) {
+    // The road under the front tyre of the first vehicle, when it drives forward
+    // (docs/physics.md §9).
+    let first = scenario.scenario().traffic().first();
+    let forward = first.is_none_or(|t| t.direction == Direction::Forward);
+    let speed = first.map_or(speed, |t| t.speed.at(speed));
+    if !matches!(spec, RoadSpec::Smooth) && forward {
         // The front axle starts `approach` before the left support (docs/physics.md §4).
         let start = -scenario.scenario().approach();
         let x: Vec<f64> = history.time.iter().map(|t| start + speed * t).collect();
@@ -169,7 +173,9 @@ pub fn execute(args: Args) -> anyhow::Result<()> {
     let scenario = SimulationScenario::new(doc.scenario, speed);
     let speed = speed.get();
     let sim = Simulator::new(&scenario)?;
-    let decomposition = match args.plot.is_some() || args.decomposition.is_some() {
+    // The Fig. 2 decomposition is of one vehicle: a traffic's plots go without it.
+    let one_vehicle = scenario.scenario().traffic().is_empty();
+    let decomposition = match (args.plot.is_some() && one_vehicle) || args.decomposition.is_some() {
         true => Some(sim.decompose(speed, RoadInput::Scenario)?),
         false => None,
     };
@@ -179,8 +185,8 @@ pub fn execute(args: Args) -> anyhow::Result<()> {
             std::fs::write(path, history.to_csv())
                 .with_context(|| format!("cannot write {}", path.display()))?;
         }
-        if let (Some(dir), Some(d)) = (&args.plot, &decomposition) {
-            for path in write_plots(dir, &scenario, speed, &history, d)? {
+        if let Some(dir) = &args.plot {
+            for path in write_plots(dir, &scenario, speed, &history, decomposition.as_ref())? {
                 eprintln!("wrote {}", path.display());
             }
         }
@@ -232,7 +238,7 @@ mod tests {
             .simulate_with_history(speed, RoadInput::Scenario)
             .unwrap();
         let d = sim.decompose(speed, RoadInput::Scenario).unwrap();
-        let written = write_plots(dir, &scenario, speed, &history, &d).unwrap();
+        let written = write_plots(dir, &scenario, speed, &history, Some(&d)).unwrap();
         let names = written
             .iter()
             .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())

@@ -68,6 +68,9 @@ pub enum SimulationError {
     /// The vehicle's matrices cannot be prepared for the time integration.
     #[error("vehicle: {0}")]
     Vehicle(#[from] VehicleError),
+    /// The Fig. 2 decomposition was asked of a scenario with a traffic of several vehicles.
+    #[error("the Fig. 2 decomposition is of one vehicle; this scenario has a traffic")]
+    Traffic,
     /// The run finished but some result is not a finite number.
     #[error(
         "the run produced non-finite results (DIF_u {dif_displacement}, DIF_e {dif_strain}, \
@@ -95,6 +98,7 @@ impl SimulationError {
                 Some("solver.time_step")
             }
             SimulationError::Vehicle(_) => Some("vehicle"),
+            SimulationError::Traffic => Some("traffic"),
             SimulationError::VariatesMismatch { .. }
             | SimulationError::NotHarmonicRoad
             | SimulationError::Cancelled => None,

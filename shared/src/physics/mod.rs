@@ -21,6 +21,7 @@ pub mod recorder;
 pub mod road;
 mod simulator;
 pub(crate) mod time_step;
+pub(crate) mod traffic;
 
 pub use error::SimulationError;
 pub use simulator::{steps_of, time_step_of, Simulator};

@@ -2,7 +2,6 @@
 //! lone run (on request).
 
 use super::bridge::Bridge;
-use super::coupling::MAX_TYRES;
 use serde::Serialize;
 
 /// What the time loop of `L` runs at one speed hands its recorder after each step (and at
@@ -26,7 +25,7 @@ pub struct Sample<'a, const L: usize> {
     /// Per axle, per lane: downward force (N).
     pub force: &'a [[f64; L]],
     /// Per tyre, per lane: road height under it (m).
-    pub road: &'a [[f64; L]; MAX_TYRES],
+    pub road: &'a [[f64; L]],
     /// Per output section of a beam bridge (docs/physics.md §5.2), per lane: its response
     /// (statically corrected as the mid-span's is); empty for the simple span.
     pub sections: &'a [SectionSample<L>],

@@ -10,6 +10,7 @@ use super::recorder::SectionRecord;
 use super::recorder::{HistoryRecorder, Recorder, SummaryRecorder, TimeHistory};
 use super::road::harmonic::SpeedTerms;
 use super::road::{HarmonicRoad, Road, SampledProfile};
+use super::traffic::{Traffic, TrafficStatics};
 use super::SectionSummary;
 use super::{eigen, time_step, Decomposition, HarmonicGrid, RoadInput, RunSummary};
 use super::{SimulationError, MAX_STEPS};
@@ -60,6 +61,17 @@ pub struct Simulator {
     static_strain: f64,
     /// The DIF references of a beam bridge's output sections (docs/physics.md §5.2).
     section_statics: Vec<SectionExtremes>,
+    /// The scenario's traffic of several vehicles, which replaces the one vehicle in every run
+    /// (docs/physics.md §9).
+    traffic: Option<Traffic>,
+}
+
+/// The DIF references and static axle loads a run's summary divides by.
+struct References<'a> {
+    deflection: f64,
+    strain: f64,
+    sections: &'a [SectionExtremes],
+    weights: &'a [f64],
 }
 
 impl Simulator {
@@ -78,7 +90,7 @@ impl Simulator {
         let bridge = Bridge::new(scenario.bridge());
         let vehicle = scenario.vehicle().model().clone();
         let road = Road::new(scenario.road());
-        let dt = time_step(scenario, &bridge, &vehicle, &road, design_speed);
+        let dt = time_step(scenario, &bridge, &road, design_speed);
         let system = System::new(&bridge, &vehicle, dt)?;
         let scenario_scheme = scenario.solver().scheme();
         let scheme = Scheme::prepare(scenario_scheme, &system)?;
@@ -102,6 +114,7 @@ impl Simulator {
             static_deflection,
             static_strain,
             section_statics,
+            traffic: Traffic::new(scenario),
         })
     }
 
@@ -115,9 +128,23 @@ impl Simulator {
             .collect()
     }
 
-    /// A summary recorder of `L` runs of this simulator's vehicle and bridge.
+    /// A summary recorder of `L` runs of this simulator's vehicle (or traffic) and bridge.
     fn recorder<const L: usize>(&self) -> SummaryRecorder<L> {
-        SummaryRecorder::with_sections(self.system.axles(), self.bridge.sections.len())
+        let axles = self
+            .traffic
+            .as_ref()
+            .map_or(self.system.axles(), Traffic::axles);
+        SummaryRecorder::with_sections(axles, self.bridge.sections.len())
+    }
+
+    /// The references of a run of the one vehicle.
+    fn own_references(&self) -> References<'_> {
+        References {
+            deflection: self.static_deflection,
+            strain: self.static_strain,
+            sections: &self.section_statics,
+            weights: &self.system.weights,
+        }
     }
 
     /// The harmonic grid of the scenario's road, when it is a random temporal road.
@@ -142,6 +169,9 @@ impl Simulator {
 
     /// Time steps of a crossing at `speed` (m/s), at most [`MAX_STEPS`] for a run to be accepted.
     pub fn steps_at(&self, speed: f64) -> usize {
+        if let Some(traffic) = &self.traffic {
+            return self.traffic_steps(traffic, speed);
+        }
         Crossing::new(
             &self.system,
             self.weights(),
@@ -195,8 +225,12 @@ impl Simulator {
         how: Run<'_>,
     ) -> Result<RunSummary, SimulationError> {
         let mut rec = self.recorder::<1>();
+        if let Some(traffic) = &self.traffic {
+            let (steps, statics) = self.run_traffic(traffic, speed, road, &mut rec, how)?;
+            return self.summary(&rec, 0, steps, traffic_references(&statics, traffic));
+        }
         let steps = self.run_own(speed, road, &mut rec, how)?;
-        self.summary(&rec, 0, steps)
+        self.summary(&rec, 0, steps, self.own_references())
     }
 
     fn history_run(
@@ -205,12 +239,73 @@ impl Simulator {
         road: RoadInput<'_>,
         how: Run<'_>,
     ) -> Result<(RunSummary, TimeHistory), SimulationError> {
+        if let Some(traffic) = &self.traffic {
+            let tyres = traffic.tyres();
+            let history = HistoryRecorder::new(&self.bridge, &traffic.weights, tyres);
+            let mut rec = (self.recorder::<1>(), history);
+            let (steps, statics) = self.run_traffic(traffic, speed, road, &mut rec, how)?;
+            let refs = traffic_references(&statics, traffic);
+            return Ok((self.summary(&rec.0, 0, steps, refs)?, rec.1.history));
+        }
         let mut rec = (
             self.recorder::<1>(),
             HistoryRecorder::new(&self.bridge, &self.system.weights, self.system.tyres),
         );
         let steps = self.run_own(speed, road, &mut rec, how)?;
-        Ok((self.summary(&rec.0, 0, steps)?, rec.1.history))
+        let refs = self.own_references();
+        Ok((self.summary(&rec.0, 0, steps, refs)?, rec.1.history))
+    }
+
+    /// Steps of a crossing of `traffic` at `speed` (m/s): until its last vehicle has left the
+    /// deck, and the free-vibration tail (docs/physics.md §9).
+    fn traffic_steps(&self, traffic: &Traffic, speed: f64) -> usize {
+        let t_end = traffic.crossing_time(self.bridge.span, speed) + self.tail;
+        (t_end / self.time_step() - 1e-9).ceil().max(1.0) as usize
+    }
+
+    /// One run of `traffic` at `speed` (m/s) over `input`, feeding `rec`: its step count and
+    /// static references (docs/physics.md §9).
+    fn run_traffic<R: Recorder<1>>(
+        &self,
+        traffic: &Traffic,
+        speed: f64,
+        input: RoadInput<'_>,
+        rec: &mut R,
+        how: Run<'_>,
+    ) -> Result<(usize, TrafficStatics), SimulationError> {
+        // The speed, step and step-cap checks of the one vehicle's crossing.
+        self.crossing(&self.system, self.weights(), speed)?;
+        let steps = self.traffic_steps(traffic, speed);
+        if steps > MAX_STEPS {
+            return Err(SimulationError::TooManySteps {
+                speed,
+                time_step: self.time_step(),
+                steps,
+                max: MAX_STEPS,
+            });
+        }
+        let paths = traffic.paths(self.bridge.span, speed);
+        let (lo, hi) = Traffic::road_range(&paths, self.time_step() * steps as f64);
+        let profile = self.profile(speed, input, &self.road, lo, hi)?;
+        let staggered = match self.scenario_scheme {
+            crate::scenario::Scheme::Coupled => None,
+            crate::scenario::Scheme::Staggered {
+                iterations,
+                tolerance,
+            } => Some((iterations, tolerance)),
+        };
+        let newmark = self.system.newmark;
+        let statics = traffic.run(
+            &self.bridge,
+            newmark,
+            staggered,
+            &paths,
+            steps,
+            profile.as_ref(),
+            rec,
+            how.cancel,
+        )?;
+        Ok((steps, statics))
     }
 
     /// One crossing of the prepared vehicle with its own weights and road, feeding `rec`.
@@ -253,6 +348,13 @@ impl Simulator {
         isa: Isa,
     ) -> Vec<Result<RunSummary, SimulationError>> {
         let how = Run { isa, cancel: None };
+        if self.traffic.is_some() {
+            // A traffic's runs go through its loop one at a time (docs/physics.md §9).
+            return roads
+                .iter()
+                .map(|&r| self.summary_run(speed, r, how))
+                .collect();
+        }
         let mut out = Vec::with_capacity(roads.len());
         for group in roads.chunks(MAX_LANES) {
             match group.len() {
@@ -297,7 +399,7 @@ impl Simulator {
                 for (l, failed) in failed.into_iter().enumerate() {
                     out.push(match failed {
                         Some(e) => Err(e),
-                        None => self.summary(&recs, l, crossing.steps),
+                        None => self.summary(&recs, l, crossing.steps, self.own_references()),
                     });
                 }
             }
@@ -311,6 +413,9 @@ impl Simulator {
         speed: f64,
         road: RoadInput<'_>,
     ) -> Result<Decomposition, SimulationError> {
+        if self.traffic.is_some() {
+            return Err(SimulationError::Traffic);
+        }
         let deflection =
             |model: (&System, &Scheme), weights: &[f64], input: RoadInput<'_>, road: &Road| {
                 let mut rec = HistoryRecorder::new(&self.bridge, &model.0.weights, model.0.tyres);
@@ -483,24 +588,25 @@ impl Simulator {
         Ok(out)
     }
 
-    /// The summary of run `l` of `rec`, a crossing of `steps` steps.
+    /// The summary of run `l` of `rec`, a crossing of `steps` steps, against `refs`.
     fn summary<const L: usize>(
         &self,
         rec: &SummaryRecorder<L>,
         l: usize,
         steps: usize,
+        refs: References<'_>,
     ) -> Result<RunSummary, SimulationError> {
-        let weights = &self.system.weights;
+        let weights = refs.weights;
         let per_axle = |v: &[[f64; L]]| v.iter().map(|x| x[l]).collect();
         let s = RunSummary {
-            dif_displacement: rec.max_deflection[l] / self.static_deflection,
-            dif_strain: rec.max_strain[l] / self.static_strain,
+            dif_displacement: rec.max_deflection[l] / refs.deflection,
+            dif_strain: rec.max_strain[l] / refs.strain,
             normalized_acceleration: rec.max_acceleration[l] / GRAVITY,
             max_deflection: rec.max_deflection[l],
             max_deflection_time: rec.max_deflection_time[l],
-            static_deflection: self.static_deflection,
+            static_deflection: refs.deflection,
             max_strain: rec.max_strain[l],
-            static_strain: self.static_strain,
+            static_strain: refs.strain,
             max_acceleration: rec.max_acceleration[l],
             time_step: self.time_step(),
             steps,
@@ -509,9 +615,9 @@ impl Simulator {
             peak_tyre_force: per_axle(&rec.peak_force),
             min_axle_force: per_axle(&rec.min_force),
             dynamic_load_coefficient: rec.dynamic_load_coefficients(l, weights),
-            static_axle_load: weights.clone(),
+            static_axle_load: weights.to_vec(),
             sections: (self.bridge.sections.iter())
-                .zip(&self.section_statics)
+                .zip(refs.sections)
                 .zip(&rec.sections)
                 .map(|((section, statics), r)| section_summary(section, statics, r, l))
                 .collect(),
@@ -576,20 +682,38 @@ fn section_summary<const L: usize>(
     }
 }
 
+/// The references of a traffic run: its static response along its own trajectories.
+fn traffic_references<'a>(statics: &'a TrafficStatics, traffic: &'a Traffic) -> References<'a> {
+    References {
+        deflection: statics.deflection,
+        strain: statics.strain,
+        sections: &statics.sections,
+        weights: &traffic.weights,
+    }
+}
+
 /// The time step of runs of `scenario` up to `design_speed` (m/s): the solver's, or the automatic
-/// one (docs/physics.md §4) from the highest bridge or vehicle frequency and the road.
-fn time_step(
-    scenario: &Scenario,
-    bridge: &Bridge,
-    vehicle: &VehicleModel,
-    road: &Road,
-    design_speed: f64,
-) -> f64 {
+/// one (docs/physics.md §4) from the highest bridge or vehicle frequency and the road; with a
+/// traffic, its every vehicle's frequencies and its fastest speed (docs/physics.md §9).
+fn time_step(scenario: &Scenario, bridge: &Bridge, road: &Road, design_speed: f64) -> f64 {
     scenario.solver().time_step().unwrap_or_else(|| {
+        let traffic = scenario.traffic();
+        let (f_vehicle, speed) = match Traffic::new(scenario) {
+            None => (
+                eigen::highest_frequency_hz(scenario.vehicle().model()),
+                design_speed,
+            ),
+            Some(t) => (
+                traffic
+                    .iter()
+                    .map(|t| eigen::highest_frequency_hz(t.vehicle.model()))
+                    .fold(0.0, f64::max),
+                t.top_speed(design_speed),
+            ),
+        };
         // The bridge's frequencies increase with the mode number.
-        let f_max = eigen::highest_frequency_hz(vehicle)
-            .max(bridge.frequencies_hz().into_iter().fold(0.0, f64::max));
-        time_step::automatic(f_max, bridge.span, design_speed, road.n_max(design_speed))
+        let f_max = f_vehicle.max(bridge.frequencies_hz().into_iter().fold(0.0, f64::max));
+        time_step::automatic(f_max, bridge.span, speed, road.n_max(speed))
     })
 }
 
@@ -601,17 +725,17 @@ pub fn time_step_of(scenario: &Scenario, design_speed: f64) -> f64 {
     }
     let bridge = Bridge::new(scenario.bridge());
     let road = Road::new(scenario.road());
-    time_step(
-        scenario,
-        &bridge,
-        scenario.vehicle().model(),
-        &road,
-        design_speed,
-    )
+    time_step(scenario, &bridge, &road, design_speed)
 }
 
-/// Time steps of a crossing of `scenario`'s vehicle at `speed` (m/s) with time step `dt` (s).
+/// Time steps of a crossing of `scenario`'s vehicle (or traffic, docs/physics.md §9) at `speed`
+/// (m/s) with time step `dt` (s).
 pub fn steps_of(scenario: &Scenario, speed: f64, dt: f64) -> usize {
+    if let Some(traffic) = Traffic::new(scenario) {
+        let t_end = traffic.crossing_time(scenario.bridge().span(), speed)
+            + scenario.solver().free_vibration();
+        return (t_end / dt - 1e-9).ceil().max(1.0) as usize;
+    }
     let length = scenario
         .vehicle()
         .model()

@@ -180,6 +180,16 @@ pub const SPEED: Bound = Bound::positive("speed", 150.0, "m/s");
 /// Distance of the front axle before the bridge at t = 0 (m).
 pub const APPROACH: Bound = Bound::closed("approach", 0.0, 1000.0, "m").or(10.0);
 
+/// A traffic vehicle's speed as a multiple of the run's speed (docs/physics.md §9).
+pub const SPEED_FACTOR: Bound = Bound::positive("traffic.speed.factor", 4.0, "");
+/// Vehicles of a traffic (docs/physics.md §9).
+pub const TRAFFIC_VEHICLES: Count = Count {
+    field: "traffic",
+    min: 1,
+    max: 8,
+    default: 1,
+};
+
 /// Span `L` (m); the Pirton Lane bridge's by default.
 pub const SPAN: Bound = Bound::closed("bridge.span", 1.0, 500.0, "m").or(40.0);
 /// Mass per unit length `mu` (kg/m).
@@ -309,6 +319,7 @@ pub const FREE_VIBRATION: Bound = Bound::closed("solver.free_vibration", 0.0, 60
 pub const TABLE: &[Bound] = &[
     SPEED,
     APPROACH,
+    SPEED_FACTOR,
     SPAN,
     MASS_PER_LENGTH,
     FLEXURAL_RIGIDITY,
@@ -347,6 +358,7 @@ pub const COUNTS: &[Count] = &[
     BEAM_SPANS,
     ELEMENTS_PER_SPAN,
     MOVING_FORCE_AXLES,
+    TRAFFIC_VEHICLES,
     FREQUENCIES,
     ITERATIONS,
 ];

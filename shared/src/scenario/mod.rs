@@ -18,12 +18,14 @@ mod road;
 #[cfg(feature = "openapi")]
 pub mod schema;
 mod solver;
+mod traffic;
 mod vehicle;
 
 pub use beam::{BeamSpec, Damage, Section, Segment, Support};
 pub use bridge::BridgeSpec;
 pub use road::{Amplitudes, Formulation, MeasuredRoad, RandomRoad, RoadClass, RoadSpec};
 pub use solver::{Scheme, SolverSpec};
+pub use traffic::{Direction, SpeedRule, TrafficVehicle};
 pub use vehicle::{VehiclePreset, VehicleSpec};
 
 use crate::validation::{from_value, join_path, parse_json, ValidationErrors};
@@ -65,6 +67,8 @@ struct ScenarioDoc {
     approach: Option<f64>,
     #[serde(default)]
     solver: Option<solver::SolverDoc>,
+    #[serde(default)]
+    traffic: Option<serde_json::Value>,
 }
 
 /// What a simulation and a study share: bridge, vehicle, road, approach and solver, all parsed.
@@ -75,6 +79,7 @@ pub struct Scenario {
     road: RoadSpec,
     approach: f64,
     solver: SolverSpec,
+    traffic: Vec<TrafficVehicle>,
 }
 
 impl Scenario {
@@ -82,15 +87,21 @@ impl Scenario {
     pub fn bridge(&self) -> &BridgeSpec {
         &self.bridge
     }
-    /// The vehicle; the `paper_table2` truck when omitted.
+    /// The vehicle; the `paper_table2` truck when omitted; with a traffic, its first vehicle.
     pub fn vehicle(&self) -> &VehicleSpec {
         &self.vehicle
+    }
+    /// The traffic of several vehicles (docs/physics.md §9); empty when the scenario has one
+    /// vehicle, forward at the run's speed (`vehicle`, or a traffic of one such).
+    pub fn traffic(&self) -> &[TrafficVehicle] {
+        &self.traffic
     }
     /// The road surface; smooth when omitted or `null`.
     pub fn road(&self) -> &RoadSpec {
         &self.road
     }
     /// Distance of the front axle before the bridge at t = 0 (m); the approach road is rigid.
+    /// With a traffic, its first vehicle's approach, the origin of a random road's phases.
     pub fn approach(&self) -> f64 {
         self.approach
     }
@@ -119,15 +130,38 @@ impl ScenarioDocument {
         let speed = doc
             .speed
             .map(|v| SPEED.check_at(&mut errors, join_path(prefix, SPEED.field), v));
-        let approach = APPROACH.parse(&mut errors, prefix, doc.approach);
+        let mut approach = APPROACH.parse(&mut errors, prefix, doc.approach);
         let solver = solver::SolverSpec::parse(doc.solver.unwrap_or_default(), prefix, &mut errors);
         let vehicle_path = join_path(prefix, "vehicle");
-        let vehicle = match &doc.vehicle {
+        let mut vehicle = match &doc.vehicle {
             None | Some(serde_json::Value::Null) => VehicleSpec::preset(VehiclePreset::PaperTable2)
                 .map_err(|e| errors.push(&vehicle_path, e.to_string()))
                 .ok(),
             Some(v) => VehicleSpec::parse(v, &vehicle_path, &mut errors),
         };
+        let mut traffic = Vec::new();
+        if let Some(value) = doc.traffic.as_ref().filter(|v| !v.is_null()) {
+            let alone = "must not be given with `traffic`, whose vehicles give their own";
+            if doc.vehicle.is_some() {
+                errors.push(&vehicle_path, alone);
+            }
+            if doc.approach.is_some() {
+                errors.push(join_path(prefix, APPROACH.field), alone);
+            }
+            if let Some(mut parsed) = traffic::parse(value, prefix, &mut errors) {
+                if let Some(first) = parsed.first() {
+                    (vehicle, approach) = (Some(first.vehicle.clone()), first.approach);
+                }
+                // A traffic of one forward vehicle at the run's speed is the plain scenario.
+                let plain = |t: &TrafficVehicle| {
+                    t.direction == Direction::Forward && t.speed == SpeedRule::Factor(1.0)
+                };
+                if parsed.len() == 1 && plain(&parsed[0]) {
+                    parsed.clear();
+                }
+                traffic = parsed;
+            }
+        }
         let road = match &doc.road {
             None | Some(serde_json::Value::Null) => Some(RoadSpec::Smooth),
             Some(v) => RoadSpec::parse(v, prefix, &mut errors),
@@ -140,6 +174,7 @@ impl ScenarioDocument {
                     road,
                     approach,
                     solver,
+                    traffic,
                 },
                 speed: speed.map(Speed),
             }),

@@ -7,7 +7,7 @@
 //! variant. Every numeric field carries its range, unit and default from the bounds table.
 
 use super::bounds::{Bound, Lower, COUNTS, PROFILE_ENVELOPE_LENGTH, TABLE};
-use super::{road, vehicle, ScenarioDoc};
+use super::{road, traffic, vehicle, ScenarioDoc};
 use serde_json::{json, Map, Value};
 use utoipa::ToSchema;
 
@@ -57,6 +57,7 @@ pub fn json_schema(kind: ScenarioKind) -> Value {
     let props = properties(&mut doc);
     props.insert("vehicle".into(), vehicle_schema());
     props.insert("road".into(), road_schema());
+    props.insert("traffic".into(), traffic_schema());
     match kind {
         ScenarioKind::Simulation => required(&mut doc).push(json!("speed")),
         ScenarioKind::Study | ScenarioKind::SpeedSweep => {
@@ -134,6 +135,16 @@ fn vehicle_schema() -> Value {
     json!({"description": "The vehicle (docs/physics.md §2): null or absent for the \
                            paper_table2 truck, {\"preset\": ...}, or {\"kind\": ..., parameters}",
            "oneOf": variants})
+}
+
+/// `traffic`: several vehicles, each a `vehicle` with its approach, direction and speed rule.
+fn traffic_schema() -> Value {
+    let mut item = inlined::<traffic::TrafficDoc>();
+    properties(&mut item).insert("vehicle".into(), vehicle_schema());
+    json!({"description": "Several vehicles (docs/physics.md §9), instead of vehicle and \
+                           approach: each its vehicle, approach before the abutment it enters \
+                           at, direction and speed rule",
+           "type": "array", "items": item})
 }
 
 /// `road`: absent or null (smooth), a random road (a class or `gd_n0`), or a measured profile.
@@ -267,6 +278,10 @@ fn type_names(schema: &Value) -> Vec<&str> {
 fn bound_of(path: &str) -> Option<&'static Bound> {
     if let Some(b) = TABLE.iter().find(|b| b.field == path) {
         return Some(b);
+    }
+    // A traffic vehicle's members are bounded as the scenario's own (its fixed speed as speed).
+    if let Some(rest) = path.strip_prefix("traffic.") {
+        return bound_of(if rest == "speed.m_s" { "speed" } else { rest });
     }
     let name = path.strip_prefix("vehicle.")?.rsplit('.').next()?;
     TABLE.iter().find(|b| {
