@@ -53,7 +53,8 @@ pub struct TrafficVehicle {
     pub speed: SpeedRule,
 }
 
-/// `traffic[i].speed` as written: exactly one of its members.
+/// A traffic vehicle's speed rule as written: exactly one of `factor` (times the run's speed)
+/// and `m_s` (a fixed speed).
 #[derive(Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
@@ -64,7 +65,7 @@ pub(super) struct SpeedDoc {
     m_s: Option<f64>,
 }
 
-/// `traffic[i]` as written.
+/// One vehicle of a traffic as written: its vehicle, approach, direction and speed rule.
 #[derive(Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
