@@ -122,7 +122,7 @@ impl Simulator {
 
     /// The harmonic grid of the scenario's road, when it is a random temporal road.
     pub fn road_grid(&self) -> Option<HarmonicGrid> {
-        match &self.road {
+        match self.road.surface() {
             Road::Harmonic { road, .. } if road.formulation() == Formulation::Temporal => {
                 let (lo, step) = road.grid();
                 Some(HarmonicGrid {
@@ -437,6 +437,10 @@ impl Simulator {
             (RoadInput::Variates { rayleigh, phases }, Road::Harmonic { road, .. }) => {
                 variates_fit(road, rayleigh, phases)?;
                 Ok(Some(road.profile(speed, rayleigh, phases, x_ref, lo, hi)))
+            }
+            (input, Road::WithEvents { surface, events }) => {
+                let surface = self.profile(speed, input, surface, lo, hi)?;
+                Ok(Some(events.add_to(surface.as_ref(), lo, hi)))
             }
             (RoadInput::Variates { .. }, _) => Err(SimulationError::NotHarmonicRoad),
         }

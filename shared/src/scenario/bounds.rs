@@ -289,6 +289,20 @@ pub const PROFILE_ENVELOPE_LENGTH: Bound =
 pub const PROFILE_X: Bound = Bound::closed("road.profile.x", -1e5, 1e5, "m");
 /// A measured road's heights (m, positive upward).
 pub const PROFILE_R: Bound = Bound::closed("road.profile.r", -1.0, 1.0, "m");
+/// Most events (steps, ramps, bumps) on one road (docs/physics.md §3).
+pub const ROAD_EVENTS: Count = Count {
+    field: "road.events",
+    min: 0,
+    max: 100,
+    default: 0,
+};
+/// Where a road event starts (m, from the bridge's left support).
+pub const EVENT_X: Bound = Bound::closed("road.events.x", -1e5, 1e5, "m");
+/// A ramp's or bump's length along the road (m).
+pub const EVENT_LENGTH: Bound = Bound::closed("road.events.length", 0.05, 1000.0, "m");
+/// A road event's height (m, positive upward): a step's or ramp's change of level, a bump's
+/// crest (a dip when negative).
+pub const EVENT_HEIGHT: Bound = Bound::closed("road.events.height", -0.5, 0.5, "m");
 
 /// Time step (s); automatic (docs/physics.md §4) when absent.
 pub const TIME_STEP: Bound = Bound::closed("solver.time_step", 1e-6, 0.1, "s");
@@ -336,6 +350,9 @@ pub const TABLE: &[Bound] = &[
     PROFILE_ENVELOPE_LENGTH,
     PROFILE_X,
     PROFILE_R,
+    EVENT_X,
+    EVENT_LENGTH,
+    EVENT_HEIGHT,
     TIME_STEP,
     TOLERANCE,
     FREE_VIBRATION,
@@ -348,6 +365,7 @@ pub const COUNTS: &[Count] = &[
     ELEMENTS_PER_SPAN,
     MOVING_FORCE_AXLES,
     FREQUENCIES,
+    ROAD_EVENTS,
     ITERATIONS,
 ];
 

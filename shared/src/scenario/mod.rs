@@ -22,7 +22,10 @@ mod vehicle;
 
 pub use beam::{BeamSpec, Damage, Section, Segment, Support};
 pub use bridge::BridgeSpec;
-pub use road::{Amplitudes, Formulation, MeasuredRoad, RandomRoad, RoadClass, RoadSpec};
+pub use road::{
+    Amplitudes, EventKind, EventRoad, Formulation, MeasuredRoad, RandomRoad, RoadClass, RoadEvent,
+    RoadSpec,
+};
 pub use solver::{Scheme, SolverSpec};
 pub use vehicle::{VehiclePreset, VehicleSpec};
 

@@ -1,9 +1,11 @@
 //! The road of a scenario (docs/physics.md §3): smooth, a random road from an ISO 8608 PSD
-//! (its class or `G_d(n_0)` resolved here), or a measured profile.
+//! (its class or `G_d(n_0)` resolved here), or a measured profile, each with the steps, ramps
+//! and bumps (road events) placed on it.
 
 use super::bounds::{
-    ENVELOPE_LENGTH, FREQUENCIES, GD_N0, OMEGA_MAX, OMEGA_MIN, PROFILE_ENVELOPE_LENGTH, PROFILE_R,
-    PROFILE_X, SPATIAL_FREQUENCY_MAX, SPATIAL_FREQUENCY_MIN, WAVINESS,
+    ENVELOPE_LENGTH, EVENT_HEIGHT, EVENT_LENGTH, EVENT_X, FREQUENCIES, GD_N0, OMEGA_MAX, OMEGA_MIN,
+    PROFILE_ENVELOPE_LENGTH, PROFILE_R, PROFILE_X, ROAD_EVENTS, SPATIAL_FREQUENCY_MAX,
+    SPATIAL_FREQUENCY_MIN, WAVINESS,
 };
 use crate::validation::{from_value, join_path, ValidationErrors};
 use serde::Deserialize;
@@ -81,6 +83,8 @@ pub(super) struct RandomDoc {
     seed: u64,
     #[serde(default)]
     amplitudes: Amplitudes,
+    #[serde(default)]
+    events: Vec<EventDoc>,
 }
 
 #[derive(Deserialize)]
@@ -89,6 +93,82 @@ pub(super) struct RandomDoc {
 pub(super) struct ProfileDoc {
     profile: SamplesDoc,
     envelope_length: Option<f64>,
+    #[serde(default)]
+    events: Vec<EventDoc>,
+}
+
+/// A level road with events only, as written.
+#[derive(Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub(super) struct EventsDoc {
+    events: Vec<EventDoc>,
+    envelope_length: Option<f64>,
+}
+
+/// The shape of a road event (docs/physics.md §3).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(rename_all = "snake_case")]
+pub enum EventKind {
+    /// A change of level at `x` (an expansion joint): the road lies `height` higher from `x` on.
+    Step,
+    /// A change of level at a constant slope over `[x, x + length]` (a settled approach slab):
+    /// `height` higher from its end on.
+    Ramp,
+    /// A cosine bump over `[x, x + length]`, crest `height` (a dip when negative), level again
+    /// after it.
+    Bump,
+}
+
+/// A road event as written.
+#[derive(Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+struct EventDoc {
+    kind: EventKind,
+    /// Start (m, from the bridge's left support).
+    x: f64,
+    /// Length along the road of a ramp or bump (m); a step has none.
+    length: Option<f64>,
+    /// Change of level or crest (m, positive upward).
+    height: f64,
+}
+
+/// A step, ramp or bump added to a road's surface (docs/physics.md §3), parsed: its fields
+/// within their bounds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RoadEvent {
+    kind: EventKind,
+    x: f64,
+    length: f64,
+    height: f64,
+}
+
+impl RoadEvent {
+    /// Step, ramp or bump.
+    pub fn kind(&self) -> EventKind {
+        self.kind
+    }
+    /// Where the event starts (m, from the bridge's left support).
+    pub fn x(&self) -> f64 {
+        self.x
+    }
+    /// Length along the road (m): a ramp's or bump's; 0 for a step.
+    pub fn length(&self) -> f64 {
+        self.length
+    }
+    /// Change of level (step, ramp) or crest (bump) (m, positive upward).
+    pub fn height(&self) -> f64 {
+        self.height
+    }
+}
+
+/// A level road with steps, ramps and bumps on it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EventRoad {
+    events: Vec<RoadEvent>,
+    envelope_length: f64,
 }
 
 #[derive(Deserialize)]
@@ -108,6 +188,8 @@ pub enum RoadSpec {
     Random(RandomRoad),
     /// A measured profile.
     Measured(MeasuredRoad),
+    /// A level road with events (`{"events": [...]}`) and nothing else.
+    Events(EventRoad),
 }
 
 /// A random road, PSD `G_d(n) = G_d(n_0) (n / n_0)^(-w)` with `n_0` = 0.1 cycles/m.
@@ -122,6 +204,7 @@ pub struct RandomRoad {
     envelope_length: f64,
     seed: u64,
     amplitudes: Amplitudes,
+    events: Vec<RoadEvent>,
 }
 
 impl RandomRoad {
@@ -167,6 +250,7 @@ pub struct MeasuredRoad {
     x: Vec<f64>,
     r: Vec<f64>,
     envelope_length: f64,
+    events: Vec<RoadEvent>,
 }
 
 impl MeasuredRoad {
@@ -205,7 +289,8 @@ impl RoadSpec {
             errors.push(
                 path,
                 "must be null (smooth), {\"class\": \"A\"..\"H\", ...}, {\"gd_n0\", \"waviness\", \
-                 ...} or {\"profile\": {\"x\": [...], \"r\": [...]}}",
+                 ...}, {\"profile\": {\"x\": [...], \"r\": [...]}} or {\"events\": [...]}, each \
+                 road but the smooth one with optional \"events\"",
             );
             return None;
         };
@@ -214,6 +299,22 @@ impl RoadSpec {
                 .map_err(|e| errors.extend_prefixed("", e))
                 .ok()?;
             return Some(RoadSpec::Measured(measured(doc, prefix, errors)));
+        }
+        if obj.contains_key("events") && !obj.contains_key("class") && !obj.contains_key("gd_n0") {
+            let doc: EventsDoc = from_value(v, &path)
+                .map_err(|e| errors.extend_prefixed("", e))
+                .ok()?;
+            let envelope_length = ENVELOPE_LENGTH.parse(errors, prefix, doc.envelope_length);
+            let events = events(doc.events, envelope_length, prefix, errors);
+            // Without events the road is smooth, whatever its window.
+            return Some(if events.is_empty() {
+                RoadSpec::Smooth
+            } else {
+                RoadSpec::Events(EventRoad {
+                    events,
+                    envelope_length,
+                })
+            });
         }
         let doc: RandomDoc = from_value(v, &path)
             .map_err(|e| errors.extend_prefixed("", e))
@@ -254,6 +355,7 @@ impl RoadSpec {
             Formulation::Temporal => (omega_min, omega_max),
             Formulation::Spatial => (n_min, n_max),
         };
+        let events = events(doc.events, envelope_length, prefix, errors);
         Some(RoadSpec::Random(RandomRoad {
             gd_n0: gd_n0?,
             waviness,
@@ -264,6 +366,7 @@ impl RoadSpec {
             envelope_length,
             seed: doc.seed,
             amplitudes: doc.amplitudes,
+            events,
         }))
     }
 
@@ -271,7 +374,27 @@ impl RoadSpec {
     pub fn harmonics(&self) -> usize {
         match self {
             RoadSpec::Random(r) => r.frequencies,
-            RoadSpec::Smooth | RoadSpec::Measured(_) => 0,
+            RoadSpec::Smooth | RoadSpec::Measured(_) | RoadSpec::Events(_) => 0,
+        }
+    }
+
+    /// The steps, ramps and bumps on the road, in document order (none on a smooth road).
+    pub fn events(&self) -> &[RoadEvent] {
+        match self {
+            RoadSpec::Smooth => &[],
+            RoadSpec::Random(r) => &r.events,
+            RoadSpec::Measured(m) => &m.events,
+            RoadSpec::Events(e) => &e.events,
+        }
+    }
+
+    /// The tyre's moving-average window over the road and its events (m; docs/physics.md §3).
+    pub fn envelope_length(&self) -> f64 {
+        match self {
+            RoadSpec::Smooth => 0.0,
+            RoadSpec::Random(r) => r.envelope_length,
+            RoadSpec::Measured(m) => m.envelope_length,
+            RoadSpec::Events(e) => e.envelope_length,
         }
     }
 }
@@ -308,9 +431,80 @@ fn measured(doc: ProfileDoc, prefix: &str, e: &mut ValidationErrors) -> Measured
     if let Some(i) = h.iter().position(|v| !PROFILE_R.contains(*v)) {
         PROFILE_R.check_element(e, prefix, i, h[i]);
     }
+    let envelope_length = PROFILE_ENVELOPE_LENGTH.parse(e, prefix, doc.envelope_length);
     MeasuredRoad {
         x,
         r: h,
-        envelope_length: PROFILE_ENVELOPE_LENGTH.parse(e, prefix, doc.envelope_length),
+        envelope_length,
+        events: events(doc.events, envelope_length, prefix, e),
     }
+}
+
+/// The road's events as written, each checked against its bounds; a step needs a tyre window
+/// `envelope_length` (m) over which to rise (docs/physics.md §3).
+fn events(
+    docs: Vec<EventDoc>,
+    envelope_length: f64,
+    prefix: &str,
+    e: &mut ValidationErrors,
+) -> Vec<RoadEvent> {
+    let path = join_path(prefix, ROAD_EVENTS.field);
+    if docs.len() > ROAD_EVENTS.max {
+        e.push(
+            &path,
+            format!(
+                "must hold at most {} events, got {}",
+                ROAD_EVENTS.max,
+                docs.len()
+            ),
+        );
+        return Vec::new();
+    }
+    if let Some(i) = docs.iter().position(|d| d.kind == EventKind::Step) {
+        e.check(
+            envelope_length > 0.0 || envelope_length.is_nan(),
+            join_path(prefix, ENVELOPE_LENGTH.field),
+            format!(
+                "must be positive on a road with a step ({path}[{i}]): a tyre meets a step \
+                 through its contact patch, over this window (0.24 m is a truck tyre's); got \
+                 {envelope_length}"
+            ),
+        );
+    }
+    docs.into_iter()
+        .enumerate()
+        .map(|(i, d)| {
+            let p = |f: &str| format!("{path}[{i}].{f}");
+            let length = match (d.kind, d.length) {
+                (EventKind::Step, None) => 0.0,
+                (EventKind::Step, Some(_)) => {
+                    e.push(
+                        p("length"),
+                        "a step has no length: it rises at `x` over the tyre's window \
+                         (`envelope_length`); use a ramp for a slope",
+                    );
+                    0.0
+                }
+                (EventKind::Ramp | EventKind::Bump, None) => {
+                    e.push(
+                        p("length"),
+                        format!(
+                            "is required for a ramp or a bump: {}",
+                            EVENT_LENGTH.describe()
+                        ),
+                    );
+                    f64::NAN
+                }
+                (EventKind::Ramp | EventKind::Bump, Some(l)) => {
+                    EVENT_LENGTH.check_at(e, p("length"), l)
+                }
+            };
+            RoadEvent {
+                kind: d.kind,
+                x: EVENT_X.check_at(e, p("x"), d.x),
+                length,
+                height: EVENT_HEIGHT.check_at(e, p("height"), d.height),
+            }
+        })
+        .collect()
 }

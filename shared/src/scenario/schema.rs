@@ -148,8 +148,10 @@ fn road_schema() -> Value {
         &PROFILE_ENVELOPE_LENGTH,
     );
     measured["description"] = json!("A measured profile: heights r (m) at positions x (m)");
-    json!({"description": "The road surface (docs/physics.md §3)",
-           "oneOf": [{"type": "null", "description": "a smooth road"}, random, measured]})
+    let mut events = inlined::<road::EventsDoc>();
+    events["description"] = json!("A level road with steps, ramps and bumps only");
+    json!({"description": "The road surface (docs/physics.md §3), with optional events",
+           "oneOf": [{"type": "null", "description": "a smooth road"}, random, measured, events]})
 }
 
 /// `T`'s schema as JSON with every `$ref` to the types it uses replaced by their schema.

@@ -1,13 +1,16 @@
 //! Road unevenness (docs/physics.md §3): ISO 8608 PSDs, harmonic realisations on a temporal or
-//! spatial grid, the tyre envelope, and measured profiles. Every road is reduced once per run to
-//! a [`SampledProfile`] over the stretch the axles travel.
+//! spatial grid, the tyre envelope, measured profiles, and the steps, ramps and bumps added to
+//! any of them. Every road is reduced once per run to a [`SampledProfile`] over the stretch the
+//! axles travel.
 
 pub mod envelope;
+pub mod events;
 pub mod harmonic;
 pub mod profile;
 mod pruned_fft;
 pub mod psd;
 
+pub use events::RoadEvents;
 pub use harmonic::HarmonicRoad;
 pub use profile::SampledProfile;
 pub use psd::RoadPsd;
@@ -40,13 +43,32 @@ pub enum Road {
         /// Moving-average window (m).
         envelope: f64,
     },
+    /// A surface (smooth, harmonic or measured) with steps, ramps and bumps added to it.
+    WithEvents {
+        /// The surface, never itself with events.
+        surface: Box<Road>,
+        /// The events and the tyre window they are seen through.
+        events: RoadEvents,
+    },
 }
 
 impl Road {
-    /// The road of a parsed scenario.
+    /// The road of a parsed scenario: its surface, with its events when it has any.
     pub fn new(spec: &RoadSpec) -> Self {
+        let surface = Self::surface_of(spec);
+        match spec.events() {
+            [] => surface,
+            events => Road::WithEvents {
+                surface: Box::new(surface),
+                events: RoadEvents::new(events, spec.envelope_length()),
+            },
+        }
+    }
+
+    /// The surface of a parsed scenario's road, without its events.
+    fn surface_of(spec: &RoadSpec) -> Self {
         match spec {
-            RoadSpec::Smooth => Road::Smooth,
+            RoadSpec::Smooth | RoadSpec::Events(_) => Road::Smooth,
             RoadSpec::Random(r) => {
                 let psd = RoadPsd {
                     gd_n0: r.gd_n0(),
@@ -76,6 +98,14 @@ impl Road {
         }
     }
 
+    /// The surface under the events: the road itself when it has none.
+    pub fn surface(&self) -> &Road {
+        match self {
+            Road::WithEvents { surface, .. } => surface,
+            road => road,
+        }
+    }
+
     /// The highest spatial frequency the road puts under a tyre (cycles/m) at `v` (m/s), for the
     /// time step; `None` for a smooth road.
     pub fn n_max(&self, v: f64) -> Option<f64> {
@@ -93,6 +123,11 @@ impl Road {
                 }
                 Some(n)
             }
+            Road::WithEvents { surface, events } => Some(
+                surface
+                    .n_max(v)
+                    .map_or(events.n_max(), |n| n.max(events.n_max())),
+            ),
         }
     }
 

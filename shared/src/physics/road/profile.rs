@@ -55,6 +55,42 @@ impl SampledProfile {
         }
     }
 
+    /// The same profile on a grid `parts` times finer: each cell split into `parts` equal cells
+    /// whose nodes take the cubic's heights and slopes, so that the lookup gives the same cubic
+    /// (to rounding) and the old nodes keep their bits.
+    pub fn refined(&self, parts: usize) -> Self {
+        if parts <= 1 {
+            return self.clone();
+        }
+        let cells = self.height.len().saturating_sub(1);
+        let mut height = Vec::with_capacity(cells * parts + 1);
+        let mut slope = Vec::with_capacity(cells * parts + 1);
+        for i in 0..cells {
+            let (y, g) = (
+                [self.height[i], self.height[i + 1]],
+                [self.slope[i], self.slope[i + 1]],
+            );
+            height.push(y[0]);
+            slope.push(g[0]);
+            for j in 1..parts {
+                let (w, dw) = weights(j as f64 / parts as f64);
+                let (r, dr) = hermite(&w, &dw, y, g, self.h, self.inv_h);
+                height.push(r);
+                slope.push(dr);
+            }
+        }
+        height.extend(self.height.last());
+        slope.extend(self.slope.last());
+        let h = self.h / parts as f64;
+        Self {
+            x0: self.x0,
+            h,
+            inv_h: 1.0 / h,
+            height,
+            slope,
+        }
+    }
+
     /// Heights only, from linear interpolation of measured samples `(x, r)` onto a grid of
     /// spacing `h` over `[lo, hi]`, smoothed by a moving average of length `envelope` (m), with
     /// slopes by central differences.
@@ -128,23 +164,29 @@ fn locate(x0: f64, inv_h: f64, nodes: usize, x: f64) -> Spot {
         return Spot::Node(last);
     }
     let i = s as usize;
-    let t = s - i as f64;
+    let (height, slope) = weights(s - i as f64);
+    Spot::Between { i, height, slope }
+}
+
+/// The cubic Hermite weights at the fraction `t` of a cell: of the height (`[y0, h g0, y1, h
+/// g1]`) and of the slope (`[y0 - y1, h g0, h g1]`, before the division by `h`).
+#[inline(always)]
+fn weights(t: f64) -> ([f64; 4], [f64; 3]) {
     let t2 = t * t;
     let t3 = t2 * t;
-    Spot::Between {
-        i,
-        height: [
+    (
+        [
             2.0 * t3 - 3.0 * t2 + 1.0,
             t3 - 2.0 * t2 + t,
             -2.0 * t3 + 3.0 * t2,
             t3 - t2,
         ],
-        slope: [
+        [
             6.0 * t2 - 6.0 * t,
             3.0 * t2 - 4.0 * t + 1.0,
             3.0 * t2 - 2.0 * t,
         ],
-    }
+    )
 }
 
 /// The profiles of `L` runs on one grid (the roads of runs at one speed), interleaved node by
