@@ -92,23 +92,49 @@ impl RoadEvents {
                 }
             }
         };
-        for (i, (r, dr)) in p.height.iter_mut().zip(&mut p.slope).enumerate() {
-            let (e, de) = self.eval(p.x0 + i as f64 * p.h);
-            *r += e;
-            *dr += de;
+        let n = p.height.len();
+        for e in &self.events {
+            // Only the nodes within the event's reach (and its window) take its shape; those
+            // past it take its final level, those before it nothing.
+            let (from, to, level) = reach(e, self.window);
+            let node = |x: f64| ((x - p.x0) * p.inv_h).clamp(0.0, n as f64);
+            let (first, last) = (
+                node(from).floor() as usize,
+                (node(to).ceil() as usize + 1).min(n),
+            );
+            for i in first..last {
+                let (r, dr) = enveloped(e, p.x0 + i as f64 * p.h - e.x(), self.window);
+                p.height[i] += r;
+                p.slope[i] += dr;
+            }
+            if level != 0.0 {
+                p.height[last..].iter_mut().for_each(|r| *r += level);
+            }
         }
         p
+    }
+}
+
+/// Where event `e`, seen through a window of `a` (m), changes the road: from (m), to (m), and
+/// its level (m) past that.
+fn reach(e: &RoadEvent, a: f64) -> (f64, f64, f64) {
+    let (end, level) = extent(e);
+    (e.x() - 0.5 * a, e.x() + end + 0.5 * a, level)
+}
+
+/// Event `e`'s length past its start (m) and the level (m) it leaves the road at.
+fn extent(e: &RoadEvent) -> (f64, f64) {
+    match e.kind() {
+        EventKind::Step => (0.0, e.height()),
+        EventKind::Ramp => (e.length(), e.height()),
+        EventKind::Bump => (e.length(), 0.0),
     }
 }
 
 /// Event `e`'s height (m) and slope (-) at `u` (m) past its start, averaged over a window of
 /// `a` (m; 0: as it is).
 fn enveloped(e: &RoadEvent, u: f64, a: f64) -> (f64, f64) {
-    let (end, level) = match e.kind() {
-        EventKind::Step => (0.0, e.height()),
-        EventKind::Ramp => (e.length(), e.height()),
-        EventKind::Bump => (e.length(), 0.0),
-    };
+    let (end, level) = extent(e);
     let half = 0.5 * a;
     if u - half > end {
         return (level, 0.0);

@@ -65,6 +65,10 @@ impl SampledProfile {
         let cells = self.height.len().saturating_sub(1);
         let mut height = Vec::with_capacity(cells * parts + 1);
         let mut slope = Vec::with_capacity(cells * parts + 1);
+        // The weights of the inner nodes, the same in every cell.
+        let inner: Vec<_> = (1..parts)
+            .map(|j| weights(j as f64 / parts as f64))
+            .collect();
         for i in 0..cells {
             let (y, g) = (
                 [self.height[i], self.height[i + 1]],
@@ -72,9 +76,8 @@ impl SampledProfile {
             );
             height.push(y[0]);
             slope.push(g[0]);
-            for j in 1..parts {
-                let (w, dw) = weights(j as f64 / parts as f64);
-                let (r, dr) = hermite(&w, &dw, y, g, self.h, self.inv_h);
+            for (w, dw) in &inner {
+                let (r, dr) = hermite(w, dw, y, g, self.h, self.inv_h);
                 height.push(r);
                 slope.push(dr);
             }
