@@ -6,6 +6,7 @@
 
 mod architecture;
 mod auth;
+mod bridges;
 mod browser;
 mod capacity;
 mod client;
