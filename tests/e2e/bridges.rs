@@ -33,7 +33,9 @@ fn a_three_span_bridge_with_a_joint_and_two_trucks_is_answered_at_every_section_
     let scenario = &study["model"]["scenario"];
     assert_eq!(scenario["traffic"].as_array().map(Vec::len), Some(2));
     assert_eq!(scenario["road"]["events"][0]["kind"], "step");
-    assert!(scenario["bridge"]["damage"].as_array().is_some_and(|d| !d.is_empty()));
+    assert!(scenario["bridge"]["damage"]
+        .as_array()
+        .is_some_and(|d| !d.is_empty()));
     let spans = scenario["bridge"]["spans"].as_array().unwrap().len();
 
     // The study names a strain output at every section and a deflection at every mid-span.
@@ -44,7 +46,10 @@ fn a_three_span_bridge_with_a_joint_and_two_trucks_is_answered_at_every_section_
         .map(|o| o.as_str().unwrap())
         .collect();
     for section in default_sections(spans) {
-        assert!(outputs.contains(&format!("dif_strain@{section}").as_str()), "{section}");
+        assert!(
+            outputs.contains(&format!("dif_strain@{section}").as_str()),
+            "{section}"
+        );
         if section.starts_with("mid_span") {
             let name = format!("dif_displacement@{section}");
             assert!(outputs.contains(&name.as_str()), "{name}");
@@ -103,7 +108,10 @@ fn the_joint_and_the_second_truck_reach_every_section_of_a_run() {
         .remove("events");
     let mut one_truck = scenario.clone();
     one_truck["traffic"].as_array_mut().unwrap().truncate(1);
-    for (variant, what) in [(smooth_joint, "without the joint"), (one_truck, "with one truck")] {
+    for (variant, what) in [
+        (smooth_joint, "without the joint"),
+        (one_truck, "with one truck"),
+    ] {
         let other = simulate(&variant);
         for (a, b) in both.iter().zip(&other) {
             assert_eq!(a["name"], b["name"]);
@@ -114,6 +122,10 @@ fn the_joint_and_the_second_truck_reach_every_section_of_a_run() {
     for s in &both {
         let ratio = s["max_strain"].as_f64().unwrap() / s["static_strain"].as_f64().unwrap();
         let dif = s["dif_strain"].as_f64().unwrap();
-        assert!((ratio - dif).abs() <= 1e-12 * dif, "{}: {ratio} vs {dif}", s["name"]);
+        assert!(
+            (ratio - dif).abs() <= 1e-12 * dif,
+            "{}: {ratio} vs {dif}",
+            s["name"]
+        );
     }
 }
