@@ -249,6 +249,68 @@ pub fn honest(lease: &Value) -> BatchOutput {
         .unwrap()
 }
 
+/// What a liar among honest workers came to (`run_with_a_liar`).
+pub struct LiarRun {
+    /// The liar's lies handed in (each one value one unit in the last place off).
+    pub lies: u32,
+    /// Whether the liar was refused: its hand-in rejected (422) or its lease refused (403).
+    pub quarantined: bool,
+}
+
+/// Leases and hands in the batches of study `id` (of `batches` batches) round-robin for a
+/// `liar` and two honest workers, the liar honest for its first `honest_batches` hand-ins and
+/// then changing one value of one row of each: the set-up of the quorum's and the spot-check
+/// budget's tests. Every refusal must be the liar's `result-mismatch`.
+pub fn run_with_a_liar(app: &TestApp, id: &str, batches: u64, honest_batches: u32) -> LiarRun {
+    let (mut handed, mut lies, mut quarantined) = (0, 0, false);
+    for _ in 0..200 {
+        if app.study(id)["progress"]["batches"]["done"] == batches {
+            break;
+        }
+        for worker in ["liar", "honest-a", "honest-b"] {
+            if worker == "liar" && quarantined {
+                continue;
+            }
+            let a = app.post("/v1/leases", &json!({"worker": worker}).to_string(), None);
+            if a.status == 204 {
+                continue;
+            }
+            if worker == "liar" && a.status == 403 {
+                quarantined = true;
+                continue;
+            }
+            assert_eq!(a.status, 200, "{worker}: {}", a.body);
+            let lease = a.json();
+            let mut output = honest(&lease);
+            let lie = worker == "liar" && handed >= honest_batches;
+            if lie {
+                let v = &mut output.values[1];
+                *v = f64::from_bits(v.to_bits() ^ 1);
+            }
+            let body = json!({"attempt": lease["attempt"], "output": output}).to_string();
+            let reply = app.post_held(
+                &format!("/v1/batches/{}/result", lease["batch_id"]),
+                &body,
+                &lease,
+            );
+            if worker == "liar" {
+                handed += 1;
+                lies += u32::from(lie);
+            }
+            match reply.status {
+                200 => {}
+                422 => {
+                    assert_eq!(worker, "liar", "{}", reply.body);
+                    assert_eq!(problem(&reply, 422)["type"], "/problems/result-mismatch");
+                    quarantined = true;
+                }
+                _ => panic!("{worker}: {} {}", reply.status, reply.body),
+            }
+        }
+    }
+    LiarRun { lies, quarantined }
+}
+
 /// The definition of an Ishigami study of `samples` rows.
 pub fn ishigami_definition(samples: u32) -> Value {
     json!({

@@ -3,24 +3,9 @@
 //! being recomputed on the server; a worker honest for its first batch and then lying is
 //! caught by a second worker's hand-in, and the results are a local run's bit for bit.
 
-use crate::helpers::{honest, problem, spawn_app, TestApp};
-use serde_json::{json, Value};
+use crate::helpers::{run_with_a_liar, spawn_app, LiarRun};
 use std::time::Duration;
 use vbi_tests::{ishigami, Api};
-
-fn hand_in(app: &TestApp, lease: &Value, lie: bool) -> vbi_tests::Reply {
-    let mut output = honest(lease);
-    if lie {
-        let v = &mut output.values[1];
-        *v = f64::from_bits(v.to_bits() ^ 1);
-    }
-    let body = json!({"attempt": lease["attempt"], "output": output}).to_string();
-    app.post_held(
-        &format!("/v1/batches/{}/result", lease["batch_id"]),
-        &body,
-        lease,
-    )
-}
 
 #[test]
 fn checks_past_the_cpu_budget_go_to_the_quorum_and_a_liar_is_still_caught() {
@@ -36,42 +21,7 @@ fn checks_past_the_cpu_budget_go_to_the_quorum_and_a_liar_is_still_caught() {
     ]);
     let definition = ishigami("budget", 16, 2);
     let id = app.submit(&definition);
-    let (mut handed, mut lies, mut quarantined) = (0, 0, false);
-    for _ in 0..200 {
-        if app.study(&id)["progress"]["batches"]["done"] == 16 {
-            break;
-        }
-        for worker in ["liar", "honest-a", "honest-b"] {
-            if worker == "liar" && quarantined {
-                continue;
-            }
-            let a = app.post("/v1/leases", &json!({"worker": worker}).to_string(), None);
-            if a.status == 204 {
-                continue;
-            }
-            if worker == "liar" && a.status == 403 {
-                quarantined = true;
-                continue;
-            }
-            assert_eq!(a.status, 200, "{worker}: {}", a.body);
-            let lease = a.json();
-            let lie = worker == "liar" && handed >= 1;
-            let reply = hand_in(&app, &lease, lie);
-            if worker == "liar" {
-                handed += 1;
-                lies += u32::from(lie);
-            }
-            match reply.status {
-                200 => {}
-                422 => {
-                    assert_eq!(worker, "liar", "{}", reply.body);
-                    assert_eq!(problem(&reply, 422)["type"], "/problems/result-mismatch");
-                    quarantined = true;
-                }
-                _ => panic!("{worker}: {} {}", reply.status, reply.body),
-            }
-        }
-    }
+    let LiarRun { lies, quarantined } = run_with_a_liar(&app, &id, 16, 1);
     assert!(quarantined, "the liar was caught");
     assert!((1..=3).contains(&lies), "{lies} lies before it was caught");
     // The server recomputed only the workers' first batches (one each, and the rows where two
