@@ -26,8 +26,10 @@ pub struct Args {
     /// source, road source) to this CSV file.
     #[arg(long, value_name = "OUT.csv")]
     pub decomposition: Option<PathBuf>,
-    /// Use a measured road profile instead of the scenario's road: a CSV file of `x,r` rows
-    /// (m from the bridge's left support, m upward), an optional header line.
+    /// Use a measured road profile instead of the scenario's road surface: a CSV file of `x,r`
+    /// rows (m from the bridge's left support, m upward), an optional header line. The
+    /// scenario's road events (joints, steps, bumps) and its `envelope_length` stay, the
+    /// events added to the measured profile (docs/physics.md §3).
     #[arg(long, value_name = "PROFILE.csv")]
     pub profile: Option<PathBuf>,
     /// Speed (m/s), overriding the scenario's `speed`.
@@ -151,10 +153,15 @@ pub fn execute(args: Args) -> anyhow::Result<()> {
         let Some(obj) = value.as_object_mut() else {
             bail!("{}: a scenario must be a JSON object", args.file.display());
         };
-        obj.insert(
-            "road".into(),
-            serde_json::json!({"profile": {"x": x, "r": r}}),
-        );
+        // The events belong to the bridge's approach and joints, not to the surface measured;
+        // they keep the tyre window the scenario gives them (a step needs one).
+        let mut road = serde_json::json!({"profile": {"x": x, "r": r}});
+        for key in ["events", "envelope_length"] {
+            if let Some(v) = obj.get("road").and_then(|old| old.get(key)) {
+                road[key] = v.clone();
+            }
+        }
+        obj.insert("road".into(), road);
     }
     let invalid = |e| anyhow::anyhow!("invalid scenario {}:\n{e}", args.file.display());
     let doc = ScenarioDocument::from_value(&value, "").map_err(invalid)?;

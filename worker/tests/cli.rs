@@ -86,3 +86,66 @@ fn a_speed_sweep_prints_its_results_and_writes_its_plots() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("speed_sweep"));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Runs `vbi-worker simulate` on `scenario` (with `args`) and returns its summary.
+fn simulate(
+    dir: &std::path::Path,
+    name: &str,
+    scenario: &serde_json::Value,
+    args: &[&str],
+) -> serde_json::Value {
+    let file = dir.join(name);
+    std::fs::write(&file, scenario.to_string()).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_vbi-worker"))
+        .arg("simulate")
+        .arg(&file)
+        .args(args)
+        .output()
+        .expect("running vbi-worker simulate");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let mut summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    summary.as_object_mut().unwrap().remove("note");
+    summary
+}
+
+#[test]
+fn a_measured_profile_keeps_the_scenario_s_road_events() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut joint: serde_json::Value =
+        serde_json::from_str(include_str!("../../examples/scenario-joint.json")).unwrap();
+    // A step is seen through a tyre window, which the scenario gives for the measured road too.
+    joint["road"]["envelope_length"] = serde_json::json!(0.24);
+    let events = joint["road"]["events"].clone();
+    assert!(events.as_array().is_some_and(|e| !e.is_empty()));
+    // A gently undulating measured profile over the whole crossing, 0.1 m apart.
+    let (x, r): (Vec<f64>, Vec<f64>) = (0..=1600)
+        .map(|i| {
+            let x = -20.0 + 0.1 * f64::from(i);
+            (x, 0.002 * (x / 7.0).sin())
+        })
+        .unzip();
+    let csv: String = x
+        .iter()
+        .zip(&r)
+        .map(|(x, r)| format!("{x},{r}\n"))
+        .collect();
+    let profile = dir.path().join("profile.csv");
+    std::fs::write(&profile, format!("x,r\n{csv}")).unwrap();
+    let path = profile.to_str().unwrap();
+
+    let carried = simulate(dir.path(), "joint.json", &joint, &["--profile", path]);
+    // The same run written out by hand: the measured profile with the events on it.
+    let mut by_hand = joint.clone();
+    by_hand["road"] = serde_json::json!({"profile": {"x": x, "r": r}, "events": events,
+        "envelope_length": 0.24});
+    assert_eq!(carried, simulate(dir.path(), "by-hand.json", &by_hand, &[]));
+    // And the events matter: without them the crossing is another one.
+    let mut plain = joint.clone();
+    plain["road"].as_object_mut().unwrap().remove("events");
+    let without = simulate(dir.path(), "plain.json", &plain, &["--profile", path]);
+    assert_ne!(carried["dif_displacement"], without["dif_displacement"]);
+}
