@@ -57,11 +57,7 @@ impl Application {
                             "the database cannot be written: /healthz answers 503 and every \
                              change is refused until it can");
         }
-        let local_workers = config.local_workers.unwrap_or_else(|| {
-            std::thread::available_parallelism()
-                .map(|n| n.get())
-                .unwrap_or(1)
-        });
+        let local_workers = config.embedded_workers();
         Ok(Application {
             state,
             listener,
