@@ -1,18 +1,18 @@
-//! `vbi-worker eigen FILE`: the undamped modes of a scenario's vehicle (frequency and dominant
-//! DOF of each) and the bridge's natural frequencies, with a beam bridge's mode shapes at its
+//! `vbi-worker eigen FILE`: the undamped modes of a scenario's vehicle, or of each vehicle of
+//! its traffic (frequency and dominant DOF of each) and the bridge's natural frequencies, with a beam bridge's mode shapes at its
 //! mesh nodes and at its output sections (docs/physics.md §1.1, §5.2), as JSON or as a table.
 
 use anyhow::Context;
 use std::fmt::Write as _;
 use std::io::Write;
 use std::path::PathBuf;
-use vbi_shared::physics::eigen::{self, BridgeMode, EigenReport};
+use vbi_shared::physics::eigen::{self, BridgeMode, EigenReport, VehicleEigen};
 use vbi_shared::scenario::ScenarioDocument;
 
 /// Flags of `vbi-worker eigen`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Scenario file (JSON); only its `vehicle` and `bridge` matter.
+    /// Scenario file (JSON); only its `vehicle` (or `traffic`) and `bridge` matter.
     pub file: PathBuf,
     /// Print tables for a person (the vehicle's modes; the bridge's frequencies and, on a beam
     /// bridge, each mode's shape at the output sections) instead of the JSON document.
@@ -75,17 +75,32 @@ fn json(
     Ok(serde_json::to_string_pretty(&value)?)
 }
 
-/// The report as tables: the vehicle's modes, then the bridge's.
+/// The report as tables: the vehicle's modes (each vehicle's, with a traffic), then the
+/// bridge's.
 fn table(report: &EigenReport, modes: Option<&[BridgeMode]>, sections: &[SectionAt]) -> String {
-    let mut out = String::from("vehicle\nmode  f (Hz)    dominant DOF\n");
-    for (j, m) in report.vehicle.modes.iter().enumerate() {
-        let _ = writeln!(
-            out,
-            "{:>4}  {:>8.4}  {}",
-            j + 1,
-            m.frequency_hz,
-            m.dominant_dof
-        );
+    let mut out = String::new();
+    let vehicles: Vec<(String, &VehicleEigen)> = if report.traffic.is_empty() {
+        vec![("vehicle".into(), &report.vehicle)]
+    } else {
+        let n = report.traffic.len();
+        (report.traffic.iter().enumerate())
+            .map(|(i, v)| (format!("traffic vehicle {} of {n}", i + 1), v))
+            .collect()
+    };
+    for (k, (title, vehicle)) in vehicles.iter().enumerate() {
+        if k > 0 {
+            out.push('\n');
+        }
+        let _ = writeln!(out, "{title}\nmode  f (Hz)    dominant DOF");
+        for (j, m) in vehicle.modes.iter().enumerate() {
+            let _ = writeln!(
+                out,
+                "{:>4}  {:>8.4}  {}",
+                j + 1,
+                m.frequency_hz,
+                m.dominant_dof
+            );
+        }
     }
     out.push_str("\nbridge\n");
     let Some(modes) = modes else {

@@ -149,3 +149,46 @@ fn a_two_span_beam_has_the_closed_form_frequencies_and_shapes() {
         assert_eq!(cells[4], 0.0, "{row}");
     }
 }
+
+/// `vbi-worker eigen` on the scenario `doc`, as JSON.
+fn eigen_of(doc: &Value) -> Value {
+    let dir = tempfile::tempdir().expect("a temporary directory");
+    let path = dir.path().join("scenario.json");
+    std::fs::write(&path, doc.to_string()).expect("writing the scenario");
+    let out = Command::new(env!("CARGO_BIN_EXE_vbi-worker"))
+        .arg("eigen")
+        .arg(&path)
+        .output()
+        .expect("running vbi-worker");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("JSON")
+}
+
+#[test]
+fn a_traffic_lists_each_vehicle_s_modes_as_that_vehicle_alone() {
+    let two: Value =
+        serde_json::from_str(include_str!("../../examples/scenario-two-trucks.json")).unwrap();
+    let report = eigen_of(&two);
+    let traffic = report["traffic"].as_array().expect("each vehicle's modes");
+    assert_eq!(traffic.len(), 2);
+    assert_eq!(
+        report["vehicle"], traffic[0],
+        "the first vehicle is the report's vehicle"
+    );
+    for (listed, entry) in traffic.iter().zip(two["traffic"].as_array().unwrap()) {
+        // The same vehicle as a scenario's only vehicle: its report is the second method.
+        let mut alone = two.clone();
+        let scenario = alone.as_object_mut().unwrap();
+        scenario.remove("traffic");
+        scenario.insert("vehicle".into(), entry["vehicle"].clone());
+        let lone = eigen_of(&alone);
+        assert!(lone.get("traffic").is_none(), "{lone}");
+        assert_eq!(listed, &lone["vehicle"]);
+    }
+    // The two presets differ (the trailer's pitch inertia), so the lists are not one list twice.
+    assert_ne!(traffic[0]["frequencies_hz"], traffic[1]["frequencies_hz"]);
+}

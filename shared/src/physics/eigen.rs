@@ -1,7 +1,7 @@
 //! Eigen-analysis of a vehicle (undamped modes of `K phi = omega^2 M phi`) and of the bridge.
 
 use super::bridge::Bridge;
-use crate::scenario::Scenario;
+use crate::scenario::{Scenario, VehicleSpec};
 use crate::vehicle::VehicleModel;
 use nalgebra::SymmetricEigen;
 use serde::Serialize;
@@ -88,8 +88,12 @@ pub fn highest_frequency_hz(model: &VehicleModel) -> f64 {
 /// What `vbi-worker eigen` prints: the vehicle's modes and the bridge's frequencies.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct EigenReport {
-    /// The vehicle.
+    /// The vehicle (with a traffic, its first vehicle).
     pub vehicle: VehicleEigen,
+    /// With a traffic of several vehicles (docs/physics.md §9), each vehicle's modes in the
+    /// traffic's order; absent otherwise.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub traffic: Vec<VehicleEigen>,
     /// The bridge.
     pub bridge: BridgeEigen,
 }
@@ -153,16 +157,26 @@ pub fn beam_modes(scenario: &Scenario) -> Option<Vec<BridgeMode>> {
 
 /// The eigen-analysis of a scenario's vehicle and bridge.
 pub fn report(scenario: &Scenario) -> EigenReport {
-    let modes = vehicle_modes(scenario.vehicle().model());
     EigenReport {
-        vehicle: VehicleEigen {
-            frequencies_hz: modes.iter().map(|m| m.frequency_hz).collect(),
-            modes,
-            note: scenario.vehicle().note().map(str::to_string),
-        },
+        vehicle: vehicle_eigen(scenario.vehicle()),
+        traffic: scenario
+            .traffic()
+            .iter()
+            .map(|t| vehicle_eigen(&t.vehicle))
+            .collect(),
         bridge: BridgeEigen {
             frequencies_hz: Bridge::new(scenario.bridge()).frequencies_hz(),
         },
+    }
+}
+
+/// The undamped modes of one vehicle, with its parameters' caveat.
+fn vehicle_eigen(vehicle: &VehicleSpec) -> VehicleEigen {
+    let modes = vehicle_modes(vehicle.model());
+    VehicleEigen {
+        frequencies_hz: modes.iter().map(|m| m.frequency_hz).collect(),
+        modes,
+        note: vehicle.note().map(str::to_string),
     }
 }
 

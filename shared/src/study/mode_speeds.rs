@@ -170,6 +170,7 @@ mod tests {
                 modes: vec![mode(1.5, "y_T"), mode(2.0, "theta_T"), mode(12.0, "y_3")],
                 note: None,
             },
+            traffic: vec![],
             bridge: BridgeEigen {
                 frequencies_hz: vec![3.0, 12.0],
             },

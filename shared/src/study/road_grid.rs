@@ -295,6 +295,7 @@ mod tests {
                 modes: vec![],
                 note: None,
             },
+            traffic: vec![],
             bridge: crate::physics::eigen::BridgeEigen {
                 frequencies_hz: vec![2.5, 10.0],
             },
