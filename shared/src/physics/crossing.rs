@@ -129,16 +129,27 @@ fn road_under_tyres(
 }
 
 /// Mid-span deflection (m, downward), strain (-) and acceleration (m/s², upward) of every lane
-/// from its modal displacements and accelerations (docs/physics.md §1), each summed mode after
-/// mode.
+/// from its modal displacements and accelerations (docs/physics.md §1).
 #[inline(always)]
 fn midspan<const L: usize>(
     nb: usize,
     bridge: &Bridge,
     st: &State<L>,
 ) -> ([f64; L], [f64; L], [f64; L]) {
+    modal_response(&bridge.phi_mid[..nb], &bridge.strain_mid[..nb], st)
+}
+
+/// Deflection (m, downward), strain (-) and acceleration (m/s², upward) of every lane at a
+/// point whose mode shapes and modal strains are `phi` and `strain` (one per mode used), each
+/// summed mode after mode.
+#[inline(always)]
+fn modal_response<const L: usize>(
+    phi: &[f64],
+    strain: &[f64],
+    st: &State<L>,
+) -> ([f64; L], [f64; L], [f64; L]) {
+    let nb = phi.len();
     let (mut u, mut e, mut a) = ([0.0; L], [0.0; L], [0.0; L]);
-    let (phi, strain) = (&bridge.phi_mid[..nb], &bridge.strain_mid[..nb]);
     let (q, qdd) = (&st.q[..nb], &st.qdd[..nb]);
     for j in 0..nb {
         for l in 0..L {
@@ -212,20 +223,8 @@ fn at_sections<const L: usize>(
     out: &mut [SectionSample<L>],
 ) {
     let (nb, axles) = (n.modes, n.axles);
-    let (q, qdd) = (&st.q[..nb], &st.qdd[..nb]);
     for (section, out) in bridge.sections.iter().zip(out.iter_mut()) {
-        let (mut u, mut e, mut a) = ([0.0; L], [0.0; L], [0.0; L]);
-        let (phi, strain) = (&section.phi[..nb], &section.strain[..nb]);
-        for j in 0..nb {
-            for l in 0..L {
-                u[l] += phi[j] * q[j][l];
-                e[l] += strain[j] * q[j][l];
-                a[l] += phi[j] * qdd[j][l];
-            }
-        }
-        for u in &mut u {
-            *u = -*u;
-        }
+        let (mut u, mut e, a) = modal_response(&section.phi[..nb], &section.strain[..nb], st);
         if let Some(residual) = &section.residual {
             for i in 0..axles {
                 if geo.on[i] {
