@@ -11,11 +11,16 @@ const MU: f64 = 12_000.0;
 
 /// Runs `vbi-worker eigen` on a scenario of two equal spans, pinned-roller-roller.
 fn eigen(extra: &[&str]) -> String {
-    let dir = tempfile::tempdir().expect("a temporary directory");
-    let path = dir.path().join("two-span.json");
     let doc = serde_json::json!({"bridge": {"kind": "beam", "spans": [SPAN, SPAN],
         "supports": ["pinned", "roller", "roller"], "mass_per_length": MU,
         "flexural_rigidity": EI, "elements_per_span": 20, "modes": 6}});
+    run_eigen(&doc, extra)
+}
+
+/// Runs `vbi-worker eigen` on the scenario `doc` with `extra` flags and returns what it prints.
+fn run_eigen(doc: &Value, extra: &[&str]) -> String {
+    let dir = tempfile::tempdir().expect("a temporary directory");
+    let path = dir.path().join("scenario.json");
     std::fs::write(&path, doc.to_string()).expect("writing the scenario");
     let out = Command::new(env!("CARGO_BIN_EXE_vbi-worker"))
         .arg("eigen")
@@ -152,20 +157,7 @@ fn a_two_span_beam_has_the_closed_form_frequencies_and_shapes() {
 
 /// `vbi-worker eigen` on the scenario `doc`, as JSON.
 fn eigen_of(doc: &Value) -> Value {
-    let dir = tempfile::tempdir().expect("a temporary directory");
-    let path = dir.path().join("scenario.json");
-    std::fs::write(&path, doc.to_string()).expect("writing the scenario");
-    let out = Command::new(env!("CARGO_BIN_EXE_vbi-worker"))
-        .arg("eigen")
-        .arg(&path)
-        .output()
-        .expect("running vbi-worker");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("JSON")
+    serde_json::from_str(&run_eigen(doc, &[])).expect("JSON")
 }
 
 #[test]
