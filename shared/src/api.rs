@@ -336,6 +336,120 @@ pub struct Release {
     pub attempt: u32,
 }
 
+/// Most results, heartbeats or lease requests one exchange may carry, each.
+pub const MAX_EXCHANGE_ITEMS: usize = 256;
+
+/// One round trip of a worker process with many threads (`POST /v1/exchanges`): the results
+/// its threads finished, the heartbeats they owe and the threads that want a batch, in one
+/// request instead of one each, so the server's cost per batch falls with the number of
+/// threads behind a request (docs/service.md §3.10). Each item is fenced and answered alone,
+/// exactly as its own route would answer it.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct Exchange {
+    /// Results handed in, as `POST /v1/batches/{id}/result` would take them (at most 256).
+    #[serde(default)]
+    pub results: Vec<HandIn>,
+    /// Leases extended, as `POST /v1/batches/{id}/heartbeat` would take them (at most 256).
+    #[serde(default)]
+    pub heartbeats: Vec<ExchangeHeartbeat>,
+    /// Worker names (one per thread) that each want one batch, as `POST /v1/leases` would
+    /// take them: distinct, 1 to 200 characters, none of them control characters (at most
+    /// 256).
+    #[serde(default)]
+    pub leases: Vec<String>,
+}
+
+/// One result of an [`Exchange`]: the fenced body of `POST /v1/batches/{id}/result` with its
+/// batch and its lease's secret.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct HandIn {
+    /// The batch.
+    pub batch_id: i64,
+    /// The lease's secret (the `Lease-Secret` of the single route).
+    #[cfg_attr(feature = "openapi", schema(value_type = String))]
+    pub secret: LeaseSecret,
+    /// The attempt of the lease the result was computed under.
+    pub attempt: u32,
+    /// The outputs of every run of the batch.
+    pub output: BatchOutput,
+}
+
+/// One heartbeat of an [`Exchange`]: the fenced body of `POST /v1/batches/{id}/heartbeat` with
+/// its batch and its lease's secret.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct ExchangeHeartbeat {
+    /// The batch.
+    pub batch_id: i64,
+    /// The lease's secret.
+    #[cfg_attr(feature = "openapi", schema(value_type = String))]
+    pub secret: LeaseSecret,
+    /// The attempt of the lease being extended.
+    pub attempt: u32,
+    /// Model runs of this batch computed so far.
+    pub runs_done: u64,
+}
+
+/// The answer to an [`Exchange`]: one entry per item asked, in the order asked.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct ExchangeAnswer {
+    /// What became of each result.
+    pub results: Vec<HandInOutcome>,
+    /// What became of each heartbeat.
+    pub heartbeats: Vec<HeartbeatOutcome>,
+    /// What each worker name got.
+    pub leases: Vec<LeaseOutcome>,
+}
+
+/// What became of one result of an exchange.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct HandInOutcome {
+    /// The batch.
+    pub batch_id: i64,
+    /// The acknowledgement, when the result was committed (or held for the quorum).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ack: Option<ResultAck>,
+    /// The refusal the single route would have answered, when it was not.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub problem: Option<Problem>,
+}
+
+/// What became of one heartbeat of an exchange.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct HeartbeatOutcome {
+    /// The batch.
+    pub batch_id: i64,
+    /// The answer, when the lease was extended.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub answer: Option<HeartbeatAnswer>,
+    /// The refusal the single route would have answered, when it was not.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub problem: Option<Problem>,
+}
+
+/// What one worker name of an exchange got: a lease, a refusal, or neither (no work now).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct LeaseOutcome {
+    /// The worker name asked for.
+    pub worker: String,
+    /// The batch leased to it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lease: Option<Lease>,
+    /// The refusal the single route would have answered (a quarantined worker, one holding
+    /// its most leases).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub problem: Option<Problem>,
+}
+
 /// A worker as the server has seen it (`GET /v1/workers`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
