@@ -4,7 +4,10 @@
 //! resident memory. Not run in CI: `cargo bench -p vbi-server --bench roundtrip`.
 //!
 //! Flags after `--`: `--clients N` (default 8), `--batches N` (default 8192),
-//! `--synchronous full|normal` (default full), `--rows N` (base rows per batch, default 8).
+//! `--synchronous full|normal` (default full), `--rows N` (base rows per batch, default 8),
+//! `--per-exchange K` (default 0: each client leases and hands in one batch per request; K > 0:
+//! each client is a worker process of K threads that hands in its K results and leases K
+//! batches in one `POST /v1/exchanges`, docs/service.md §3.10).
 //!
 //! The figure to compare builds with is the server's CPU per batch (a lease and a hand-in):
 //! its user + system time (`/proc/PID/stat`) over the round trips, from the submission to the
@@ -18,7 +21,9 @@ use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
-use vbi_shared::api::{Lease, ResultSubmission, LEASE_SECRET_HEADER};
+use vbi_shared::api::{
+    Exchange, ExchangeAnswer, HandIn, Lease, ResultSubmission, LEASE_SECRET_HEADER,
+};
 use vbi_shared::study::Study;
 
 /// Time spent evaluating batches, summed over client threads (ns).
@@ -71,6 +76,9 @@ fn main() {
     let rows: u32 = flag(&args, "--rows", "8").parse().expect("--rows");
     let synchronous = flag(&args, "--synchronous", "full");
     let verify = flag(&args, "--verify-fraction", "");
+    let per_exchange: usize = flag(&args, "--per-exchange", "0")
+        .parse()
+        .expect("--per-exchange");
     let dir = tempfile::tempdir().expect("temporary directory");
     let wrapper = std::env::var("VBI_SERVER_WRAPPER").unwrap_or_default();
     let mut command: Vec<String> = wrapper.split_whitespace().map(String::from).collect();
@@ -115,6 +123,9 @@ fn main() {
             let (url, study, done) = (url.clone(), study.clone(), done.clone());
             std::thread::spawn(move || {
                 let agent = ureq::agent();
+                if per_exchange > 0 {
+                    return exchanges(&agent, &url, &study, &done, i, per_exchange);
+                }
                 let body = format!(r#"{{"worker":"bench-{i}"}}"#);
                 loop {
                     let response = agent
@@ -165,8 +176,9 @@ fn main() {
         .unwrap_or("VmHWM: ?")
         .to_string();
     println!(
-        "{n} lease+result round trips in {elapsed:.2} s with {clients} clients, \
-         synchronous={synchronous}: {:.0} per second; server {peak}",
+        "{n} lease+result round trips in {elapsed:.2} s with {clients} clients \
+         ({per_exchange} batches an exchange), synchronous={synchronous}: {:.0} per second; \
+         server {peak}",
         n as f64 / elapsed
     );
     println!(
@@ -174,4 +186,58 @@ fn main() {
         EVAL_NS.load(Ordering::Relaxed) as f64 / 1e6 / n.max(1) as f64
     );
     drop(server);
+}
+
+/// One client as a worker process of `threads` threads: each exchange hands in the results of
+/// the batches the last one leased and leases as many again, until no batch is left.
+fn exchanges(
+    agent: &ureq::Agent,
+    url: &str,
+    study: &Study,
+    done: &AtomicU64,
+    client: usize,
+    threads: usize,
+) {
+    let names: Vec<String> = (0..threads)
+        .map(|t| format!("bench-{client}-{t}"))
+        .collect();
+    let mut results: Vec<HandIn> = Vec::new();
+    loop {
+        let handed = results.len() as u64;
+        let exchange = Exchange {
+            results: std::mem::take(&mut results),
+            heartbeats: Vec::new(),
+            leases: names.clone(),
+        };
+        let answer: ExchangeAnswer = agent
+            .post(&format!("{url}/v1/exchanges"))
+            .send_json(&exchange)
+            .expect("exchange")
+            .into_json()
+            .expect("exchange answer");
+        assert!(
+            answer.results.iter().all(|r| r.ack.is_some()),
+            "a result was refused: {:?}",
+            answer.results
+        );
+        done.fetch_add(handed, Ordering::Relaxed);
+        let leases: Vec<Lease> = answer.leases.into_iter().filter_map(|l| l.lease).collect();
+        if leases.is_empty() {
+            return;
+        }
+        for lease in leases {
+            let t = Instant::now();
+            let output = study
+                .evaluate(&lease.spec, &mut |_| ControlFlow::Continue(()))
+                .expect("evaluation")
+                .expect("not stopped");
+            EVAL_NS.fetch_add(t.elapsed().as_nanos() as u64, Ordering::Relaxed);
+            results.push(HandIn {
+                batch_id: lease.batch_id,
+                secret: lease.secret,
+                attempt: lease.attempt,
+                output,
+            });
+        }
+    }
 }

@@ -147,6 +147,8 @@ pub struct Metrics {
     pub studies_rejected: AtomicU64,
     /// Batches leased.
     pub leases: AtomicU64,
+    /// Exchanges answered (`POST /v1/exchanges`, each many items of one worker process).
+    pub exchanges: AtomicU64,
     /// Heartbeats accepted.
     pub heartbeats: AtomicU64,
     /// Results committed.
@@ -221,6 +223,11 @@ impl Metrics {
                 "vbi_leases_total",
                 "Batches leased to workers.",
                 &self.leases,
+            ),
+            (
+                "vbi_exchanges_total",
+                "Exchanges answered (heartbeats, results and leases of many worker threads).",
+                &self.exchanges,
             ),
             (
                 "vbi_heartbeats_total",

@@ -250,6 +250,19 @@ impl ApiError {
 }
 
 impl ApiError {
+    /// This error as one item's outcome in an answer that carries one per item (an
+    /// exchange): its problem document when it refuses the item, itself when the server
+    /// failed (the whole request then fails).
+    pub fn into_problem(self) -> Result<Problem, ApiError> {
+        if self.status.is_server_error() {
+            Err(self)
+        } else {
+            Ok(self.problem)
+        }
+    }
+}
+
+impl ApiError {
     /// The HTTP status of this error (for unit tests).
     #[cfg(test)]
     pub(crate) fn status(&self) -> StatusCode {

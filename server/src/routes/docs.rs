@@ -8,7 +8,7 @@
 //! and bounds table, and are added here as components.
 
 use super::parse::{NoQuery, Segments, StrictQuery};
-use super::{ops, plans, plots, simulations, studies, work};
+use super::{exchange, ops, plans, plots, simulations, studies, work};
 use crate::problem::{ApiError, ProblemKind};
 use axum::http::header;
 use axum::response::{Html, IntoResponse, Response};
@@ -30,7 +30,7 @@ use vbi_shared::scenario::schema::{json_schema, ScenarioKind};
         studies::delete, work::lease, work::heartbeat, work::result, work::failure,
         work::release, ops::workers, ops::healthz, ops::metrics,
         openapi, page, schema, problem,
-        plans::create, studies::extend
+        plans::create, studies::extend, exchange::exchange
     ),
     components(schemas(
         vbi_shared::api::StudyStatus, vbi_shared::api::StudyList, vbi_shared::api::StudyState,
@@ -42,7 +42,10 @@ use vbi_shared::scenario::schema::{json_schema, ScenarioKind};
         vbi_shared::api::ResultsDocument, vbi_shared::api::ListView,
         vbi_shared::study::StudyDefinition, vbi_shared::study::SalibExport,
         vbi_shared::physics::RunSummary, vbi_shared::physics::recorder::TimeHistory,
-        plans::PlanBody, vbi_shared::study::plan::Plan, vbi_shared::study::TargetProgress
+        plans::PlanBody, vbi_shared::study::plan::Plan, vbi_shared::study::TargetProgress,
+        vbi_shared::api::Exchange, vbi_shared::api::ExchangeAnswer, vbi_shared::api::HandIn,
+        vbi_shared::api::ExchangeHeartbeat, vbi_shared::api::HandInOutcome,
+        vbi_shared::api::HeartbeatOutcome, vbi_shared::api::LeaseOutcome
     )),
     modifiers(&BearerAuth)
 )]

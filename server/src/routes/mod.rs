@@ -3,6 +3,7 @@
 pub(crate) mod auth;
 mod dashboard;
 mod docs;
+mod exchange;
 mod fenced;
 pub(crate) mod guard;
 mod ops;
@@ -61,6 +62,11 @@ pub fn router(state: AppState) -> Router {
                 )),
         )
         .merge(control)
+        .merge(
+            Router::new()
+                .route("/v1/exchanges", post(exchange::exchange))
+                .layer(DefaultBodyLimit::max(state.max_exchange_bytes)),
+        )
         .route_layer(middleware::from_fn(guard::require_json))
         .route_layer(middleware::from_fn_with_state(
             state.clone(),

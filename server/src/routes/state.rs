@@ -33,6 +33,8 @@ pub(crate) struct AppState {
     pub(crate) max_body_bytes: usize,
     /// Body limit of worker results (bytes).
     pub(crate) max_result_bytes: usize,
+    /// Body limit of worker exchanges (bytes).
+    pub(crate) max_exchange_bytes: usize,
     /// What one request may ask.
     pub(crate) limits: Limits,
     /// Allowed hosts and origins.
@@ -121,6 +123,7 @@ impl AppState {
             tokens: Arc::new(tokens),
             max_body_bytes: config.max_body_bytes,
             max_result_bytes: config.max_result_bytes,
+            max_exchange_bytes: config.max_exchange_bytes,
             limits: config.limits,
             guard: Arc::new(Guard::new(
                 &config.allowed_hosts,

@@ -6,6 +6,8 @@ use super::fenced::Fenced;
 use super::parse::{body, json};
 use super::state::AppState;
 use crate::problem::ApiError;
+use crate::queue::Claimed;
+use crate::settings::Leasing;
 use axum::body::Bytes;
 use axum::extract::rejection::{BytesRejection, QueryRejection};
 use axum::extract::{Query, State};
@@ -24,6 +26,15 @@ use vbi_shared::validation::ValidationErrors;
 /// Longest worker name (characters).
 const MAX_WORKER_CHARS: usize = 200;
 
+/// Why `name` cannot be a worker's name, if it cannot: 1 to 200 characters, none of them
+/// control characters.
+pub(super) fn bad_worker_name(name: &str) -> Option<String> {
+    let chars = name.chars().count();
+    (!(1..=MAX_WORKER_CHARS).contains(&chars) || name.chars().any(char::is_control)).then(|| {
+        format!("must be 1 to {MAX_WORKER_CHARS} characters, none of them control characters")
+    })
+}
+
 /// The OpenAPI description of the `Lease-Secret` header.
 const SECRET_DOC: &str = "The lease's `secret` from the lease answer";
 
@@ -41,7 +52,7 @@ pub struct LeaseQuery {
 
 /// The `wait` of a lease request, checked against the server's bound: 400 naming `wait` with
 /// the allowed range otherwise (docs/service.md §3.3).
-fn lease_wait(
+pub(super) fn lease_wait(
     query: Result<Query<LeaseQuery>, QueryRejection>,
     most: f64,
 ) -> Result<Duration, ApiError> {
@@ -84,12 +95,8 @@ pub async fn lease(
     let wait = lease_wait(query, state.limits.max_lease_wait_seconds)?;
     let limit = state.limits.max_control_body_bytes as usize;
     let request: LeaseRequest = json(&body(raw, limit)?, "lease request")?;
-    let chars = request.worker.chars().count();
-    if !(1..=MAX_WORKER_CHARS).contains(&chars) || request.worker.chars().any(char::is_control) {
-        return Err(ApiError::bad_parameter(
-            "worker",
-            format!("must be 1 to {MAX_WORKER_CHARS} characters, none of them control characters"),
-        ));
+    if let Some(message) = bad_worker_name(&request.worker) {
+        return Err(ApiError::bad_parameter("worker", message));
     }
     let leases = &state.leases;
     let deadline = tokio::time::Instant::now() + wait;
@@ -117,16 +124,20 @@ pub async fn lease(
         return Ok(StatusCode::NO_CONTENT.into_response());
     };
     let definition = serde_json::from_str(&c.definition).map_err(ApiError::internal)?;
-    Ok(Json(Lease {
+    Ok(Json(lease_answer(c, definition, leases.leasing())).into_response())
+}
+
+/// The answer of a claim: the batch, its fence, and the study's definition (parsed).
+pub(super) fn lease_answer(c: Claimed, definition: serde_json::Value, leasing: Leasing) -> Lease {
+    Lease {
         batch_id: c.batch_id,
         study_id: c.study_id,
         attempt: c.attempt,
         secret: c.secret,
         spec: c.spec,
-        lease_seconds: leases.leasing().lease_seconds(),
+        lease_seconds: leasing.lease_seconds(),
         definition,
-    })
-    .into_response())
+    }
 }
 
 /// Extends a lease; the answer says whether the study wants the batch stopped.

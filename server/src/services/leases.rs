@@ -16,6 +16,10 @@ use vbi_shared::api::LeaseSecret;
 use vbi_shared::batch::BatchOutput;
 use vbi_shared::lease::StudyCache;
 
+mod exchange;
+
+pub use exchange::Traded;
+
 /// Why a lease request was refused beyond the queue's own refusals.
 #[derive(Debug, thiserror::Error)]
 pub enum LeaseError {
@@ -139,6 +143,7 @@ impl Leases {
         Ok(claimed)
     }
 
+    /// Counts a claim that leased a batch.
     fn count_claim(&self, claimed: &Option<Claimed>) {
         if let Some(c) = claimed {
             self.metrics.inc(&self.metrics.leases);
@@ -211,52 +216,56 @@ impl Leases {
         // One read serves the spot check and the quorum: who holds the lease, and the first
         // hand-in of a batch held for the quorum.
         let now = now_ms();
-        let (holder, pending) = self
+        let checks = self
             .store
             .readers
-            .read(move |c| {
-                Ok::<_, QueueError>((
-                    queue::holder(c, batch, attempt, now)?,
-                    queue::pending_quorum(c, batch)?,
-                ))
-            })
+            .read(move |c| read_checks(c, batch, attempt, now))
             .await?;
+        let verdict = self
+            .verdict(batch, attempt, &secret, &output, verify, checks)
+            .await?;
+        let written = self
+            .store
+            .writer
+            .write(move |c| write_hand_in(c, batch, attempt, secret.as_str(), &output, verdict))
+            .await;
+        self.count_hand_in(batch, verdict, written)
+    }
+
+    /// What to do with a checked hand-in: commit it, or hold it for the quorum. Runs the spot
+    /// check (when `verify`) and settles a quorum whose first hand-in came from another worker.
+    pub(crate) async fn verdict(
+        &self,
+        batch: i64,
+        attempt: u32,
+        secret: &LeaseSecret,
+        output: &Arc<BatchOutput>,
+        verify: bool,
+        checks: HandInChecks,
+    ) -> Result<Verdict, LeaseError> {
+        let HandInChecks { holder, pending } = checks;
         // No live lease: the fence refuses the result, unchecked.
         let Some(holder) = holder else {
-            return self.commit(batch, attempt, secret, output).await;
+            return Ok(Verdict::Commit);
         };
         // A check past the spot checks' CPU budget goes to the quorum instead.
         let deferred = verify
             && self
-                .spot_check(batch, attempt, &secret, &output, &holder)
+                .spot_check(batch, attempt, secret, output, &holder)
                 .await?;
-        if let Some(held) = self
-            .quorum(
-                batch, attempt, &secret, &output, verify, deferred, holder, pending,
-            )
-            .await?
-        {
-            return Ok(held);
-        }
-        self.commit(batch, attempt, secret, output).await
+        self.quorum(batch, attempt, output, verify, deferred, holder, pending)
+            .await
     }
 
-    /// Commits a hand-in (fenced), counting it.
-    async fn commit(
+    /// Counts what a hand-in's write did (committed, repeated, held or refused) and rings its
+    /// events.
+    pub(crate) fn count_hand_in(
         &self,
         batch: i64,
-        attempt: u32,
-        secret: LeaseSecret,
-        output: Arc<BatchOutput>,
+        verdict: Verdict,
+        written: Result<Committed, QueueError>,
     ) -> Result<Committed, LeaseError> {
-        let committed = self
-            .store
-            .writer
-            .write(move |c| {
-                queue::commit_result(c, batch, attempt, secret.as_str(), &output, now_ms())
-            })
-            .await;
-        let committed = match committed {
+        let committed = match written {
             Ok(c) => c,
             Err(e) => {
                 if e.refusal().is_some_and(|r| r != Refusal::NotFound) {
@@ -266,10 +275,20 @@ impl Leases {
                 return Err(e.into());
             }
         };
+        let m = &self.metrics;
+        if let Verdict::Hold { deferred } = verdict {
+            m.inc(&m.quorum_held);
+            if deferred {
+                m.inc(&m.spot_checks_deferred);
+            }
+            self.events.work_available();
+            tracing::debug!(batch, "result held for the quorum");
+            return Ok(committed);
+        }
         if committed.duplicate {
-            self.metrics.inc(&self.metrics.results_duplicate);
+            m.inc(&m.results_duplicate);
         } else {
-            self.metrics.inc(&self.metrics.results);
+            m.inc(&m.results);
         }
         if committed.study_complete {
             self.events.study_complete();
@@ -351,33 +370,32 @@ impl Leases {
         Ok(ids)
     }
 
-    /// The quorum (docs/service.md §4.1), before a result is committed: `Some` when the result
-    /// was held for a second worker's (a batch handed in over HTTP, chosen at
+    /// The quorum (docs/service.md §4.1), before a result is committed: [`Verdict::Hold`] when
+    /// the result is to be held for a second worker's (a batch handed in over HTTP, chosen at
     /// `--quorum-fraction`, or the worker's first in ceil(1 / fraction), or `deferred` by the
-    /// spot checks' CPU budget); `None` to commit it
-    /// (no quorum, or a second hand-in that agrees with the first bit for bit, or one found
-    /// right where the two differ). Where they differ, the server recomputes the rows that
-    /// differ and quarantines each worker whose values are not the recomputation's;
-    /// [`LeaseError::Mismatch`] when that is this worker.
+    /// spot checks' CPU budget); [`Verdict::Commit`] to commit it (no quorum, or a second
+    /// hand-in that agrees with the first bit for bit, or one found right where the two
+    /// differ). Where they differ, the server recomputes the rows that differ and quarantines
+    /// each worker whose values are not the recomputation's; [`LeaseError::Mismatch`] when
+    /// that is this worker.
     #[allow(clippy::too_many_arguments)]
     async fn quorum(
         &self,
         batch: i64,
         attempt: u32,
-        secret: &LeaseSecret,
         output: &Arc<BatchOutput>,
         verify: bool,
         deferred: bool,
         holder: queue::Holder,
         pending: Option<(BatchOutput, String)>,
-    ) -> Result<Option<Committed>, LeaseError> {
+    ) -> Result<Verdict, LeaseError> {
         match pending {
             Some((first, first_worker)) if first_worker != holder.worker => {
                 self.settle_quorum(batch, attempt, &holder, first, first_worker, output)
                     .await?;
-                Ok(None)
+                Ok(Verdict::Commit)
             }
-            Some(_) => Ok(None),
+            Some(_) => Ok(Verdict::Commit),
             None => {
                 let q = self.verification.quorum_fraction;
                 // At least one of every ceil(1/q) batches of each worker, and each batch at q.
@@ -386,27 +404,11 @@ impl Leases {
                     && (deferred
                         || q > 0.0
                             && (holder.unreplicated + 1 >= every || rand::random::<f64>() < q));
-                if !chosen {
-                    return Ok(None);
-                }
-                let (held, given) = (secret.clone(), output.clone());
-                self.store
-                    .writer
-                    .write(move |c| {
-                        queue::hold_for_quorum(c, batch, attempt, held.as_str(), &given, now_ms())
-                    })
-                    .await?;
-                let m = &self.metrics;
-                m.inc(&m.quorum_held);
-                if deferred {
-                    m.inc(&m.spot_checks_deferred);
-                }
-                self.events.work_available();
-                tracing::debug!(batch, attempt, "result held for the quorum");
-                Ok(Some(Committed {
-                    duplicate: false,
-                    study_complete: false,
-                }))
+                Ok(if chosen {
+                    Verdict::Hold { deferred }
+                } else {
+                    Verdict::Commit
+                })
             }
         }
     }
@@ -592,6 +594,63 @@ impl Leases {
             worker: holder.worker.clone(),
             mismatch,
         })
+    }
+}
+
+/// What a hand-in's checks read before its write: the holder of the live lease (`None` when
+/// there is none: the fence will refuse the result) and the first hand-in of a batch held for
+/// the quorum.
+#[derive(Debug)]
+pub(crate) struct HandInChecks {
+    holder: Option<queue::Holder>,
+    pending: Option<(BatchOutput, String)>,
+}
+
+/// Reads a hand-in's checks on a reader's snapshot.
+pub(crate) fn read_checks(
+    c: &rusqlite::Connection,
+    batch: i64,
+    attempt: u32,
+    now: i64,
+) -> Result<HandInChecks, QueueError> {
+    Ok(HandInChecks {
+        holder: queue::holder(c, batch, attempt, now)?,
+        pending: queue::pending_quorum(c, batch)?,
+    })
+}
+
+/// What becomes of a checked hand-in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Verdict {
+    /// Committed (fenced): the batch is done.
+    Commit,
+    /// Held for the quorum: the batch goes back to the queue for another worker; `deferred`
+    /// when the spot checks' CPU budget sent it there.
+    Hold {
+        /// Sent by the CPU budget rather than chosen by the quorum.
+        deferred: bool,
+    },
+}
+
+/// Writes a checked hand-in in the writer's transaction, fenced: its commit, or its hold for
+/// the quorum (answered as a new result, neither duplicate nor completing).
+pub(crate) fn write_hand_in(
+    c: &rusqlite::Connection,
+    batch: i64,
+    attempt: u32,
+    secret: &str,
+    output: &BatchOutput,
+    verdict: Verdict,
+) -> Result<Committed, QueueError> {
+    match verdict {
+        Verdict::Commit => queue::commit_result(c, batch, attempt, secret, output, now_ms()),
+        Verdict::Hold { .. } => {
+            queue::hold_for_quorum(c, batch, attempt, secret, output, now_ms())?;
+            Ok(Committed {
+                duplicate: false,
+                study_complete: false,
+            })
+        }
     }
 }
 

@@ -128,6 +128,12 @@ pub struct Config {
     #[arg(long, env = "VBI_MAX_RESULT_BYTES", default_value_t = 256 << 20)]
     pub max_result_bytes: usize,
 
+    /// Largest exchange a worker process may send (bytes): the results, heartbeats and lease
+    /// requests of its threads in one `POST /v1/exchanges` (docs/service.md §3.10). A larger
+    /// result goes on its own route, bounded by `--max-result-bytes`.
+    #[arg(long, env = "VBI_MAX_EXCHANGE_BYTES", default_value_t = 64 << 20)]
+    pub max_exchange_bytes: usize,
+
     /// How commits are synced to disk: `full` survives power loss, `normal` only crashes.
     #[arg(long, env = "VBI_SYNCHRONOUS", value_enum, default_value_t = Synchronous::Full)]
     pub synchronous: Synchronous,

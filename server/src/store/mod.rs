@@ -13,7 +13,7 @@ mod writer;
 pub use error::StoreError;
 
 pub use readers::Readers;
-pub use writer::Writer;
+pub use writer::{apart, Writer};
 
 use crate::settings::Synchronous;
 use rusqlite::Connection;
@@ -101,6 +101,10 @@ fn configure(conn: &Connection, synchronous: Synchronous) -> Result<(), rusqlite
         },
     )?;
     conn.pragma_update(None, "foreign_keys", "ON")?;
+    // Every request runs in a savepoint, whose journal of the pages it changes would
+    // otherwise be a temporary file written page by page (two `pwrite`s a page) past 64 KiB:
+    // most of the server's system time per batch (docs/service.md §6).
+    conn.pragma_update(None, "temp_store", "MEMORY")?;
     Ok(())
 }
 

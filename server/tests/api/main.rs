@@ -5,6 +5,7 @@
 mod auth;
 mod connections;
 mod convergence;
+mod exchanges;
 mod export;
 mod extend;
 mod guard;
