@@ -7,7 +7,7 @@
 //! `--synchronous full|normal` (default full), `--rows N` (base rows per batch, default 8),
 //! `--per-exchange K` (default 0: each client leases and hands in one batch per request; K > 0:
 //! each client is a worker process of K threads that hands in its K results and leases K
-//! batches in one `POST /v1/exchanges`, docs/service.md §3.10).
+//! batches in one `POST /v1/exchanges`, docs/service.md §3.11).
 //!
 //! The figure to compare builds with is the server's CPU per batch (a lease and a hand-in):
 //! its user + system time (`/proc/PID/stat`) over the round trips, from the submission to the

@@ -342,7 +342,7 @@ pub const MAX_EXCHANGE_ITEMS: usize = 256;
 /// One round trip of a worker process with many threads (`POST /v1/exchanges`): the results
 /// its threads finished, the heartbeats they owe and the threads that want a batch, in one
 /// request instead of one each, so the server's cost per batch falls with the number of
-/// threads behind a request (docs/service.md §3.10). Each item is fenced and answered alone,
+/// threads behind a request (docs/service.md §3.11). Each item is fenced and answered alone,
 /// exactly as its own route would answer it.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]

@@ -1,5 +1,5 @@
 //! `POST /v1/exchanges`: the heartbeats, results and lease requests of a worker process's
-//! threads in one round trip (docs/service.md §3.10). Each item is answered as its own route
+//! threads in one round trip (docs/service.md §3.11). Each item is answered as its own route
 //! would answer it, in the order asked; a refusal is that item's `problem`, never the
 //! request's.
 

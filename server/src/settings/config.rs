@@ -129,7 +129,7 @@ pub struct Config {
     pub max_result_bytes: usize,
 
     /// Largest exchange a worker process may send (bytes): the results, heartbeats and lease
-    /// requests of its threads in one `POST /v1/exchanges` (docs/service.md §3.10). A larger
+    /// requests of its threads in one `POST /v1/exchanges` (docs/service.md §3.11). A larger
     /// result goes on its own route, bounded by `--max-result-bytes`.
     #[arg(long, env = "VBI_MAX_EXCHANGE_BYTES", default_value_t = 64 << 20)]
     pub max_exchange_bytes: usize,

@@ -1,4 +1,4 @@
-//! An exchange (docs/service.md §3.10): the heartbeats, hand-ins and lease requests of a worker
+//! An exchange (docs/service.md §3.11): the heartbeats, hand-ins and lease requests of a worker
 //! process's threads in one request. Each item is fenced and answered as its own route would
 //! answer it; the exchange reads the store once for all its hand-ins' checks and writes it
 //! once (one savepoint per item, inside one request of the writer's group commit), which is
