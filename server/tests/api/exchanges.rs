@@ -1,4 +1,4 @@
-//! `POST /v1/exchanges` (docs/service.md §3.10): many worker threads' heartbeats, results and
+//! `POST /v1/exchanges` (docs/service.md §3.11): many worker threads' heartbeats, results and
 //! lease requests in one round trip, each item answered exactly as its own route answers it.
 
 use crate::helpers::{honest, spawn_app, TestApp};
