@@ -3,12 +3,15 @@
 //! expired leases. A lease is fenced by its `attempt`: claiming bumps it, and a request is
 //! accepted only with the current attempt of a leased batch and its secret.
 
-use super::codec::{checksum, decode_values, encode_values, parse_id, read_spec, BatchState};
+use super::codec::{
+    checksum, decode_values, encode_values, parse_id, parse_study_state, read_spec, BatchState,
+};
 use super::error::QueueError;
 use super::secrets::{check_secret, new_secret};
 use super::studies::{fail_study, settle_cancelling, study_state};
 use super::workers::touch_worker;
 use crate::settings::Leasing;
+use rusqlite::types::Type;
 use rusqlite::{params, Connection, OptionalExtension};
 use uuid::Uuid;
 use vbi_shared::api::{LeaseSecret, StudyState};
@@ -155,13 +158,19 @@ struct LeaseRow {
     output: Option<Vec<u8>>,
     secret: Option<String>,
     leased_at: Option<i64>,
+    /// Its study's state, runs per row and values per row, read in the same statement (one
+    /// seek instead of three on the hand-in path, docs/service.md §6).
+    study_state: StudyState,
+    runs_per_row: i64,
+    values_per_row: i64,
 }
 
 fn lease_row(conn: &Connection, batch_id: i64) -> Result<LeaseRow, QueueError> {
     conn.prepare_cached(
-        "SELECT study_id, seq, phase_set, row_start, row_end, state, attempt, failures, worker,
-                lease_expires_at, output, lease_secret, leased_at
-         FROM batches WHERE id = ?1",
+        "SELECT b.study_id, b.seq, b.phase_set, b.row_start, b.row_end, b.state, b.attempt,
+                b.failures, b.worker, b.lease_expires_at, b.output, b.lease_secret, b.leased_at,
+                s.state, s.runs_per_row, s.values_per_row
+         FROM batches b JOIN studies s ON s.id = b.study_id WHERE b.id = ?1",
     )?
     .query_row([batch_id], |r| {
         Ok(LeaseRow {
@@ -176,6 +185,11 @@ fn lease_row(conn: &Connection, batch_id: i64) -> Result<LeaseRow, QueueError> {
             output: r.get(10)?,
             secret: r.get(11)?,
             leased_at: r.get(12)?,
+            study_state: parse_study_state(&r.get::<_, String>(13)?).map_err(|e| {
+                rusqlite::Error::FromSqlConversionFailure(13, Type::Text, Box::new(e))
+            })?,
+            runs_per_row: r.get(14)?,
+            values_per_row: r.get(15)?,
         })
     })
     .optional()?
@@ -243,10 +257,7 @@ pub fn heartbeat(
 ) -> Result<Beat, QueueError> {
     let row = lease_row(conn, batch_id)?;
     check_fence(&row, batch_id, attempt, secret, now)?;
-    let runs_per_row: i64 = conn
-        .prepare_cached("SELECT runs_per_row FROM studies WHERE id = ?1")?
-        .query_row([&row.study_id], |r| r.get(0))?;
-    let runs = i64::from(row.spec.row_end - row.spec.row_start) * runs_per_row;
+    let runs = i64::from(row.spec.row_end - row.spec.row_start) * row.runs_per_row;
     if runs_done > runs as u64 {
         return Err(QueueError::RunsDone {
             batch: batch_id,
@@ -264,9 +275,9 @@ pub fn heartbeat(
     if let Some(worker) = &row.worker {
         touch_worker(conn, worker, now)?;
     }
-    let state = study_state(conn, &row.study_id)?;
+    // The study's state as read with the lease: nothing above changes it.
     Ok(Beat {
-        cancel_requested: !matches!(state, StudyState::Pending | StudyState::Running),
+        cancel_requested: !matches!(row.study_state, StudyState::Pending | StudyState::Running),
     })
 }
 
@@ -280,6 +291,47 @@ pub fn commit_result(
     output: &BatchOutput,
     now: i64,
 ) -> Result<Committed, QueueError> {
+    Ok(
+        match record_result(conn, batch_id, attempt, secret, output, now)? {
+            Recorded::Repeated => Committed {
+                duplicate: true,
+                study_complete: false,
+            },
+            Recorded::New(study) => Committed {
+                duplicate: false,
+                study_complete: settle_study(conn, &study, now)?,
+            },
+        },
+    )
+}
+
+/// What recording a result did.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Recorded {
+    /// The identical result had been committed before.
+    Repeated,
+    /// The batch is done: its study (to settle once its hand-ins of one request are in).
+    New(OpenStudy),
+}
+
+/// A study a result was just recorded for, with its state as read with the lease.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub struct OpenStudy {
+    id: String,
+    state: StudyState,
+}
+
+/// Records the result of the current attempt of a leased batch (fenced, checked), without
+/// looking at its study's completion: [`settle_study`] does that, once per study of a request
+/// that records many.
+pub fn record_result(
+    conn: &Connection,
+    batch_id: i64,
+    attempt: u32,
+    secret: &str,
+    output: &BatchOutput,
+    now: i64,
+) -> Result<Recorded, QueueError> {
     let row = lease_row(conn, batch_id)?;
     if output.batch != row.spec {
         return Err(QueueError::OtherRows {
@@ -292,10 +344,7 @@ pub fn commit_result(
     if row.state == BatchState::Done && attempt == row.attempt {
         check_secret(row.secret.as_deref(), batch_id, secret)?;
         return if row.output.as_deref() == Some(&bytes[..]) {
-            Ok(Committed {
-                duplicate: true,
-                study_complete: false,
-            })
+            Ok(Recorded::Repeated)
         } else {
             Err(QueueError::DifferentResult {
                 batch: batch_id,
@@ -304,7 +353,7 @@ pub fn commit_result(
         };
     }
     check_fence(&row, batch_id, attempt, secret, now)?;
-    let (rows, runs_per_row) = check_shape(conn, &row, batch_id, output)?;
+    let (rows, runs_per_row) = check_shape(&row, batch_id, output)?;
     conn.prepare_cached(
         "UPDATE batches SET state = ?5, output = ?2, runs_done = ?3, finished_at = ?4,
                             lease_expires_at = NULL, output_checksum = ?6,
@@ -327,7 +376,16 @@ pub fn commit_result(
         )?
         .execute(params![worker, now])?;
     }
-    let study_complete = match study_state(conn, &row.study_id)? {
+    Ok(Recorded::New(OpenStudy {
+        id: row.study_id,
+        state: row.study_state,
+    }))
+}
+
+/// After results were recorded for `study`: whether they completed it (it is ready to be
+/// aggregated); a cancelling study whose last leases came in is settled.
+pub fn settle_study(conn: &Connection, study: &OpenStudy, now: i64) -> Result<bool, QueueError> {
+    Ok(match study.state {
         StudyState::Running | StudyState::Pending => {
             // One index seek per open state rather than `!= 'done'` (a scan of the study) or
             // `IN (...)` (a temporary b-tree built on every hand-in).
@@ -339,32 +397,25 @@ pub fn commit_result(
                          OR EXISTS (SELECT 1 FROM batches WHERE study_id = ?1 AND state = ?4)
                          OR EXISTS (SELECT 1 FROM batches WHERE study_id = ?1 AND state = ?5)",
                 )?
-                .query_row(params![row.study_id, q, l, f, c], |r| r.get(0))?;
+                .query_row(params![study.id, q, l, f, c], |r| r.get(0))?;
             !open
         }
         StudyState::Cancelling => {
-            settle_cancelling(conn, &row.study_id, now)?;
+            settle_cancelling(conn, &study.id, now)?;
             false
         }
         _ => false,
-    };
-    Ok(Committed {
-        duplicate: false,
-        study_complete,
     })
 }
 
 /// Checks a result's values against its batch: as many as the batch owes, all finite.
 /// Returns the batch's rows and its study's runs per row.
 fn check_shape(
-    conn: &Connection,
     row: &LeaseRow,
     batch_id: i64,
     output: &BatchOutput,
 ) -> Result<(i64, i64), QueueError> {
-    let (runs_per_row, values_per_row): (i64, i64) = conn
-        .prepare_cached("SELECT runs_per_row, values_per_row FROM studies WHERE id = ?1")?
-        .query_row([&row.study_id], |r| Ok((r.get(0)?, r.get(1)?)))?;
+    let (runs_per_row, values_per_row) = (row.runs_per_row, row.values_per_row);
     let rows = i64::from(row.spec.row_end - row.spec.row_start);
     let expected = rows * values_per_row;
     if output.values.len() as i64 != expected {
@@ -404,7 +455,7 @@ pub fn hold_for_quorum(
         });
     }
     check_fence(&row, batch_id, attempt, secret, now)?;
-    check_shape(conn, &row, batch_id, output)?;
+    check_shape(&row, batch_id, output)?;
     conn.prepare_cached(
         "UPDATE batches SET state = ?2, worker = NULL, lease_expires_at = NULL,
                             lease_secret = NULL, runs_done = 0,

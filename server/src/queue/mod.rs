@@ -25,8 +25,9 @@ pub mod views;
 mod workers;
 
 pub use batches::{
-    check_holder, claim, commit_result, heartbeat, hold_for_quorum, pending_quorum, reap, release,
-    report_failure, Beat, Claimed, Committed,
+    check_holder, claim, commit_result, heartbeat, hold_for_quorum, pending_quorum, reap,
+    record_result, release, report_failure, settle_study, Beat, Claimed, Committed, OpenStudy,
+    Recorded,
 };
 pub use error::{QueueError, Refusal};
 pub use health::probe_write;

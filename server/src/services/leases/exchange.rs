@@ -5,7 +5,7 @@
 //! what brings the server's cost per batch down with the number of threads behind it.
 
 use super::{read_checks, write_hand_in, HandInChecks, LeaseError, Leases, Verdict};
-use crate::queue::{self, Beat, Claimed, Committed, QueueError, Refusal};
+use crate::queue::{self, Beat, Claimed, Committed, OpenStudy, QueueError, Recorded, Refusal};
 use crate::store::apart;
 use crate::time::now_ms;
 use std::sync::Arc;
@@ -101,24 +101,51 @@ impl Leases {
                         (h.batch_id, beat)
                     })
                     .collect();
-                let written: Vec<Option<Result<Committed, QueueError>>> = to_write
+                // A study's completion is looked at once, after all its hand-ins here, and
+                // credited to the last of them.
+                let mut studies: Vec<(OpenStudy, usize)> = Vec::new();
+                let mut written: Vec<Option<Result<Committed, QueueError>>> = to_write
                     .iter()
                     .zip(&written_verdicts)
-                    .map(|(h, verdict)| {
+                    .enumerate()
+                    .map(|(i, (h, verdict))| {
                         verdict.map(|verdict| {
-                            apart(c, |c| {
-                                write_hand_in(
+                            apart(c, |c| match verdict {
+                                Verdict::Commit => {
+                                    let (batch, secret) = (h.batch, h.secret.as_str());
+                                    let recorded = queue::record_result(
+                                        c, batch, h.attempt, secret, &h.output, now,
+                                    )?;
+                                    if let Recorded::New(study) = &recorded {
+                                        match studies.iter_mut().find(|(s, _)| s == study) {
+                                            Some(last) => last.1 = i,
+                                            None => studies.push((study.clone(), i)),
+                                        }
+                                    }
+                                    Ok(Committed {
+                                        duplicate: recorded == Recorded::Repeated,
+                                        study_complete: false,
+                                    })
+                                }
+                                Verdict::Hold { .. } => write_hand_in(
                                     c,
                                     h.batch,
                                     h.attempt,
                                     h.secret.as_str(),
                                     &h.output,
                                     verdict,
-                                )
+                                ),
                             })
                         })
                     })
                     .collect();
+                for (study, last) in studies {
+                    if queue::settle_study(c, &study, now)? {
+                        if let Some(Ok(committed)) = &mut written[last] {
+                            committed.study_complete = true;
+                        }
+                    }
+                }
                 let claims: Vec<Result<Result<Option<Claimed>, String>, QueueError>> = names
                     .iter()
                     .map(|name| {
