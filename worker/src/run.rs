@@ -2,17 +2,21 @@
 //!
 //! Each worker thread loops: lease a batch, rebuild its inputs from the study definition and
 //! the batch's rows alone, evaluate it while heartbeating (the heartbeat answer says when the
-//! study was cancelled), hand the result in, repeat. While the server is away it retries with
-//! exponential backoff and jitter. On SIGTERM or SIGINT it stops claiming, gives its batches
-//! back, and exits cleanly.
+//! study was cancelled), hand the result in, repeat. The threads' leases, heartbeats and
+//! hand-ins travel together, one exchange per round trip (`run/exchange.rs`, docs/service.md
+//! §3.10), or on their single routes to a server without exchanges. While the server is away
+//! it retries with exponential backoff and jitter. On SIGTERM or SIGINT it stops claiming,
+//! gives its batches back, and exits cleanly.
 
 mod backoff;
 mod client;
+mod exchange;
 mod source;
 
 use crate::connection::{Endpoint, Role};
 use anyhow::Context;
 use client::{Client, Refusal};
+use exchange::Exchanges;
 use source::{Remote, Shared};
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
@@ -75,7 +79,7 @@ pub fn execute(args: Args, remote: &Endpoint) -> anyhow::Result<()> {
         wait.is_finite() && (0.0..=MAX_LEASE_WAIT_SECONDS).contains(&wait),
         "--lease-wait-seconds must be a number of seconds in [0, {MAX_LEASE_WAIT_SECONDS}], got {wait}"
     );
-    let client = Client::new(&remote.server, remote.token(Role::Worker)?)?;
+    let client = Arc::new(Client::new(&remote.server, remote.token(Role::Worker)?)?);
     let stop = Arc::new(AtomicBool::new(false));
     for signal in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
         signal_hook::flag::register(signal, stop.clone()).context("installing signal handlers")?;
@@ -90,7 +94,13 @@ pub fn execute(args: Args, remote: &Endpoint) -> anyhow::Result<()> {
         "vbi-worker {name}: {threads} thread(s) pulling from {}",
         remote.server
     );
-    let shared = Arc::new(Shared { client, args, stop });
+    let exchanges = Exchanges::start(client.clone()).context("starting the exchange lanes")?;
+    let shared = Arc::new(Shared {
+        client,
+        exchanges,
+        args,
+        stop,
+    });
     let studies = Arc::new(StudyCache::new(CACHED_STUDIES));
     let handles: Vec<_> = (0..threads)
         .map(|i| {
@@ -109,6 +119,7 @@ pub fn execute(args: Args, remote: &Endpoint) -> anyhow::Result<()> {
             Err(_) => outcome = Err(anyhow::anyhow!("a worker thread panicked")),
         }
     }
+    shared.exchanges.close();
     eprintln!("vbi-worker {name}: stopped");
     outcome
 }

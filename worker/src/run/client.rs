@@ -5,12 +5,12 @@ use serde::de::DeserializeOwned;
 use serde::Serialize;
 use std::time::Duration;
 use vbi_shared::api::{
-    FailureReport, Heartbeat, HeartbeatAnswer, Lease, LeaseRequest, LeaseSecret, Release,
-    ResultAck, ResultSubmission, LEASE_SECRET_HEADER,
+    Exchange, ExchangeAnswer, FailureReport, Heartbeat, HeartbeatAnswer, Lease, LeaseRequest,
+    LeaseSecret, Problem, Release, ResultAck, ResultSubmission, LEASE_SECRET_HEADER,
 };
 
 /// Why a request did not get the answer hoped for, by what the worker does next.
-#[derive(Debug, thiserror::Error)]
+#[derive(Debug, Clone, thiserror::Error)]
 pub enum Refusal {
     /// The server could not be reached, or the connection broke: retry with backoff.
     #[error("server unreachable: {0}")]
@@ -30,6 +30,25 @@ pub enum Refusal {
     /// The server refused the request as wrong (other 4xx).
     #[error("{0}")]
     Rejected(String),
+}
+
+impl Refusal {
+    /// The refusal of an answer with HTTP status `code` and the problem's `detail`.
+    fn of_status(code: u16, detail: String) -> Refusal {
+        match code {
+            401 | 403 => Refusal::Auth(detail),
+            404 => Refusal::NotFound(detail),
+            409 => Refusal::Conflict(detail),
+            500.. => Refusal::Server(format!("{code}: {detail}")),
+            _ => Refusal::Rejected(format!("{code}: {detail}")),
+        }
+    }
+
+    /// The refusal of one item of an exchange: the same as its single route's answer with
+    /// that problem document would have been.
+    pub fn of_problem(problem: &Problem) -> Refusal {
+        Refusal::of_status(problem.status, problem.detail.clone())
+    }
 }
 
 /// A connection to one vbi-server.
@@ -93,6 +112,23 @@ impl Client {
         read(self.send(request, result)?)
     }
 
+    /// Sends one exchange (`POST /v1/exchanges`, docs/service.md §3.10), letting the server
+    /// hold it up to `wait` when it carries only lease requests and none can be granted (zero
+    /// asks for an answer at once), and waiting at most `timeout` beyond that wait.
+    pub fn exchange(
+        &self,
+        exchange: &Exchange,
+        wait: Duration,
+        timeout: Duration,
+    ) -> Result<ExchangeAnswer, Refusal> {
+        let request = if wait.is_zero() {
+            self.request("/v1/exchanges")
+        } else {
+            self.request(&format!("/v1/exchanges?wait={}", wait.as_secs_f64()))
+        };
+        read(self.send(request.timeout(wait + timeout), exchange)?)
+    }
+
     /// Reports a failed batch.
     pub fn failure(
         &self,
@@ -146,14 +182,7 @@ impl Client {
         {
             Ok(response) => Ok(response),
             Err(ureq::Error::Status(code, response)) => {
-                let detail = problem_detail(response);
-                Err(match code {
-                    401 | 403 => Refusal::Auth(detail),
-                    404 => Refusal::NotFound(detail),
-                    409 => Refusal::Conflict(detail),
-                    500.. => Refusal::Server(format!("{code}: {detail}")),
-                    _ => Refusal::Rejected(format!("{code}: {detail}")),
-                })
+                Err(Refusal::of_status(code, problem_detail(response)))
             }
             Err(ureq::Error::Transport(t)) => Err(Refusal::Transport(t.to_string())),
         }

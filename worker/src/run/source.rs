@@ -1,21 +1,25 @@
 //! The HTTP API as a work source for one worker thread: leases with backoff while the server is
 //! away and long polls while it has no work; results handed in with retries while the lease
-//! may still be alive.
+//! may still be alive. Leases, heartbeats and hand-ins travel in the process's exchanges
+//! (`exchange.rs`), failures and releases on their single routes.
 
 use super::backoff::Backoff;
 use super::client::{Client, Refusal};
+use super::exchange::Exchanges;
 use super::Args;
 use std::cell::{Cell, RefCell};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
-use vbi_shared::api::{Heartbeat, Lease, ResultSubmission};
+use vbi_shared::api::{HandIn, Heartbeat, Lease};
 use vbi_shared::batch::BatchOutput;
 use vbi_shared::lease::{Assignment, Beat, Definition, WorkSource};
 
 /// What the worker threads share.
 pub(super) struct Shared {
-    pub(super) client: Client,
+    pub(super) client: Arc<Client>,
+    /// The exchanges every thread's leases, heartbeats and hand-ins go through.
+    pub(super) exchanges: Exchanges,
     pub(super) args: Args,
     /// Set by SIGTERM/SIGINT (or a fatal error): stop claiming, give batches back.
     pub(super) stop: Arc<AtomicBool>,
@@ -29,6 +33,8 @@ pub(super) struct Remote {
     away: Cell<bool>,
     /// The long poll asked of the server; zero once the server refused it (polling instead).
     wait: Cell<Duration>,
+    /// The batch granted with the last hand-in, for the next lease.
+    next: RefCell<Option<Lease>>,
 }
 
 impl Remote {
@@ -42,6 +48,7 @@ impl Remote {
             backoff: RefCell::new(backoff),
             away: Cell::new(false),
             wait: Cell::new(wait),
+            next: RefCell::new(None),
         }
     }
 
@@ -74,6 +81,16 @@ impl WorkSource for Remote {
     type Error = Refusal;
 
     fn lease(&self) -> Result<Option<Assignment>, Refusal> {
+        if let Some(next) = self.next.take() {
+            if !self.stopping() {
+                return Ok(Some(assignment(next)));
+            }
+            // Stopping: give back the batch granted with the last hand-in.
+            let client = &self.shared.client;
+            if let Err(e) = client.release(next.batch_id, &next.secret, next.attempt) {
+                eprintln!("{}: batch {} not released: {e}", self.name, next.batch_id);
+            }
+        }
         let idle_since = Instant::now();
         let exit_after = self
             .shared
@@ -90,7 +107,7 @@ impl WorkSource for Remote {
                 None => self.wait.get(),
             };
             let asked = Instant::now();
-            match self.shared.client.lease(&self.name, wait) {
+            match self.shared.exchanges.lease(&self.name, wait) {
                 Ok(Some(lease)) => {
                     self.reachable();
                     return Ok(Some(assignment(lease)));
@@ -145,8 +162,8 @@ impl WorkSource for Remote {
         // Heartbeats go every lease/3: wait for an answer no longer than that, so a dead
         // connection costs one missed beat, not the lease.
         let timeout = (lease.lease / 3).clamp(Duration::from_millis(500), Duration::from_secs(60));
-        let client = &self.shared.client;
-        match client.heartbeat(lease.batch_id, &lease.secret, &beat, timeout) {
+        let exchanges = &self.shared.exchanges;
+        match exchanges.heartbeat(lease.batch_id, &lease.secret, &beat, timeout) {
             Ok(answer) if answer.cancel_requested => Ok(Beat::Cancelled),
             Ok(_) => Ok(Beat::Extended),
             Err(Refusal::Conflict(_) | Refusal::NotFound(_)) => Ok(Beat::Lost),
@@ -154,17 +171,29 @@ impl WorkSource for Remote {
         }
     }
 
-    /// Submits the outputs, retrying while the server is away and the lease may still be alive.
+    /// Submits the outputs, retrying while the server is away and the lease may still be alive;
+    /// asks for the thread's next batch in the same exchange unless it is stopping.
     fn hand_in(&self, lease: &Assignment, output: BatchOutput) -> Result<(), Refusal> {
         let id = lease.batch_id;
-        let submission = ResultSubmission {
+        let hand_in = HandIn {
+            batch_id: id,
+            secret: lease.secret.clone(),
             attempt: lease.attempt,
             output,
         };
+        // A third of the lease, as a heartbeat: a dead connection costs one try, not the lease.
+        let timeout = (lease.lease / 3).clamp(Duration::from_millis(500), Duration::from_secs(60));
         // Past the lease (plus slack for a server that was down), the result would be refused.
         let give_up = Instant::now() + lease.lease * 2 + Duration::from_secs(5);
         loop {
-            match self.shared.client.result(id, &lease.secret, &submission) {
+            let ask_next = !self.stopping() && self.next.borrow().is_none();
+            let name = ask_next.then_some(self.name.as_str());
+            let (ack, next) = self.shared.exchanges.hand_in(&hand_in, name, timeout);
+            if next.is_some() {
+                self.reachable();
+                self.next.replace(next);
+            }
+            match ack {
                 Ok(_) => return Ok(()),
                 Err(Refusal::Transport(e) | Refusal::Server(e)) if Instant::now() < give_up => {
                     eprintln!(

@@ -1,0 +1,489 @@
+//! Exchanges: the lease requests, heartbeats and hand-ins of every worker thread of this
+//! process, sent together, one `POST /v1/exchanges` per round trip (docs/service.md §3.10).
+//!
+//! A worker thread hands its item to [`Exchanges`] and blocks on its own answer. Two lanes, each
+//! one sender thread with at most one exchange in flight, take the pending items, so the items
+//! that come while an exchange is in flight all go in the lane's next one:
+//!
+//! - the **prompt lane** sends as soon as a hand-in or a heartbeat is pending: every pending
+//!   hand-in and heartbeat and every pending lease request (at most
+//!   [`MAX_EXCHANGE_ITEMS`] of each), without `wait`, so the server answers at once;
+//! - the **poll lane** sends the lease requests alone, only while no hand-in or heartbeat is
+//!   pending, as a long poll of the shortest wait its requests have left.
+//!
+//! So a hand-in or a heartbeat never waits behind a long poll: it goes on the prompt lane (its
+//! own connection) while the poll is held. A lease request the server could not grant goes back
+//! to the queue until its own wait is over, and is then answered "no work", as a `204` at the
+//! bound would be; it is answered so at once when the server answered a long poll early without
+//! granting anything (a server that does not hold requests, or is stopping), as an early `204`
+//! is. A hand-in also asks for its thread's next batch in the same exchange (the server commits
+//! results before it grants leases), so a busy thread costs one round trip per batch, not two.
+//!
+//! A failed exchange (transport error, `5xx`, token refused, `wait` refused) gives each of its
+//! items that refusal, and each thread goes on as after its single route's (backoff, retries,
+//! stopping). A server without the route (`404` to the whole exchange, an older server) is
+//! spoken to through the single routes for the rest of the run, said once on stderr.
+
+use super::client::{Client, Refusal};
+use std::collections::VecDeque;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{sync_channel, RecvTimeoutError, SyncSender};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+use vbi_shared::api::{
+    Exchange, ExchangeAnswer, ExchangeHeartbeat, HandIn, Heartbeat, HeartbeatAnswer, Lease,
+    LeaseSecret, ResultAck, ResultSubmission, MAX_EXCHANGE_ITEMS,
+};
+
+/// How much of its wait a lease request may have left and still count as done waiting: a
+/// server's timer may answer a poll a little before the wait asked.
+const WAIT_SLACK: Duration = Duration::from_millis(20);
+
+/// How long beyond its wait a long poll's answer may take (as for `POST /v1/leases`).
+const POLL_SLACK: Duration = Duration::from_secs(30);
+
+/// The shortest time a prompt exchange that carries hand-ins waits for its answer: a large
+/// result must have time to travel.
+const MIN_HAND_IN_TIMEOUT: Duration = Duration::from_secs(5);
+
+/// What an item's thread hears back: the server's answer, or that it has no exchanges.
+enum Reply<T> {
+    Answered(Result<T, Refusal>),
+    Unsupported,
+}
+
+/// A thread that wants a batch, waiting until `deadline` at most.
+struct LeaseAsk {
+    worker: String,
+    deadline: Instant,
+    reply: SyncSender<Reply<Option<Lease>>>,
+}
+
+/// A heartbeat whose thread waits `timeout` for the answer.
+struct BeatAsk {
+    beat: ExchangeHeartbeat,
+    timeout: Duration,
+    reply: SyncSender<Reply<HeartbeatAnswer>>,
+}
+
+/// A hand-in, with the thread's name when it wants its next batch in the same exchange.
+struct HandInAsk {
+    hand_in: HandIn,
+    next: Option<String>,
+    timeout: Duration,
+    reply: SyncSender<HandInReply>,
+}
+
+/// The answer to a hand-in, and the next batch of its thread if one was granted.
+struct HandInReply {
+    ack: Reply<ResultAck>,
+    next: Option<Lease>,
+}
+
+/// The items waiting for a lane.
+#[derive(Default)]
+struct Queue {
+    hand_ins: VecDeque<HandInAsk>,
+    beats: VecDeque<BeatAsk>,
+    leases: VecDeque<LeaseAsk>,
+    closed: bool,
+}
+
+impl Queue {
+    /// Whether the prompt lane has something to send.
+    fn prompt(&self) -> bool {
+        !self.hand_ins.is_empty() || !self.beats.is_empty()
+    }
+}
+
+/// What the threads and the lanes share.
+struct Inner {
+    client: Arc<Client>,
+    queue: Mutex<Queue>,
+    wake: Condvar,
+    /// The server answered `404` to an exchange: single routes from then on.
+    unsupported: AtomicBool,
+}
+
+/// The exchanges of one worker process: its threads' items coalesced by two sender lanes.
+pub(super) struct Exchanges {
+    inner: Arc<Inner>,
+    lanes: Mutex<Vec<JoinHandle<()>>>,
+}
+
+impl Exchanges {
+    /// Starts the two lanes sending to `client`'s server.
+    pub(super) fn start(client: Arc<Client>) -> std::io::Result<Exchanges> {
+        let inner = Arc::new(Inner {
+            client,
+            queue: Mutex::default(),
+            wake: Condvar::new(),
+            unsupported: AtomicBool::new(false),
+        });
+        let mut lanes = Vec::new();
+        for (name, lane) in [
+            ("exchange-prompt", prompt_lane as fn(&Inner)),
+            ("exchange-poll", poll_lane),
+        ] {
+            let inner = inner.clone();
+            let spawned = std::thread::Builder::new().name(name.into());
+            lanes.push(spawned.spawn(move || lane(&inner))?);
+        }
+        Ok(Exchanges {
+            inner,
+            lanes: Mutex::new(lanes),
+        })
+    }
+
+    /// Stops the lanes once every thread's item has been answered, and waits for them.
+    pub(super) fn close(&self) {
+        self.inner.lock().closed = true;
+        self.inner.wake.notify_all();
+        let lanes = std::mem::take(&mut *self.lanes.lock().unwrap_or_else(|e| e.into_inner()));
+        for lane in lanes {
+            let _ = lane.join();
+        }
+    }
+
+    /// Asks for a batch for `worker`, waiting up to `wait` while the server has none; `None`
+    /// when it had no work (as `Client::lease`).
+    pub(super) fn lease(&self, worker: &str, wait: Duration) -> Result<Option<Lease>, Refusal> {
+        if !self.unsupported() {
+            let (reply, answer) = sync_channel(1);
+            self.inner.push(|q| {
+                q.leases.push_back(LeaseAsk {
+                    worker: worker.to_string(),
+                    deadline: Instant::now() + wait,
+                    reply,
+                })
+            });
+            match answer.recv() {
+                Ok(Reply::Answered(answer)) => return answer,
+                Ok(Reply::Unsupported) => {}
+                Err(_) => return Err(lanes_gone()),
+            }
+        }
+        self.inner.client.lease(worker, wait)
+    }
+
+    /// Extends a lease, waiting at most `timeout` for the answer (as `Client::heartbeat`).
+    pub(super) fn heartbeat(
+        &self,
+        batch: i64,
+        secret: &LeaseSecret,
+        beat: &Heartbeat,
+        timeout: Duration,
+    ) -> Result<HeartbeatAnswer, Refusal> {
+        if !self.unsupported() {
+            let (reply, answer) = sync_channel(1);
+            let beat = ExchangeHeartbeat {
+                batch_id: batch,
+                secret: secret.clone(),
+                attempt: beat.attempt,
+                runs_done: beat.runs_done,
+            };
+            self.inner.push(|q| {
+                q.beats.push_back(BeatAsk {
+                    beat,
+                    timeout,
+                    reply,
+                })
+            });
+            match answer.recv_timeout(timeout) {
+                Ok(Reply::Answered(answer)) => return answer,
+                Ok(Reply::Unsupported) => {}
+                Err(RecvTimeoutError::Timeout) => {
+                    return Err(Refusal::Transport(format!(
+                        "no answer to the heartbeat within {} s",
+                        timeout.as_secs_f64()
+                    )))
+                }
+                Err(RecvTimeoutError::Disconnected) => return Err(lanes_gone()),
+            }
+        }
+        self.inner.client.heartbeat(batch, secret, beat, timeout)
+    }
+
+    /// Hands in a result, waiting at most `timeout` for the answer of its exchange; with
+    /// `next`, the name of its thread, also asks for that thread's next batch. Gives the answer
+    /// and the next batch, if one was granted.
+    pub(super) fn hand_in(
+        &self,
+        hand_in: &HandIn,
+        next: Option<&str>,
+        timeout: Duration,
+    ) -> (Result<ResultAck, Refusal>, Option<Lease>) {
+        if !self.unsupported() {
+            let (reply, answer) = sync_channel(1);
+            self.inner.push(|q| {
+                q.hand_ins.push_back(HandInAsk {
+                    hand_in: hand_in.clone(),
+                    next: next.map(str::to_string),
+                    timeout,
+                    reply,
+                })
+            });
+            match answer.recv() {
+                Ok(HandInReply {
+                    ack: Reply::Answered(ack),
+                    next,
+                }) => return (ack, next),
+                Ok(HandInReply {
+                    ack: Reply::Unsupported,
+                    ..
+                }) => {}
+                Err(_) => return (Err(lanes_gone()), None),
+            }
+        }
+        let submission = ResultSubmission {
+            attempt: hand_in.attempt,
+            output: hand_in.output.clone(),
+        };
+        let client = &self.inner.client;
+        (
+            client.result(hand_in.batch_id, &hand_in.secret, &submission),
+            None,
+        )
+    }
+
+    fn unsupported(&self) -> bool {
+        self.inner.unsupported.load(Ordering::SeqCst)
+    }
+}
+
+impl Inner {
+    fn lock(&self) -> MutexGuard<'_, Queue> {
+        self.queue.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// Adds an item to the queue and wakes the lanes.
+    fn push(&self, add: impl FnOnce(&mut Queue)) {
+        add(&mut self.lock());
+        self.wake.notify_all();
+    }
+
+    /// Waits until `ready` holds of the queue, then takes from it; `None` once the queue is
+    /// closed and `ready` does not hold.
+    fn take<T>(&self, ready: fn(&Queue) -> bool, take: impl FnOnce(&mut Queue) -> T) -> Option<T> {
+        let mut queue = self.lock();
+        while !ready(&queue) {
+            if queue.closed {
+                return None;
+            }
+            queue = self.wake.wait(queue).unwrap_or_else(|e| e.into_inner());
+        }
+        let taken = take(&mut queue);
+        drop(queue);
+        self.wake.notify_all();
+        Some(taken)
+    }
+
+    /// Sends one exchange of these items and answers each of them.
+    fn send(&self, hand_ins: Vec<HandInAsk>, beats: Vec<BeatAsk>, leases: Vec<LeaseAsk>) {
+        let now = Instant::now();
+        let wait = if hand_ins.is_empty() && beats.is_empty() {
+            let left = leases
+                .iter()
+                .map(|a| a.deadline.saturating_duration_since(now));
+            left.min().unwrap_or_default()
+        } else {
+            Duration::ZERO
+        };
+        let timeout = if wait.is_zero() {
+            prompt_timeout(
+                hand_ins.iter().map(|a| a.timeout),
+                beats.iter().map(|a| a.timeout),
+            )
+        } else {
+            POLL_SLACK
+        };
+        let mut exchange = Exchange::default();
+        let mut tickets = Vec::with_capacity(hand_ins.len());
+        for ask in hand_ins {
+            if let Some(name) = &ask.next {
+                exchange.leases.push(name.clone());
+            }
+            exchange.results.push(ask.hand_in);
+            tickets.push((ask.next.is_some(), ask.reply));
+        }
+        let prefetched = exchange.leases.len();
+        exchange
+            .leases
+            .extend(leases.iter().map(|a| a.worker.clone()));
+        let beats: Vec<_> = beats
+            .into_iter()
+            .map(|a| {
+                exchange.heartbeats.push(a.beat);
+                a.reply
+            })
+            .collect();
+        let answer = self
+            .client
+            .exchange(&exchange, wait, timeout)
+            .and_then(|answer| matches(&exchange, answer));
+        let answer = match answer {
+            Ok(answer) => answer,
+            Err(refusal) => {
+                let refusal = match refusal {
+                    Refusal::NotFound(detail) => {
+                        if !self.unsupported.swap(true, Ordering::SeqCst) {
+                            eprintln!(
+                                "vbi-worker: the server has no POST /v1/exchanges ({detail}); \
+                                 using the single routes for the rest of the run"
+                            );
+                        }
+                        None
+                    }
+                    other => Some(other),
+                };
+                for (_, ticket) in tickets {
+                    let ack = failed(&refusal);
+                    let _ = ticket.send(HandInReply { ack, next: None });
+                }
+                for ticket in beats {
+                    let _ = ticket.send(failed(&refusal));
+                }
+                for ask in leases {
+                    let _ = ask.reply.send(failed(&refusal));
+                }
+                return;
+            }
+        };
+        let granted = answer.leases.iter().any(|o| o.lease.is_some());
+        let mut lease_outcomes = answer.leases.into_iter();
+        for ((asked_next, ticket), outcome) in tickets.into_iter().zip(answer.results) {
+            let ack = match (outcome.ack, outcome.problem) {
+                (Some(ack), _) => Ok(ack),
+                (None, Some(problem)) => Err(Refusal::of_problem(&problem)),
+                (None, None) => Err(Refusal::Server(
+                    "a result answered with neither ack nor problem".into(),
+                )),
+            };
+            let next = match asked_next {
+                true => lease_outcomes.next().and_then(|o| o.lease),
+                false => None,
+            };
+            let _ = ticket.send(HandInReply {
+                ack: Reply::Answered(ack),
+                next,
+            });
+        }
+        debug_assert_eq!(lease_outcomes.len(), exchange.leases.len() - prefetched);
+        for (ticket, outcome) in beats.into_iter().zip(answer.heartbeats) {
+            let beat = match (outcome.answer, outcome.problem) {
+                (Some(answer), _) => Ok(answer),
+                (None, Some(problem)) => Err(Refusal::of_problem(&problem)),
+                (None, None) => Err(Refusal::Server(
+                    "a heartbeat answered with neither answer nor problem".into(),
+                )),
+            };
+            let _ = ticket.send(Reply::Answered(beat));
+        }
+        let early = !wait.is_zero() && !granted && now.elapsed() < wait / 2;
+        let mut again = Vec::new();
+        for (ask, outcome) in leases.into_iter().zip(lease_outcomes) {
+            let answer = match (outcome.lease, outcome.problem) {
+                (Some(lease), _) => Ok(Some(lease)),
+                (None, Some(problem)) => Err(Refusal::of_problem(&problem)),
+                (None, None) if early || waited(ask.deadline, Instant::now()) => Ok(None),
+                (None, None) => {
+                    again.push(ask);
+                    continue;
+                }
+            };
+            let _ = ask.reply.send(Reply::Answered(answer));
+        }
+        if !again.is_empty() {
+            self.push(|q| {
+                for ask in again.into_iter().rev() {
+                    q.leases.push_front(ask);
+                }
+            });
+        }
+    }
+}
+
+/// The prompt lane: sends every pending item whenever a hand-in or a heartbeat is pending.
+fn prompt_lane(inner: &Inner) {
+    while let Some((hand_ins, beats, leases)) = inner.take(Queue::prompt, |q| {
+        let hand_ins = take(&mut q.hand_ins, MAX_EXCHANGE_ITEMS);
+        let beats = take(&mut q.beats, MAX_EXCHANGE_ITEMS);
+        let prefetched = hand_ins.iter().filter(|a| a.next.is_some()).count();
+        let leases = take(&mut q.leases, MAX_EXCHANGE_ITEMS - prefetched);
+        (hand_ins, beats, leases)
+    }) {
+        inner.send(hand_ins, beats, leases);
+    }
+}
+
+/// The poll lane: long polls the pending lease requests while nothing else is pending.
+fn poll_lane(inner: &Inner) {
+    let ready = |q: &Queue| !q.prompt() && !q.leases.is_empty();
+    while let Some(leases) = inner.take(ready, |q| take(&mut q.leases, MAX_EXCHANGE_ITEMS)) {
+        inner.send(Vec::new(), Vec::new(), leases);
+    }
+}
+
+/// The first `n` items of `queue` at most.
+fn take<T>(queue: &mut VecDeque<T>, n: usize) -> Vec<T> {
+    let n = n.min(queue.len());
+    queue.drain(..n).collect()
+}
+
+/// Whether a lease request waiting until `deadline` has waited enough at `now`.
+fn waited(deadline: Instant, now: Instant) -> bool {
+    deadline.saturating_duration_since(now) <= WAIT_SLACK
+}
+
+/// How long a prompt exchange waits for its answer: as long as the most hurried of its items
+/// would wait on its single route, and at least [`MIN_HAND_IN_TIMEOUT`] when it carries a
+/// hand-in.
+fn prompt_timeout(
+    hand_ins: impl Iterator<Item = Duration>,
+    beats: impl Iterator<Item = Duration>,
+) -> Duration {
+    let mut hand_ins = hand_ins.peekable();
+    let floor = match hand_ins.peek() {
+        Some(_) => MIN_HAND_IN_TIMEOUT,
+        None => Duration::ZERO,
+    };
+    hand_ins
+        .chain(beats)
+        .min()
+        .unwrap_or(MIN_HAND_IN_TIMEOUT)
+        .max(floor)
+}
+
+/// The answer checked against its exchange: one outcome per item, in the order asked.
+fn matches(exchange: &Exchange, answer: ExchangeAnswer) -> Result<ExchangeAnswer, Refusal> {
+    let names = answer.leases.iter().map(|o| o.worker.as_str());
+    let batches = |ids: &mut dyn Iterator<Item = i64>| ids.collect::<Vec<_>>();
+    let in_order = answer.results.len() == exchange.results.len()
+        && answer.heartbeats.len() == exchange.heartbeats.len()
+        && names.eq(exchange.leases.iter().map(String::as_str))
+        && batches(&mut answer.results.iter().map(|o| o.batch_id))
+            == batches(&mut exchange.results.iter().map(|h| h.batch_id))
+        && batches(&mut answer.heartbeats.iter().map(|o| o.batch_id))
+            == batches(&mut exchange.heartbeats.iter().map(|b| b.batch_id));
+    match in_order {
+        true => Ok(answer),
+        false => Err(Refusal::Server(
+            "the exchange's answer does not list its items in the order asked".into(),
+        )),
+    }
+}
+
+/// The reply to every item of an exchange that failed with `refusal`; `None` when the server
+/// has no exchanges (the thread then takes the single route).
+fn failed<T>(refusal: &Option<Refusal>) -> Reply<T> {
+    match refusal {
+        Some(refusal) => Reply::Answered(Err(refusal.clone())),
+        None => Reply::Unsupported,
+    }
+}
+
+/// What a thread hears when the lanes are gone (they stop only after every thread).
+fn lanes_gone() -> Refusal {
+    Refusal::Transport("the exchange lanes have stopped".into())
+}
