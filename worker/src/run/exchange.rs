@@ -487,3 +487,323 @@ fn failed<T>(refusal: &Option<Refusal>) -> Reply<T> {
 fn lanes_gone() -> Refusal {
     Refusal::Transport("the exchange lanes have stopped".into())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::{BufRead, BufReader, Read, Write};
+    use std::net::TcpListener;
+    use vbi_shared::api::{HandInOutcome, HeartbeatOutcome, LeaseOutcome, Problem};
+    use vbi_shared::batch::{BatchOutput, BatchSpec};
+
+    /// A request the stub server got: its path (with the query) and its JSON body.
+    type Seen = Arc<Mutex<Vec<(String, serde_json::Value)>>>;
+
+    /// A stub server on loopback: each request is answered by `answer(path, body)` with a
+    /// status and a JSON body (none for 204); the requests are kept in order.
+    fn stub(
+        answer: impl Fn(&str, &serde_json::Value) -> (u16, String) + Send + Sync + 'static,
+    ) -> (Exchanges, Seen) {
+        let listener = TcpListener::bind("127.0.0.1:0").unwrap();
+        let url = format!("http://{}", listener.local_addr().unwrap());
+        let seen = Seen::default();
+        let (answer, kept) = (Arc::new(answer), seen.clone());
+        std::thread::spawn(move || {
+            for stream in listener.incoming() {
+                let (answer, seen) = (answer.clone(), kept.clone());
+                let mut stream = stream.unwrap();
+                std::thread::spawn(move || {
+                    let mut reader = BufReader::new(stream.try_clone().unwrap());
+                    loop {
+                        let mut line = String::new();
+                        if reader.read_line(&mut line).unwrap_or(0) == 0 {
+                            return;
+                        }
+                        let path = line.split(' ').nth(1).unwrap().to_string();
+                        let mut length = 0;
+                        loop {
+                            let mut header = String::new();
+                            reader.read_line(&mut header).unwrap();
+                            if header.trim().is_empty() {
+                                break;
+                            }
+                            let lower = header.to_ascii_lowercase();
+                            if let Some(n) = lower.strip_prefix("content-length:") {
+                                length = n.trim().parse().unwrap();
+                            }
+                        }
+                        let mut body = vec![0; length];
+                        reader.read_exact(&mut body).unwrap();
+                        let body = serde_json::from_slice(&body).unwrap();
+                        seen.lock().unwrap().push((path.clone(), body));
+                        let body = seen.lock().unwrap().last().unwrap().1.clone();
+                        let (status, text) = answer(&path, &body);
+                        let head = format!(
+                            "HTTP/1.1 {status} X\r\nContent-Type: application/json\r\n\
+                             Content-Length: {}\r\n\r\n",
+                            text.len()
+                        );
+                        let _ = stream.write_all(format!("{head}{text}").as_bytes());
+                    }
+                });
+            }
+        });
+        let client = Arc::new(Client::new(&url, None).unwrap());
+        (Exchanges::start(client).unwrap(), seen)
+    }
+
+    fn lease_of(worker: &str) -> Lease {
+        Lease {
+            batch_id: worker.len() as i64,
+            study_id: uuid::Uuid::from_u128(1),
+            attempt: 1,
+            secret: LeaseSecret::new("s"),
+            spec: BatchSpec {
+                phase_set: 0,
+                row_start: 0,
+                row_end: 1,
+            },
+            lease_seconds: 60.0,
+            definition: serde_json::json!({}),
+        }
+    }
+
+    fn problem(status: u16, detail: &str) -> Option<Problem> {
+        Some(Problem {
+            kind: "/problems/x".into(),
+            title: "x".into(),
+            status,
+            detail: detail.into(),
+            errors: Vec::new(),
+        })
+    }
+
+    /// The answer of a server that grants `grant(name)` to each lease request, acknowledges
+    /// every result and extends every heartbeat.
+    fn answer(body: &serde_json::Value, grant: impl Fn(&str) -> LeaseOutcome) -> String {
+        let exchange: Exchange = serde_json::from_value(body.clone()).unwrap();
+        let answer = ExchangeAnswer {
+            results: (exchange.results.iter())
+                .map(|h| HandInOutcome {
+                    batch_id: h.batch_id,
+                    ack: Some(ResultAck { duplicate: false }),
+                    problem: None,
+                })
+                .collect(),
+            heartbeats: (exchange.heartbeats.iter())
+                .map(|b| HeartbeatOutcome {
+                    batch_id: b.batch_id,
+                    answer: Some(HeartbeatAnswer {
+                        cancel_requested: false,
+                        lease_seconds: 60.0,
+                    }),
+                    problem: None,
+                })
+                .collect(),
+            leases: exchange.leases.iter().map(|n| grant(n)).collect(),
+        };
+        serde_json::to_string(&answer).unwrap()
+    }
+
+    fn none(worker: &str) -> LeaseOutcome {
+        LeaseOutcome {
+            worker: worker.into(),
+            lease: None,
+            problem: None,
+        }
+    }
+
+    fn hand_in(batch_id: i64) -> HandIn {
+        HandIn {
+            batch_id,
+            secret: LeaseSecret::new("s"),
+            attempt: 1,
+            output: BatchOutput {
+                batch: BatchSpec {
+                    phase_set: 0,
+                    row_start: 0,
+                    row_end: 1,
+                },
+                values: vec![1.5],
+            },
+        }
+    }
+
+    /// The lease names of each exchange the stub got.
+    fn names(seen: &Seen) -> Vec<Vec<String>> {
+        let seen = seen.lock().unwrap();
+        let names = |body: &serde_json::Value| {
+            let leases = body["leases"].as_array().cloned().unwrap_or_default();
+            leases
+                .iter()
+                .map(|n| n.as_str().unwrap().to_string())
+                .collect()
+        };
+        seen.iter().map(|(_, body)| names(body)).collect()
+    }
+
+    #[test]
+    fn the_threads_lease_requests_gather_while_an_exchange_is_in_flight() {
+        // Each exchange is held 300 ms: the requests of the threads that came meanwhile all
+        // go in the next one.
+        let (exchanges, seen) = stub(|_, body| {
+            std::thread::sleep(Duration::from_millis(300));
+            (
+                200,
+                answer(body, |n| LeaseOutcome {
+                    lease: Some(lease_of(n)),
+                    ..none(n)
+                }),
+            )
+        });
+        let names_asked: Vec<String> = (0..8).map(|i| format!("w-{i}")).collect();
+        let leases: Vec<_> = std::thread::scope(|s| {
+            let asks: Vec<_> = (names_asked.iter())
+                .map(|n| s.spawn(|| exchanges.lease(n, Duration::from_secs(5))))
+                .collect();
+            asks.into_iter().map(|h| h.join().unwrap()).collect()
+        });
+        exchanges.close();
+        for (name, lease) in names_asked.iter().zip(leases) {
+            assert_eq!(
+                lease.unwrap(),
+                Some(lease_of(name)),
+                "each thread its own answer"
+            );
+        }
+        let mut sent = names(&seen);
+        assert!(
+            sent.len() <= 2,
+            "8 requests in {} exchanges: {sent:?}",
+            sent.len()
+        );
+        let mut all: Vec<String> = sent.concat();
+        all.sort();
+        assert_eq!(all, names_asked, "each name asked once");
+        sent.retain(|names| names.len() > 1);
+        assert!(!sent.is_empty(), "requests shared an exchange");
+    }
+
+    #[test]
+    fn a_hand_in_travels_while_a_long_poll_is_held_and_asks_for_the_next_batch() {
+        // The long poll is held until the hand-in has arrived (10 s at most): had the hand-in
+        // waited behind it, the poll would be answered after 10 s with nothing seen.
+        let arrived = Arc::new((Mutex::new(false), Condvar::new()));
+        let flag = arrived.clone();
+        let (exchanges, seen) = stub(move |path, body| {
+            let (seen, rang) = &*flag;
+            if path.contains("wait=") {
+                let seen = seen.lock().unwrap();
+                let held = rang.wait_timeout_while(seen, Duration::from_secs(10), |s| !*s);
+                assert!(*held.unwrap().0, "the hand-in came during the poll");
+                return (200, answer(body, none));
+            }
+            *seen.lock().unwrap() = true;
+            rang.notify_all();
+            (
+                200,
+                answer(body, |n| LeaseOutcome {
+                    lease: Some(lease_of(n)),
+                    ..none(n)
+                }),
+            )
+        });
+        std::thread::scope(|s| {
+            let poll = s.spawn(|| exchanges.lease("idle", Duration::from_secs(2)));
+            while seen.lock().unwrap().is_empty() {
+                std::thread::sleep(Duration::from_millis(5));
+            }
+            let (ack, next) = exchanges.hand_in(&hand_in(3), Some("busy"), Duration::from_secs(5));
+            assert_eq!(ack.unwrap(), ResultAck { duplicate: false });
+            assert_eq!(
+                next,
+                Some(lease_of("busy")),
+                "the next batch came with the ack"
+            );
+            poll.join().unwrap().unwrap();
+        });
+        exchanges.close();
+        let seen = seen.lock().unwrap();
+        assert!(seen[0].0.starts_with("/v1/exchanges?wait="), "{seen:?}");
+        assert_eq!(seen[1].0, "/v1/exchanges", "the prompt lane asks no wait");
+        assert_eq!(seen[1].1["results"][0]["batch_id"], 3);
+        assert_eq!(seen[1].1["leases"], serde_json::json!(["busy"]));
+    }
+
+    #[test]
+    fn items_refused_get_the_refusals_of_their_single_routes() {
+        let (exchanges, _) = stub(|_, body| {
+            let exchange: Exchange = serde_json::from_value(body.clone()).unwrap();
+            let answer = ExchangeAnswer {
+                results: (exchange.results.iter())
+                    .map(|h| HandInOutcome {
+                        batch_id: h.batch_id,
+                        ack: None,
+                        problem: problem(409, "stale attempt"),
+                    })
+                    .collect(),
+                heartbeats: (exchange.heartbeats.iter())
+                    .map(|b| HeartbeatOutcome {
+                        batch_id: b.batch_id,
+                        answer: None,
+                        problem: problem(404, "no batch"),
+                    })
+                    .collect(),
+                leases: (exchange.leases.iter())
+                    .map(|n| LeaseOutcome {
+                        problem: problem(403, "quarantined"),
+                        ..none(n)
+                    })
+                    .collect(),
+            };
+            (200, serde_json::to_string(&answer).unwrap())
+        });
+        let (ack, next) = exchanges.hand_in(&hand_in(1), None, Duration::from_secs(5));
+        assert!(matches!(ack, Err(Refusal::Conflict(d)) if d == "stale attempt"));
+        assert_eq!(next, None);
+        let beat = Heartbeat {
+            attempt: 1,
+            runs_done: 4,
+        };
+        let secret = LeaseSecret::new("s");
+        let refused = exchanges.heartbeat(1, &secret, &beat, Duration::from_secs(5));
+        assert!(matches!(refused, Err(Refusal::NotFound(d)) if d == "no batch"));
+        let lease = exchanges.lease("w", Duration::ZERO);
+        assert!(matches!(lease, Err(Refusal::Auth(d)) if d == "quarantined"));
+        exchanges.close();
+    }
+
+    #[test]
+    fn a_server_without_exchanges_is_spoken_to_through_the_single_routes() {
+        let (exchanges, seen) = stub(|path, _| match path {
+            "/v1/leases" => (204, String::new()),
+            _ => (404, r#"{"detail": "no route"}"#.into()),
+        });
+        assert_eq!(exchanges.lease("w", Duration::ZERO).unwrap(), None);
+        assert_eq!(exchanges.lease("w", Duration::ZERO).unwrap(), None);
+        exchanges.close();
+        let paths: Vec<String> = seen.lock().unwrap().iter().map(|s| s.0.clone()).collect();
+        assert_eq!(paths, ["/v1/exchanges", "/v1/leases", "/v1/leases"]);
+    }
+
+    #[test]
+    fn a_prompt_exchange_waits_as_long_as_its_most_hurried_item() {
+        let s = Duration::from_secs;
+        let ms = Duration::from_millis;
+        assert_eq!(
+            prompt_timeout([].into_iter(), [ms(500), s(20)].into_iter()),
+            ms(500)
+        );
+        assert_eq!(
+            prompt_timeout([s(20)].into_iter(), [s(9)].into_iter()),
+            s(9)
+        );
+        // A hand-in has at least 5 s, however short the leases.
+        assert_eq!(
+            prompt_timeout([ms(500)].into_iter(), [ms(500)].into_iter()),
+            s(5)
+        );
+        assert!(waited(Instant::now() + ms(10), Instant::now()));
+        assert!(!waited(Instant::now() + s(1), Instant::now()));
+    }
+}
