@@ -13,6 +13,7 @@ mod client;
 mod container;
 mod deploy_kit;
 mod distributed;
+mod exchanges;
 mod failures;
 mod fuzz;
 mod hardening;

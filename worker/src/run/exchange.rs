@@ -318,10 +318,12 @@ impl Inner {
                 a.reply
             })
             .collect();
-        let answer = self
-            .client
-            .exchange(&exchange, wait, timeout)
-            .and_then(|answer| matches(&exchange, answer));
+        let answer = match self.unsupported.load(Ordering::SeqCst) {
+            // Items queued before their threads learnt it: to the single routes too.
+            true => Err(Refusal::NotFound("no exchanges".into())),
+            false => (self.client.exchange(&exchange, wait, timeout))
+                .and_then(|answer| matches(&exchange, answer)),
+        };
         let answer = match answer {
             Ok(answer) => answer,
             Err(refusal) => {
