@@ -7,7 +7,8 @@
 //!
 //! - the **prompt lane** sends as soon as a hand-in or a heartbeat is pending: every pending
 //!   hand-in and heartbeat and every pending lease request (at most
-//!   [`MAX_EXCHANGE_ITEMS`] of each), without `wait`, so the server answers at once;
+//!   [`MAX_EXCHANGE_ITEMS`] of each, and hand-ins of at most 8 MiB of output but the first),
+//!   without `wait`, so the server answers at once;
 //! - the **poll lane** sends the lease requests alone, only while no hand-in or heartbeat is
 //!   pending, as a long poll of the shortest wait its requests have left.
 //!
@@ -46,6 +47,13 @@ const POLL_SLACK: Duration = Duration::from_secs(30);
 /// The shortest time a prompt exchange that carries hand-ins waits for its answer: a large
 /// result must have time to travel.
 const MIN_HAND_IN_TIMEOUT: Duration = Duration::from_secs(5);
+
+/// Most output a prompt exchange carries, beyond its first hand-in (bytes of JSON): half the
+/// server's default `--max-exchange-bytes`.
+const HAND_IN_BYTES: usize = 8 << 20;
+
+/// The longest JSON of one output value with its comma (`-1.2345678901234567e-308,`).
+const BYTES_PER_VALUE: usize = 25;
 
 /// What an item's thread hears back: the server's answer, or that it has no exchanges.
 enum Reply<T> {
@@ -409,7 +417,7 @@ impl Inner {
 /// The prompt lane: sends every pending item whenever a hand-in or a heartbeat is pending.
 fn prompt_lane(inner: &Inner) {
     while let Some((hand_ins, beats, leases)) = inner.take(Queue::prompt, |q| {
-        let hand_ins = take(&mut q.hand_ins, MAX_EXCHANGE_ITEMS);
+        let hand_ins = take_hand_ins(&mut q.hand_ins);
         let beats = take(&mut q.beats, MAX_EXCHANGE_ITEMS);
         let prefetched = hand_ins.iter().filter(|a| a.next.is_some()).count();
         let leases = take(&mut q.leases, MAX_EXCHANGE_ITEMS - prefetched);
@@ -425,6 +433,22 @@ fn poll_lane(inner: &Inner) {
     while let Some(leases) = inner.take(ready, |q| take(&mut q.leases, MAX_EXCHANGE_ITEMS)) {
         inner.send(Vec::new(), Vec::new(), leases);
     }
+}
+
+/// The first hand-ins of `queue`, at most [`MAX_EXCHANGE_ITEMS`] and, beyond the first, no
+/// more than [`HAND_IN_BYTES`] of output between them (the server refuses a body over its
+/// `--max-exchange-bytes`, 16 MiB by default).
+fn take_hand_ins(queue: &mut VecDeque<HandInAsk>) -> Vec<HandInAsk> {
+    let mut bytes = 0;
+    let mut n = 0;
+    for ask in queue.iter().take(MAX_EXCHANGE_ITEMS) {
+        bytes += BYTES_PER_VALUE * ask.hand_in.output.values.len();
+        if n > 0 && bytes > HAND_IN_BYTES {
+            break;
+        }
+        n += 1;
+    }
+    take(queue, n)
 }
 
 /// The first `n` items of `queue` at most.
@@ -786,6 +810,37 @@ mod tests {
         exchanges.close();
         let paths: Vec<String> = seen.lock().unwrap().iter().map(|s| s.0.clone()).collect();
         assert_eq!(paths, ["/v1/exchanges", "/v1/leases", "/v1/leases"]);
+    }
+
+    #[test]
+    fn hand_ins_are_taken_up_to_the_byte_budget_but_never_none() {
+        let ask = |values: usize| {
+            let mut item = hand_in(1);
+            item.output.values = vec![-1.234_567_890_123_456_7e-308; values];
+            let text = serde_json::to_string(&item.output.values).unwrap();
+            assert!(
+                text.len() <= BYTES_PER_VALUE * values + 1,
+                "the bound holds"
+            );
+            HandInAsk {
+                hand_in: item,
+                next: None,
+                timeout: Duration::ZERO,
+                reply: sync_channel(1).0,
+            }
+        };
+        let third = HAND_IN_BYTES / BYTES_PER_VALUE / 3;
+        let mut queue: VecDeque<_> = (0..5).map(|_| ask(third)).collect();
+        assert_eq!(take_hand_ins(&mut queue).len(), 3, "three thirds fit");
+        assert_eq!(queue.len(), 2);
+        let mut queue: VecDeque<_> = [ask(4 * third), ask(1)].into();
+        assert_eq!(
+            take_hand_ins(&mut queue).len(),
+            1,
+            "one too large still goes"
+        );
+        let mut queue: VecDeque<_> = (0..300).map(|_| ask(1)).collect();
+        assert_eq!(take_hand_ins(&mut queue).len(), MAX_EXCHANGE_ITEMS);
     }
 
     #[test]
