@@ -1,12 +1,40 @@
 //! `vbi-worker run` speaks `POST /v1/exchanges`: the leases, heartbeats and hand-ins of its
-//! threads share round trips (docs/service.md §3.10), and the results are those of
+//! threads share round trips (docs/service.md §3.11), and the results are those of
 //! `vbi-worker study` bit for bit; against a server without the route it uses the single routes.
 
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::{TcpListener, TcpStream};
 use std::process::{Command, Stdio};
 use std::time::Duration;
-use vbi_tests::{binaries, ishigami, reference_results, Api, Server};
+use vbi_tests::{binaries, ishigami, reference_results, Api, Server, Worker};
+
+#[test]
+fn one_worker_of_four_threads_shares_its_round_trips_and_reproduces_the_local_study() {
+    let server = Server::start(&["--rows-per-batch", "4"]);
+    let definition = ishigami("exchanges", 128, 2);
+    let id = server.submit(&definition);
+    let _worker = Worker::start(&server.url, &["--threads", "4", "--name", "x"]);
+    let status = server.wait_finished(&id, Duration::from_secs(120));
+    assert_eq!(status["state"], "succeeded", "{status}");
+    // serde_json compares numbers as f64 exactly: equality here is bit-for-bit.
+    assert_eq!(server.results(&id), reference_results(&definition));
+    let exchanges = server.metric("vbi_exchanges_total");
+    let leases = server.metric("vbi_leases_total");
+    let results = server.metric("vbi_results_total");
+    assert_eq!(
+        results,
+        2.0 * 32.0,
+        "every batch handed in once (128 rows / 4, 2 sets)"
+    );
+    assert!(exchanges > 0.0, "the worker used exchanges");
+    // Two single-route requests a batch (lease, hand-in) would give 1 item a request; each
+    // hand-in carries its thread's next lease request, and the threads share exchanges.
+    let per_exchange = (leases + results) / exchanges;
+    assert!(
+        per_exchange > 1.0,
+        "{leases} leases + {results} hand-ins in {exchanges} exchanges: {per_exchange} each"
+    );
+}
 
 #[test]
 fn a_server_without_exchanges_is_served_through_the_single_routes() {

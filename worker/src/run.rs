@@ -4,7 +4,7 @@
 //! the batch's rows alone, evaluate it while heartbeating (the heartbeat answer says when the
 //! study was cancelled), hand the result in, repeat. The threads' leases, heartbeats and
 //! hand-ins travel together, one exchange per round trip (`run/exchange.rs`, docs/service.md
-//! §3.10), or on their single routes to a server without exchanges. While the server is away
+//! §3.11), or on their single routes to a server without exchanges. While the server is away
 //! it retries with exponential backoff and jitter. On SIGTERM or SIGINT it stops claiming,
 //! gives its batches back, and exits cleanly.
 

@@ -112,7 +112,7 @@ impl Client {
         read(self.send(request, result)?)
     }
 
-    /// Sends one exchange (`POST /v1/exchanges`, docs/service.md §3.10), letting the server
+    /// Sends one exchange (`POST /v1/exchanges`, docs/service.md §3.11), letting the server
     /// hold it up to `wait` when it carries only lease requests and none can be granted (zero
     /// asks for an answer at once), and waiting at most `timeout` beyond that wait.
     pub fn exchange(

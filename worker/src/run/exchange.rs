@@ -1,5 +1,5 @@
 //! Exchanges: the lease requests, heartbeats and hand-ins of every worker thread of this
-//! process, sent together, one `POST /v1/exchanges` per round trip (docs/service.md §3.10).
+//! process, sent together, one `POST /v1/exchanges` per round trip (docs/service.md §3.11).
 //!
 //! A worker thread hands its item to [`Exchanges`] and blocks on its own answer. Two lanes, each
 //! one sender thread with at most one exchange in flight, take the pending items, so the items
