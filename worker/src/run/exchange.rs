@@ -7,8 +7,8 @@
 //!
 //! - the **prompt lane** sends as soon as a hand-in or a heartbeat is pending: every pending
 //!   hand-in and heartbeat and every pending lease request (at most
-//!   [`MAX_EXCHANGE_ITEMS`] of each, and hand-ins of at most 8 MiB of output but the first),
-//!   without `wait`, so the server answers at once;
+//!   [`MAX_EXCHANGE_ITEMS`] of each, and hand-ins of at most 8 MiB of output; a larger one
+//!   goes alone on its own route), without `wait`, so the server answers at once;
 //! - the **poll lane** sends the lease requests alone, only while no hand-in or heartbeat is
 //!   pending, as a long poll of the shortest wait its requests have left.
 //!
@@ -48,8 +48,8 @@ const POLL_SLACK: Duration = Duration::from_secs(30);
 /// result must have time to travel.
 const MIN_HAND_IN_TIMEOUT: Duration = Duration::from_secs(5);
 
-/// Most output a prompt exchange carries, beyond its first hand-in (bytes of JSON): half the
-/// server's default `--max-exchange-bytes`.
+/// Most output a prompt exchange carries (bytes of JSON), well under the server's default
+/// `--max-exchange-bytes` (64 MiB); a hand-in larger alone goes on its own route.
 const HAND_IN_BYTES: usize = 8 << 20;
 
 /// The longest JSON of one output value with its comma (`-1.2345678901234567e-308,`).
@@ -215,14 +215,15 @@ impl Exchanges {
 
     /// Hands in a result, waiting at most `timeout` for the answer of its exchange; with
     /// `next`, the name of its thread, also asks for that thread's next batch. Gives the answer
-    /// and the next batch, if one was granted.
+    /// and the next batch, if one was granted. A result over [`HAND_IN_BYTES`] goes on its own
+    /// route (bounded by the server's `--max-result-bytes`).
     pub(super) fn hand_in(
         &self,
         hand_in: &HandIn,
         next: Option<&str>,
         timeout: Duration,
     ) -> (Result<ResultAck, Refusal>, Option<Lease>) {
-        if !self.unsupported() {
+        if !self.unsupported() && json_bytes(hand_in) <= HAND_IN_BYTES {
             let (reply, answer) = sync_channel(1);
             self.inner.push(|q| {
                 q.hand_ins.push_back(HandInAsk {
@@ -435,20 +436,24 @@ fn poll_lane(inner: &Inner) {
     }
 }
 
-/// The first hand-ins of `queue`, at most [`MAX_EXCHANGE_ITEMS`] and, beyond the first, no
-/// more than [`HAND_IN_BYTES`] of output between them (the server refuses a body over its
-/// `--max-exchange-bytes`, 16 MiB by default).
+/// The first hand-ins of `queue`, at most [`MAX_EXCHANGE_ITEMS`] and no more than
+/// [`HAND_IN_BYTES`] of output between them (each one queued is within it, so one always goes).
 fn take_hand_ins(queue: &mut VecDeque<HandInAsk>) -> Vec<HandInAsk> {
     let mut bytes = 0;
     let mut n = 0;
     for ask in queue.iter().take(MAX_EXCHANGE_ITEMS) {
-        bytes += BYTES_PER_VALUE * ask.hand_in.output.values.len();
-        if n > 0 && bytes > HAND_IN_BYTES {
+        bytes += json_bytes(&ask.hand_in);
+        if bytes > HAND_IN_BYTES {
             break;
         }
         n += 1;
     }
     take(queue, n)
+}
+
+/// An upper bound of the JSON of a hand-in's output values (bytes).
+fn json_bytes(hand_in: &HandIn) -> usize {
+    BYTES_PER_VALUE * hand_in.output.values.len()
 }
 
 /// The first `n` items of `queue` at most.
@@ -813,7 +818,7 @@ mod tests {
     }
 
     #[test]
-    fn hand_ins_are_taken_up_to_the_byte_budget_but_never_none() {
+    fn hand_ins_are_taken_up_to_the_byte_budget() {
         let ask = |values: usize| {
             let mut item = hand_in(1);
             item.output.values = vec![-1.234_567_890_123_456_7e-308; values];
@@ -833,11 +838,11 @@ mod tests {
         let mut queue: VecDeque<_> = (0..5).map(|_| ask(third)).collect();
         assert_eq!(take_hand_ins(&mut queue).len(), 3, "three thirds fit");
         assert_eq!(queue.len(), 2);
-        let mut queue: VecDeque<_> = [ask(4 * third), ask(1)].into();
+        let mut queue: VecDeque<_> = [ask(3 * third), ask(1)].into();
         assert_eq!(
             take_hand_ins(&mut queue).len(),
             1,
-            "one too large still goes"
+            "one past the budget waits"
         );
         let mut queue: VecDeque<_> = (0..300).map(|_| ask(1)).collect();
         assert_eq!(take_hand_ins(&mut queue).len(), MAX_EXCHANGE_ITEMS);
