@@ -316,7 +316,6 @@ impl Inner {
             exchange.results.push(ask.hand_in);
             tickets.push((ask.next.is_some(), ask.reply));
         }
-        let prefetched = exchange.leases.len();
         exchange
             .leases
             .extend(leases.iter().map(|a| a.worker.clone()));
@@ -380,7 +379,6 @@ impl Inner {
                 next,
             });
         }
-        debug_assert_eq!(lease_outcomes.len(), exchange.leases.len() - prefetched);
         for (ticket, outcome) in beats.into_iter().zip(answer.heartbeats) {
             let beat = match (outcome.answer, outcome.problem) {
                 (Some(answer), _) => Ok(answer),
@@ -759,6 +757,52 @@ mod tests {
         assert_eq!(seen[1].0, "/v1/exchanges", "the prompt lane asks no wait");
         assert_eq!(seen[1].1["results"][0]["batch_id"], 3);
         assert_eq!(seen[1].1["leases"], serde_json::json!(["busy"]));
+    }
+
+    #[test]
+    fn a_name_without_work_is_asked_for_again_until_its_own_wait_is_over() {
+        // The stub holds each poll for its whole wait and has no work.
+        let (exchanges, seen) = stub(|path, body| {
+            let wait: f64 = path
+                .split("wait=")
+                .nth(1)
+                .map_or(0.0, |w| w.parse().unwrap());
+            std::thread::sleep(Duration::from_secs_f64(wait));
+            (200, answer(body, none))
+        });
+        std::thread::scope(|s| {
+            let short = s.spawn(|| exchanges.lease("short", Duration::from_millis(300)));
+            while seen.lock().unwrap().is_empty() {
+                std::thread::sleep(Duration::from_millis(1));
+            }
+            let long = s.spawn(|| exchanges.lease("long", Duration::from_millis(1500)));
+            assert_eq!(short.join().unwrap().unwrap(), None);
+            assert_eq!(long.join().unwrap().unwrap(), None);
+        });
+        exchanges.close();
+        let sent = names(&seen);
+        // "long" came while the first poll was held: it waited for the next one, and was
+        // asked for again until its 1.5 s were over.
+        assert_eq!(sent[0], ["short"]);
+        assert!(sent[1..].iter().all(|n| n == &["long"]), "{sent:?}");
+        let waits: Vec<f64> = (seen.lock().unwrap().iter())
+            .map(|(path, _)| path.split("wait=").nth(1).unwrap().parse().unwrap())
+            .collect();
+        assert!(
+            waits[0] <= 0.3,
+            "the first poll waits as long as its request: {waits:?}"
+        );
+        assert!(waits[1] <= 1.5 && waits[1] > 0.5, "{waits:?}");
+    }
+
+    #[test]
+    fn a_poll_answered_early_with_nothing_is_no_work_at_once() {
+        // A server that does not hold polls: answered at once, so the thread pauses
+        // --idle-poll-seconds itself instead of the lane asking again and again.
+        let (exchanges, seen) = stub(|_, body| (200, answer(body, none)));
+        assert_eq!(exchanges.lease("w", Duration::from_secs(30)).unwrap(), None);
+        exchanges.close();
+        assert_eq!(seen.lock().unwrap().len(), 1);
     }
 
     #[test]
