@@ -67,12 +67,19 @@ pub fn base_url(url: &str) -> anyhow::Result<String> {
 }
 
 /// A blocking agent: 10 s to connect, 300 s for a whole request (a result upload may be large).
+/// It keeps up to [`IDLE_CONNECTIONS`] connections to the server open between requests, so the
+/// worker's two exchange lanes (and, against an older server, every thread's single requests)
+/// reuse theirs instead of connecting again for each request (ureq keeps one by default).
 pub fn agent() -> ureq::Agent {
     ureq::AgentBuilder::new()
         .timeout_connect(Duration::from_secs(10))
         .timeout(Duration::from_secs(300))
+        .max_idle_connections_per_host(IDLE_CONNECTIONS)
         .build()
 }
+
+/// Connections to the server kept open between requests.
+const IDLE_CONNECTIONS: usize = 64;
 
 /// The token of `--token` or, failing that, the first line of `--token-file`; `None` when
 /// neither is given or the token is empty.
