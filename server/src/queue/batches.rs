@@ -3,9 +3,7 @@
 //! expired leases. A lease is fenced by its `attempt`: claiming bumps it, and a request is
 //! accepted only with the current attempt of a leased batch and its secret.
 
-use super::codec::{
-    checksum, decode_values, encode_values, parse_id, parse_study_state, read_spec, BatchState,
-};
+use super::codec::{checksum, encode_values, parse_id, parse_study_state, read_spec, BatchState};
 use super::error::QueueError;
 use super::secrets::{check_secret, new_secret};
 use super::studies::{fail_study, settle_cancelling, study_state};
@@ -473,30 +471,6 @@ pub fn hold_for_quorum(
             .execute(params![worker, now])?;
     }
     Ok(())
-}
-
-/// The first hand-in of a batch held for the quorum, and who handed it in.
-pub fn pending_quorum(
-    conn: &Connection,
-    batch_id: i64,
-) -> Result<Option<(BatchOutput, String)>, QueueError> {
-    let found: Option<(BatchSpec, Option<Vec<u8>>, Option<String>)> = conn
-        .prepare_cached(
-            "SELECT phase_set, row_start, row_end, quorum_output, quorum_worker
-             FROM batches WHERE id = ?1",
-        )?
-        .query_row([batch_id], |r| Ok((read_spec(r, 0)?, r.get(3)?, r.get(4)?)))
-        .optional()?;
-    Ok(match found {
-        Some((batch, Some(bytes), Some(worker))) => Some((
-            BatchOutput {
-                batch,
-                values: decode_values(&bytes),
-            },
-            worker,
-        )),
-        _ => None,
-    })
 }
 
 /// A worker could not compute the batch: requeue it, or fail it and its study after

@@ -14,29 +14,33 @@
 //!   requeue.
 //! - `views`: the read side (status, progress, outputs, workers, metrics counts).
 //! - `health`: the write probe of `/healthz`.
+//! - `item`: one item of a request that does many, without a savepoint of its own.
 
 mod batches;
 mod codec;
 mod error;
 mod health;
+mod item;
 mod secrets;
 mod studies;
 pub mod views;
 mod workers;
 
 pub use batches::{
-    check_holder, claim, commit_result, heartbeat, hold_for_quorum, pending_quorum, reap,
-    record_result, release, report_failure, settle_study, Beat, Claimed, Committed, OpenStudy,
-    Recorded,
+    check_holder, claim, commit_result, heartbeat, hold_for_quorum, reap, record_result, release,
+    report_failure, settle_study, Beat, Claimed, Committed, OpenStudy, Recorded,
 };
 pub use error::{QueueError, Refusal};
 pub use health::probe_write;
+pub use item::item;
 pub use studies::{
     admit, awaiting_aggregation, cancel, delete, finish, parse_check, store_check, stored_check,
     submit, unchecked, Admission, AggregationFailure, NewStudy, StoredResults, Submitted,
 };
 pub use studies::{extend, queue_checkpoint, store_target};
-pub use workers::{expire_workers, holder, quarantine, quarantine_reason, Holder};
+pub use workers::{
+    expire_workers, hand_in_read, quarantine, quarantine_reason, HandInRead, Holder,
+};
 
 #[cfg(test)]
 mod tests;

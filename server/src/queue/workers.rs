@@ -2,11 +2,12 @@
 //! when its result arrives, and the quarantine of a worker whose values differed from the
 //! recomputation (docs/service.md §4).
 
-use super::codec::{read_spec, BatchState};
+use super::codec::{decode_values, read_spec, BatchState};
 use super::error::QueueError;
+use super::secrets::check_secret;
 use rusqlite::{params, Connection, OptionalExtension};
 use vbi_shared::api::StudyState;
-use vbi_shared::batch::BatchSpec;
+use vbi_shared::batch::{BatchOutput, BatchSpec};
 
 /// Records that `worker` was seen at `now`.
 pub(super) fn touch_worker(conn: &Connection, worker: &str, now: i64) -> Result<(), QueueError> {
@@ -49,35 +50,92 @@ pub struct Holder {
     pub unreplicated: u64,
 }
 
-/// The holder of the live lease `attempt` of a batch; `None` when there is none (the result
-/// will be refused by the fence anyway).
-pub fn holder(
+/// What a hand-in's checks read of its batch, in one statement: the holder of its live lease
+/// and the first hand-in of a batch held for the quorum.
+#[derive(Debug, Clone)]
+pub struct HandInRead {
+    /// The holder of the live lease of the attempt handed in; `None` when there is none (the
+    /// result will be refused by the fence anyway).
+    pub holder: Option<Holder>,
+    /// The first hand-in and its worker, when the batch is held for the quorum.
+    pub pending: Option<(BatchOutput, String)>,
+}
+
+/// Reads what a hand-in of `attempt` of a batch is checked against (docs/service.md §4):
+/// 404 for no such batch; with `secret`, the sender must hold the batch's last lease
+/// ([`QueueError::NotHolder`] otherwise) before anything else is read.
+pub fn hand_in_read(
     conn: &Connection,
     batch_id: i64,
     attempt: u32,
+    secret: Option<&str>,
     now: i64,
-) -> Result<Option<Holder>, QueueError> {
-    Ok(conn
+) -> Result<HandInRead, QueueError> {
+    type Row = (
+        Option<String>,
+        BatchState,
+        u32,
+        Option<i64>,
+        Option<Holder>,
+        Option<Vec<u8>>,
+        Option<String>,
+    );
+    let (stored, state, current, expires, holder, quorum_output, quorum_worker): Row = conn
         .prepare_cached(
-            "SELECT b.study_id, s.definition, b.phase_set, b.row_start, b.row_end, b.worker,
-                    COALESCE(w.batches_done, 0), w.quarantine_reason, COALESCE(w.unreplicated, 0)
+            "SELECT b.lease_secret, b.state, b.attempt, b.lease_expires_at,
+                    b.study_id, s.definition, b.phase_set, b.row_start, b.row_end, b.worker,
+                    COALESCE(w.batches_done, 0), w.quarantine_reason, COALESCE(w.unreplicated, 0),
+                    b.quorum_output, b.quorum_worker
              FROM batches b JOIN studies s ON s.id = b.study_id
              LEFT JOIN workers w ON w.id = b.worker
-             WHERE b.id = ?1 AND b.state = ?4 AND b.attempt = ?2
-               AND b.lease_expires_at >= ?3 AND b.worker IS NOT NULL",
+             WHERE b.id = ?1",
         )?
-        .query_row(params![batch_id, attempt, now, BatchState::Leased], |r| {
-            Ok(Holder {
-                study_id: r.get(0)?,
-                definition: r.get(1)?,
-                spec: read_spec(r, 2)?,
-                worker: r.get(5)?,
-                batches_done: r.get::<_, i64>(6)?.max(0) as u64,
-                quarantined: r.get(7)?,
-                unreplicated: r.get::<_, i64>(8)?.max(0) as u64,
-            })
+        .query_row([batch_id], |r| {
+            let worker: Option<String> = r.get(9)?;
+            let holder = match worker {
+                Some(worker) => Some(Holder {
+                    study_id: r.get(4)?,
+                    definition: r.get(5)?,
+                    spec: read_spec(r, 6)?,
+                    worker,
+                    batches_done: r.get::<_, i64>(10)?.max(0) as u64,
+                    quarantined: r.get(11)?,
+                    unreplicated: r.get::<_, i64>(12)?.max(0) as u64,
+                }),
+                None => None,
+            };
+            Ok((
+                r.get(0)?,
+                r.get(1)?,
+                r.get(2)?,
+                r.get(3)?,
+                holder,
+                r.get(13)?,
+                r.get(14)?,
+            ))
         })
-        .optional()?)
+        .optional()?
+        .ok_or(QueueError::NoBatch(batch_id))?;
+    if let Some(secret) = secret {
+        check_secret(stored.as_deref(), batch_id, secret)?;
+    }
+    let live = state == BatchState::Leased && current == attempt && expires >= Some(now);
+    let pending = match (quorum_output, quorum_worker) {
+        (Some(bytes), Some(worker)) => holder.as_ref().map(|h| {
+            (
+                BatchOutput {
+                    batch: h.spec,
+                    values: decode_values(&bytes),
+                },
+                worker,
+            )
+        }),
+        _ => None,
+    };
+    Ok(HandInRead {
+        holder: holder.filter(|_| live),
+        pending,
+    })
 }
 
 /// Why `worker` is quarantined, if it is.

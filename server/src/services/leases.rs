@@ -219,7 +219,7 @@ impl Leases {
         let checks = self
             .store
             .readers
-            .read(move |c| read_checks(c, batch, attempt, now))
+            .read(move |c| queue::hand_in_read(c, batch, attempt, None, now))
             .await?;
         let verdict = self
             .verdict(batch, attempt, &secret, &output, verify, checks)
@@ -243,7 +243,7 @@ impl Leases {
         verify: bool,
         checks: HandInChecks,
     ) -> Result<Verdict, LeaseError> {
-        let HandInChecks { holder, pending } = checks;
+        let queue::HandInRead { holder, pending } = checks;
         // No live lease: the fence refuses the result, unchecked.
         let Some(holder) = holder else {
             return Ok(Verdict::Commit);
@@ -597,27 +597,9 @@ impl Leases {
     }
 }
 
-/// What a hand-in's checks read before its write: the holder of the live lease (`None` when
-/// there is none: the fence will refuse the result) and the first hand-in of a batch held for
-/// the quorum.
-#[derive(Debug)]
-pub(crate) struct HandInChecks {
-    holder: Option<queue::Holder>,
-    pending: Option<(BatchOutput, String)>,
-}
-
-/// Reads a hand-in's checks on a reader's snapshot.
-pub(crate) fn read_checks(
-    c: &rusqlite::Connection,
-    batch: i64,
-    attempt: u32,
-    now: i64,
-) -> Result<HandInChecks, QueueError> {
-    Ok(HandInChecks {
-        holder: queue::holder(c, batch, attempt, now)?,
-        pending: queue::pending_quorum(c, batch)?,
-    })
-}
+/// What a hand-in's checks read before its write (the holder of the live lease, the quorum's
+/// first hand-in), in one statement.
+pub(crate) type HandInChecks = queue::HandInRead;
 
 /// What becomes of a checked hand-in.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

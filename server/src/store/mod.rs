@@ -13,7 +13,7 @@ mod writer;
 pub use error::StoreError;
 
 pub use readers::Readers;
-pub use writer::{apart, Writer};
+pub use writer::Writer;
 
 use crate::settings::Synchronous;
 use rusqlite::Connection;

@@ -111,37 +111,6 @@ fn in_savepoint<R, E: From<StoreError>>(
     conn: &Connection,
     f: impl FnOnce(&Connection) -> Result<R, E>,
 ) -> Result<R, E> {
-    savepoint(
-        conn,
-        [
-            "SAVEPOINT request",
-            "ROLLBACK TO request",
-            "RELEASE request",
-        ],
-        f,
-    )
-}
-
-/// Runs `f` inside a savepoint nested in a request's own: one item of a request that does
-/// many (an exchange's hand-ins and claims), rolled back alone when it fails while the rest
-/// of the request commits.
-pub fn apart<R, E: From<StoreError>>(
-    conn: &Connection,
-    f: impl FnOnce(&Connection) -> Result<R, E>,
-) -> Result<R, E> {
-    savepoint(
-        conn,
-        ["SAVEPOINT item", "ROLLBACK TO item", "RELEASE item"],
-        f,
-    )
-}
-
-/// Runs `f` between the opening and the release of a savepoint, rolling back to it on error.
-fn savepoint<R, E: From<StoreError>>(
-    conn: &Connection,
-    [open, rollback, release]: [&str; 3],
-    f: impl FnOnce(&Connection) -> Result<R, E>,
-) -> Result<R, E> {
     let sql = |text: &str| -> Result<(), E> {
         // Cached: the statements are parsed once per connection, not once per request.
         conn.prepare_cached(text)
@@ -149,12 +118,12 @@ fn savepoint<R, E: From<StoreError>>(
             .map(drop)
             .map_err(|e| E::from(e.into()))
     };
-    sql(open)?;
+    sql("SAVEPOINT request")?;
     let outcome = f(conn);
     if outcome.is_err() {
-        sql(rollback)?;
+        sql("ROLLBACK TO request")?;
     }
-    sql(release)?;
+    sql("RELEASE request")?;
     outcome
 }
 

@@ -4,9 +4,8 @@
 //! once (one savepoint per item, inside one request of the writer's group commit), which is
 //! what brings the server's cost per batch down with the number of threads behind it.
 
-use super::{read_checks, write_hand_in, HandInChecks, LeaseError, Leases, Verdict};
+use super::{write_hand_in, HandInChecks, LeaseError, Leases, Verdict};
 use crate::queue::{self, Beat, Claimed, Committed, OpenStudy, QueueError, Recorded, Refusal};
-use crate::store::apart;
 use crate::time::now_ms;
 use std::sync::Arc;
 use vbi_shared::api::{ExchangeHeartbeat, HandIn};
@@ -84,61 +83,54 @@ impl Leases {
             .writer
             .write(move |c| {
                 let now = now_ms();
-                let beats: Vec<_> = heartbeats
-                    .iter()
-                    .map(|h| {
-                        let beat = apart(c, |c| {
-                            queue::heartbeat(
-                                c,
-                                h.batch_id,
-                                h.attempt,
-                                h.secret.as_str(),
-                                h.runs_done,
-                                now,
-                                leasing,
-                            )
-                        });
-                        (h.batch_id, beat)
-                    })
-                    .collect();
+                // Each item without a savepoint of its own (`queue::item`): a refused item has
+                // written nothing, and anything worse fails the whole exchange.
+                let mut beats = Vec::with_capacity(heartbeats.len());
+                for h in &heartbeats {
+                    let (batch, secret) = (h.batch_id, h.secret.as_str());
+                    let beat = queue::item(c, |c| {
+                        queue::heartbeat(c, batch, h.attempt, secret, h.runs_done, now, leasing)
+                    })?;
+                    beats.push((batch, beat));
+                }
                 // A study's completion is looked at once, after all its hand-ins here, and
                 // credited to the last of them.
                 let mut studies: Vec<(OpenStudy, usize)> = Vec::new();
-                let mut written: Vec<Option<Result<Committed, QueueError>>> = to_write
-                    .iter()
-                    .zip(&written_verdicts)
-                    .enumerate()
-                    .map(|(i, (h, verdict))| {
-                        verdict.map(|verdict| {
-                            apart(c, |c| match verdict {
-                                Verdict::Commit => {
-                                    let (batch, secret) = (h.batch, h.secret.as_str());
-                                    let recorded = queue::record_result(
-                                        c, batch, h.attempt, secret, &h.output, now,
-                                    )?;
-                                    if let Recorded::New(study) = &recorded {
-                                        match studies.iter_mut().find(|(s, _)| s == study) {
-                                            Some(last) => last.1 = i,
-                                            None => studies.push((study.clone(), i)),
-                                        }
+                let mut written: Vec<Option<Result<Committed, QueueError>>> =
+                    Vec::with_capacity(to_write.len());
+                for (i, (h, verdict)) in to_write.iter().zip(&written_verdicts).enumerate() {
+                    let Some(verdict) = *verdict else {
+                        written.push(None);
+                        continue;
+                    };
+                    let (batch, secret) = (h.batch, h.secret.as_str());
+                    let outcome = queue::item(c, |c| match verdict {
+                        Verdict::Commit => {
+                            let recorded =
+                                queue::record_result(c, batch, h.attempt, secret, &h.output, now)?;
+                            Ok(match recorded {
+                                Recorded::Repeated => Committed {
+                                    duplicate: true,
+                                    study_complete: false,
+                                },
+                                Recorded::New(study) => {
+                                    match studies.iter_mut().find(|(s, _)| *s == study) {
+                                        Some(last) => last.1 = i,
+                                        None => studies.push((study, i)),
                                     }
-                                    Ok(Committed {
-                                        duplicate: recorded == Recorded::Repeated,
+                                    Committed {
+                                        duplicate: false,
                                         study_complete: false,
-                                    })
+                                    }
                                 }
-                                Verdict::Hold { .. } => write_hand_in(
-                                    c,
-                                    h.batch,
-                                    h.attempt,
-                                    h.secret.as_str(),
-                                    &h.output,
-                                    verdict,
-                                ),
                             })
-                        })
-                    })
-                    .collect();
+                        }
+                        Verdict::Hold { .. } => {
+                            write_hand_in(c, batch, h.attempt, secret, &h.output, verdict)
+                        }
+                    })?;
+                    written.push(Some(outcome));
+                }
                 for (study, last) in studies {
                     if queue::settle_study(c, &study, now)? {
                         if let Some(Ok(committed)) = &mut written[last] {
@@ -146,15 +138,15 @@ impl Leases {
                         }
                     }
                 }
-                let claims: Vec<Result<Result<Option<Claimed>, String>, QueueError>> = names
-                    .iter()
-                    .map(|name| {
-                        apart(c, |c| match queue::quarantine_reason(c, name)? {
+                let mut claims = Vec::with_capacity(names.len());
+                for name in &names {
+                    claims.push(queue::item(c, |c| {
+                        match queue::quarantine_reason(c, name)? {
                             Some(reason) => Ok(Err(reason)),
                             None => queue::claim(c, name, now, leasing).map(Ok),
-                        })
-                    })
-                    .collect();
+                        }
+                    })?);
+                }
                 Ok::<_, QueueError>((beats, written, claims))
             })
             .await?;
@@ -219,8 +211,7 @@ impl Leases {
                 asked
                     .iter()
                     .map(|(batch, attempt, secret)| {
-                        let checked = queue::check_holder(c, *batch, secret)
-                            .and_then(|_| read_checks(c, *batch, *attempt, now));
+                        let checked = queue::hand_in_read(c, *batch, *attempt, Some(secret), now);
                         match checked {
                             Err(e) if e.refusal().is_none() => Err(e),
                             checked => Ok(checked),
