@@ -30,6 +30,7 @@ fn simulated_workers_hand_in_every_batch_once_and_the_results_are_a_local_runs()
         connections: 8,
         wait_seconds: 1.0,
         read_every: Duration::from_millis(100),
+        threads_per_machine: 1,
     };
     let address = server.url.trim_start_matches("http://").parse().unwrap();
     let runtime = tokio::runtime::Runtime::new().unwrap();
@@ -57,4 +58,12 @@ fn simulated_workers_hand_in_every_batch_once_and_the_results_are_a_local_runs()
     });
     let results = server.get(&format!("/v1/studies/{id}/results")).json();
     assert_eq!(results, reference_results(&definition));
+    assert_eq!(
+        report.exchanges, 0,
+        "one thread a machine: the single routes"
+    );
+    assert!(
+        report.requests >= 2 * batches + report.heartbeats,
+        "a lease, a hand-in and the heartbeats a batch, and the long polls left unanswered: {report:?}"
+    );
 }

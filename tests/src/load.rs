@@ -5,17 +5,25 @@
 //! study's status and results. It reports the rates, the latencies, the workers' busy
 //! fraction, the server's CPU and memory and its commits, and checks that every batch was
 //! handed in exactly once.
+//!
+//! With one thread a machine each simulated worker speaks the single routes (a lease, its
+//! heartbeats and a hand-in, one request each); with T threads a machine the workers are
+//! grouped into machines whose threads send everything through one `POST /v1/exchanges` sender
+//! a machine ([`machine`]), as `vbi-worker run` with many threads does.
 
 pub mod http;
+mod machine;
 
 use http::Pool;
 use serde_json::Value;
+use std::future::Future;
 use std::net::SocketAddr;
 use std::ops::ControlFlow;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use vbi_shared::api::{Heartbeat, Lease, ResultAck, ResultSubmission, LEASE_SECRET_HEADER};
+use vbi_shared::batch::BatchOutput;
 use vbi_shared::study::Study;
 
 /// What to simulate.
@@ -32,6 +40,10 @@ pub struct Plan {
     pub wait_seconds: f64,
     /// Time between two client reads (status, then results).
     pub read_every: Duration,
+    /// Worker threads a machine: 1 for workers that each speak the single routes, more for
+    /// machines that send their threads' items in one exchange per round trip (the last
+    /// machine has the remainder of `workers`).
+    pub threads_per_machine: usize,
 }
 
 /// Latencies of one kind of request (s), in the order answered.
@@ -84,6 +96,12 @@ pub struct Report {
     pub read_latency: Latencies,
     /// Seconds the workers spent computing or sleeping a batch, summed.
     pub busy_seconds: f64,
+    /// HTTP requests the workers sent: leases, heartbeats and hand-ins, or exchanges.
+    pub requests: u64,
+    /// Exchanges sent (`POST /v1/exchanges`), 0 with one thread a machine.
+    pub exchanges: u64,
+    /// Items the exchanges carried: results, heartbeats and lease requests.
+    pub exchange_items: u64,
 }
 
 impl Report {
@@ -102,6 +120,26 @@ struct Counts {
     heartbeats: AtomicU64,
     busy_ns: AtomicU64,
     last_hand_in_ns: AtomicU64,
+    requests: AtomicU64,
+    exchanges: AtomicU64,
+    exchange_items: AtomicU64,
+}
+
+impl Counts {
+    /// Counts a hand-in the server acknowledged; the last of the study's `batches` ends the
+    /// load.
+    fn handed_in(&self, duplicate: bool, start: Instant, batches: u64, done: &AtomicBool) {
+        if duplicate {
+            self.duplicates.fetch_add(1, Ordering::Relaxed);
+            return;
+        }
+        let n = self.hand_ins.fetch_add(1, Ordering::Relaxed) + 1;
+        let at = start.elapsed().as_nanos() as u64;
+        self.last_hand_in_ns.fetch_max(at, Ordering::Relaxed);
+        if n >= batches {
+            done.store(true, Ordering::Relaxed);
+        }
+    }
 }
 
 /// Submits `definition` to the server at `address` and runs `plan` against it until every
@@ -141,20 +179,42 @@ pub async fn simulate(
     let report = Arc::new(Report::default());
     let done = Arc::new(AtomicBool::new(false));
     let mut tasks = Vec::with_capacity(plan.workers);
-    for i in 0..plan.workers {
-        let worker = Worker {
-            name: format!("load-{i}"),
-            pool: pool.clone(),
-            fenced: fenced.clone(),
-            study: study.clone(),
-            counts: counts.clone(),
-            report: report.clone(),
-            done: done.clone(),
-            batches,
-            plan: plan.clone(),
-            start,
-        };
-        tasks.push(tokio::spawn(worker.run()));
+    let threads = plan.threads_per_machine.max(1);
+    if threads == 1 {
+        for i in 0..plan.workers {
+            let worker = Worker {
+                name: format!("load-{i}"),
+                pool: pool.clone(),
+                fenced: fenced.clone(),
+                study: study.clone(),
+                counts: counts.clone(),
+                report: report.clone(),
+                done: done.clone(),
+                batches,
+                plan: plan.clone(),
+                start,
+            };
+            tasks.push(tokio::spawn(worker.run()));
+        }
+    } else {
+        for m in 0..plan.workers.div_ceil(threads) {
+            let machine = machine::Machine::new(
+                m,
+                threads.min(plan.workers - m * threads),
+                machine::Crowd {
+                    polls: pool.clone(),
+                    rounds: fenced.clone(),
+                    study: study.clone(),
+                    counts: counts.clone(),
+                    report: report.clone(),
+                    done: done.clone(),
+                    batches,
+                    plan: plan.clone(),
+                    start,
+                },
+            );
+            tasks.extend(machine.spawn());
+        }
     }
     let reader = {
         let (report, done, id, every) = (report.clone(), done.clone(), id.clone(), plan.read_every);
@@ -186,6 +246,9 @@ pub async fn simulate(
     report.errors = c.errors.load(Ordering::Relaxed);
     report.heartbeats = c.heartbeats.load(Ordering::Relaxed);
     report.busy_seconds = c.busy_ns.load(Ordering::Relaxed) as f64 * 1e-9;
+    report.requests = c.requests.load(Ordering::Relaxed);
+    report.exchanges = c.exchanges.load(Ordering::Relaxed);
+    report.exchange_items = c.exchange_items.load(Ordering::Relaxed);
     Ok((id, report))
 }
 
@@ -210,6 +273,7 @@ impl Worker {
         let body = serde_json::json!({ "worker": self.name }).to_string();
         while !self.done.load(Ordering::Relaxed) {
             let t = Instant::now();
+            self.counts.requests.fetch_add(1, Ordering::Relaxed);
             let answer = match self
                 .pool
                 .send("POST", &lease_path, &[], body.as_bytes())
@@ -250,46 +314,24 @@ impl Worker {
 
     /// Computes the batch for real, sleeps its emulated time with heartbeats, hands it in.
     async fn compute(&self, lease: Lease) {
-        let busy = Instant::now();
-        let output = match self
-            .study
-            .evaluate(&lease.spec, &mut |_| ControlFlow::Continue(()))
-        {
-            Ok(Some(output)) => output,
-            _ => {
-                self.counts.errors.fetch_add(1, Ordering::Relaxed);
-                return;
+        let secret = lease.secret.as_str().to_string();
+        let headers = [(LEASE_SECRET_HEADER, secret.as_str())];
+        let path = format!("/v1/batches/{}/heartbeat", lease.batch_id);
+        let (this, fence, beat_path, attempt) = (self, &headers, &path, lease.attempt);
+        let beat = move |runs_done| async move {
+            let heartbeat = Heartbeat { attempt, runs_done };
+            let body = serde_json::to_vec(&heartbeat).unwrap_or_default();
+            this.counts.heartbeats.fetch_add(1, Ordering::Relaxed);
+            this.counts.requests.fetch_add(1, Ordering::Relaxed);
+            let ok = this.fenced.send("POST", beat_path, fence, &body).await;
+            if !ok.is_ok_and(|a| a.status == 200) {
+                this.counts.errors.fetch_add(1, Ordering::Relaxed);
             }
         };
-        let rows = u64::from(lease.spec.row_end - lease.spec.row_start);
-        let runs = rows * u64::from(self.study.runs_per_row());
-        let emulated = Duration::from_secs_f64(runs as f64 * self.plan.run_ms * 1e-3);
-        let beat = Duration::from_secs_f64(lease.lease_seconds / 3.0);
-        let (secret, until) = (lease.secret.as_str().to_string(), busy + emulated);
-        let headers = [(LEASE_SECRET_HEADER, secret.as_str())];
-        loop {
-            let now = Instant::now();
-            if now >= until {
-                break;
-            }
-            tokio::time::sleep((until - now).min(beat)).await;
-            if Instant::now() < until {
-                let heartbeat = Heartbeat {
-                    attempt: lease.attempt,
-                    runs_done: runs / 2,
-                };
-                let body = serde_json::to_vec(&heartbeat).unwrap_or_default();
-                let path = format!("/v1/batches/{}/heartbeat", lease.batch_id);
-                self.counts.heartbeats.fetch_add(1, Ordering::Relaxed);
-                let ok = self.fenced.send("POST", &path, &headers, &body).await;
-                if !ok.is_ok_and(|a| a.status == 200) {
-                    self.counts.errors.fetch_add(1, Ordering::Relaxed);
-                }
-            }
-        }
-        self.counts
-            .busy_ns
-            .fetch_add(busy.elapsed().as_nanos() as u64, Ordering::Relaxed);
+        let Some(output) = work(&self.study, &lease, self.plan.run_ms, &self.counts, beat).await
+        else {
+            return;
+        };
         let submission = ResultSubmission {
             attempt: lease.attempt,
             output,
@@ -297,26 +339,60 @@ impl Worker {
         let body = serde_json::to_vec(&submission).unwrap_or_default();
         let path = format!("/v1/batches/{}/result", lease.batch_id);
         let t = Instant::now();
+        self.counts.requests.fetch_add(1, Ordering::Relaxed);
         match self.fenced.send("POST", &path, &headers, &body).await {
             Ok(a) if a.status == 200 => {
                 self.report.hand_in_latency.push(t);
                 let ack: Option<ResultAck> = serde_json::from_slice(&a.body).ok();
-                if ack.is_some_and(|a| a.duplicate) {
-                    self.counts.duplicates.fetch_add(1, Ordering::Relaxed);
-                } else {
-                    let n = self.counts.hand_ins.fetch_add(1, Ordering::Relaxed) + 1;
-                    let at = self.start.elapsed().as_nanos() as u64;
-                    self.counts.last_hand_in_ns.fetch_max(at, Ordering::Relaxed);
-                    if n >= self.batches {
-                        self.done.store(true, Ordering::Relaxed);
-                    }
-                }
+                let duplicate = ack.is_some_and(|a| a.duplicate);
+                self.counts
+                    .handed_in(duplicate, self.start, self.batches, &self.done);
             }
             _ => {
                 self.counts.errors.fetch_add(1, Ordering::Relaxed);
             }
         }
     }
+}
+
+/// One simulated thread's work on `lease`: computes the batch for real with the shared core,
+/// then sleeps the emulated compute of its runs (`run_ms` each), calling `beat(runs_done)`
+/// every third of the lease and awaiting it; adds the time to the busy total. `None` (counted as an error)
+/// when the core refused the batch.
+async fn work<B: Future<Output = ()>>(
+    study: &Study,
+    lease: &Lease,
+    run_ms: f64,
+    counts: &Counts,
+    mut beat: impl FnMut(u64) -> B,
+) -> Option<BatchOutput> {
+    let busy = Instant::now();
+    let output = match study.evaluate(&lease.spec, &mut |_| ControlFlow::Continue(())) {
+        Ok(Some(output)) => output,
+        _ => {
+            counts.errors.fetch_add(1, Ordering::Relaxed);
+            return None;
+        }
+    };
+    let rows = u64::from(lease.spec.row_end - lease.spec.row_start);
+    let runs = rows * u64::from(study.runs_per_row());
+    let emulated = Duration::from_secs_f64(runs as f64 * run_ms * 1e-3);
+    let every = Duration::from_secs_f64(lease.lease_seconds / 3.0);
+    let until = busy + emulated;
+    loop {
+        let now = Instant::now();
+        if now >= until {
+            break;
+        }
+        tokio::time::sleep((until - now).min(every)).await;
+        if Instant::now() < until {
+            beat(runs / 2).await;
+        }
+    }
+    counts
+        .busy_ns
+        .fetch_add(busy.elapsed().as_nanos() as u64, Ordering::Relaxed);
+    Some(output)
 }
 
 /// A process's user + system CPU time (s), from `/proc/PID/stat` (clock ticks of 10 ms).

@@ -6,12 +6,16 @@
 //!
 //! Flags: `--workers N` (100), `--rows R` (8), `--batches-per-worker B` (3), `--run-ms MS`
 //! (emulated compute per run, 25), `--connections C` (min(N, 1000)), `--wait S` (2),
-//! `--server-arg ARG` (repeatable, passed to the server), `--header` (print the table's header),
-//! `--json` (print the figures as one JSON object instead, for `.ci/bench-capacity`).
+//! `--threads-per-machine T` (1: each worker speaks the single routes; more: the workers are
+//! grouped in machines of T threads, each sending its threads' items in one `POST /v1/exchanges`
+//! a round trip), `--server-arg ARG` (repeatable, passed to the server), `--header` (print the
+//! table's header), `--json` (print the figures as one JSON object instead, for
+//! `.ci/bench-capacity`).
 
 use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
+use vbi_shared::api::MAX_EXCHANGE_ITEMS;
 use vbi_tests::load::{cpu_seconds, metric, peak_rss_mb, simulate, Plan};
 
 fn flag(args: &[String], name: &str, default: &str) -> String {
@@ -42,12 +46,20 @@ fn run() -> Result<(), String> {
     let rows = number("--rows", "8")?.max(1.0) as u64;
     let per_worker = number("--batches-per-worker", "3")?.max(1.0) as u64;
     let connections = number("--connections", &workers.min(1000).to_string())?.max(1.0) as usize;
+    let threads = number("--threads-per-machine", "1")?;
+    if !(1.0..=MAX_EXCHANGE_ITEMS as f64).contains(&threads) || threads.fract() != 0.0 {
+        return Err(format!(
+            "--threads-per-machine must be a whole number from 1 to {MAX_EXCHANGE_ITEMS}"
+        ));
+    }
+    let threads = threads as usize;
     let plan = Plan {
         workers,
         run_ms: number("--run-ms", "25")?,
         connections,
         wait_seconds: number("--wait", "2")?,
         read_every: Duration::from_millis(200),
+        threads_per_machine: threads,
     };
     let extra: Vec<&String> = args
         .iter()
@@ -155,6 +167,17 @@ fn run() -> Result<(), String> {
         "duplicates": report.duplicates,
         "lost": batches.saturating_sub(report.hand_ins),
         "results_equal": same,
+        "threads_per_machine": threads,
+        "machines": workers.div_ceil(threads),
+        "requests_per_second": report.requests as f64 / report.seconds,
+        "requests_per_batch": report.requests as f64 / n,
+        "exchanges_per_second": report.exchanges as f64 / report.seconds,
+        "items_per_exchange": report.exchange_items as f64 / report.exchanges.max(1) as f64,
+        "server_cpu_ms_per_exchange": if report.exchanges > 0 {
+            cpu * 1e3 / report.exchanges as f64
+        } else {
+            0.0
+        },
     });
     if args.iter().any(|a| a == "--json") {
         println!("{figures}");
@@ -181,7 +204,7 @@ fn print_line(f: &serde_json::Value, header: bool) {
     if header {
         println!(
             "{:>6} {:>7} {:>8} {:>8} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>6} {:>8} {:>7} \
-             {:>7} {:>6} {:>5} {:>6}",
+             {:>7} {:>6} {:>5} {:>6} {:>4} {:>7} {:>7}",
             "N",
             "batch_s",
             "claims/s",
@@ -198,13 +221,16 @@ fn print_line(f: &serde_json::Value, header: bool) {
             "commit/s",
             "errors",
             "dupl",
-            "equal"
+            "equal",
+            "T",
+            "exch/s",
+            "items/x"
         );
     }
     let x = |k: &str| f[k].as_f64().unwrap_or(f64::NAN);
     println!(
         "{:>6} {:>7.2} {:>8.0} {:>8.0} {:>9.4} {:>9.4} {:>9.4} {:>9.4} {:>9.4} {:>9.4} {:>6.3} \
-         {:>8.3} {:>7.1} {:>7.0} {:>6} {:>5} {:>6}",
+         {:>8.3} {:>7.1} {:>7.0} {:>6} {:>5} {:>6} {:>4} {:>7.0} {:>7.1}",
         f["workers"],
         x("batch_seconds"),
         x("claims_per_second"),
@@ -221,7 +247,10 @@ fn print_line(f: &serde_json::Value, header: bool) {
         x("commits_per_second"),
         f["errors"],
         f["duplicates"],
-        f["results_equal"]
+        f["results_equal"],
+        f["threads_per_machine"],
+        x("exchanges_per_second"),
+        x("items_per_exchange")
     );
 }
 
