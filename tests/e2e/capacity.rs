@@ -67,3 +67,59 @@ fn simulated_workers_hand_in_every_batch_once_and_the_results_are_a_local_runs()
         "a lease, a hand-in and the heartbeats a batch, and the long polls left unanswered: {report:?}"
     );
 }
+
+#[test]
+fn machines_of_many_threads_hand_in_every_batch_once_through_exchanges() {
+    // 22 threads in machines of 6 (the last of 4): each machine's sender carries its threads'
+    // hand-ins, heartbeats and lease requests in one `POST /v1/exchanges` a round trip.
+    let (workers, threads, rows, per_worker) = (22usize, 6usize, 4u64, 3u64);
+    let batches = workers as u64 * per_worker;
+    let server = Server::start(&[
+        "--rows-per-batch",
+        &rows.to_string(),
+        "--max-lease-waiters",
+        "64",
+        "--lease-seconds",
+        "2",
+    ]);
+    let definition = serde_json::json!({
+        "name": "capacity", "model": {"kind": "ishigami"}, "samples": batches * rows,
+        "phase_sets": 1, "sampler": "random", "seed": 13
+    });
+    let plan = Plan {
+        workers,
+        // 0.8 s a batch: a heartbeat each (every 2/3 s).
+        run_ms: 40.0,
+        connections: 8,
+        wait_seconds: 1.0,
+        read_every: Duration::from_millis(100),
+        threads_per_machine: threads,
+    };
+    let address = server.url.trim_start_matches("http://").parse().unwrap();
+    let runtime = tokio::runtime::Runtime::new().unwrap();
+    let (id, report) = runtime
+        .block_on(simulate(address, &definition, batches, &plan))
+        .unwrap();
+    assert_eq!(report.hand_ins, batches, "every batch handed in once");
+    assert_eq!(report.duplicates, 0);
+    assert_eq!(report.errors, 0);
+    assert_eq!(report.leases, batches, "no batch leased twice");
+    assert!(report.heartbeats >= batches, "{report:?}");
+    assert_eq!(report.hand_in_latency.count() as u64, batches);
+    assert!(report.busy_seconds >= workers as f64 * 2.4, "{report:?}");
+    // Every request was an exchange, and they carried more than one item each on average:
+    // fewer requests than the lease and the hand-in a batch of the single routes.
+    assert_eq!(report.requests, report.exchanges);
+    assert!(
+        report.exchange_items > report.exchanges,
+        "{} items in {} exchanges",
+        report.exchange_items,
+        report.exchanges
+    );
+    assert!(report.exchanges < 2 * batches, "{report:?}");
+    vbi_tests::wait_until(Duration::from_secs(30), || {
+        server.get(&format!("/v1/studies/{id}")).json()["state"] == "succeeded"
+    });
+    let results = server.get(&format!("/v1/studies/{id}/results")).json();
+    assert_eq!(results, reference_results(&definition));
+}

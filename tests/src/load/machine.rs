@@ -1,6 +1,6 @@
 //! One simulated machine of the capacity simulation (docs/service.md §6): T worker threads
 //! behind one coalescing sender, as `vbi-worker run` with many threads speaks
-//! `POST /v1/exchanges` (docs/service.md §3.10). While an exchange is in flight the sender
+//! `POST /v1/exchanges` (docs/service.md §3.11). While an exchange is in flight the sender
 //! gathers its threads' hand-ins, heartbeats and lease requests and sends them together in the
 //! next. A long poll (`wait`) goes out only when nothing but lease requests is pending, and it
 //! never holds a hand-in back: while it waits, hand-ins and heartbeats go in an exchange of
