@@ -550,15 +550,16 @@ fn performance_block() -> String {
 }
 
 /// The README's capacity table, from `examples/results/capacity.json` (written by
-/// `.ci/bench-capacity`): at each number of simulated workers, the rates, the latencies, the
+/// `.ci/bench-capacity`): at each number of simulated workers (threads of machines that send
+/// their items in exchanges), the rates, the exchanges and their items, the latencies, the
 /// workers' busy fraction, the server's CPU per batch and memory, the commit rate and whether
 /// every batch was handed in once with the results of a local run.
 fn capacity_block() -> String {
     let m = measurement("capacity");
     let mut lines = vec![
-        "| workers | batch | claims/s | hand-ins/s | lease p50 / p99 | hand-in p50 / p99 | read p50 / p99 | busy | server CPU per batch | peak RSS | commits/s | lost / doubled | results equal | load average before |"
+        "| workers | threads a machine | batch | claims/s | hand-ins/s | exchanges/s | items per exchange | lease p50 / p99 | hand-in p50 / p99 | read p50 / p99 | busy | server CPU per batch | peak RSS | commits/s | lost / doubled | results equal | load average before |"
             .to_string(),
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|".to_string(),
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|".to_string(),
     ];
     let ms = |s: f64| {
         if s >= 1.0 {
@@ -570,12 +571,15 @@ fn capacity_block() -> String {
     for r in m["runs"].as_array().unwrap() {
         let f = |k: &str| r[k].as_f64().unwrap();
         lines.push(format!(
-            "| {} | {:.1} s, {} a worker | {:.0} | {:.0} | {} / {} | {} / {} | {} / {} | {:.3} | {:.3} ms | {} | {:.0} | {} / {} | {} | {:.1} |",
+            "| {} | {} | {:.1} s, {} a worker | {:.0} | {:.0} | {:.0} | {:.1} | {} / {} | {} / {} | {} / {} | {:.3} | {:.3} ms | {} | {:.0} | {} / {} | {} | {:.1} |",
             r["workers"],
+            r["threads_per_machine"],
             f("batch_seconds"),
             f("batches") / f("workers"),
             f("claims_per_second"),
             f("hand_ins_per_second"),
+            f("exchanges_per_second"),
+            f("items_per_exchange"),
             ms(f("lease_p50_s")),
             ms(f("lease_p99_s")),
             ms(f("hand_in_p50_s")),
