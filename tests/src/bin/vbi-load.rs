@@ -8,7 +8,7 @@
 //! (emulated compute per run, 25), `--connections C` (min(N, 1000)), `--wait S` (2),
 //! `--threads-per-machine T` (1: each worker speaks the single routes; more: the workers are
 //! grouped in machines of T threads, each sending its threads' items in one `POST /v1/exchanges`
-//! a round trip), `--server-arg ARG` (repeatable, passed to the server), `--header` (print the
+//! a round trip), `--read-every-ms MS` (a client reads the study's status and results every MS ms during the load, 200), `--server-arg ARG` (repeatable, passed to the server), `--header` (print the
 //! table's header), `--json` (print the figures as one JSON object instead, for
 //! `.ci/bench-capacity`).
 
@@ -58,7 +58,7 @@ fn run() -> Result<(), String> {
         run_ms: number("--run-ms", "25")?,
         connections,
         wait_seconds: number("--wait", "2")?,
-        read_every: Duration::from_millis(200),
+        read_every: Duration::from_secs_f64(number("--read-every-ms", "200")?.max(1.0) / 1e3),
         threads_per_machine: threads,
     };
     let extra: Vec<&String> = args
