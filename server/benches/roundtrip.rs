@@ -24,6 +24,7 @@ use std::time::Instant;
 use vbi_shared::api::{
     Exchange, ExchangeAnswer, HandIn, Lease, ResultSubmission, LEASE_SECRET_HEADER,
 };
+use vbi_shared::batch::BatchOutput;
 use vbi_shared::study::Study;
 
 /// Time spent evaluating batches, summed over client threads (ns).
@@ -137,12 +138,7 @@ fn main() {
                         return;
                     }
                     let lease: Lease = response.into_json().expect("lease body");
-                    let t = Instant::now();
-                    let output = study
-                        .evaluate(&lease.spec, &mut |_| ControlFlow::Continue(()))
-                        .expect("evaluation")
-                        .expect("not stopped");
-                    EVAL_NS.fetch_add(t.elapsed().as_nanos() as u64, Ordering::Relaxed);
+                    let output = evaluate(&study, &lease);
                     let submission = ResultSubmission {
                         attempt: lease.attempt,
                         output,
@@ -226,12 +222,7 @@ fn exchanges(
             return;
         }
         for lease in leases {
-            let t = Instant::now();
-            let output = study
-                .evaluate(&lease.spec, &mut |_| ControlFlow::Continue(()))
-                .expect("evaluation")
-                .expect("not stopped");
-            EVAL_NS.fetch_add(t.elapsed().as_nanos() as u64, Ordering::Relaxed);
+            let output = evaluate(study, &lease);
             results.push(HandIn {
                 batch_id: lease.batch_id,
                 secret: lease.secret,
@@ -240,4 +231,15 @@ fn exchanges(
             });
         }
     }
+}
+
+/// Computes a leased batch as `vbi-worker` does, adding the time it took to [`EVAL_NS`].
+fn evaluate(study: &Study, lease: &Lease) -> BatchOutput {
+    let t = Instant::now();
+    let output = study
+        .evaluate(&lease.spec, &mut |_| ControlFlow::Continue(()))
+        .expect("evaluation")
+        .expect("not stopped");
+    EVAL_NS.fetch_add(t.elapsed().as_nanos() as u64, Ordering::Relaxed);
+    output
 }
