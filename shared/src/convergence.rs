@@ -339,7 +339,7 @@ fn advice(c: &Change, path: &str) -> String {
 }
 
 /// Checks a simulation scenario document: its outputs at its speed under each refinement, the
-/// harmonics over [`SCENARIO_REALISATIONS`] seeded roads.
+/// harmonics over `SCENARIO_REALISATIONS` seeded roads.
 pub fn check_scenario(
     document: &Value,
     settings: CheckSettings,

@@ -11,7 +11,7 @@
 //!   warnings where it moved (docs/physics.md §8).
 //! - [`sweep`]: speed studies over speeds and bridge frequencies, their local maxima and critical
 //!   frequency ratios (docs/physics.md §6.1); [`plot`]: their Fig. 5 picture as SVG.
-//! - [`validation`]: field-level errors that every document reports; [`limits`]: the sizes every
+//! - [`validation`]: field-level errors that every document reports; `limits`: the sizes every
 //!   kind of study is held to.
 //!
 //! No I/O lives here: no threads, no sockets, no database. The binaries are the edges.

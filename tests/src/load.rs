@@ -9,7 +9,7 @@
 //! With one thread a machine each simulated worker speaks the single routes (a lease, its
 //! heartbeats and a hand-in, one request each); with T threads a machine the workers are
 //! grouped into machines whose threads send everything through one `POST /v1/exchanges` sender
-//! a machine ([`machine`]), as `vbi-worker run` with many threads does.
+//! a machine (`machine`), as `vbi-worker run` with many threads does.
 
 pub mod http;
 mod machine;

@@ -330,7 +330,7 @@ impl Simulator {
     /// Crossings at one `speed` (m/s), one over each of `roads`: one result per road, in order,
     /// each bit for bit that of [`Simulator::simulate`] at `speed` over that road.
     ///
-    /// The runs go through the time loop together, up to [`MAX_LANES`] at a time, sharing each
+    /// The runs go through the time loop together, up to `MAX_LANES` at a time, sharing each
     /// step's geometry (and, with the coupled scheme, its contact matrix).
     pub fn simulate_lanes(
         &self,

@@ -123,7 +123,7 @@ fn scaled(values: &[f64], factor: f64) -> Vec<f64> {
 pub(crate) const HISTORY_PLOTS: [&str; 4] = ["deflection", "strain", "acceleration", "tyre_forces"];
 
 /// The pictures of a crossing's time histories, as `(name, SVG text)` in the order of
-/// [`HISTORY_PLOTS`]: mid-span deflection (mm, downward) with the quasi-static deflection under
+/// `HISTORY_PLOTS`: mid-span deflection (mm, downward) with the quasi-static deflection under
 /// the static axle loads, strain (µε), acceleration (m/s², upward) and each axle's force (kN).
 pub fn history_svgs(history: &TimeHistory) -> Result<Vec<(String, String)>, PlotError> {
     let t = &history.time;

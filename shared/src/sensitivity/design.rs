@@ -185,7 +185,7 @@ impl PhaseSetDesign<'_> {
     }
 
     /// Maps uniforms to model inputs in place through each input's law. Mapping A and B once per
-    /// row and then mixing them ([`Self::mix`]) gives the same numbers as [`Self::run_inputs`]
+    /// row and then mixing them ([`Self::mix`]) gives the same numbers as `Self::run_inputs`
     /// with one transform per row instead of one per run.
     pub fn to_inputs(&self, u: &mut [f64]) {
         for (xi, law) in u.iter_mut().zip(&self.design.laws) {

@@ -58,7 +58,7 @@ impl Spread {
     }
 }
 
-/// One spread per index, in the shape of [`Indices`].
+/// One spread per index, in the shape of `Indices`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Spreads {
     /// Per group, of the first-order index.

@@ -127,7 +127,7 @@ impl BatchSizing {
     }
 
     /// Every batch of `study` for `crowd`, in the order they are claimed: batches of
-    /// [`BatchSizing::rows_for`] rows, then a shrinking tail (see [`shrink_tail`]). The same
+    /// [`BatchSizing::rows_for`] rows, then a shrinking tail (see `shrink_tail`). The same
     /// rows as `study.plan`, so the same results.
     pub fn plan(&self, study: &Study, crowd: &Crowd) -> Vec<BatchSpec> {
         self.tail(study, crowd, study.plan(self.rows_for(study, crowd)))

@@ -162,7 +162,7 @@ impl SpeedSweep {
     }
 
     /// The per-output results from every point's values in point order (per point, per run,
-    /// per output), as [`SpeedSweep::evaluate_point`] appends them.
+    /// per output), as `SpeedSweep::evaluate_point` appends them.
     pub fn outputs(&self, values: &[f64]) -> BTreeMap<String, SweepOutput> {
         let (n_out, runs) = (self.selected.len(), self.runs_per_point() as usize);
         let n = self.speeds.len();

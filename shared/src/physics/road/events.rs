@@ -67,8 +67,8 @@ impl RoadEvents {
         1.0 / self.shortest_feature()
     }
 
-    /// The grid spacing (m) that resolves every event: [`SAMPLES_PER_FEATURE`] samples over the
-    /// shortest feature, within [`FINEST_SPACING`] and [`COARSEST_SPACING`].
+    /// The grid spacing (m) that resolves every event: `SAMPLES_PER_FEATURE` samples over the
+    /// shortest feature, within `FINEST_SPACING` and `COARSEST_SPACING`.
     pub fn spacing(&self) -> f64 {
         (self.shortest_feature() / SAMPLES_PER_FEATURE).clamp(FINEST_SPACING, COARSEST_SPACING)
     }
