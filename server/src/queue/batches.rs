@@ -7,7 +7,7 @@ use super::codec::{checksum, encode_values, parse_id, parse_study_state, read_sp
 use super::error::QueueError;
 use super::secrets::{check_secret, new_secret};
 use super::studies::{fail_study, settle_cancelling, study_state};
-use super::workers::touch_worker;
+use super::workers::{quarantine_reason, touch_worker};
 use crate::settings::Leasing;
 use rusqlite::types::Type;
 use rusqlite::{params, Connection, OptionalExtension};
@@ -141,6 +141,21 @@ pub fn claim(
         spec,
         definition,
     }))
+}
+
+/// Leases the next batch to `worker` as [`claim`] does, unless the worker is quarantined:
+/// `Err(reason)` then, with nothing written. The quarantine is read in the claim's own
+/// transaction, so a lease request costs one request to the store.
+pub fn claim_unless_quarantined(
+    conn: &Connection,
+    worker: &str,
+    now: i64,
+    leasing: Leasing,
+) -> Result<Result<Option<Claimed>, String>, QueueError> {
+    match quarantine_reason(conn, worker)? {
+        Some(reason) => Ok(Err(reason)),
+        None => claim(conn, worker, now, leasing).map(Ok),
+    }
 }
 
 /// The lease of a batch as a fenced request sees it.

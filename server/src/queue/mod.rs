@@ -27,8 +27,9 @@ pub mod views;
 mod workers;
 
 pub use batches::{
-    check_holder, claim, commit_result, heartbeat, hold_for_quorum, reap, record_result, release,
-    report_failure, settle_study, Beat, Claimed, Committed, OpenStudy, Recorded,
+    check_holder, claim, claim_unless_quarantined, commit_result, heartbeat, hold_for_quorum, reap,
+    record_result, release, report_failure, settle_study, Beat, Claimed, Committed, OpenStudy,
+    Recorded,
 };
 pub use error::{QueueError, Refusal};
 pub use health::probe_write;
@@ -38,9 +39,7 @@ pub use studies::{
     submit, unchecked, Admission, AggregationFailure, NewStudy, StoredResults, Submitted,
 };
 pub use studies::{extend, queue_checkpoint, store_target};
-pub use workers::{
-    expire_workers, hand_in_read, quarantine, quarantine_reason, HandInRead, Holder,
-};
+pub use workers::{expire_workers, hand_in_read, quarantine, HandInRead, Holder};
 
 #[cfg(test)]
 mod tests;

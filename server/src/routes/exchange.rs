@@ -56,25 +56,21 @@ pub async fn exchange(
     } else {
         state.gates.lease_waits.clone().try_acquire_owned().ok()
     };
+    // Taken before the claims, so work that appears between them and the wait wakes it.
     let mut ticket = leases.events().next_work();
-    let mut traded = leases
-        .exchange(heartbeats, results, names.clone(), true)
-        .await?;
+    let mut traded = leases.exchange(heartbeats, results, names, true).await?;
     while permit.is_some() && traded.waits() {
         tokio::select! {
             _ = ticket => {}
             _ = tokio::time::sleep_until(deadline) => break,
             _ = leases.events().draining() => break,
         }
-        // Taken before the claims, so work that appears between them and the wait wakes it.
         ticket = leases.events().next_work();
-        traded.leases = leases
-            .exchange(Vec::new(), Vec::new(), names.clone(), true)
-            .await?
-            .leases;
+        let names = traded.leases.iter().map(|(n, _)| n.clone()).collect();
+        traded.leases = leases.claim_names(names).await?;
     }
     drop(permit);
-    answer(traded, names, &state).map(Json)
+    answer(traded, &state).map(Json)
 }
 
 /// Refuses an exchange over the item bounds, or one asking for a worker name that is not one
@@ -113,11 +109,7 @@ fn check(ex: &Exchange) -> Result<(), ApiError> {
 
 /// The answer: every item's outcome, each refusal as the problem its own route would answer;
 /// a failure of the server fails the whole answer.
-fn answer(
-    traded: Traded,
-    names: Vec<String>,
-    state: &AppState,
-) -> Result<ExchangeAnswer, ApiError> {
+fn answer(traded: Traded, state: &AppState) -> Result<ExchangeAnswer, ApiError> {
     let leasing = state.leases.leasing();
     let heartbeats = traded
         .heartbeats
@@ -166,8 +158,7 @@ fn answer(
     let leases = traded
         .leases
         .into_iter()
-        .zip(names)
-        .map(|(claim, worker)| {
+        .map(|(worker, claim)| {
             Ok(match claim {
                 Ok(Some(c)) => {
                     let definition = match definitions.get(&c.study_id) {

@@ -114,21 +114,9 @@ impl Leases {
         let claimed = self
             .store
             .writer
-            .write(move |c| match queue::quarantine_reason(c, &name)? {
-                Some(reason) => Ok(Err(reason)),
-                None => queue::claim(c, &name, now_ms(), leasing).map(Ok),
-            })
+            .write(move |c| queue::claim_unless_quarantined(c, &name, now_ms(), leasing))
             .await?;
-        match claimed {
-            Ok(claimed) => {
-                self.count_claim(&claimed);
-                Ok(claimed)
-            }
-            Err(reason) => Err(LeaseError::Quarantined {
-                worker: worker.to_string(),
-                reason,
-            }),
-        }
+        self.count_claim_for(worker.to_string(), claimed)
     }
 
     /// Leases the next batch to `worker`; `None` when there is no work.
@@ -141,6 +129,22 @@ impl Leases {
             .await?;
         self.count_claim(&claimed);
         Ok(claimed)
+    }
+
+    /// Counts a claim of [`queue::claim_unless_quarantined`] for `worker`, its refusal made
+    /// the lease error.
+    fn count_claim_for(
+        &self,
+        worker: String,
+        claimed: Result<Option<Claimed>, String>,
+    ) -> Result<Option<Claimed>, LeaseError> {
+        match claimed {
+            Ok(claimed) => {
+                self.count_claim(&claimed);
+                Ok(claimed)
+            }
+            Err(reason) => Err(LeaseError::Quarantined { worker, reason }),
+        }
     }
 
     /// Counts a claim that leased a batch.
@@ -241,7 +245,7 @@ impl Leases {
         secret: &LeaseSecret,
         output: &Arc<BatchOutput>,
         verify: bool,
-        checks: HandInChecks,
+        checks: queue::HandInRead,
     ) -> Result<Verdict, LeaseError> {
         let queue::HandInRead { holder, pending } = checks;
         // No live lease: the fence refuses the result, unchecked.
@@ -596,10 +600,6 @@ impl Leases {
         })
     }
 }
-
-/// What a hand-in's checks read before its write (the holder of the live lease, the quorum's
-/// first hand-in), in one statement.
-pub(crate) type HandInChecks = queue::HandInRead;
 
 /// What becomes of a checked hand-in.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

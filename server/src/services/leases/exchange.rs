@@ -1,14 +1,18 @@
 //! An exchange (docs/service.md §3.11): the heartbeats, hand-ins and lease requests of a worker
 //! process's threads in one request. Each item is fenced and answered as its own route would
 //! answer it; the exchange reads the store once for all its hand-ins' checks and writes it
-//! once (one savepoint per item, inside one request of the writer's group commit), which is
-//! what brings the server's cost per batch down with the number of threads behind it.
+//! once (every item in one request of the writer's group commit, without a savepoint of its
+//! own: `queue::item`), which is what brings the server's cost per batch down with the number
+//! of threads behind it.
 
-use super::{write_hand_in, HandInChecks, LeaseError, Leases, Verdict};
+use super::{write_hand_in, LeaseError, Leases, Verdict};
 use crate::queue::{self, Beat, Claimed, Committed, OpenStudy, QueueError, Recorded, Refusal};
+use crate::settings::Leasing;
 use crate::time::now_ms;
+use rusqlite::Connection;
 use std::sync::Arc;
-use vbi_shared::api::{ExchangeHeartbeat, HandIn};
+use vbi_shared::api::{ExchangeHeartbeat, HandIn, LeaseSecret};
+use vbi_shared::batch::BatchOutput;
 
 /// What became of each item of an exchange, in the order given.
 #[derive(Debug)]
@@ -17,29 +21,33 @@ pub struct Traded {
     pub heartbeats: Vec<(i64, Result<Beat, QueueError>)>,
     /// Each hand-in's batch, and its acknowledgement or refusal.
     pub results: Vec<(i64, Result<Committed, LeaseError>)>,
-    /// Each worker name's lease (`None`: no work now) or refusal.
-    pub leases: Vec<Result<Option<Claimed>, LeaseError>>,
+    /// Each worker name asked for, and its lease (`None`: no work now) or refusal.
+    pub leases: Vec<(String, Result<Option<Claimed>, LeaseError>)>,
 }
 
 impl Traded {
     /// Whether a long poll would wait for this exchange's names: none was given a batch, and
     /// one at least was not refused (there was just no work for it).
     pub fn waits(&self) -> bool {
-        !self.leases.iter().any(|l| matches!(l, Ok(Some(_))))
-            && self.leases.iter().any(|l| matches!(l, Ok(None)))
+        !self.leases.iter().any(|(_, l)| matches!(l, Ok(Some(_))))
+            && self.leases.iter().any(|(_, l)| matches!(l, Ok(None)))
     }
 }
-
-/// A hand-in on its way to the write: checked (its verdict) or already refused.
-type Checked = Result<Verdict, LeaseError>;
 
 /// One hand-in of an exchange, its output shared by its checks and its write.
 struct Handed {
     batch: i64,
     attempt: u32,
-    secret: vbi_shared::api::LeaseSecret,
-    output: Arc<vbi_shared::batch::BatchOutput>,
+    secret: LeaseSecret,
+    output: Arc<BatchOutput>,
 }
+
+/// What the write did with a checked hand-in: its verdict and the queue's answer.
+type Written = (Verdict, Result<Committed, QueueError>);
+
+/// The claims of a request for worker names, each refused if the name is quarantined, each an
+/// item of the request (`queue::item`).
+type Claims = Vec<(String, Result<Result<Option<Claimed>, String>, QueueError>)>;
 
 impl Leases {
     /// Runs an exchange: the heartbeats, then the hand-ins (each spot-checked and put to the
@@ -49,7 +57,7 @@ impl Leases {
         &self,
         heartbeats: Vec<ExchangeHeartbeat>,
         results: Vec<HandIn>,
-        leases: Vec<String>,
+        names: Vec<String>,
         verify: bool,
     ) -> Result<Traded, QueueError> {
         let handed: Arc<Vec<Handed>> = Arc::new(
@@ -63,8 +71,8 @@ impl Leases {
                 })
                 .collect(),
         );
-        let mut checked: Vec<Checked> = Vec::with_capacity(handed.len());
-        for (h, checks) in handed.iter().zip(self.read_all(&handed).await?) {
+        let mut checked: Vec<Result<Verdict, LeaseError>> = Vec::with_capacity(handed.len());
+        for (h, checks) in handed.iter().zip(self.read_all(handed.clone()).await?) {
             checked.push(match checks {
                 Ok(checks) => {
                     self.verdict(h.batch, h.attempt, &h.secret, &h.output, verify, checks)
@@ -73,11 +81,7 @@ impl Leases {
                 Err(e) => Err(e.into()),
             });
         }
-        let verdicts: Vec<Option<Verdict>> =
-            checked.iter().map(|c| c.as_ref().ok().copied()).collect();
-        let leasing = self.leasing;
-        let names = leases.clone();
-        let (to_write, written_verdicts) = (handed.clone(), verdicts.clone());
+        let (leasing, to_write) = (self.leasing, handed.clone());
         let (beats, written, claims) = self
             .store
             .writer
@@ -93,60 +97,8 @@ impl Leases {
                     })?;
                     beats.push((batch, beat));
                 }
-                // A study's completion is looked at once, after all its hand-ins here, and
-                // credited to the last of them.
-                let mut studies: Vec<(OpenStudy, usize)> = Vec::new();
-                let mut written: Vec<Option<Result<Committed, QueueError>>> =
-                    Vec::with_capacity(to_write.len());
-                for (i, (h, verdict)) in to_write.iter().zip(&written_verdicts).enumerate() {
-                    let Some(verdict) = *verdict else {
-                        written.push(None);
-                        continue;
-                    };
-                    let (batch, secret) = (h.batch, h.secret.as_str());
-                    let outcome = queue::item(c, |c| match verdict {
-                        Verdict::Commit => {
-                            let recorded =
-                                queue::record_result(c, batch, h.attempt, secret, &h.output, now)?;
-                            Ok(match recorded {
-                                Recorded::Repeated => Committed {
-                                    duplicate: true,
-                                    study_complete: false,
-                                },
-                                Recorded::New(study) => {
-                                    match studies.iter_mut().find(|(s, _)| *s == study) {
-                                        Some(last) => last.1 = i,
-                                        None => studies.push((study, i)),
-                                    }
-                                    Committed {
-                                        duplicate: false,
-                                        study_complete: false,
-                                    }
-                                }
-                            })
-                        }
-                        Verdict::Hold { .. } => {
-                            write_hand_in(c, batch, h.attempt, secret, &h.output, verdict)
-                        }
-                    })?;
-                    written.push(Some(outcome));
-                }
-                for (study, last) in studies {
-                    if queue::settle_study(c, &study, now)? {
-                        if let Some(Ok(committed)) = &mut written[last] {
-                            committed.study_complete = true;
-                        }
-                    }
-                }
-                let mut claims = Vec::with_capacity(names.len());
-                for name in &names {
-                    claims.push(queue::item(c, |c| {
-                        match queue::quarantine_reason(c, name)? {
-                            Some(reason) => Ok(Err(reason)),
-                            None => queue::claim(c, name, now, leasing).map(Ok),
-                        }
-                    })?);
-                }
+                let written = write_hand_ins(c, &to_write, checked, now)?;
+                let claims = claim_each(c, names, now, leasing)?;
                 Ok::<_, QueueError>((beats, written, claims))
             })
             .await?;
@@ -156,63 +108,73 @@ impl Leases {
             &m.heartbeats,
             beats.iter().filter(|(_, b)| b.is_ok()).count() as u64,
         );
-        let results = checked
+        let results = written
             .into_iter()
-            .zip(written)
             .zip(handed.iter())
-            .map(|((checked, written), h)| {
-                let outcome = match (checked, written) {
-                    (Ok(verdict), Some(written)) => self.count_hand_in(h.batch, verdict, written),
-                    (Err(e), _) => Err(e),
-                    // A verdict is written whenever there is one.
-                    (Ok(_), None) => Err(LeaseError::SpotCheck("a hand-in went unwritten".into())),
-                };
+            .map(|(written, h)| {
+                let outcome = written
+                    .and_then(|(verdict, written)| self.count_hand_in(h.batch, verdict, written));
                 (h.batch, outcome)
-            })
-            .collect();
-        let leases = claims
-            .into_iter()
-            .zip(leases)
-            .map(|(claim, worker)| match claim {
-                Ok(Ok(claimed)) => {
-                    self.count_claim(&claimed);
-                    Ok(claimed)
-                }
-                Ok(Err(reason)) => Err(LeaseError::Quarantined { worker, reason }),
-                Err(e) => Err(e.into()),
             })
             .collect();
         Ok(Traded {
             heartbeats: beats,
             results,
-            leases,
+            leases: self.count_claims(claims),
         })
     }
 
-    /// Reads every hand-in's checks on one reader snapshot: its secret against the batch's
-    /// lease first (a sender that does not hold it gets nothing recomputed, and its refusal
-    /// counts as a refused result), then the holder and the quorum's first hand-in.
+    /// Claims one batch for each worker name (refused for a quarantined one) in one request of
+    /// the writer: a long-polled exchange's claims once work appears.
+    pub async fn claim_names(
+        &self,
+        names: Vec<String>,
+    ) -> Result<Vec<(String, Result<Option<Claimed>, LeaseError>)>, QueueError> {
+        let leasing = self.leasing;
+        let claims = self
+            .store
+            .writer
+            .write(move |c| claim_each(c, names, now_ms(), leasing))
+            .await?;
+        Ok(self.count_claims(claims))
+    }
+
+    /// Counts each claim, its refusal made the lease error.
+    fn count_claims(&self, claims: Claims) -> Vec<(String, Result<Option<Claimed>, LeaseError>)> {
+        claims
+            .into_iter()
+            .map(|(worker, claim)| {
+                let outcome = match claim {
+                    Ok(claimed) => self.count_claim_for(worker.clone(), claimed),
+                    Err(e) => Err(e.into()),
+                };
+                (worker, outcome)
+            })
+            .collect()
+    }
+
+    /// Reads every hand-in's checks in one request of the writer (whose page cache is warm;
+    /// a reader's starts cold after every commit): its secret against the batch's lease first
+    /// (a sender that does not hold it gets nothing recomputed, and its refusal counts as a
+    /// refused result), then the holder and the quorum's first hand-in.
     async fn read_all(
         &self,
-        handed: &[Handed],
-    ) -> Result<Vec<Result<HandInChecks, QueueError>>, QueueError> {
+        handed: Arc<Vec<Handed>>,
+    ) -> Result<Vec<Result<queue::HandInRead, QueueError>>, QueueError> {
         if handed.is_empty() {
             return Ok(Vec::new());
         }
-        let asked: Vec<(i64, u32, String)> = handed
-            .iter()
-            .map(|h| (h.batch, h.attempt, h.secret.as_str().to_string()))
-            .collect();
         let now = now_ms();
+        let asked = handed.clone();
         let read = self
             .store
             .writer
             .write(move |c| {
                 asked
                     .iter()
-                    .map(|(batch, attempt, secret)| {
-                        let checked = queue::hand_in_read(c, *batch, *attempt, Some(secret), now);
-                        match checked {
+                    .map(|h| {
+                        let secret = Some(h.secret.as_str());
+                        match queue::hand_in_read(c, h.batch, h.attempt, secret, now) {
                             Err(e) if e.refusal().is_none() => Err(e),
                             checked => Ok(checked),
                         }
@@ -220,7 +182,7 @@ impl Leases {
                     .collect::<Result<Vec<_>, QueueError>>()
             })
             .await?;
-        for (checks, h) in read.iter().zip(handed) {
+        for (checks, h) in read.iter().zip(handed.iter()) {
             if let Err(e) = checks {
                 if e.refusal() == Some(Refusal::NotHolder) {
                     self.metrics.inc(&self.metrics.results_refused);
@@ -230,4 +192,70 @@ impl Leases {
         }
         Ok(read)
     }
+}
+
+/// Writes each checked hand-in (a refused one passes through as it is), each an item of the
+/// request; a study's completion is looked at once, after all its hand-ins here, and credited
+/// to the last of them.
+fn write_hand_ins(
+    c: &Connection,
+    handed: &[Handed],
+    checked: Vec<Result<Verdict, LeaseError>>,
+    now: i64,
+) -> Result<Vec<Result<Written, LeaseError>>, QueueError> {
+    let mut studies: Vec<(OpenStudy, usize)> = Vec::new();
+    let mut written = Vec::with_capacity(handed.len());
+    for (i, (h, checked)) in handed.iter().zip(checked).enumerate() {
+        let verdict = match checked {
+            Ok(verdict) => verdict,
+            Err(refused) => {
+                written.push(Err(refused));
+                continue;
+            }
+        };
+        let (batch, secret) = (h.batch, h.secret.as_str());
+        let outcome = queue::item(c, |c| match verdict {
+            Verdict::Commit => {
+                let recorded = queue::record_result(c, batch, h.attempt, secret, &h.output, now)?;
+                if let Recorded::New(study) = &recorded {
+                    match studies.iter_mut().find(|(s, _)| s == study) {
+                        Some(last) => last.1 = i,
+                        None => studies.push((study.clone(), i)),
+                    }
+                }
+                Ok(Committed {
+                    duplicate: recorded == Recorded::Repeated,
+                    study_complete: false,
+                })
+            }
+            Verdict::Hold { .. } => write_hand_in(c, batch, h.attempt, secret, &h.output, verdict),
+        })?;
+        written.push(Ok((verdict, outcome)));
+    }
+    for (study, last) in studies {
+        if queue::settle_study(c, &study, now)? {
+            if let Ok((_, Ok(committed))) = &mut written[last] {
+                committed.study_complete = true;
+            }
+        }
+    }
+    Ok(written)
+}
+
+/// Claims for each name in turn, each an item of the request.
+fn claim_each(
+    c: &Connection,
+    names: Vec<String>,
+    now: i64,
+    leasing: Leasing,
+) -> Result<Claims, QueueError> {
+    names
+        .into_iter()
+        .map(|name| {
+            let claim = queue::item(c, |c| {
+                queue::claim_unless_quarantined(c, &name, now, leasing)
+            })?;
+            Ok((name, claim))
+        })
+        .collect()
 }
