@@ -21,7 +21,7 @@ use rusqlite_migration::{Migrations, M};
 use std::path::{Path, PathBuf};
 
 /// The schema, as numbered migrations applied in order; a database of an older version is
-/// migrated forward, never recreated.
+/// migrated forward, never recreated. The last one is in [`migrations`]: it has a hook.
 const MIGRATIONS: &[M<'static>] = &[
     M::up(include_str!("../../../migrations/0001_queue.sql")),
     M::up(include_str!("../../../migrations/0002_health.sql")),
@@ -34,6 +34,21 @@ const MIGRATIONS: &[M<'static>] = &[
     M::up(include_str!("../../../migrations/0010_target.sql")),
     M::up(include_str!("../../../migrations/0011_claim_order.sql")),
 ];
+
+/// Every migration: [`MIGRATIONS`], then the one that edits the schema's text in place (the
+/// states' CHECK constraints), whose hook makes every connection parse that text again.
+fn migrations() -> Migrations<'static> {
+    let mut all = MIGRATIONS.to_vec();
+    all.push(M::up_with_hook(
+        include_str!("../../../migrations/0012_state_checks.sql"),
+        |tx: &rusqlite::Transaction| {
+            let version: i64 = tx.pragma_query_value(None, "schema_version", |r| r.get(0))?;
+            tx.pragma_update(None, "schema_version", version + 1)?;
+            Ok(())
+        },
+    ));
+    Migrations::new(all)
+}
 
 /// The database: its writer and its readers.
 #[derive(Clone)]
@@ -53,7 +68,7 @@ impl Store {
         let mut conn = Connection::open(path)?;
         configure(&conn, synchronous)?;
         check_integrity(&conn)?;
-        Migrations::from_slice(MIGRATIONS).to_latest(&mut conn)?;
+        migrations().to_latest(&mut conn)?;
         let identity = identity::FileIdentity::of(path)
             .map_err(|e| StoreError::Damaged(format!("cannot read {}: {e}", path.display())))?;
         let readers = Readers::new(PathBuf::from(path));
@@ -113,9 +128,7 @@ fn configure(conn: &Connection, synchronous: Synchronous) -> Result<(), rusqlite
 pub fn memory() -> Connection {
     let mut conn = Connection::open_in_memory().unwrap();
     conn.pragma_update(None, "foreign_keys", "ON").unwrap();
-    Migrations::from_slice(MIGRATIONS)
-        .to_latest(&mut conn)
-        .unwrap();
+    migrations().to_latest(&mut conn).unwrap();
     conn
 }
 
@@ -142,9 +155,73 @@ mod tests {
         assert!(e.to_string().contains("damaged"), "{e}");
     }
 
+    /// The opcodes SQLite compiles `sql` (of one parameter) to.
+    fn opcodes(conn: &Connection, sql: &str) -> Vec<String> {
+        conn.prepare(&format!("EXPLAIN {sql}"))
+            .unwrap()
+            .query_map([rusqlite::types::Null], |r| r.get(1))
+            .unwrap()
+            .collect::<Result<_, _>>()
+            .unwrap()
+    }
+
+    #[test]
+    fn the_state_checks_allow_the_same_states_without_a_temporary_b_tree() {
+        // A database of the schema before the checks were rewritten, with a study and a batch.
+        let mut conn = Connection::open_in_memory().unwrap();
+        Migrations::from_slice(MIGRATIONS)
+            .to_latest(&mut conn)
+            .unwrap();
+        conn.execute_batch(
+            "INSERT INTO studies (id, name, definition, state, runs_per_row, values_per_row,
+                                  runs_total, created_at)
+             VALUES ('s', 'n', '{}', 'running', 1, 1, 1, 0);
+             INSERT INTO batches (study_id, seq, phase_set, row_start, row_end, state)
+             VALUES ('s', 0, 0, 0, 1, 'queued');",
+        )
+        .unwrap();
+        let set_batch = "UPDATE batches SET state = ?1 WHERE id = 1";
+        let set_study = "UPDATE studies SET state = ?1 WHERE id = 's'";
+        assert!(opcodes(&conn, set_batch).contains(&"OpenEphemeral".to_string()));
+        migrations().to_latest(&mut conn).unwrap();
+        // The same connection's next statement sees the new schema version, parses the new
+        // text, and compiles it without a b-tree of constants.
+        conn.execute(set_batch, ["queued"]).unwrap();
+        for sql in [set_batch, set_study] {
+            let ops = opcodes(&conn, sql);
+            assert!(!ops.contains(&"OpenEphemeral".to_string()), "{sql}: {ops:?}");
+        }
+        // The rows are kept, every state is still allowed and any other refused.
+        let n: i64 = conn
+            .query_row("SELECT COUNT(*) FROM batches", [], |r| r.get(0))
+            .unwrap();
+        assert_eq!(n, 1);
+        for state in ["queued", "leased", "done", "failed", "cancelled"] {
+            conn.execute(set_batch, [state]).unwrap();
+        }
+        for state in [
+            "pending",
+            "running",
+            "cancelling",
+            "succeeded",
+            "failed",
+            "cancelled",
+        ] {
+            conn.execute(set_study, [state]).unwrap();
+        }
+        for sql in [set_batch, set_study] {
+            let e = conn.execute(sql, ["lost"]).unwrap_err();
+            assert!(e.to_string().contains("CHECK constraint failed"), "{e}");
+        }
+        let check: String = conn
+            .query_row("PRAGMA integrity_check", [], |r| r.get(0))
+            .unwrap();
+        assert_eq!(check, "ok");
+    }
+
     #[test]
     fn migrations_are_valid() {
-        Migrations::from_slice(MIGRATIONS).validate().unwrap();
+        migrations().validate().unwrap();
     }
 
     #[tokio::test]
@@ -183,6 +260,6 @@ mod tests {
             })
             .await
             .unwrap();
-        assert_eq!(version, MIGRATIONS.len() as i64);
+        assert_eq!(version, MIGRATIONS.len() as i64 + 1);
     }
 }
