@@ -59,27 +59,38 @@ pub fn claim(
     // One index-ordered seek per claimable state, the earlier in round-robin order winning:
     // neither an `IN` list nor an `ORDER BY` sort, which SQLite builds in a temporary b-tree
     // on every lease (docs/service.md §6).
-    let mut study: Option<(i64, String, String)> = None;
+    // Each found study also says whether it is already where the round robin would put it:
+    // running, started, and last alone (no other study at or after its place).
+    let mut study: Option<(i64, String, String, bool)> = None;
     for state in [StudyState::Pending, StudyState::Running] {
-        let found: Option<(i64, String, String)> = conn
+        let found: Option<(i64, String, String, bool)> = conn
             .prepare_cached(
-                "SELECT s.claim_order, s.id, s.definition FROM studies s
+                "SELECT s.claim_order, s.id, s.definition,
+                        s.state = ?4 AND s.started_at IS NOT NULL
+                        AND NOT EXISTS (SELECT 1 FROM studies o
+                                        WHERE o.claim_order >= s.claim_order AND o.id != s.id)
+                 FROM studies s
                  WHERE s.state = ?1
                    AND EXISTS (SELECT 1 FROM batches b WHERE b.study_id = s.id AND b.state = ?2
                                AND (b.quorum_worker IS NULL OR b.quorum_worker != ?3))
                  ORDER BY s.claim_order, s.id LIMIT 1",
             )?
-            .query_row(params![state.as_str(), BatchState::Queued, worker], |r| {
-                Ok((r.get(0)?, r.get(1)?, r.get(2)?))
-            })
+            .query_row(
+                params![
+                    state.as_str(),
+                    BatchState::Queued,
+                    worker,
+                    StudyState::Running.as_str()
+                ],
+                |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?)),
+            )
             .optional()?;
         study = match (study, found) {
             (Some(a), Some(b)) => Some(if (b.0, &b.1) < (a.0, &a.1) { b } else { a }),
             (a, b) => a.or(b),
         };
     }
-    let study = study.map(|(_, id, definition)| (id, definition));
-    let Some((study_id, definition)) = study else {
+    let Some((_, study_id, definition, in_place)) = study else {
         return Ok(None);
     };
     // A worker is recorded only once it gets a lease: asking for work with new names does
@@ -121,18 +132,16 @@ pub fn claim(
         now
     ])?;
     // Round robin: the study goes last. Left as it is when it already is last alone, running
-    // and started (a crowd on one study): the order is the same, and the study's row (with
-    // its definition) is not rewritten on every lease (docs/service.md §6).
-    conn.prepare_cached(
-        "UPDATE studies SET claim_order = (SELECT MAX(claim_order) FROM studies) + 1,
-                            state = ?3, started_at = COALESCE(started_at, ?2)
-         WHERE id = ?1
-           AND NOT (state = ?3 AND started_at IS NOT NULL
-                    AND claim_order = (SELECT MAX(claim_order) FROM studies)
-                    AND (SELECT COUNT(*) FROM studies
-                         WHERE claim_order = (SELECT MAX(claim_order) FROM studies)) = 1)",
-    )?
-    .execute(params![study_id, now, StudyState::Running.as_str()])?;
+    // and started (a crowd on one study): the order is the same, and neither the study's row
+    // (with its definition) is rewritten nor an UPDATE run on every lease (docs/service.md §6).
+    if !in_place {
+        conn.prepare_cached(
+            "UPDATE studies SET claim_order = (SELECT MAX(claim_order) FROM studies) + 1,
+                                state = ?3, started_at = COALESCE(started_at, ?2)
+             WHERE id = ?1",
+        )?
+        .execute(params![study_id, now, StudyState::Running.as_str()])?;
+    }
     Ok(Some(Claimed {
         batch_id,
         study_id: parse_id(&study_id)?,

@@ -189,7 +189,10 @@ mod tests {
         conn.execute(set_batch, ["queued"]).unwrap();
         for sql in [set_batch, set_study] {
             let ops = opcodes(&conn, sql);
-            assert!(!ops.contains(&"OpenEphemeral".to_string()), "{sql}: {ops:?}");
+            assert!(
+                !ops.contains(&"OpenEphemeral".to_string()),
+                "{sql}: {ops:?}"
+            );
         }
         // The rows are kept, every state is still allowed and any other refused.
         let n: i64 = conn
