@@ -9,6 +9,8 @@ WORKDIR /src
 # Dependency layer: the manifests and the lock file with empty crates in place of the sources,
 # so the crates.io dependencies are built once and cached until Cargo.toml or Cargo.lock change.
 COPY Cargo.toml Cargo.lock ./
+# The build's settings (the bundled SQLite's compile options) belong to the dependency layer.
+COPY .cargo/config.toml .cargo/
 COPY shared/Cargo.toml shared/
 COPY shared/workspace-hack/Cargo.toml shared/workspace-hack/
 COPY server/Cargo.toml server/
