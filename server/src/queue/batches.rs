@@ -1,36 +1,18 @@
-//! Batches and their leases: the claim (fair across studies, in order within one), and every
-//! fenced request after it (heartbeat, result, failure, release), plus the reaper's requeue of
-//! expired leases. A lease is fenced by its `attempt`: claiming bumps it, and a request is
-//! accepted only with the current attempt of a leased batch and its secret.
+//! Batches and their leases: every fenced request after a claim (`claims.rs`): heartbeat,
+//! result, failure, release; plus the reaper's requeue of expired leases. A lease is fenced by
+//! its `attempt`: claiming bumps it, and a request is accepted only with the current attempt of
+//! a leased batch and its secret.
 
-use super::codec::{checksum, encode_values, parse_id, parse_study_state, read_spec, BatchState};
+use super::codec::{checksum, encode_values, parse_study_state, read_spec, BatchState};
 use super::error::QueueError;
-use super::secrets::{check_secret, new_secret};
+use super::secrets::check_secret;
 use super::studies::{fail_study, settle_cancelling, study_state};
-use super::workers::{quarantine_reason, touch_worker};
+use super::workers::touch_worker;
 use crate::settings::Leasing;
 use rusqlite::types::Type;
 use rusqlite::{params, Connection, OptionalExtension};
-use uuid::Uuid;
-use vbi_shared::api::{LeaseSecret, StudyState};
+use vbi_shared::api::StudyState;
 use vbi_shared::batch::{BatchOutput, BatchSpec};
-
-/// A batch just claimed by a worker.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Claimed {
-    /// The batch's id.
-    pub batch_id: i64,
-    /// Its study.
-    pub study_id: Uuid,
-    /// The new attempt (fencing token).
-    pub attempt: u32,
-    /// The lease's secret, known only to the claiming worker.
-    pub secret: LeaseSecret,
-    /// Its rows.
-    pub spec: BatchSpec,
-    /// The study's definition (JSON text).
-    pub definition: String,
-}
 
 /// The answer to a heartbeat.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -46,125 +28,6 @@ pub struct Committed {
     pub duplicate: bool,
     /// This result completed its study: it is ready to be aggregated.
     pub study_complete: bool,
-}
-
-/// Leases the next batch to `worker`: from the study with queued work claimed from least
-/// recently, its first queued batch. `None` when there is no work.
-pub fn claim(
-    conn: &Connection,
-    worker: &str,
-    now: i64,
-    leasing: Leasing,
-) -> Result<Option<Claimed>, QueueError> {
-    // One index-ordered seek per claimable state, the earlier in round-robin order winning:
-    // neither an `IN` list nor an `ORDER BY` sort, which SQLite builds in a temporary b-tree
-    // on every lease (docs/service.md §6).
-    // Each found study also says whether it is already where the round robin would put it:
-    // running, started, and last alone (no other study at or after its place).
-    let mut study: Option<(i64, String, String, bool)> = None;
-    for state in [StudyState::Pending, StudyState::Running] {
-        let found: Option<(i64, String, String, bool)> = conn
-            .prepare_cached(
-                "SELECT s.claim_order, s.id, s.definition,
-                        s.state = ?4 AND s.started_at IS NOT NULL
-                        AND NOT EXISTS (SELECT 1 FROM studies o
-                                        WHERE o.claim_order >= s.claim_order AND o.id != s.id)
-                 FROM studies s
-                 WHERE s.state = ?1
-                   AND EXISTS (SELECT 1 FROM batches b WHERE b.study_id = s.id AND b.state = ?2
-                               AND (b.quorum_worker IS NULL OR b.quorum_worker != ?3))
-                 ORDER BY s.claim_order, s.id LIMIT 1",
-            )?
-            .query_row(
-                params![
-                    state.as_str(),
-                    BatchState::Queued,
-                    worker,
-                    StudyState::Running.as_str()
-                ],
-                |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?)),
-            )
-            .optional()?;
-        study = match (study, found) {
-            (Some(a), Some(b)) => Some(if (b.0, &b.1) < (a.0, &a.1) { b } else { a }),
-            (a, b) => a.or(b),
-        };
-    }
-    let Some((_, study_id, definition, in_place)) = study else {
-        return Ok(None);
-    };
-    // A worker is recorded only once it gets a lease: asking for work with new names does
-    // not grow the table (docs/service.md §3.9).
-    let held: i64 = conn
-        .prepare_cached("SELECT COUNT(*) FROM batches WHERE state = ?2 AND worker = ?1")?
-        .query_row(params![worker, BatchState::Leased], |r| r.get(0))?;
-    if held >= i64::from(leasing.max_leases_per_worker) {
-        return Err(QueueError::TooManyLeases {
-            worker: worker.to_string(),
-            most: leasing.max_leases_per_worker,
-        });
-    }
-    touch_worker(conn, worker, now)?;
-    let (batch_id, spec, attempt): (i64, BatchSpec, u32) = conn
-        .prepare_cached(
-            "SELECT id, phase_set, row_start, row_end, attempt FROM batches
-             WHERE study_id = ?1 AND state = ?2
-               AND (quorum_worker IS NULL OR quorum_worker != ?3)
-             ORDER BY seq LIMIT 1",
-        )?
-        .query_row(params![study_id, BatchState::Queued, worker], |r| {
-            Ok((r.get(0)?, read_spec(r, 1)?, r.get(4)?))
-        })?;
-    let attempt = attempt + 1;
-    let secret = new_secret();
-    conn.prepare_cached(
-        "UPDATE batches SET state = ?5, attempt = ?2, worker = ?3, lease_expires_at = ?4,
-                            runs_done = 0, lease_secret = ?6, leased_at = ?7
-         WHERE id = ?1",
-    )?
-    .execute(params![
-        batch_id,
-        attempt,
-        worker,
-        leasing.expiry(now, now),
-        BatchState::Leased,
-        secret.as_str(),
-        now
-    ])?;
-    // Round robin: the study goes last. Left as it is when it already is last alone, running
-    // and started (a crowd on one study): the order is the same, and neither the study's row
-    // (with its definition) is rewritten nor an UPDATE run on every lease (docs/service.md §6).
-    if !in_place {
-        conn.prepare_cached(
-            "UPDATE studies SET claim_order = (SELECT MAX(claim_order) FROM studies) + 1,
-                                state = ?3, started_at = COALESCE(started_at, ?2)
-             WHERE id = ?1",
-        )?
-        .execute(params![study_id, now, StudyState::Running.as_str()])?;
-    }
-    Ok(Some(Claimed {
-        batch_id,
-        study_id: parse_id(&study_id)?,
-        attempt,
-        secret,
-        spec,
-        definition,
-    }))
-}
-
-/// Leases the next batch to `worker` as [`claim`] does, unless the worker is quarantined:
-/// `Err(reason)` then, with nothing written. The quarantine is read in the claim's own
-/// transaction, so a lease request costs one request to the store.
-pub fn claim_unless_quarantined(
-    conn: &Connection,
-    worker: &str,
-    now: i64,
-    leasing: Leasing,
-) -> Result<Result<Option<Claimed>, String>, QueueError> {
-    match quarantine_reason(conn, worker)? {
-        Some(reason) => Ok(Err(reason)),
-        None => claim(conn, worker, now, leasing).map(Ok),
-    }
 }
 
 /// The lease of a batch as a fenced request sees it.

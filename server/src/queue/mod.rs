@@ -10,13 +10,14 @@
 //! - `workers`: the workers seen (and forgotten after their retention), the holder of a
 //!   lease, quarantine.
 //! - `studies`: submission and admission, cancel, delete, the end of a study, its check.
-//! - `batches`: claims, the fenced lease requests, the quorum's held results, the reaper's
-//!   requeue.
+//! - `claims`: leasing the next batch, one name at a time or many in one request.
+//! - `batches`: the fenced lease requests, the quorum's held results, the reaper's requeue.
 //! - `views`: the read side (status, progress, outputs, workers, metrics counts).
 //! - `health`: the write probe of `/healthz`.
 //! - `item`: one item of a request that does many, without a savepoint of its own.
 
 mod batches;
+mod claims;
 mod codec;
 mod error;
 mod health;
@@ -27,10 +28,10 @@ pub mod views;
 mod workers;
 
 pub use batches::{
-    check_holder, claim, claim_unless_quarantined, commit_result, heartbeat, hold_for_quorum, reap,
-    record_result, release, report_failure, settle_study, Beat, Claimed, Committed, OpenStudy,
-    Recorded,
+    check_holder, commit_result, heartbeat, hold_for_quorum, reap, record_result, release,
+    report_failure, settle_study, Beat, Committed, OpenStudy, Recorded,
 };
+pub use claims::{claim, claim_many, claim_unless_quarantined, Claimed, Claims};
 pub use error::{QueueError, Refusal};
 pub use health::probe_write;
 pub use item::item;

@@ -520,3 +520,257 @@ fn values_round_trip_bit_for_bit() {
     let back = decode_values(&encode_values(&v));
     assert!(v.iter().zip(&back).all(|(a, b)| a.to_bits() == b.to_bits()));
 }
+
+/// What a claim gave, without its secret (drawn at random): the batch, study, attempt and rows,
+/// or nothing, or the quarantine's reason, or the refusal.
+fn given(claim: &Result<Result<Option<Claimed>, String>, QueueError>) -> String {
+    match claim {
+        Ok(Ok(Some(c))) => format!(
+            "batch {} of {} attempt {} rows {:?}",
+            c.batch_id, c.study_id, c.attempt, c.spec
+        ),
+        Ok(Ok(None)) => "no work".into(),
+        Ok(Err(reason)) => format!("quarantined: {reason}"),
+        Err(e) => format!("refused: {e}"),
+    }
+}
+
+/// The queue's rows that claims change, in order.
+fn queue_rows(conn: &Connection) -> Vec<String> {
+    let mut rows: Vec<String> = conn
+        .prepare("SELECT id, state, worker, attempt, leased_at FROM batches ORDER BY id")
+        .unwrap()
+        .query_map([], |r| {
+            Ok(format!(
+                "batch {} {} {:?} {} {:?}",
+                r.get::<_, i64>(0)?,
+                r.get::<_, String>(1)?,
+                r.get::<_, Option<String>>(2)?,
+                r.get::<_, i64>(3)?,
+                r.get::<_, Option<i64>>(4)?
+            ))
+        })
+        .unwrap()
+        .collect::<Result<_, _>>()
+        .unwrap();
+    let studies = conn
+        .prepare("SELECT id, state, claim_order, started_at FROM studies ORDER BY id")
+        .unwrap()
+        .query_map([], |r| {
+            Ok(format!(
+                "study {} {} {} {:?}",
+                r.get::<_, String>(0)?,
+                r.get::<_, String>(1)?,
+                r.get::<_, i64>(2)?,
+                r.get::<_, Option<i64>>(3)?
+            ))
+        })
+        .unwrap()
+        .collect::<Result<Vec<_>, _>>()
+        .unwrap();
+    rows.extend(studies);
+    let workers = conn
+        .prepare("SELECT id, last_seen FROM workers ORDER BY id")
+        .unwrap()
+        .query_map([], |r| {
+            Ok(format!(
+                "worker {} {}",
+                r.get::<_, String>(0)?,
+                r.get::<_, i64>(1)?
+            ))
+        })
+        .unwrap()
+        .collect::<Result<Vec<_>, _>>()
+        .unwrap();
+    rows.extend(workers);
+    rows
+}
+
+#[test]
+fn claims_for_many_names_are_each_what_one_claim_at_a_time_gives() {
+    // Each scenario is set up twice from the same studies: once claimed for all its names in
+    // one request, once by one claim a name at a time (the reference). Both must give every
+    // name the same batch (or the same refusal) and leave the same queue.
+    let a = study(12, None);
+    let b = study(4, None);
+    let b_one = study(1, None);
+    let names = |prefix: &str, n: usize| -> Vec<String> {
+        (0..n).map(|i| format!("{prefix}{i}")).collect()
+    };
+    type Setup<'s> = Box<dyn Fn(&Connection) + 's>;
+    let scenarios: Vec<(&str, Setup, Vec<String>)> = vec![
+        (
+            "a crowd on one study in place",
+            Box::new(|c: &Connection| {
+                submit(c, &a, 0).unwrap();
+                claim(c, "first", 1, LEASING).unwrap().unwrap();
+            }),
+            names("w", 8),
+        ),
+        (
+            "a crowd on one study, more names than batches",
+            Box::new(|c: &Connection| {
+                submit(c, &a, 0).unwrap();
+                claim(c, "first", 1, LEASING).unwrap().unwrap();
+            }),
+            names("w", 16),
+        ),
+        (
+            "a new study: the first claim starts it",
+            Box::new(|c: &Connection| {
+                submit(c, &a, 0).unwrap();
+            }),
+            names("w", 5),
+        ),
+        (
+            "two studies in the round robin",
+            Box::new(|c: &Connection| {
+                submit(c, &a, 0).unwrap();
+                submit(c, &b, 0).unwrap();
+                claim(c, "first", 1, LEASING).unwrap().unwrap();
+            }),
+            names("w", 10),
+        ),
+        (
+            "held for the quorum, a full name and a quarantined one among the crowd",
+            Box::new(|c: &Connection| {
+                submit(c, &a, 0).unwrap();
+                // "q" hands its batch in for the quorum: it is queued again, not for "q".
+                let held = claim(c, "q", 1, LEASING).unwrap().unwrap();
+                let out = output(held.spec, 1.0);
+                hold_for_quorum(
+                    c,
+                    held.batch_id,
+                    held.attempt,
+                    held.secret.as_str(),
+                    &out,
+                    2,
+                )
+                .unwrap();
+                for _ in 0..LEASING.max_leases_per_worker {
+                    claim(c, "full", 3, LEASING).unwrap().unwrap();
+                }
+                quarantine(c, "bad", "lied", 4).unwrap();
+            }),
+            ["w0", "q", "w1", "full", "bad", "w2", "q2", "w3"]
+                .map(String::from)
+                .to_vec(),
+        ),
+        (
+            "the quorum's holder first",
+            Box::new(|c: &Connection| {
+                submit(c, &a, 0).unwrap();
+                let held = claim(c, "q", 1, LEASING).unwrap().unwrap();
+                let out = output(held.spec, 1.0);
+                hold_for_quorum(
+                    c,
+                    held.batch_id,
+                    held.attempt,
+                    held.secret.as_str(),
+                    &out,
+                    2,
+                )
+                .unwrap();
+            }),
+            ["q", "w0", "w1", "q", "w2"].map(String::from).to_vec(),
+        ),
+        (
+            "a name's held batch behind the crowd's first",
+            Box::new(|c: &Connection| {
+                // Queued in order: the first batch (released by "x"), then the one "q" holds
+                // for the quorum, then the rest.
+                submit(c, &a, 0).unwrap();
+                let first = claim(c, "x", 1, LEASING).unwrap().unwrap();
+                let held = claim(c, "q", 1, LEASING).unwrap().unwrap();
+                let out = output(held.spec, 1.0);
+                hold_for_quorum(
+                    c,
+                    held.batch_id,
+                    held.attempt,
+                    held.secret.as_str(),
+                    &out,
+                    2,
+                )
+                .unwrap();
+                release(c, first.batch_id, first.attempt, first.secret.as_str(), 3).unwrap();
+            }),
+            ["w0", "q", "w1", "w2"].map(String::from).to_vec(),
+        ),
+        (
+            "a name's held batch in the middle of what the crowd read",
+            Box::new(|c: &Connection| {
+                // Queued in order: two released batches, the one "q" holds, the rest; "q"
+                // then takes a batch from the middle of what the crowd read.
+                submit(c, &a, 0).unwrap();
+                let x = claim(c, "x", 1, LEASING).unwrap().unwrap();
+                let y = claim(c, "y", 1, LEASING).unwrap().unwrap();
+                let held = claim(c, "q", 1, LEASING).unwrap().unwrap();
+                let out = output(held.spec, 1.0);
+                hold_for_quorum(
+                    c,
+                    held.batch_id,
+                    held.attempt,
+                    held.secret.as_str(),
+                    &out,
+                    2,
+                )
+                .unwrap();
+                release(c, x.batch_id, x.attempt, x.secret.as_str(), 3).unwrap();
+                release(c, y.batch_id, y.attempt, y.secret.as_str(), 3).unwrap();
+            }),
+            ["w0", "w1", "q", "w2", "w3", "w4"]
+                .map(String::from)
+                .to_vec(),
+        ),
+        (
+            "an earlier study whose only queued batch is held for the first name",
+            Box::new(|c: &Connection| {
+                // b's one batch is held for the quorum by "q"; a, submitted after, is then
+                // claimed by "q" (b has nothing for it) and so is last alone, in place. b still
+                // has work, for anyone but "q", and comes first in the round robin.
+                submit(c, &b_one, 0).unwrap();
+                let held = claim(c, "q", 1, LEASING).unwrap().unwrap();
+                let out = output(held.spec, 1.0);
+                hold_for_quorum(
+                    c,
+                    held.batch_id,
+                    held.attempt,
+                    held.secret.as_str(),
+                    &out,
+                    2,
+                )
+                .unwrap();
+                submit(c, &a, 3).unwrap();
+                claim(c, "q", 4, LEASING).unwrap().unwrap();
+            }),
+            ["q", "w0", "w1"].map(String::from).to_vec(),
+        ),
+    ];
+    for (what, setup, names) in scenarios {
+        let (many, one) = (memory(), memory());
+        setup(&many);
+        setup(&one);
+        let now = 10;
+        let together = claim_many(&many, names.clone(), now, LEASING).unwrap();
+        let in_turn: Vec<_> = names
+            .iter()
+            .map(|n| item(&one, |c| claim_unless_quarantined(c, n, now, LEASING)).unwrap())
+            .collect();
+        let together: Vec<(String, String)> = together
+            .iter()
+            .map(|(n, c)| (n.clone(), given(c)))
+            .collect();
+        let in_turn: Vec<(String, String)> = names
+            .iter()
+            .zip(&in_turn)
+            .map(|(n, c)| (n.clone(), given(c)))
+            .collect();
+        assert_eq!(together, in_turn, "{what}");
+        assert_eq!(queue_rows(&many), queue_rows(&one), "{what}");
+        // Each scenario gives some names work and (past its batches) some none.
+        assert!(
+            together.iter().any(|(_, g)| g.starts_with("batch")),
+            "{what}"
+        );
+    }
+}

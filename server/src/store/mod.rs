@@ -21,33 +21,36 @@ use rusqlite_migration::{Migrations, M};
 use std::path::{Path, PathBuf};
 
 /// The schema, as numbered migrations applied in order; a database of an older version is
-/// migrated forward, never recreated. The last one is in [`migrations`]: it has a hook.
-const MIGRATIONS: &[M<'static>] = &[
-    M::up(include_str!("../../../migrations/0001_queue.sql")),
-    M::up(include_str!("../../../migrations/0002_health.sql")),
-    M::up(include_str!("../../../migrations/0003_verification.sql")),
-    M::up(include_str!("../../../migrations/0004_lease_secret.sql")),
-    M::up(include_str!("../../../migrations/0005_convergence.sql")),
-    M::up(include_str!("../../../migrations/0006_leased_at.sql")),
-    M::up(include_str!("../../../migrations/0007_output_checksum.sql")),
-    M::up(include_str!("../../../migrations/0008_quorum.sql")),
-    M::up(include_str!("../../../migrations/0010_target.sql")),
-    M::up(include_str!("../../../migrations/0011_claim_order.sql")),
-];
+/// migrated forward, never recreated.
+fn all_migrations() -> Vec<M<'static>> {
+    vec![
+        M::up(include_str!("../../../migrations/0001_queue.sql")),
+        M::up(include_str!("../../../migrations/0002_health.sql")),
+        M::up(include_str!("../../../migrations/0003_verification.sql")),
+        M::up(include_str!("../../../migrations/0004_lease_secret.sql")),
+        M::up(include_str!("../../../migrations/0005_convergence.sql")),
+        M::up(include_str!("../../../migrations/0006_leased_at.sql")),
+        M::up(include_str!("../../../migrations/0007_output_checksum.sql")),
+        M::up(include_str!("../../../migrations/0008_quorum.sql")),
+        M::up(include_str!("../../../migrations/0010_target.sql")),
+        M::up(include_str!("../../../migrations/0011_claim_order.sql")),
+        // It edits the schema's text in place, so every connection must parse it again: a
+        // new schema version makes them.
+        M::up_with_hook(
+            include_str!("../../../migrations/0012_state_checks.sql"),
+            |tx: &rusqlite::Transaction| {
+                let version: i64 = tx.pragma_query_value(None, "schema_version", |r| r.get(0))?;
+                tx.pragma_update(None, "schema_version", version + 1)?;
+                Ok(())
+            },
+        ),
+        M::up(include_str!("../../../migrations/0013_held_for_quorum.sql")),
+    ]
+}
 
-/// Every migration: [`MIGRATIONS`], then the one that edits the schema's text in place (the
-/// states' CHECK constraints), whose hook makes every connection parse that text again.
+/// The migrations, to apply or validate.
 fn migrations() -> Migrations<'static> {
-    let mut all = MIGRATIONS.to_vec();
-    all.push(M::up_with_hook(
-        include_str!("../../../migrations/0012_state_checks.sql"),
-        |tx: &rusqlite::Transaction| {
-            let version: i64 = tx.pragma_query_value(None, "schema_version", |r| r.get(0))?;
-            tx.pragma_update(None, "schema_version", version + 1)?;
-            Ok(())
-        },
-    ));
-    Migrations::new(all)
+    Migrations::new(all_migrations())
 }
 
 /// The database: its writer and its readers.
@@ -169,9 +172,8 @@ mod tests {
     fn the_state_checks_allow_the_same_states_without_a_temporary_b_tree() {
         // A database of the schema before the checks were rewritten, with a study and a batch.
         let mut conn = Connection::open_in_memory().unwrap();
-        Migrations::from_slice(MIGRATIONS)
-            .to_latest(&mut conn)
-            .unwrap();
+        let before: Vec<M> = all_migrations().into_iter().take(10).collect();
+        Migrations::new(before).to_latest(&mut conn).unwrap();
         conn.execute_batch(
             "INSERT INTO studies (id, name, definition, state, runs_per_row, values_per_row,
                                   runs_total, created_at)
@@ -263,6 +265,6 @@ mod tests {
             })
             .await
             .unwrap();
-        assert_eq!(version, MIGRATIONS.len() as i64 + 1);
+        assert_eq!(version, all_migrations().len() as i64);
     }
 }

@@ -6,8 +6,9 @@
 //! of threads behind it.
 
 use super::{write_hand_in, LeaseError, Leases, Verdict};
-use crate::queue::{self, Beat, Claimed, Committed, OpenStudy, QueueError, Recorded, Refusal};
-use crate::settings::Leasing;
+use crate::queue::{
+    self, Beat, Claimed, Claims, Committed, OpenStudy, QueueError, Recorded, Refusal,
+};
 use crate::time::now_ms;
 use rusqlite::Connection;
 use std::sync::Arc;
@@ -44,10 +45,6 @@ struct Handed {
 
 /// What the write did with a checked hand-in: its verdict and the queue's answer.
 type Written = (Verdict, Result<Committed, QueueError>);
-
-/// The claims of a request for worker names, each refused if the name is quarantined, each an
-/// item of the request (`queue::item`).
-type Claims = Vec<(String, Result<Result<Option<Claimed>, String>, QueueError>)>;
 
 impl Leases {
     /// Runs an exchange: the heartbeats, then the hand-ins (each spot-checked and put to the
@@ -98,7 +95,7 @@ impl Leases {
                     beats.push((batch, beat));
                 }
                 let written = write_hand_ins(c, &to_write, checked, now)?;
-                let claims = claim_each(c, names, now, leasing)?;
+                let claims = queue::claim_many(c, names, now, leasing)?;
                 Ok::<_, QueueError>((beats, written, claims))
             })
             .await?;
@@ -134,7 +131,7 @@ impl Leases {
         let claims = self
             .store
             .writer
-            .write(move |c| claim_each(c, names, now_ms(), leasing))
+            .write(move |c| queue::claim_many(c, names, now_ms(), leasing))
             .await?;
         Ok(self.count_claims(claims))
     }
@@ -240,22 +237,4 @@ fn write_hand_ins(
         }
     }
     Ok(written)
-}
-
-/// Claims for each name in turn, each an item of the request.
-fn claim_each(
-    c: &Connection,
-    names: Vec<String>,
-    now: i64,
-    leasing: Leasing,
-) -> Result<Claims, QueueError> {
-    names
-        .into_iter()
-        .map(|name| {
-            let claim = queue::item(c, |c| {
-                queue::claim_unless_quarantined(c, &name, now, leasing)
-            })?;
-            Ok((name, claim))
-        })
-        .collect()
 }
