@@ -176,6 +176,9 @@ pub struct Metrics {
     pub spot_checks_deferred: AtomicU64,
     /// Aggregations of partial results (a running study's `GET …/results` of a new version).
     pub partial_aggregations: AtomicU64,
+    /// Reads of partial results served the last document computed, of an older version,
+    /// because recomputing was past `--partial-results-cpu-share`.
+    pub partial_results_stale: AtomicU64,
     /// Hand-ins held for the quorum, to be computed again by another worker.
     pub quorum_held: AtomicU64,
     /// Second hand-ins that differed from the first (each quarantined a worker).
@@ -288,6 +291,11 @@ impl Metrics {
                 "vbi_partial_aggregations_total",
                 "Partial results aggregated (once per study version read).",
                 &self.partial_aggregations,
+            ),
+            (
+                "vbi_partial_results_stale_total",
+                "Reads of partial results served an older document (past --partial-results-cpu-share).",
+                &self.partial_results_stale,
             ),
             (
                 "vbi_spot_checks_deferred_total",

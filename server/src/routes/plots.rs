@@ -51,7 +51,7 @@ impl Drawable {
 /// A study's results to draw: the final ones, or while it runs its partial results (the phase
 /// sets complete so far); `partial` says which.
 async fn drawable(state: &AppState, id: Uuid) -> Result<(Drawable, bool), ApiError> {
-    let text = state.results.text(id).await?;
+    let text = state.results.text(id).await?.text;
     // The document carries its convergence check beside the results' own fields.
     let mut document: serde_json::Value =
         serde_json::from_str(&text).map_err(ApiError::internal)?;

@@ -89,7 +89,10 @@ impl AppState {
         };
         let gates = Arc::new(Gates::new(&config.limits, &config.verification));
         let studies = Arc::new(StudyCache::new(CACHED_STUDIES));
-        let results = Arc::new(ResultsCache::new(CACHED_RESULTS));
+        let results = Arc::new(ResultsCache::new(
+            CACHED_RESULTS,
+            config.limits.partial_results_cpu_share,
+        ));
         let events = Arc::<Events>::default();
         let metrics = Arc::<Metrics>::default();
         Ok(AppState {

@@ -186,10 +186,13 @@ pub async fn get_one(
 }
 
 /// The results document (the one `vbi-worker study` prints); while the study runs, the
-/// phase sets complete so far, marked `partial`.
+/// phase sets complete so far, marked `partial`, with an `Age` header: the whole seconds since
+/// that document was computed, which may be an older version than the queue's while the
+/// partial results' CPU budget is spent (docs/service.md §3.5).
 #[utoipa::path(get, path = "/v1/studies/{id}/results", tag = "studies",
     params(("id" = Uuid, Path, description = "Study id")),
-    responses((status = 200, body = ResultsDocument, description = "The results document of a sensitivity or a speed study"),
+    responses((status = 200, body = ResultsDocument, description = "The results document of a sensitivity or a speed study",
+               headers(("Age" = u64, description = "Partial results only: whole seconds since the document was computed (it says what it covers: runs_completed, phase_sets_complete, rows_done)"))),
               (status = 404, body = Problem, content_type = "application/problem+json")))]
 pub async fn results(
     State(state): State<AppState>,
@@ -197,12 +200,18 @@ pub async fn results(
     _: StrictQuery<NoQuery>,
 ) -> Result<Response, ApiError> {
     let id: Uuid = path_id(&id, "study")?;
-    let text = state.results.text(id).await?;
-    Ok((
+    let served = state.results.text(id).await?;
+    let mut response = (
         [(header::CONTENT_TYPE, "application/json")],
-        text.as_str().to_owned(),
+        served.text.as_str().to_owned(),
     )
-        .into_response())
+        .into_response();
+    if let Some(age) = served.age {
+        response
+            .headers_mut()
+            .insert(header::AGE, header::HeaderValue::from(age.as_secs()));
+    }
+    Ok(response)
 }
 
 /// Extends a study: a new study of more phase sets and/or base rows that reuses every run the

@@ -2,7 +2,8 @@
 //! reaper's requeue, each with its metrics and events, for both the HTTP routes and the
 //! embedded workers (docs/service.md §3.3, §4).
 
-use super::spot_check::{check, rows_to_check, CpuBudget, Mismatch};
+use super::cpu_budget::CpuBudget;
+use super::spot_check::{check, rows_to_check, Mismatch};
 use crate::events::Events;
 use crate::metrics::Metrics;
 use crate::queue::{self, Beat, Claimed, Committed, QueueError, Refusal};

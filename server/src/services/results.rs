@@ -4,7 +4,7 @@
 //! cached per version of its done batches (docs/service.md §3.5).
 
 use super::checks;
-use super::results_cache::ResultsCache;
+use super::results_cache::{Document, Read, ResultsCache};
 use crate::events::Events;
 use crate::metrics::Metrics;
 use crate::queue::{self, views, AggregationFailure, QueueError, StoredResults};
@@ -12,7 +12,7 @@ use crate::settings::Sizing;
 use crate::store::Store;
 use crate::time;
 use std::sync::Arc;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 use uuid::Uuid;
 use vbi_shared::batch::{BatchOutput, BatchSpec};
 use vbi_shared::convergence::{PublishedResults, StudyConvergence};
@@ -37,6 +37,26 @@ pub enum ResultsError {
     /// The document could not be made (a task panicked, or it does not serialise).
     #[error("{0}")]
     Internal(String),
+}
+
+/// A results document as served: its JSON text, and for partial results how long ago it was
+/// computed (it may be older than the queue: docs/service.md §3.5).
+#[derive(Debug, Clone)]
+pub struct Served {
+    /// The JSON text.
+    pub text: Arc<String>,
+    /// The time since a partial document was computed; `None` for stored results.
+    pub age: Option<Duration>,
+}
+
+impl Served {
+    /// A partial results document as served now.
+    fn partial(document: &Document) -> Served {
+        Served {
+            text: document.text.clone(),
+            age: Some(document.computed.elapsed()),
+        }
+    }
 }
 
 /// What the results service is given: the store, the batch sizing (a target study's
@@ -79,47 +99,86 @@ impl Results {
             .map_err(ResultsError::Definition)
     }
 
-    /// A study's results document as served (JSON text): the stored one once it succeeded,
-    /// else its partial results. Partial results are computed once per version of the done
-    /// batches, off the async threads; concurrent readers of one version wait for the same
-    /// computation.
-    pub async fn text(&self, id: Uuid) -> Result<Arc<String>, ResultsError> {
+    /// A study's results document as served: the stored one once it succeeded, else its
+    /// partial results. Partial results are computed once per version of the done batches, off
+    /// the async threads, within the CPU budget (docs/service.md §3.5): concurrent readers of
+    /// one version wait for the same computation, and a read the budget refuses is served the
+    /// last document computed, older (counted as stale).
+    pub async fn text(&self, id: Uuid) -> Result<Served, ResultsError> {
         let head = self
             .store
             .readers
             .read(move |c| views::results_head(c, id))
             .await?;
         if let Some(text) = head.results {
-            return Ok(Arc::new(text));
+            return Ok(Served {
+                text: Arc::new(text),
+                age: None,
+            });
         }
-        let slot = self.cache.slot(id, head.version);
-        let text = slot
+        let slot = match self.cache.read(id, head.version) {
+            Read::Compute(slot) => slot,
+            Read::Stale(document) => {
+                self.metrics.inc(&self.metrics.partial_results_stale);
+                return Ok(Served::partial(&document));
+            }
+        };
+        let document = slot
+            .document
             .get_or_try_init(|| async {
-                let outputs = self
-                    .store
-                    .readers
-                    .read(move |c| views::outputs(c, id))
-                    .await?;
-                let convergence = match &head.convergence {
-                    Some(text) => queue::parse_check(text).map_err(QueueError::from)?,
-                    None => StudyConvergence::Pending,
-                };
-                let (this, definition) = (self.clone(), head.definition);
-                tokio::task::spawn_blocking(move || {
-                    this.metrics.inc(&this.metrics.partial_aggregations);
-                    let partial = this.study(id, &definition)?.aggregate_document(&outputs)?;
+                let mut took = Duration::ZERO;
+                let document = self.partial(id, head, &mut took).await;
+                self.cache.settle(&slot, took);
+                document
+            })
+            .await?;
+        Ok(Served::partial(document))
+    }
+
+    /// Computes a running study's partial results document from its done batches' outputs,
+    /// adding to `took` the time the outputs' read and the aggregation took on their threads.
+    async fn partial(
+        &self,
+        id: Uuid,
+        head: views::ResultsHead,
+        took: &mut Duration,
+    ) -> Result<Arc<Document>, ResultsError> {
+        let (outputs, read) = self
+            .store
+            .readers
+            .read(move |c| {
+                let start = Instant::now();
+                views::outputs(c, id).map(|outputs| (outputs, start.elapsed()))
+            })
+            .await?;
+        *took += read;
+        let convergence = match &head.convergence {
+            Some(text) => queue::parse_check(text).map_err(QueueError::from)?,
+            None => StudyConvergence::Pending,
+        };
+        let (this, definition) = (self.clone(), head.definition);
+        let (text, aggregated) = tokio::task::spawn_blocking(move || {
+            let start = Instant::now();
+            this.metrics.inc(&this.metrics.partial_aggregations);
+            let text = this
+                .study(id, &definition)
+                .and_then(|study| Ok(study.aggregate_document(&outputs)?))
+                .and_then(|partial| {
                     serde_json::to_string(&PublishedResults {
                         results: &partial,
                         convergence: &convergence,
                     })
-                    .map(Arc::new)
                     .map_err(|e| ResultsError::Internal(e.to_string()))
-                })
-                .await
-                .map_err(|e| ResultsError::Internal(e.to_string()))?
-            })
-            .await?;
-        Ok(text.clone())
+                });
+            (text, start.elapsed())
+        })
+        .await
+        .map_err(|e| ResultsError::Internal(e.to_string()))?;
+        *took += aggregated;
+        Ok(Arc::new(Document {
+            text: Arc::new(text?),
+            computed: Instant::now(),
+        }))
     }
 
     /// Aggregates complete studies as they are reported, and every few seconds in case a

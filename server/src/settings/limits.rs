@@ -55,6 +55,14 @@ pub struct Limits {
     #[arg(long, env = "VBI_MAX_PENDING_STUDIES", default_value_t = 100,
           value_parser = clap::value_parser!(u32).range(1..))]
     pub max_pending_studies: u32,
+
+    /// Most CPU the partial results of running studies may take, as a share of one core (0 to
+    /// 1, 0 excluded): a read that finds a study's done batches moved is served the last
+    /// document computed (older, with its `Age`) while the budget is spent, so a huge study read
+    /// in a tight loop costs at most this share; a study's first read is always computed.
+    #[arg(long, env = "VBI_PARTIAL_RESULTS_CPU_SHARE", default_value_t = 0.1,
+          value_parser = partial_results_cpu_share)]
+    pub partial_results_cpu_share: f64,
 }
 
 /// Permits of the CPU work one request may start: a request that finds none waits (spot
@@ -90,6 +98,15 @@ fn lease_wait_seconds(text: &str) -> Result<f64, String> {
         Ok(s) if s.is_finite() && (0.0..=LEASE_WAIT_CEILING).contains(&s) => Ok(s),
         _ => Err(format!(
             "must be a number of seconds in [0, {LEASE_WAIT_CEILING}], got {text:?}"
+        )),
+    }
+}
+
+fn partial_results_cpu_share(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(f) if f > 0.0 && f <= 1.0 => Ok(f),
+        _ => Err(format!(
+            "must be a share of one core in (0, 1], got {text:?}"
         )),
     }
 }

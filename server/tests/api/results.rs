@@ -1,7 +1,11 @@
-//! Partial results: aggregated once per version of a running study's done batches.
+//! Partial results: aggregated once per version of a running study's done batches, within
+//! the partial results' CPU budget (`--partial-results-cpu-share`).
 
-use crate::helpers::{honest, lease, spawn_app, wait_checked, TestApp};
+use crate::helpers::{honest, lease, raw, spawn_app, wait_checked, TestApp};
+use clap::Parser;
 use serde_json::{json, Value};
+use std::time::Duration;
+use vbi_server::config::Config;
 use vbi_shared::batch::BatchOutput;
 use vbi_shared::study::Study;
 use vbi_tests::Api;
@@ -60,6 +64,97 @@ fn partial_results_are_aggregated_once_per_version_of_the_done_batches() {
     let third = app.get(&path);
     assert_eq!(aggregations(), 3.0);
     assert_eq!(third.json()["phase_sets_complete"], json!([0, 1]));
+}
+
+#[test]
+fn past_the_budget_a_read_is_served_the_last_document_with_its_age() {
+    // A millionth of a core banks 10 µs: the first aggregation spends it, and the bank takes
+    // far longer than the test to refill.
+    let app = spawn_app(&[
+        "--rows-per-batch",
+        "4",
+        "--partial-results-cpu-share",
+        "0.000001",
+    ]);
+    let definition = json!({
+        "name": "budgeted", "model": {"kind": "ishigami"}, "samples": 8,
+        "phase_sets": 3, "sampler": "sobol", "seed": 1,
+    });
+    let id = app.submit(&definition);
+    wait_checked(&app, &id);
+    let path = format!("/v1/studies/{id}/results");
+    let read = || {
+        let r = raw(&app, "GET", &path, &[], "");
+        assert_eq!(r.status, 200, "{}", r.body);
+        r
+    };
+    let counts = || {
+        (
+            app.metric("vbi_partial_aggregations_total"),
+            app.metric("vbi_partial_results_stale_total"),
+        )
+    };
+    hand_in_next(&app);
+    hand_in_next(&app);
+    // The first read is computed whatever the budget.
+    let first = read();
+    assert_eq!(first.json()["runs_completed"], 40);
+    assert_eq!(counts(), (1.0, 0.0));
+    let age = |r: &crate::helpers::RawReply| -> u64 {
+        r.header("age")
+            .expect("partial results carry their Age")
+            .parse()
+            .expect("whole seconds")
+    };
+    assert!(age(&first) <= 1, "just computed");
+    // A new batch: the budget is spent, so the older document, at once, with its age.
+    hand_in_next(&app);
+    std::thread::sleep(Duration::from_millis(1100));
+    let stale = read();
+    assert!(stale.body == first.body, "the last document's bytes");
+    assert_eq!(stale.json()["runs_completed"], 40, "it says what it covers");
+    assert_eq!(counts(), (1.0, 1.0));
+    assert!(age(&stale) >= 1, "older than a second: {}", age(&stale));
+    // Once the study succeeds its stored results are served, whatever the budget, without Age.
+    for _ in 0..3 {
+        hand_in_next(&app);
+    }
+    vbi_tests::wait_until(Duration::from_secs(60), || {
+        app.study(&id)["state"] == "succeeded"
+    });
+    let done = read();
+    assert_eq!(done.json()["partial"], false);
+    assert_eq!(done.json()["runs_completed"], 120);
+    assert_eq!(done.header("age"), None);
+    assert_eq!(counts(), (1.0, 1.0));
+    // The header is documented.
+    let spec = app.get("/openapi.json").json();
+    let ok = &spec["paths"]["/v1/studies/{id}/results"]["get"]["responses"]["200"];
+    assert_eq!(ok["headers"]["Age"]["schema"]["type"], "integer", "{ok}");
+}
+
+#[test]
+fn the_partial_results_share_is_refused_outside_zero_to_one() {
+    for bad in ["0", "1.5", "x", "-0.1", "NaN"] {
+        let flag = format!("--partial-results-cpu-share={bad}");
+        let e = Config::try_parse_from(["vbi-server", &flag])
+            .expect_err(bad)
+            .to_string();
+        assert!(
+            e.contains("--partial-results-cpu-share") && e.contains("(0, 1]"),
+            "{bad}: {e}"
+        );
+    }
+    for good in ["1", "0.1", "0.000001"] {
+        let config = Config::try_parse_from(["vbi-server", "--partial-results-cpu-share", good])
+            .expect(good);
+        assert_eq!(
+            config.limits.partial_results_cpu_share,
+            good.parse::<f64>().unwrap()
+        );
+    }
+    let default = Config::try_parse_from(["vbi-server"]).unwrap();
+    assert_eq!(default.limits.partial_results_cpu_share, 0.1);
 }
 
 #[test]
