@@ -114,6 +114,15 @@ fn run() -> Result<(), String> {
         let (id, report) = simulate(address, &definition, batches, &plan).await?;
         let cpu = cpu_seconds(pid) - cpu_before;
         let commits = metric(&metrics().await, "vbi_store_commits_total") - commits_before;
+        // The partial results the readers got: aggregated, and served an older document.
+        let partial = {
+            let m = metrics().await;
+            let count = |name: &str| metric(&m, name) as u64;
+            (
+                count("vbi_partial_aggregations_total"),
+                count("vbi_partial_results_stale_total"),
+            )
+        };
         // The aggregation, then the results.
         let deadline = Instant::now() + Duration::from_secs(600);
         let results = loop {
@@ -136,13 +145,13 @@ fn run() -> Result<(), String> {
             }
             tokio::time::sleep(Duration::from_millis(200)).await;
         };
-        Ok::<_, String>((report, cpu, commits, results))
+        Ok::<_, String>((report, cpu, commits, partial, results))
     });
     let rss = peak_rss_mb(pid);
     // SAFETY: kill(2) on our own child's pid, not yet reaped.
     unsafe { libc::kill(pid as i32, libc::SIGTERM) };
     let _ = server.wait();
-    let (report, cpu, commits, results) = outcome?;
+    let (report, cpu, commits, partial, results) = outcome?;
     let local = local_results(&beside, &definition)?;
     let same = results["outputs"] == local["outputs"];
     let n = report.hand_ins.max(1) as f64;
@@ -173,6 +182,8 @@ fn run() -> Result<(), String> {
         "requests_per_batch": report.requests as f64 / n,
         "exchanges_per_second": report.exchanges as f64 / report.seconds,
         "items_per_exchange": report.exchange_items as f64 / report.exchanges.max(1) as f64,
+        "partial_aggregations": partial.0,
+        "partial_results_stale": partial.1,
         "server_cpu_ms_per_exchange": if report.exchanges > 0 {
             cpu * 1e3 / report.exchanges as f64
         } else {
