@@ -123,16 +123,23 @@ impl Results {
                 return Ok(Served::partial(&document));
             }
         };
-        let document = slot
-            .document
-            .get_or_try_init(|| async {
-                let mut took = Duration::ZERO;
-                let document = self.partial(id, head, &mut took).await;
-                self.cache.settle(&slot, took);
-                document
-            })
-            .await?;
-        Ok(Served::partial(document))
+        // On a task of its own, so that a reader who goes away does not cancel a computation
+        // already paid for: it ends, is charged and is cached for the next reader.
+        let this = self.clone();
+        let document = tokio::spawn(async move {
+            slot.document
+                .get_or_try_init(|| async {
+                    let mut took = Duration::ZERO;
+                    let document = this.partial(id, head, &mut took).await;
+                    this.cache.settle(&slot, took);
+                    document
+                })
+                .await
+                .cloned()
+        })
+        .await
+        .map_err(|e| ResultsError::Internal(e.to_string()))??;
+        Ok(Served::partial(&document))
     }
 
     /// Computes a running study's partial results document from its done batches' outputs,
