@@ -10,6 +10,7 @@ use crate::queue::{
     self, Beat, Claimed, Claims, Committed, OpenStudy, QueueError, Recorded, Refusal,
 };
 use crate::time::now_ms;
+use futures_util::future::join_all;
 use rusqlite::Connection;
 use std::sync::Arc;
 use vbi_shared::api::{ExchangeHeartbeat, HandIn, LeaseSecret};
@@ -68,16 +69,21 @@ impl Leases {
                 })
                 .collect(),
         );
-        let mut checked: Vec<Result<Verdict, LeaseError>> = Vec::with_capacity(handed.len());
-        for (h, checks) in handed.iter().zip(self.read_all(handed.clone()).await?) {
-            checked.push(match checks {
-                Ok(checks) => {
-                    self.verdict(h.batch, h.attempt, &h.secret, &h.output, verify, checks)
-                        .await
+        // The hand-ins' verdicts run together: their spot checks' heartbeats reach the writer
+        // at once and share one commit, rather than one commit and one check after another
+        // (docs/service.md §6).
+        let read = self.read_all(handed.clone()).await?;
+        let checked: Vec<Result<Verdict, LeaseError>> =
+            join_all(handed.iter().zip(read).map(|(h, checks)| async move {
+                match checks {
+                    Ok(checks) => {
+                        self.verdict(h.batch, h.attempt, &h.secret, &h.output, verify, checks)
+                            .await
+                    }
+                    Err(e) => Err(e.into()),
                 }
-                Err(e) => Err(e.into()),
-            });
-        }
+            }))
+            .await;
         let (leasing, to_write) = (self.leasing, handed.clone());
         let (beats, written, claims) = self
             .store
