@@ -130,13 +130,24 @@ fn study_row(r: &Row<'_>) -> Result<Partial, QueueError> {
     })
 }
 
+/// A study's batches and runs by state. TOTAL, not SUM: a float that cannot overflow, whatever
+/// the rows hold. Read from the index `batches_queued` alone, not every batch's row
+/// (docs/service.md §6).
+const PROGRESS: &str =
+    "SELECT state, COUNT(*), TOTAL(runs_done) FROM batches WHERE study_id = ?1 GROUP BY state";
+
+/// A study's definition, stored results and check, and the version of its done batches (their
+/// count and latest commit, both read from the index `batches_queued` alone).
+const RESULTS_HEAD: &str = "SELECT s.definition, s.results, s.convergence,
+        (SELECT COUNT(*) FROM batches b WHERE b.study_id = s.id AND b.state = ?2),
+        (SELECT COALESCE(MAX(b.finished_at), 0) FROM batches b
+         WHERE b.study_id = s.id AND b.state = ?2)
+ FROM studies s WHERE s.id = ?1";
+
 fn with_progress(conn: &Connection, mut p: Partial, now: i64) -> Result<Partial, QueueError> {
     let id = p.status.id.to_string();
     let progress = &mut p.status.progress;
-    let mut counts = conn.prepare_cached(
-        // TOTAL, not SUM: a float that cannot overflow, whatever the rows hold.
-        "SELECT state, COUNT(*), TOTAL(runs_done) FROM batches WHERE study_id = ?1 GROUP BY state",
-    )?;
+    let mut counts = conn.prepare_cached(PROGRESS)?;
     let mut rows = counts.query([&id])?;
     while let Some(r) = rows.next()? {
         let state: BatchState = r.get(0)?;
@@ -255,27 +266,21 @@ pub struct ResultsHead {
 
 /// Reads a study's [`ResultsHead`] (404 for no such study).
 pub fn results_head(conn: &Connection, id: Uuid) -> Result<ResultsHead, QueueError> {
-    conn.prepare_cached(
-        "SELECT s.definition, s.results, s.convergence,
-                (SELECT COUNT(*) FROM batches b WHERE b.study_id = s.id AND b.state = ?2),
-                (SELECT COALESCE(MAX(b.finished_at), 0) FROM batches b
-                 WHERE b.study_id = s.id AND b.state = ?2)
-         FROM studies s WHERE s.id = ?1",
-    )?
-    .query_row(params![id.to_string(), BatchState::Done], |r| {
-        Ok(ResultsHead {
-            definition: r.get(0)?,
-            results: r.get(1)?,
-            convergence: r.get(2)?,
-            version: Version {
-                done: r.get(3)?,
-                last_commit: r.get(4)?,
-                checked: r.get::<_, Option<String>>(2)?.is_some(),
-            },
+    conn.prepare_cached(RESULTS_HEAD)?
+        .query_row(params![id.to_string(), BatchState::Done], |r| {
+            Ok(ResultsHead {
+                definition: r.get(0)?,
+                results: r.get(1)?,
+                convergence: r.get(2)?,
+                version: Version {
+                    done: r.get(3)?,
+                    last_commit: r.get(4)?,
+                    checked: r.get::<_, Option<String>>(2)?.is_some(),
+                },
+            })
         })
-    })
-    .optional()?
-    .ok_or(QueueError::NoStudy(id))
+        .optional()?
+        .ok_or(QueueError::NoStudy(id))
 }
 
 /// The outputs of every done batch of a study, in plan order.
@@ -513,6 +518,36 @@ mod tests {
     use vbi_shared::batch::BatchSpec;
 
     const LEASING: Leasing = Leasing::with(60_000, 3);
+
+    /// SQLite's plan for `sql` (of `params` parameters), one line a step.
+    fn plan(conn: &Connection, sql: &str, params: usize) -> Vec<String> {
+        let nulls = vec![rusqlite::types::Null; params];
+        conn.prepare(&format!("EXPLAIN QUERY PLAN {sql}"))
+            .unwrap()
+            .query_map(rusqlite::params_from_iter(nulls), |r| r.get(3))
+            .unwrap()
+            .collect::<Result<_, _>>()
+            .unwrap()
+    }
+
+    #[test]
+    fn a_reads_progress_and_version_come_from_the_index_alone() {
+        let conn = memory();
+        let progress = plan(&conn, PROGRESS, 1);
+        assert_eq!(
+            progress,
+            ["SEARCH batches USING COVERING INDEX batches_queued (study_id=?)"]
+        );
+        let head = plan(&conn, RESULTS_HEAD, 2);
+        let batches: Vec<&String> = head.iter().filter(|s| s.contains(" b ")).collect();
+        assert_eq!(batches.len(), 2, "{head:?}");
+        for step in batches {
+            assert_eq!(
+                step,
+                "SEARCH b USING COVERING INDEX batches_queued (study_id=? AND state=?)"
+            );
+        }
+    }
 
     /// Four batches of 2 rows of 5 runs: 40 runs.
     fn four_batches() -> NewStudy {

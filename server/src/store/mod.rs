@@ -45,6 +45,7 @@ fn all_migrations() -> Vec<M<'static>> {
             },
         ),
         M::up(include_str!("../../../migrations/0013_held_for_quorum.sql")),
+        M::up(include_str!("../../../migrations/0014_progress_index.sql")),
     ]
 }
 
