@@ -586,6 +586,22 @@ fn queue_rows(conn: &Connection) -> Vec<String> {
     rows
 }
 
+/// "q" claims the next batch at `now` and hands it in for the quorum: it is queued again, for
+/// anyone but "q".
+fn hold_for_q(c: &Connection, now: i64) {
+    let held = claim(c, "q", now, LEASING).unwrap().unwrap();
+    let out = output(held.spec, 1.0);
+    hold_for_quorum(
+        c,
+        held.batch_id,
+        held.attempt,
+        held.secret.as_str(),
+        &out,
+        now + 1,
+    )
+    .unwrap();
+}
+
 #[test]
 fn claims_for_many_names_are_each_what_one_claim_at_a_time_gives() {
     // Each scenario is set up twice from the same studies: once claimed for all its names in
@@ -636,17 +652,7 @@ fn claims_for_many_names_are_each_what_one_claim_at_a_time_gives() {
             Box::new(|c: &Connection| {
                 submit(c, &a, 0).unwrap();
                 // "q" hands its batch in for the quorum: it is queued again, not for "q".
-                let held = claim(c, "q", 1, LEASING).unwrap().unwrap();
-                let out = output(held.spec, 1.0);
-                hold_for_quorum(
-                    c,
-                    held.batch_id,
-                    held.attempt,
-                    held.secret.as_str(),
-                    &out,
-                    2,
-                )
-                .unwrap();
+                hold_for_q(c, 1);
                 for _ in 0..LEASING.max_leases_per_worker {
                     claim(c, "full", 3, LEASING).unwrap().unwrap();
                 }
@@ -660,17 +666,7 @@ fn claims_for_many_names_are_each_what_one_claim_at_a_time_gives() {
             "the quorum's holder first",
             Box::new(|c: &Connection| {
                 submit(c, &a, 0).unwrap();
-                let held = claim(c, "q", 1, LEASING).unwrap().unwrap();
-                let out = output(held.spec, 1.0);
-                hold_for_quorum(
-                    c,
-                    held.batch_id,
-                    held.attempt,
-                    held.secret.as_str(),
-                    &out,
-                    2,
-                )
-                .unwrap();
+                hold_for_q(c, 1);
             }),
             ["q", "w0", "w1", "q", "w2"].map(String::from).to_vec(),
         ),
@@ -681,17 +677,7 @@ fn claims_for_many_names_are_each_what_one_claim_at_a_time_gives() {
                 // for the quorum, then the rest.
                 submit(c, &a, 0).unwrap();
                 let first = claim(c, "x", 1, LEASING).unwrap().unwrap();
-                let held = claim(c, "q", 1, LEASING).unwrap().unwrap();
-                let out = output(held.spec, 1.0);
-                hold_for_quorum(
-                    c,
-                    held.batch_id,
-                    held.attempt,
-                    held.secret.as_str(),
-                    &out,
-                    2,
-                )
-                .unwrap();
+                hold_for_q(c, 1);
                 release(c, first.batch_id, first.attempt, first.secret.as_str(), 3).unwrap();
             }),
             ["w0", "q", "w1", "w2"].map(String::from).to_vec(),
@@ -704,17 +690,7 @@ fn claims_for_many_names_are_each_what_one_claim_at_a_time_gives() {
                 submit(c, &a, 0).unwrap();
                 let x = claim(c, "x", 1, LEASING).unwrap().unwrap();
                 let y = claim(c, "y", 1, LEASING).unwrap().unwrap();
-                let held = claim(c, "q", 1, LEASING).unwrap().unwrap();
-                let out = output(held.spec, 1.0);
-                hold_for_quorum(
-                    c,
-                    held.batch_id,
-                    held.attempt,
-                    held.secret.as_str(),
-                    &out,
-                    2,
-                )
-                .unwrap();
+                hold_for_q(c, 1);
                 release(c, x.batch_id, x.attempt, x.secret.as_str(), 3).unwrap();
                 release(c, y.batch_id, y.attempt, y.secret.as_str(), 3).unwrap();
             }),
@@ -729,17 +705,7 @@ fn claims_for_many_names_are_each_what_one_claim_at_a_time_gives() {
                 // claimed by "q" (b has nothing for it) and so is last alone, in place. b still
                 // has work, for anyone but "q", and comes first in the round robin.
                 submit(c, &b_one, 0).unwrap();
-                let held = claim(c, "q", 1, LEASING).unwrap().unwrap();
-                let out = output(held.spec, 1.0);
-                hold_for_quorum(
-                    c,
-                    held.batch_id,
-                    held.attempt,
-                    held.secret.as_str(),
-                    &out,
-                    2,
-                )
-                .unwrap();
+                hold_for_q(c, 1);
                 submit(c, &a, 3).unwrap();
                 claim(c, "q", 4, LEASING).unwrap().unwrap();
             }),

@@ -110,6 +110,22 @@ impl CpuBudget {
     }
 }
 
+/// The most of `spent` ((start s, cost s) in time order) that starts within any window of
+/// `window` seconds: what a budget's tests bound.
+#[cfg(test)]
+pub(crate) fn most_in_window(spent: &[(f64, f64)], window: f64) -> f64 {
+    let mut most: f64 = 0.0;
+    for (i, &(start, _)) in spent.iter().enumerate() {
+        let w: f64 = spent[i..]
+            .iter()
+            .take_while(|(t, _)| *t < start + window)
+            .map(|(_, c)| c)
+            .sum();
+        most = most.max(w);
+    }
+    most
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -143,17 +159,7 @@ mod tests {
             t += step;
         }
         let total: f64 = spent.iter().map(|(_, c)| c).sum();
-        // The most spent in any window of 10 s.
-        let mut most: f64 = 0.0;
-        for (i, &(start, _)) in spent.iter().enumerate() {
-            let w: f64 = spent[i..]
-                .iter()
-                .take_while(|(t, _)| *t < start + 10.0)
-                .map(|(_, c)| c)
-                .sum();
-            most = most.max(w);
-        }
-        (total, most, checked, deferred)
+        (total, most_in_window(&spent, 10.0), checked, deferred)
     }
 
     #[test]

@@ -189,7 +189,7 @@ impl ResultsCache {
 
 #[cfg(test)]
 mod tests {
-    use super::super::cpu_budget::BURST_SECONDS;
+    use super::super::cpu_budget::{most_in_window, BURST_SECONDS};
     use super::*;
 
     fn v(done: i64, last_commit: i64) -> Version {
@@ -292,16 +292,7 @@ mod tests {
         }
         assert_eq!(computed + stale, reads as u64, "every read is served");
         let total: f64 = spent.iter().map(|(_, c)| c).sum();
-        let mut most: f64 = 0.0;
-        for (i, &(start, _)) in spent.iter().enumerate() {
-            let w: f64 = spent[i..]
-                .iter()
-                .take_while(|(t, _)| *t < start + 10.0)
-                .map(|(_, c)| c)
-                .sum();
-            most = most.max(w);
-        }
-        (total, most, computed, stale)
+        (total, most_in_window(&spent, 10.0), computed, stale)
     }
 
     #[test]
