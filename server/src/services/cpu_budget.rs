@@ -10,6 +10,22 @@ use std::time::{Duration, Instant};
 /// seconds the work costs at most `share × (T + 10 s)` plus the work in flight.
 pub const BURST_SECONDS: f64 = 10.0;
 
+/// How a piece of work is admitted by a [`Bucket`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Priority {
+    /// Whatever the balance: a study's first partial results (a reader must get an answer).
+    Always,
+    /// Before the others: while the bucket is less than one bank in debt (`share ×
+    /// BURST_SECONDS`), so a new worker's first batches are checked even while sampled checks
+    /// are being deferred, yet a flood of new workers costs at most one bank more. Past it
+    /// they too are deferred (to the quorum); with a share of 0 there is no bank and nothing
+    /// is admitted.
+    First,
+    /// While the bucket holds more than nothing; before any piece has been measured, one at a
+    /// time.
+    Sampled,
+}
+
 /// A token bucket of CPU time, on an explicit clock (s) so it is tested without one: it fills
 /// at `share` seconds a second up to `share × BURST_SECONDS`; a piece of work of some units (a
 /// spot check's rows, an aggregation's batches) is admitted while the bucket holds more than
@@ -36,20 +52,20 @@ impl Bucket {
         }
     }
 
-    /// Whether a piece of `units` units may run at `now` (s): always when `always` (a worker's
-    /// first batches, a study's first partial results), else when the bucket holds more than
-    /// nothing. An admitted piece pays its estimate at once; it returns the estimate, to be
-    /// given to [`Bucket::settle`].
-    pub fn admit(&mut self, now: f64, units: u32, always: bool) -> Option<f64> {
+    /// Whether a piece of `units` units of `priority` may run at `now` (s). An admitted piece
+    /// pays its estimate at once; it returns the estimate, to be given to [`Bucket::settle`].
+    pub fn admit(&mut self, now: f64, units: u32, priority: Priority) -> Option<f64> {
         self.balance =
             (self.balance + self.share * (now - self.at).max(0.0)).min(self.share * BURST_SECONDS);
         self.at = self.at.max(now);
         let estimate = self.per_unit.map(|c| c * f64::from(units));
-        let open = match estimate {
-            Some(_) => self.balance > 0.0,
-            None => self.balance > 0.0 && self.in_flight == 0,
+        let open = match (priority, estimate) {
+            (Priority::Always, _) => true,
+            (Priority::First, _) => self.balance > -self.share * BURST_SECONDS,
+            (Priority::Sampled, Some(_)) => self.balance > 0.0,
+            (Priority::Sampled, None) => self.balance > 0.0 && self.in_flight == 0,
         };
-        if !(always || open) {
+        if !open {
             return None;
         }
         let estimate = estimate.unwrap_or(0.0);
@@ -93,12 +109,12 @@ impl CpuBudget {
     }
 
     /// See [`Bucket::admit`], now.
-    pub fn admit(&self, units: u32, always: bool) -> Option<f64> {
+    pub fn admit(&self, units: u32, priority: Priority) -> Option<f64> {
         let now = self.origin.elapsed().as_secs_f64();
         self.bucket
             .lock()
             .unwrap_or_else(|e| e.into_inner())
-            .admit(now, units, always)
+            .admit(now, units, priority)
     }
 
     /// See [`Bucket::settle`].
@@ -141,7 +157,7 @@ mod tests {
         let mut t = 0.0;
         while t < f64::from(seconds) {
             let admitted: Vec<f64> = (0..burst)
-                .filter_map(|_| match b.admit(t, 1, false) {
+                .filter_map(|_| match b.admit(t, 1, Priority::Sampled) {
                     Some(e) => Some(e),
                     None => {
                         deferred += 1;
@@ -190,15 +206,50 @@ mod tests {
     }
 
     #[test]
-    fn a_workers_first_batches_are_checked_whatever_the_budget() {
-        let mut b = Bucket::new(0.0);
-        assert_eq!(b.admit(0.0, 1, false), None, "no budget, no check");
-        let e = b
-            .admit(0.0, 3, true)
-            .expect("a first batch is always checked");
-        b.settle(e, 0.003, 3);
-        // Learnt: 1 ms a row, paid in advance next time.
-        assert_eq!(b.admit(1.0, 2, true), Some(0.002));
-        assert_eq!(b.admit(1.0, 2, false), None);
+    fn a_workers_first_batches_come_first_within_one_bank_of_debt() {
+        // A share of 0.25 banks 2.5 s. Drained by sampled checks of 1 s a row, measured.
+        let mut b = Bucket::new(0.25);
+        let e = b.admit(0.0, 1, Priority::Sampled).expect("a full bucket");
+        b.settle(e, 2.5, 1);
+        assert_eq!(b.admit(0.0, 1, Priority::Sampled), None, "drained");
+        // A new worker's first batch is still checked, paying its estimate in advance...
+        assert_eq!(b.admit(0.0, 1, Priority::First), Some(2.5));
+        b.settle(2.5, 2.5, 1);
+        // ...until the debt reaches one bank: then it too is deferred.
+        assert_eq!(b.admit(0.0, 1, Priority::First), None, "one bank in debt");
+        // The debt is paid back at the share: 10 s later the bucket is at 0, 20 s later full.
+        assert_eq!(b.admit(10.0, 1, Priority::Sampled), None);
+        assert!(b.admit(10.0, 1, Priority::First).is_some());
+        // With no share there is no bank: every check goes to the quorum.
+        let mut none = Bucket::new(0.0);
+        assert_eq!(none.admit(0.0, 1, Priority::First), None);
+        assert_eq!(none.admit(0.0, 1, Priority::Sampled), None);
+        assert!(none.admit(0.0, 1, Priority::Always).is_some());
+    }
+
+    #[test]
+    fn a_flood_of_new_workers_costs_at_most_one_bank_beyond_the_share() {
+        // 10 000 new workers a second, each handing in a first batch whose check costs 2 ms
+        // (20 cores' worth), for 60 s, on a share of 0.25: the first batches' checks cost at
+        // most 0.25 × (60 s + two banks of 10 s), plus one check's overshoot.
+        let mut b = Bucket::new(0.25);
+        let (mut spent, mut checked) = (Vec::new(), 0u64);
+        for i in 0..600_000u64 {
+            let t = i as f64 / 10_000.0;
+            if let Some(e) = b.admit(t, 1, Priority::First) {
+                b.settle(e, 0.002, 1);
+                spent.push((t, 0.002));
+                checked += 1;
+            }
+        }
+        let total: f64 = spent.iter().map(|(_, c)| c).sum();
+        assert!(
+            total <= 0.25 * (60.0 + 2.0 * BURST_SECONDS) + 0.002,
+            "{total:.3} s"
+        );
+        assert!(most_in_window(&spent, 10.0) <= 0.25 * (10.0 + 2.0 * BURST_SECONDS) + 0.002);
+        // The budget is spent on them, not wasted.
+        assert!(total >= 0.9 * 0.25 * 60.0, "{total:.3} s");
+        assert!(checked < 600_000 / 50, "{checked} checked");
     }
 }

@@ -2,7 +2,7 @@
 //! reaper's requeue, each with its metrics and events, for both the HTTP routes and the
 //! embedded workers (docs/service.md §3.3, §4).
 
-use super::cpu_budget::CpuBudget;
+use super::cpu_budget::{CpuBudget, Priority};
 use super::spot_check::{check, rows_to_check, Mismatch};
 use crate::events::Events;
 use crate::metrics::Metrics;
@@ -540,7 +540,12 @@ impl Leases {
             return Ok(false);
         }
         let n = chosen.len() as u64;
-        let Some(estimate) = self.budget.admit(n as u32, early) else {
+        let priority = if early {
+            Priority::First
+        } else {
+            Priority::Sampled
+        };
+        let Some(estimate) = self.budget.admit(n as u32, priority) else {
             return Ok(true);
         };
         // Keep the lease alive while the check runs (fenced, like any heartbeat).

@@ -15,7 +15,7 @@
 //! A study with no document computed yet is always computed (and charged), so a first read
 //! gets an answer.
 
-use super::cpu_budget::Bucket;
+use super::cpu_budget::{Bucket, Priority};
 use crate::queue::views::Version;
 use std::collections::VecDeque;
 use std::sync::{Arc, Mutex, PoisonError};
@@ -128,7 +128,7 @@ impl ResultsCache {
                 if let Some(done) = e.slot.document.get() {
                     e.last = Some(done.clone());
                 }
-                match (&e.last, bucket.admit(now, units, false)) {
+                match (&e.last, bucket.admit(now, units, Priority::Sampled)) {
                     (_, Some(estimate)) => {
                         e.version = version;
                         e.slot = fresh(estimate);
@@ -146,7 +146,9 @@ impl ResultsCache {
                 }
             }
             None => {
-                let estimate = bucket.admit(now, units, true).expect("always admitted");
+                let estimate = bucket
+                    .admit(now, units, Priority::Always)
+                    .expect("always admitted");
                 let slot = fresh(estimate);
                 let entry = Entry {
                     study,

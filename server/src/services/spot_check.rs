@@ -10,8 +10,8 @@
 //! number of workers ([`CpuBudget`](super::cpu_budget::CpuBudget), a token bucket of recompute
 //! seconds): a check the budget
 //! cannot pay for is not run here, and its batch is sent to the quorum instead (another worker
-//! computes it again, docs/service.md §4.1). A worker's first batches are always checked here,
-//! and charged to the budget.
+//! computes it again, docs/service.md §4.1). A worker's first batches come first: they are
+//! checked here while the budget is less than one bank in debt, and go to the quorum past it.
 
 use crate::settings::Verification;
 use rand::Rng;

@@ -25,10 +25,11 @@ pub struct Verification {
     #[arg(long, env = "VBI_QUORUM_FRACTION", default_value_t = 0.0, value_parser = fraction)]
     pub quorum_fraction: f64,
 
-    /// Most CPU the spot checks may take, as a share of one core (0: none beyond each worker's
-    /// first batches; above 1 with --verify-concurrency above 1): a check past it is not run on
+    /// Most CPU the spot checks may take, as a share of one core (0: none, every check goes to
+    /// the quorum; above 1 with --verify-concurrency above 1): a check past it is not run on
     /// the server, and its batch goes to the quorum, computed again by another worker and
-    /// compared bit for bit, so a big crowd is checked as well as a small one.
+    /// compared bit for bit, so a big crowd is checked as well as a small one. A worker's first
+    /// batches come first, up to one bank (10 s of the share) in debt.
     #[arg(long, env = "VBI_VERIFY_CPU_SHARE", default_value_t = 0.25, value_parser = cpu_share)]
     pub verify_cpu_share: f64,
 

@@ -1,7 +1,8 @@
-//! The spot checks' CPU budget (docs/service.md §4.1): with no budget beyond each worker's
-//! first batches (`--verify-cpu-share 0`), every later check is sent to the quorum instead of
-//! being recomputed on the server; a worker honest for its first batch and then lying is
-//! caught by a second worker's hand-in, and the results are a local run's bit for bit.
+//! The spot checks' CPU budget (docs/service.md §4.1): with no budget (`--verify-cpu-share
+//! 0`: no bank, so not even a worker's first batches are recomputed on the server), every
+//! chosen check is sent to the quorum instead; a worker honest for its first batch and then
+//! lying is caught by a second worker's hand-in, and the results are a local run's bit for
+//! bit.
 
 use crate::helpers::{run_with_a_liar, spawn_app, LiarRun};
 use std::time::Duration;
@@ -24,10 +25,10 @@ fn checks_past_the_cpu_budget_go_to_the_quorum_and_a_liar_is_still_caught() {
     let LiarRun { lies, quarantined } = run_with_a_liar(&app, &id, 16, 1);
     assert!(quarantined, "the liar was caught");
     assert!((1..=3).contains(&lies), "{lies} lies before it was caught");
-    // The server recomputed only the workers' first batches (one each, and the rows where two
-    // hand-ins differed); every other chosen check went to the quorum.
+    // The server recomputed nothing: every chosen check, the workers' first batches too, went
+    // to the quorum.
     let checks = app.metric("vbi_spot_checks_total");
-    assert!((1.0..=3.0).contains(&checks), "{checks} spot checks");
+    assert_eq!(checks, 0.0, "{checks} spot checks");
     let deferred = app.metric("vbi_spot_checks_deferred_total");
     assert!(deferred >= 1.0, "{deferred} deferred");
     assert!(app.metric("vbi_quorum_held_total") >= deferred);
