@@ -59,6 +59,15 @@ fn a_plan_through_the_api_is_the_plan_of_the_pilots_results() {
             "{p}"
         );
     }
+    // A pilot whose confidence level is no probability (the fuzzer sent 4e161) is refused,
+    // not a panic of the t quantile.
+    for conf in [4.2e161, 1.0, 0.0, -0.5] {
+        let mut odd = results.clone();
+        odd["conf_level"] = json!(conf);
+        let body = json!({"results": odd, "runs": 40_000});
+        let p = problem(&app.post("/v1/plans", &body.to_string(), None), 422);
+        assert_eq!(p["errors"][0]["field"], "results.conf_level", "{p}");
+    }
     let missing = app.post(
         "/v1/plans",
         &json!({"study": "0190e2a4-8f43-7cc2-a0a5-5d2c1b7f8e11", "runs": 1000}).to_string(),
