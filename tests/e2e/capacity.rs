@@ -4,24 +4,29 @@
 //! `.ci/bench-capacity` (release, not run in CI).
 
 use std::time::Duration;
-use vbi_tests::load::{simulate, Plan, Report};
+use vbi_tests::load::{metric, simulate, Plan, Report};
 use vbi_tests::{reference_results, Api, Server};
 
 /// Runs `workers` simulated worker threads, `threads` a machine, on an Ishigami study of 3
-/// batches a worker (seeded `seed`) against a fresh server, and checks what every crowd must
-/// do: every batch leased and handed in exactly once, a heartbeat a batch, each worker busy
-/// its 3 × 0.8 s, and the served results those of `vbi-worker study`. Returns the report.
-fn run_crowd(workers: usize, threads: usize, seed: u64) -> Report {
+/// batches a worker (seeded `seed`) against a fresh server started with `server_args` too, and
+/// checks what every crowd must do: every batch leased and handed in exactly once, and once
+/// more for each batch the server held for the quorum (its `vbi_quorum_held_total`), a
+/// heartbeat a batch, each worker busy its 3 × 0.8 s, and the served results those of
+/// `vbi-worker study`. Returns the report and the batches held for the quorum.
+fn run_crowd(workers: usize, threads: usize, seed: u64, server_args: &[&str]) -> (Report, u64) {
     let (rows, per_worker) = (4u64, 3u64);
     let batches = workers as u64 * per_worker;
-    let server = Server::start(&[
+    let rows_per_batch = rows.to_string();
+    let mut args = vec![
         "--rows-per-batch",
-        &rows.to_string(),
+        &rows_per_batch,
         "--max-lease-waiters",
         "64",
         "--lease-seconds",
         "2",
-    ]);
+    ];
+    args.extend_from_slice(server_args);
+    let server = Server::start(&args);
     let definition = serde_json::json!({
         "name": "capacity", "model": {"kind": "ishigami"}, "samples": batches * rows,
         "phase_sets": 1, "sampler": "random", "seed": seed
@@ -40,16 +45,29 @@ fn run_crowd(workers: usize, threads: usize, seed: u64) -> Report {
     let (id, report) = runtime
         .block_on(simulate(address, &definition, batches, &plan))
         .unwrap();
-    assert_eq!(report.hand_ins, batches, "every batch handed in once");
+    // The load ended with every batch done.
+    let status = server.get(&format!("/v1/studies/{id}")).json();
+    assert_eq!(status["progress"]["batches"]["done"], batches, "{status}");
+    let metrics = vbi_tests::get(&format!("{}/metrics", server.url)).body;
+    let held = metric(&metrics, "vbi_quorum_held_total") as u64;
+    assert_eq!(
+        report.hand_ins,
+        batches + held,
+        "every batch handed in once, and twice when held for the quorum"
+    );
     assert_eq!(report.duplicates, 0);
     assert_eq!(report.errors, 0);
-    assert_eq!(report.leases, batches, "no batch leased twice");
+    assert_eq!(
+        report.leases,
+        batches + held,
+        "no batch leased twice but for the quorum"
+    );
     assert!(
         report.heartbeats >= batches,
         "{} heartbeats",
         report.heartbeats
     );
-    assert_eq!(report.hand_in_latency.count() as u64, batches);
+    assert_eq!(report.hand_in_latency.count() as u64, batches + held);
     // Each worker slept 3 × 0.8 s: busy at least that long in all.
     assert!(report.busy_seconds >= workers as f64 * 2.4, "{report:?}");
     vbi_tests::wait_until(Duration::from_secs(30), || {
@@ -57,12 +75,12 @@ fn run_crowd(workers: usize, threads: usize, seed: u64) -> Report {
     });
     let results = server.get(&format!("/v1/studies/{id}/results")).json();
     assert_eq!(results, reference_results(&definition));
-    report
+    (report, held)
 }
 
 #[test]
 fn simulated_workers_hand_in_every_batch_once_and_the_results_are_a_local_runs() {
-    let report = run_crowd(24, 1, 11);
+    let (report, _) = run_crowd(24, 1, 11, &[]);
     let batches = 24 * 3;
     assert!(
         report.read_latency.count() > 0,
@@ -82,7 +100,7 @@ fn simulated_workers_hand_in_every_batch_once_and_the_results_are_a_local_runs()
 fn machines_of_many_threads_hand_in_every_batch_once_through_exchanges() {
     // 22 threads in machines of 6 (the last of 4): each machine's sender carries its threads'
     // hand-ins, heartbeats and lease requests in one `POST /v1/exchanges` a round trip.
-    let report = run_crowd(22, 6, 13);
+    let (report, _) = run_crowd(22, 6, 13, &[]);
     let batches = 22 * 3;
     // Every request was an exchange, and they carried more than one item each on average:
     // fewer requests than the lease and the hand-in a batch of the single routes.
@@ -94,4 +112,18 @@ fn machines_of_many_threads_hand_in_every_batch_once_through_exchanges() {
         report.exchanges
     );
     assert!(report.exchanges < 2 * batches, "{report:?}");
+}
+
+#[test]
+fn a_crowd_whose_batches_are_held_for_the_quorum_runs_until_the_second_hand_ins() {
+    // At a quorum fraction of 1/2, about half the batches are held for a second worker: each
+    // is handed in twice, so the count of hand-ins reaches the batches before the second
+    // copies are in, and the load must run on until the server has every batch done.
+    let (report, held) = run_crowd(12, 4, 17, &["--quorum-fraction", "0.5"]);
+    let batches = 12 * 3;
+    assert!(
+        held >= batches / 4,
+        "{held} of {batches} batches held for the quorum"
+    );
+    assert!(report.exchanges > 0);
 }

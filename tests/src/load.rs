@@ -3,8 +3,8 @@
 //! hand-ins), each computing its batches for real with the shared core and then sleeping the
 //! emulated compute time of the batch's runs at a stated cost per run, while a client reads the
 //! study's status and results. It reports the rates, the latencies, the workers' busy
-//! fraction, the server's CPU and memory and its commits, and checks that every batch was
-//! handed in exactly once.
+//! fraction, the server's CPU and memory and its commits, and runs until the server has every
+//! batch done (a batch held for the quorum is handed in twice, by two workers).
 //!
 //! With one thread a machine each simulated worker speaks the single routes (a lease, its
 //! heartbeats and a hand-in, one request each); with T threads a machine the workers are
@@ -22,6 +22,7 @@ use std::ops::ControlFlow;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
+use tokio::sync::Notify;
 use vbi_shared::api::{Heartbeat, Lease, ResultAck, ResultSubmission, LEASE_SECRET_HEADER};
 use vbi_shared::batch::BatchOutput;
 use vbi_shared::study::Study;
@@ -80,7 +81,9 @@ pub struct Report {
     pub seconds: f64,
     /// Leases granted.
     pub leases: u64,
-    /// Hand-ins accepted as new (not duplicates).
+    /// Hand-ins accepted as new (not duplicates): one a batch, and one more for each batch the
+    /// server held for the quorum (its first hand-in is answered as new, and the batch is
+    /// leased again to a second worker, docs/service.md §4.1).
     pub hand_ins: u64,
     /// Hand-ins acknowledged as duplicates (there should be none).
     pub duplicates: u64,
@@ -126,19 +129,15 @@ struct Counts {
 }
 
 impl Counts {
-    /// Counts a hand-in the server acknowledged; the last of the study's `batches` ends the
-    /// load.
-    fn handed_in(&self, duplicate: bool, start: Instant, batches: u64, done: &AtomicBool) {
+    /// Counts a hand-in the server acknowledged.
+    fn handed_in(&self, duplicate: bool, start: Instant) {
         if duplicate {
             self.duplicates.fetch_add(1, Ordering::Relaxed);
             return;
         }
-        let n = self.hand_ins.fetch_add(1, Ordering::Relaxed) + 1;
+        self.hand_ins.fetch_add(1, Ordering::Relaxed);
         let at = start.elapsed().as_nanos() as u64;
         self.last_hand_in_ns.fetch_max(at, Ordering::Relaxed);
-        if n >= batches {
-            done.store(true, Ordering::Relaxed);
-        }
     }
 }
 
@@ -190,7 +189,6 @@ pub async fn simulate(
                 counts: counts.clone(),
                 report: report.clone(),
                 done: done.clone(),
-                batches,
                 plan: plan.clone(),
                 start,
             };
@@ -208,7 +206,6 @@ pub async fn simulate(
                     counts: counts.clone(),
                     report: report.clone(),
                     done: done.clone(),
-                    batches,
                     plan: plan.clone(),
                     start,
                 },
@@ -216,6 +213,34 @@ pub async fn simulate(
             tasks.extend(machine.spawn());
         }
     }
+    // The load ends once the server has every batch done, not at the count of hand-ins: a
+    // batch held for the quorum is handed in twice (docs/service.md §4.1), and its second
+    // hand-in is still to come when the count first reaches the batches.
+    let finished = Arc::new(Notify::new());
+    let finisher = {
+        let (counts, done, finished) = (counts.clone(), done.clone(), finished.clone());
+        let (reads, path) = (reads.clone(), format!("/v1/studies/{id}"));
+        tokio::spawn(async move {
+            loop {
+                tokio::time::sleep(Duration::from_millis(20)).await;
+                if counts.hand_ins.load(Ordering::Relaxed) < batches {
+                    continue;
+                }
+                let Ok(answer) = reads.send("GET", &path, &[], &[]).await else {
+                    continue;
+                };
+                let status: Value = serde_json::from_slice(&answer.body).unwrap_or_default();
+                let all_done = status["progress"]["batches"]["done"].as_u64() >= Some(batches);
+                // A study that can no longer finish ends the load too (the caller's check
+                // of the results says so).
+                if all_done || matches!(status["state"].as_str(), Some("failed" | "cancelled")) {
+                    break;
+                }
+            }
+            done.store(true, Ordering::Relaxed);
+            finished.notify_one();
+        })
+    };
     let reader = {
         let (report, done, id, every) = (report.clone(), done.clone(), id.clone(), plan.read_every);
         tokio::spawn(async move {
@@ -229,13 +254,17 @@ pub async fn simulate(
                         report.read_latency.push(t);
                     }
                 }
-                tokio::time::sleep(every).await;
+                tokio::select! {
+                    _ = tokio::time::sleep(every) => {}
+                    _ = finished.notified() => {}
+                }
             }
         })
     };
     for task in tasks {
         task.await.map_err(|e| e.to_string())?;
     }
+    let _ = finisher.await;
     let _ = reader.await;
     let mut report = Arc::try_unwrap(report).map_err(|_| "the report is still shared")?;
     let c = &counts;
@@ -261,7 +290,6 @@ struct Worker {
     counts: Arc<Counts>,
     report: Arc<Report>,
     done: Arc<AtomicBool>,
-    batches: u64,
     plan: Plan,
     start: Instant,
 }
@@ -345,8 +373,7 @@ impl Worker {
                 self.report.hand_in_latency.push(t);
                 let ack: Option<ResultAck> = serde_json::from_slice(&a.body).ok();
                 let duplicate = ack.is_some_and(|a| a.duplicate);
-                self.counts
-                    .handed_in(duplicate, self.start, self.batches, &self.done);
+                self.counts.handed_in(duplicate, self.start);
             }
             _ => {
                 self.counts.errors.fetch_add(1, Ordering::Relaxed);

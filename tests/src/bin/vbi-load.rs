@@ -114,13 +114,15 @@ fn run() -> Result<(), String> {
         let (id, report) = simulate(address, &definition, batches, &plan).await?;
         let cpu = cpu_seconds(pid) - cpu_before;
         let commits = metric(&metrics().await, "vbi_store_commits_total") - commits_before;
-        // The partial results the readers got: aggregated, and served an older document.
+        // The partial results the readers got (aggregated, and served an older document), and
+        // the batches held for the quorum (each handed in twice).
         let partial = {
             let m = metrics().await;
             let count = |name: &str| metric(&m, name) as u64;
             (
                 count("vbi_partial_aggregations_total"),
                 count("vbi_partial_results_stale_total"),
+                count("vbi_quorum_held_total"),
             )
         };
         // The aggregation, then the results.
@@ -154,7 +156,8 @@ fn run() -> Result<(), String> {
     let (report, cpu, commits, partial, results) = outcome?;
     let local = local_results(&beside, &definition)?;
     let same = results["outputs"] == local["outputs"];
-    let n = report.hand_ins.max(1) as f64;
+    let held = partial.2;
+    let n = batches.max(1) as f64;
     let figures = serde_json::json!({
         "workers": workers,
         "batch_seconds": rows as f64 * 5.0 * plan.run_ms / 1e3,
@@ -174,7 +177,8 @@ fn run() -> Result<(), String> {
         "commits_per_second": commits / report.seconds,
         "errors": report.errors,
         "duplicates": report.duplicates,
-        "lost": batches.saturating_sub(report.hand_ins),
+        "held_for_quorum": held,
+        "lost": batches.saturating_sub(report.hand_ins.saturating_sub(held)),
         "results_equal": same,
         "threads_per_machine": threads,
         "machines": workers.div_ceil(threads),
@@ -195,9 +199,11 @@ fn run() -> Result<(), String> {
     } else {
         print_line(&figures, args.iter().any(|a| a == "--header"));
     }
-    if report.hand_ins != batches || report.duplicates != 0 || !same {
+    // Every batch handed in once, and once more for each held for the quorum.
+    if report.hand_ins != batches + held || report.duplicates != 0 || !same {
         return Err(format!(
-            "{} of {batches} batches handed in once, {} duplicates, results {}",
+            "{} hand-ins for {batches} batches ({held} held for the quorum), {} duplicates, \
+             results {}",
             report.hand_ins,
             report.duplicates,
             if same {

@@ -36,8 +36,6 @@ pub(super) struct Crowd {
     pub(super) report: Arc<Report>,
     /// Set once every batch is in.
     pub(super) done: Arc<AtomicBool>,
-    /// The study's batches.
-    pub(super) batches: u64,
     /// What to simulate.
     pub(super) plan: Plan,
     /// When the study was submitted.
@@ -262,8 +260,7 @@ impl Machine {
             match &outcome.ack {
                 Some(ack) => {
                     c.report.hand_in_latency.push(*since);
-                    c.counts
-                        .handed_in(ack.duplicate, c.start, c.batches, &c.done);
+                    c.counts.handed_in(ack.duplicate, c.start);
                 }
                 None => refused += 1,
             }
