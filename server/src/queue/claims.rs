@@ -236,6 +236,10 @@ pub fn claim_many(
     leasing: Leasing,
 ) -> Result<Claims, QueueError> {
     let mut crowd: Option<Crowd> = None;
+    // No batch is queued anywhere: a claim by a name with no batch of its own held for the
+    // quorum (which may take any queued batch) found none. Then no later name finds one,
+    // and the long polls a requeued batch wakes cost a seek or two a name, not a claim each.
+    let mut dry = false;
     let mut claims = Vec::with_capacity(names.len());
     for (i, name) in names.iter().enumerate() {
         let left = names.len() - i;
@@ -243,14 +247,20 @@ pub fn claim_many(
             if let Some(reason) = quarantine_reason(c, name)? {
                 return Ok(Err(reason));
             }
+            if dry {
+                return Ok(Ok(None));
+            }
             let holds = holds_for_quorum(c, name)?;
             if let (Some(crowd), false) = (crowd.as_mut(), holds) {
-                return claim_in(c, crowd, name, left, now, leasing).map(Ok);
+                let claimed = claim_in(c, crowd, name, left, now, leasing)?;
+                dry = claimed.is_none();
+                return Ok(Ok(claimed));
             }
             // Any other claim may take a batch from the middle of the queue: what the crowd
             // read is read again.
             crowd = None;
             let Some((claimed, study)) = claim_choosing(c, name, now, leasing)? else {
+                dry = !holds;
                 return Ok(Ok(None));
             };
             if study.in_place && !holds {

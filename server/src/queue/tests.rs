@@ -711,6 +711,20 @@ fn claims_for_many_names_are_each_what_one_claim_at_a_time_gives() {
             }),
             ["q", "w0", "w1"].map(String::from).to_vec(),
         ),
+        (
+            "the only queued batch held for the first name, then a dry queue",
+            Box::new(|c: &Connection| {
+                // b_one's one batch is held for the quorum by "q": "q" finds nothing, "w0"
+                // takes it, and the queue is then dry for everyone after (a quarantined name
+                // among them is still refused as such).
+                submit(c, &b_one, 0).unwrap();
+                hold_for_q(c, 1);
+                quarantine(c, "bad", "lied", 2).unwrap();
+            }),
+            ["q", "w0", "w1", "bad", "q", "w2"]
+                .map(String::from)
+                .to_vec(),
+        ),
     ];
     for (what, setup, names) in scenarios {
         let (many, one) = (memory(), memory());
