@@ -6,10 +6,13 @@ use super::guard::Guard;
 use crate::events::Events;
 use crate::metrics::Metrics;
 use crate::services::leases::Leases;
+use crate::services::pollers::{Pollers, MOST_POLLERS};
 use crate::services::results::Results;
 use crate::services::results_cache::ResultsCache;
 use crate::services::studies::Studies;
+use crate::services::Shared;
 use crate::settings::config::Config;
+use crate::settings::sizing::ACTIVE_WINDOW_MS;
 use crate::settings::{BatchSizing, Gates, Leasing, Limits, Sizing};
 use crate::store::Store;
 use std::net::SocketAddr;
@@ -95,33 +98,28 @@ impl AppState {
         ));
         let events = Arc::<Events>::default();
         let metrics = Arc::<Metrics>::default();
+        let shared = Shared {
+            studies,
+            pollers: Arc::new(Pollers::new(MOST_POLLERS, ACTIVE_WINDOW_MS)),
+            events: events.clone(),
+            metrics: metrics.clone(),
+        };
         Ok(AppState {
             leases: Leases::new(
                 store.clone(),
                 leasing,
                 config.verification,
                 gates.spot_checks.clone(),
-                studies.clone(),
-                events.clone(),
-                metrics.clone(),
+                shared.clone(),
             ),
             studies: Studies::new(
                 store.clone(),
                 sizing,
                 &config.limits,
-                studies.clone(),
                 results.clone(),
-                events.clone(),
-                metrics.clone(),
+                shared.clone(),
             ),
-            results: Results::new(
-                store.clone(),
-                sizing,
-                studies,
-                results,
-                events.clone(),
-                metrics.clone(),
-            ),
+            results: Results::new(store.clone(), sizing, results, shared),
             store,
             tokens: Arc::new(tokens),
             max_body_bytes: config.max_body_bytes,

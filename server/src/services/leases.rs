@@ -3,7 +3,9 @@
 //! embedded workers (docs/service.md §3.3, §4).
 
 use super::cpu_budget::{CpuBudget, Priority};
+use super::pollers::Pollers;
 use super::spot_check::{check, rows_to_check, Mismatch};
+use super::Shared;
 use crate::events::Events;
 use crate::metrics::Metrics;
 use crate::queue::{self, Beat, Claimed, Committed, QueueError, Refusal};
@@ -56,7 +58,8 @@ pub enum LeaseError {
 }
 
 /// The lease service: the store, the lease and verification settings, the spot checks'
-/// permits, the parsed studies, the events and the counters.
+/// permits, the parsed studies, the names that asked for work and found none, the events and
+/// the counters.
 #[derive(Clone)]
 pub struct Leases {
     store: Store,
@@ -65,6 +68,7 @@ pub struct Leases {
     spot_checks: Arc<Semaphore>,
     budget: Arc<CpuBudget>,
     studies: Arc<StudyCache>,
+    pollers: Arc<Pollers>,
     events: Arc<Events>,
     metrics: Arc<Metrics>,
 }
@@ -76,10 +80,14 @@ impl Leases {
         leasing: Leasing,
         verification: Verification,
         spot_checks: Arc<Semaphore>,
-        studies: Arc<StudyCache>,
-        events: Arc<Events>,
-        metrics: Arc<Metrics>,
+        shared: Shared,
     ) -> Leases {
+        let Shared {
+            studies,
+            pollers,
+            events,
+            metrics,
+        } = shared;
         Leases {
             store,
             leasing,
@@ -87,6 +95,7 @@ impl Leases {
             spot_checks,
             budget: Arc::new(CpuBudget::new(verification.verify_cpu_share)),
             studies,
+            pollers,
             events,
             metrics,
         }
@@ -132,14 +141,19 @@ impl Leases {
         Ok(claimed)
     }
 
-    /// Counts a claim of [`queue::claim_unless_quarantined`] for `worker`, its refusal made
-    /// the lease error.
+    /// Counts a claim of [`queue::claim_unless_quarantined`] for `worker` over HTTP, its
+    /// refusal made the lease error; a worker given no batch is recorded among the pollers
+    /// (the store records it only once it is given one).
     fn count_claim_for(
         &self,
         worker: String,
         claimed: Result<Option<Claimed>, String>,
     ) -> Result<Option<Claimed>, LeaseError> {
         match claimed {
+            Ok(None) => {
+                self.pollers.asked(&worker, now_ms());
+                Ok(None)
+            }
             Ok(claimed) => {
                 self.count_claim(&claimed);
                 Ok(claimed)

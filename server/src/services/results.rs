@@ -4,7 +4,9 @@
 //! cached per version of its done batches (docs/service.md §3.5).
 
 use super::checks;
+use super::pollers::Pollers;
 use super::results_cache::{Document, Read, ResultsCache};
+use super::Shared;
 use crate::events::Events;
 use crate::metrics::Metrics;
 use crate::queue::{self, views, AggregationFailure, QueueError, StoredResults};
@@ -61,32 +63,33 @@ impl Served {
 
 /// What the results service is given: the store, the batch sizing (a target study's
 /// checkpoints are cut for the crowd active then), the parsed studies, the partial results,
-/// the events and the counters.
+/// the names that asked for work (part of that crowd), the events and the counters.
 #[derive(Clone)]
 pub struct Results {
     store: Store,
     sizing: Sizing,
     studies: Arc<StudyCache>,
     cache: Arc<ResultsCache>,
+    pollers: Arc<Pollers>,
     events: Arc<Events>,
     metrics: Arc<Metrics>,
 }
 
 impl Results {
     /// The service over these handles.
-    pub fn new(
-        store: Store,
-        sizing: Sizing,
-        studies: Arc<StudyCache>,
-        cache: Arc<ResultsCache>,
-        events: Arc<Events>,
-        metrics: Arc<Metrics>,
-    ) -> Results {
+    pub fn new(store: Store, sizing: Sizing, cache: Arc<ResultsCache>, shared: Shared) -> Results {
+        let Shared {
+            studies,
+            pollers,
+            events,
+            metrics,
+        } = shared;
         Results {
             store,
             sizing,
             studies,
             cache,
+            pollers,
             events,
             metrics,
         }
@@ -222,7 +225,7 @@ impl Results {
         let studies = self.studies.clone();
         let (sizing, crowd) = (
             self.sizing.batches,
-            super::studies::crowd(&self.store, self.sizing).await?,
+            super::studies::crowd(&self.store, self.sizing, &self.pollers).await?,
         );
         let step = tokio::task::spawn_blocking(move || {
             let study = studies

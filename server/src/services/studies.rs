@@ -2,7 +2,9 @@
 //! batches off the async threads, admitted (at most `--max-pending-studies` unfinished) and
 //! queued in one transaction; cancel and delete (docs/service.md §3.1, §3.7).
 
+use super::pollers::Pollers;
 use super::results_cache::ResultsCache;
+use super::Shared;
 use crate::events::Events;
 use crate::metrics::Metrics;
 use crate::queue::{self, Admission, NewStudy, QueueError, Submitted};
@@ -50,7 +52,7 @@ pub enum SubmitError {
 
 /// What the study service is given: the store, the batch sizing for the crowd, the bounds on a study's
 /// work and on unfinished studies, the caches it fills and empties (parsed studies, partial
-/// results), events and counters.
+/// results), the names that asked for work (part of the crowd), events and counters.
 #[derive(Clone)]
 pub struct Studies {
     store: Store,
@@ -59,6 +61,7 @@ pub struct Studies {
     max_pending: u32,
     studies: Arc<StudyCache>,
     results: Arc<ResultsCache>,
+    pollers: Arc<Pollers>,
     events: Arc<Events>,
     metrics: Arc<Metrics>,
 }
@@ -69,11 +72,15 @@ impl Studies {
         store: Store,
         sizing: Sizing,
         limits: &Limits,
-        studies: Arc<StudyCache>,
         results: Arc<ResultsCache>,
-        events: Arc<Events>,
-        metrics: Arc<Metrics>,
+        shared: Shared,
     ) -> Studies {
+        let Shared {
+            studies,
+            pollers,
+            events,
+            metrics,
+        } = shared;
         Studies {
             store,
             sizing,
@@ -81,6 +88,7 @@ impl Studies {
             max_pending: limits.max_pending_studies,
             studies,
             results,
+            pollers,
             events,
             metrics,
         }
@@ -167,7 +175,7 @@ impl Studies {
     /// The crowd a study submitted now is cut for: the embedded workers and the HTTP workers
     /// seen in the last [`ACTIVE_WINDOW_MS`] (docs/service.md §6.1).
     async fn crowd(&self) -> Result<Crowd, QueueError> {
-        crowd(&self.store, self.sizing).await
+        crowd(&self.store, self.sizing, &self.pollers).await
     }
 
     /// Cancels a study: queued batches at once, leased ones on their next heartbeat.
@@ -202,14 +210,21 @@ fn read_body(text: &str) -> Result<serde_json::Value, SubmitError> {
 }
 
 /// The crowd a study is cut for now under `sizing`: its embedded workers and the HTTP workers
-/// seen in the last [`ACTIVE_WINDOW_MS`], read from the store (docs/service.md §6.1).
-pub(crate) async fn crowd(store: &Store, sizing: Sizing) -> Result<Crowd, QueueError> {
+/// seen in the last [`ACTIVE_WINDOW_MS`]: those the store saw (a claim, heartbeat or hand-in)
+/// or, if more, the names that asked for work and found none (`pollers`: a farm idle between
+/// studies). The larger of the two, not their sum, since a worker may be in both
+/// (docs/service.md §6.1).
+pub(crate) async fn crowd(
+    store: &Store,
+    sizing: Sizing,
+    pollers: &Pollers,
+) -> Result<Crowd, QueueError> {
     let since = now_ms() - ACTIVE_WINDOW_MS;
-    let http = store
+    let seen = store
         .readers
         .read(move |c| queue::views::active_workers(c, since, &embedded_worker_prefix()))
         .await?;
-    Ok(sizing.crowd(http))
+    Ok(sizing.crowd(seen.max(pollers.since(since))))
 }
 
 /// Parses, validates, bounds and plans a submitted definition for `crowd`.

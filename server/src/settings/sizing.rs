@@ -5,8 +5,8 @@
 use vbi_shared::study::{BatchSizing, Crowd};
 
 /// The window in which a worker counts as active for sizing: seen (claim, heartbeat or
-/// hand-in) within the last five minutes (ms). An idle worker's long polls are not recorded
-/// (docs/service.md §3.9), so the window outlasts a pause between studies.
+/// hand-in, in the store) or asking for work and given none (in memory:
+/// `services::pollers`) within the last five minutes (ms).
 pub const ACTIVE_WINDOW_MS: i64 = 300_000;
 
 /// How the server sizes a study's batches.

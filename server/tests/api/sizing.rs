@@ -1,10 +1,11 @@
 //! Batches sized for the crowd (docs/service.md §6.1): a simulator study submitted while many
 //! workers are active is cut into batches no shorter than `2 W / C` seconds of one core (W the
 //! active workers, C `--hand-in-ceiling`), the plan the shared model gives for that crowd; a
-//! study submitted before the workers came keeps the batches it was cut into.
+//! study submitted before the workers came keeps the batches it was cut into; workers that
+//! only asked for work while there was none count as much as workers that were given some.
 
 use crate::helpers::{lease, spawn_app, TestApp};
-use serde_json::Value;
+use serde_json::{json, Value};
 use vbi_shared::study::{BatchSizing, Crowd, Study};
 use vbi_tests::Api;
 
@@ -68,4 +69,60 @@ fn a_study_submitted_to_many_active_workers_gets_batches_no_shorter_than_2w_over
     }
     // The first study's batches were not recut when the workers came.
     assert_eq!(batches(&app, &before).len(), 124);
+}
+
+#[test]
+fn workers_that_asked_for_work_and_found_none_are_the_crowd_the_next_study_is_cut_for() {
+    // A farm idle between studies: its workers' lease requests are answered 204 and the store
+    // records none of them, yet the next study must be cut for all of them, not for one.
+    let app = spawn_app(&["--hand-in-ceiling", "100"]);
+    let definition = table_iv();
+    let study = Study::from_value(&definition).unwrap();
+    let model = |workers| -> Vec<(u32, u32, u32)> {
+        BatchSizing::DEFAULT
+            .plan(
+                &study,
+                &Crowd {
+                    workers,
+                    ceiling_per_second: 100.0,
+                },
+            )
+            .iter()
+            .map(|b| (b.phase_set, b.row_start, b.row_end))
+            .collect()
+    };
+    // 30 workers on the single route and 20 threads in one exchange, each asking twice.
+    for _ in 0..2 {
+        for i in 0..30 {
+            let reply = app.post(
+                "/v1/leases",
+                &json!({"worker": format!("w{i}")}).to_string(),
+                None,
+            );
+            assert_eq!(reply.status, 204, "{}", reply.body);
+        }
+        let names: Vec<String> = (0..20).map(|i| format!("m-t{i}")).collect();
+        let reply = app.post("/v1/exchanges", &json!({"leases": names}).to_string(), None);
+        assert_eq!(reply.status, 200, "{}", reply.body);
+        let leases = reply.json()["leases"].clone();
+        assert_eq!(leases.as_array().map(Vec::len), Some(20), "{leases}");
+        assert!(leases
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|l| l["lease"].is_null()));
+    }
+    let workers = app.get("/v1/workers").json();
+    assert_eq!(
+        workers["workers"].as_array().map(Vec::len),
+        Some(0),
+        "none recorded: {workers}"
+    );
+    let id = app.submit(&definition);
+    assert_eq!(
+        batches(&app, &id),
+        model(50),
+        "the model's plan for 50 workers"
+    );
+    assert_ne!(model(50), model(1));
 }
