@@ -6,25 +6,29 @@
 //! ceiling.
 
 use std::collections::HashMap;
+use std::hash::{BuildHasher, RandomState};
 use std::sync::{Mutex, PoisonError};
 
-/// The most names kept: about 300 bytes each at the longest name (200 characters), so at most
-/// some 30 MB however many names ask; past it, names not yet kept are not recorded until the
-/// names older than the window are dropped.
+/// The most names kept. A name is kept as a 64-bit keyed hash (two names of a farm share one
+/// with a chance of about n² / 2⁶⁵, 3 × 10⁻¹⁰ for 100 000), so an entry is some 20 bytes
+/// whatever the name's length, at most about 2 MB; past it, names not yet kept are not recorded
+/// until the names older than the window are dropped.
 pub const MOST_POLLERS: usize = 100_000;
 
 /// When each worker name last asked for work and found none (Unix ms).
 #[derive(Debug)]
 pub struct Pollers {
     record: Mutex<Record>,
+    /// The key of the names' hashes, random per process.
+    keys: RandomState,
     most: usize,
     window_ms: i64,
 }
 
-/// The names and when the full record was last swept of the names past the window.
+/// The names' hashes and when the full record was last swept of the names past the window.
 #[derive(Debug, Default)]
 struct Record {
-    last_asked: HashMap<String, i64>,
+    last_asked: HashMap<u64, i64>,
     swept_at: Option<i64>,
 }
 
@@ -33,6 +37,7 @@ impl Pollers {
     pub fn new(most: usize, window_ms: i64) -> Pollers {
         Pollers {
             record: Mutex::default(),
+            keys: RandomState::new(),
             most,
             window_ms,
         }
@@ -43,12 +48,13 @@ impl Pollers {
     /// (so a flood of new names costs one pass over the record that often, not one a name); a
     /// new name that does not fit is not recorded.
     pub fn asked(&self, name: &str, now: i64) {
+        let name = self.keys.hash_one(name);
         let mut record = self.record.lock().unwrap_or_else(PoisonError::into_inner);
         let Record {
             last_asked,
             swept_at,
         } = &mut *record;
-        if let Some(at) = last_asked.get_mut(name) {
+        if let Some(at) = last_asked.get_mut(&name) {
             *at = (*at).max(now);
             return;
         }
@@ -63,7 +69,7 @@ impl Pollers {
                 return;
             }
         }
-        last_asked.insert(name.to_string(), now);
+        last_asked.insert(name, now);
     }
 
     /// How many names asked at `since` (Unix ms) or later.
