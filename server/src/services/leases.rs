@@ -3,11 +3,9 @@
 //! embedded workers (docs/service.md §3.3, §4).
 
 use super::cpu_budget::{CpuBudget, Priority};
-use super::pollers::Pollers;
 use super::spot_check::{check, rows_to_check, Mismatch};
 use super::Shared;
 use crate::events::Events;
-use crate::metrics::Metrics;
 use crate::queue::{self, Beat, Claimed, Committed, QueueError, Refusal};
 use crate::settings::{log_text, Leasing, Verification};
 use crate::store::Store;
@@ -67,10 +65,7 @@ pub struct Leases {
     verification: Verification,
     spot_checks: Arc<Semaphore>,
     budget: Arc<CpuBudget>,
-    studies: Arc<StudyCache>,
-    pollers: Arc<Pollers>,
-    events: Arc<Events>,
-    metrics: Arc<Metrics>,
+    shared: Shared,
 }
 
 impl Leases {
@@ -82,22 +77,13 @@ impl Leases {
         spot_checks: Arc<Semaphore>,
         shared: Shared,
     ) -> Leases {
-        let Shared {
-            studies,
-            pollers,
-            events,
-            metrics,
-        } = shared;
         Leases {
             store,
             leasing,
             verification,
             spot_checks,
             budget: Arc::new(CpuBudget::new(verification.verify_cpu_share)),
-            studies,
-            pollers,
-            events,
-            metrics,
+            shared,
         }
     }
 
@@ -108,12 +94,12 @@ impl Leases {
 
     /// The events the service rings (and a waiting claim waits for).
     pub fn events(&self) -> &Arc<Events> {
-        &self.events
+        &self.shared.events
     }
 
     /// The parsed studies, shared with the embedded workers' lease runner.
     pub fn studies(&self) -> &Arc<StudyCache> {
-        &self.studies
+        &self.shared.studies
     }
 
     /// Leases the next batch to `worker` unless it is quarantined; `None` when there is no
@@ -151,7 +137,7 @@ impl Leases {
     ) -> Result<Option<Claimed>, LeaseError> {
         match claimed {
             Ok(None) => {
-                self.pollers.asked(&worker, now_ms());
+                self.shared.pollers.asked(&worker, now_ms());
                 Ok(None)
             }
             Ok(claimed) => {
@@ -165,7 +151,7 @@ impl Leases {
     /// Counts a claim that leased a batch.
     fn count_claim(&self, claimed: &Option<Claimed>) {
         if let Some(c) = claimed {
-            self.metrics.inc(&self.metrics.leases);
+            self.shared.metrics.inc(&self.shared.metrics.leases);
             tracing::debug!(study = %c.study_id, batch = c.batch_id, attempt = c.attempt, "leased");
         }
     }
@@ -187,7 +173,9 @@ impl Leases {
             .await;
         if let Err(e) = &checked {
             if hand_in && e.refusal() == Some(Refusal::NotHolder) {
-                self.metrics.inc(&self.metrics.results_refused);
+                self.shared
+                    .metrics
+                    .inc(&self.shared.metrics.results_refused);
                 tracing::warn!(batch, "result refused: not the lease's secret");
             }
         }
@@ -218,7 +206,7 @@ impl Leases {
                 )
             })
             .await?;
-        self.metrics.inc(&self.metrics.heartbeats);
+        self.shared.metrics.inc(&self.shared.metrics.heartbeats);
         Ok(beat)
     }
 
@@ -288,19 +276,21 @@ impl Leases {
             Ok(c) => c,
             Err(e) => {
                 if e.refusal().is_some_and(|r| r != Refusal::NotFound) {
-                    self.metrics.inc(&self.metrics.results_refused);
+                    self.shared
+                        .metrics
+                        .inc(&self.shared.metrics.results_refused);
                     tracing::warn!(batch, error = %e, "result refused");
                 }
                 return Err(e.into());
             }
         };
-        let m = &self.metrics;
+        let m = &self.shared.metrics;
         if let Verdict::Hold { deferred } = verdict {
             m.inc(&m.quorum_held);
             if deferred {
                 m.inc(&m.spot_checks_deferred);
             }
-            self.events.work_available();
+            self.shared.events.work_available();
             tracing::debug!(batch, "result held for the quorum");
             return Ok(committed);
         }
@@ -310,7 +300,7 @@ impl Leases {
             m.inc(&m.results);
         }
         if committed.study_complete {
-            self.events.study_complete();
+            self.shared.events.study_complete();
         }
         Ok(committed)
     }
@@ -342,8 +332,8 @@ impl Leases {
             .await?;
         // Logged only once the fence accepted it, bounded and escaped.
         tracing::warn!(batch, attempt, error = %logged, "batch failed");
-        self.metrics.inc(&self.metrics.failures);
-        self.events.work_available();
+        self.shared.metrics.inc(&self.shared.metrics.failures);
+        self.shared.events.work_available();
         Ok(())
     }
 
@@ -358,7 +348,7 @@ impl Leases {
             .writer
             .write(move |c| queue::release(c, batch, attempt, secret.as_str(), now_ms()))
             .await?;
-        self.events.work_available();
+        self.shared.events.work_available();
         Ok(())
     }
 
@@ -381,10 +371,11 @@ impl Leases {
             .await?;
         if !ids.is_empty() {
             tracing::warn!(batches = ?ids, "leases expired; batches requeued");
-            self.metrics
-                .add(&self.metrics.leases_expired, ids.len() as u64);
-            self.events.work_available();
-            self.events.study_complete();
+            self.shared
+                .metrics
+                .add(&self.shared.metrics.leases_expired, ids.len() as u64);
+            self.shared.events.work_available();
+            self.shared.events.study_complete();
         }
         Ok(ids)
     }
@@ -448,13 +439,14 @@ impl Leases {
         if differ.is_empty() {
             return Ok(());
         }
-        let m = &self.metrics;
+        let m = &self.shared.metrics;
         m.inc(&m.quorum_mismatches);
         let Ok(study_id) = uuid::Uuid::parse_str(&holder.study_id) else {
             return Ok(());
         };
         let definition = holder.definition.clone();
         let study = self
+            .shared
             .studies
             .get_or_parse(study_id, || {
                 vbi_shared::study::Study::from_json_str(&definition)
@@ -502,7 +494,7 @@ impl Leases {
             .writer
             .write(move |c| queue::quarantine(c, &name, &why, now_ms()))
             .await?;
-        self.events.work_available();
+        self.shared.events.work_available();
         tracing::error!(worker = %log_text(worker), requeued, reason = %reason,
                         "worker quarantined: its values differ from the recomputation");
         Ok(())
@@ -532,7 +524,7 @@ impl Leases {
             return Ok(false);
         };
         let definition = &holder.definition;
-        let Ok(study) = self.studies.get_or_parse(study_id, || {
+        let Ok(study) = self.shared.studies.get_or_parse(study_id, || {
             vbi_shared::study::Study::from_json_str(definition)
         }) else {
             return Ok(false);
@@ -545,7 +537,7 @@ impl Leases {
         if !well_formed {
             return Ok(false);
         }
-        let m = &self.metrics;
+        let m = &self.shared.metrics;
         m.add(&m.result_rows, u64::from(rows));
         let v = self.verification;
         let early = holder.batches_done < u64::from(v.verify_first_batches);
@@ -609,7 +601,7 @@ impl Leases {
             .writer
             .write(move |c| queue::quarantine(c, &worker, &why, now_ms()))
             .await?;
-        self.events.work_available();
+        self.shared.events.work_available();
         tracing::error!(worker = %log_text(&holder.worker), batch, requeued,
                         reason = %reason, "worker quarantined: its values differ from the recomputation");
         Err(LeaseError::Mismatch {

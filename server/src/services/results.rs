@@ -4,11 +4,8 @@
 //! cached per version of its done batches (docs/service.md §3.5).
 
 use super::checks;
-use super::pollers::Pollers;
 use super::results_cache::{Document, Read, ResultsCache};
 use super::Shared;
-use crate::events::Events;
-use crate::metrics::Metrics;
 use crate::queue::{self, views, AggregationFailure, QueueError, StoredResults};
 use crate::settings::Sizing;
 use crate::store::Store;
@@ -18,7 +15,6 @@ use std::time::{Duration, Instant};
 use uuid::Uuid;
 use vbi_shared::batch::{BatchOutput, BatchSpec};
 use vbi_shared::convergence::{PublishedResults, StudyConvergence};
-use vbi_shared::lease::StudyCache;
 use vbi_shared::study::{
     AggregationError, BatchSizing, Crowd, ResultsDocument, Study, TargetProgress, TargetState,
 };
@@ -68,36 +64,25 @@ impl Served {
 pub struct Results {
     store: Store,
     sizing: Sizing,
-    studies: Arc<StudyCache>,
     cache: Arc<ResultsCache>,
-    pollers: Arc<Pollers>,
-    events: Arc<Events>,
-    metrics: Arc<Metrics>,
+    shared: Shared,
 }
 
 impl Results {
     /// The service over these handles.
     pub fn new(store: Store, sizing: Sizing, cache: Arc<ResultsCache>, shared: Shared) -> Results {
-        let Shared {
-            studies,
-            pollers,
-            events,
-            metrics,
-        } = shared;
         Results {
             store,
             sizing,
-            studies,
             cache,
-            pollers,
-            events,
-            metrics,
+            shared,
         }
     }
 
     /// The parsed study of a stored definition (cached).
     pub fn study(&self, id: Uuid, definition: &str) -> Result<Arc<Study>, ResultsError> {
-        self.studies
+        self.shared
+            .studies
             .get_or_parse(id, || Study::from_json_str(definition))
             .map_err(ResultsError::Definition)
     }
@@ -122,7 +107,9 @@ impl Results {
         let slot = match self.cache.read(id, head.version) {
             Read::Compute(slot) => slot,
             Read::Stale(document) => {
-                self.metrics.inc(&self.metrics.partial_results_stale);
+                self.shared
+                    .metrics
+                    .inc(&self.shared.metrics.partial_results_stale);
                 return Ok(Served::partial(&document));
             }
         };
@@ -169,7 +156,9 @@ impl Results {
         let (this, definition) = (self.clone(), head.definition);
         let (text, aggregated) = tokio::task::spawn_blocking(move || {
             let start = Instant::now();
-            this.metrics.inc(&this.metrics.partial_aggregations);
+            this.shared
+                .metrics
+                .inc(&this.shared.metrics.partial_aggregations);
             let text = this
                 .study(id, &definition)
                 .and_then(|study| Ok(study.aggregate_document(&outputs)?))
@@ -195,7 +184,12 @@ impl Results {
     /// notification was lost (e.g. a study completed just before a restart); returns at
     /// shutdown.
     pub async fn aggregate(self) {
-        while self.events.wait_for_complete(Duration::from_secs(2)).await {
+        while self
+            .shared
+            .events
+            .wait_for_complete(Duration::from_secs(2))
+            .await
+        {
             let ids = match self.store.readers.read(queue::awaiting_aggregation).await {
                 Ok(ids) => ids,
                 Err(e) => {
@@ -222,10 +216,10 @@ impl Results {
                 Ok::<_, QueueError>((views::design(c, id)?, queue::stored_check(c, id)?))
             })
             .await?;
-        let studies = self.studies.clone();
+        let studies = self.shared.studies.clone();
         let (sizing, crowd) = (
             self.sizing.batches,
-            super::studies::crowd(&self.store, self.sizing, &self.pollers).await?,
+            super::studies::crowd(&self.store, self.sizing, &self.shared.pollers).await?,
         );
         let step = tokio::task::spawn_blocking(move || {
             let study = studies
@@ -268,7 +262,7 @@ impl Results {
                     })
                     .await?;
                 if queued {
-                    self.events.work_available();
+                    self.shared.events.work_available();
                     tracing::info!(study = %id, phase_sets, "target not met: next checkpoint queued");
                 }
                 Ok(())
@@ -299,7 +293,7 @@ impl Results {
 
     /// Drops a finished study's cached parse and partial results.
     fn forget(&self, id: Uuid, succeeded: bool) {
-        self.studies.forget(id);
+        self.shared.studies.forget(id);
         self.cache.forget(id);
         tracing::info!(study = %id, succeeded, "study finished");
     }

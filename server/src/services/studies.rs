@@ -5,8 +5,6 @@
 use super::pollers::Pollers;
 use super::results_cache::ResultsCache;
 use super::Shared;
-use crate::events::Events;
-use crate::metrics::Metrics;
 use crate::queue::{self, Admission, NewStudy, QueueError, Submitted};
 use crate::settings::sizing::{embedded_worker_prefix, ACTIVE_WINDOW_MS};
 use crate::settings::{Limits, Sizing};
@@ -16,7 +14,6 @@ use std::sync::Arc;
 use uuid::Uuid;
 use vbi_shared::api::StudyExtension;
 use vbi_shared::batch::BatchSpec;
-use vbi_shared::lease::StudyCache;
 use vbi_shared::study::{BatchSizing, Crowd, Study, StudyDefinition};
 use vbi_shared::validation::{from_value, read_json_slice, JsonError, ValidationErrors};
 
@@ -59,11 +56,8 @@ pub struct Studies {
     sizing: Sizing,
     max_study_work: f64,
     max_pending: u32,
-    studies: Arc<StudyCache>,
     results: Arc<ResultsCache>,
-    pollers: Arc<Pollers>,
-    events: Arc<Events>,
-    metrics: Arc<Metrics>,
+    shared: Shared,
 }
 
 impl Studies {
@@ -75,22 +69,13 @@ impl Studies {
         results: Arc<ResultsCache>,
         shared: Shared,
     ) -> Studies {
-        let Shared {
-            studies,
-            pollers,
-            events,
-            metrics,
-        } = shared;
         Studies {
             store,
             sizing,
             max_study_work: limits.max_study_work,
             max_pending: limits.max_pending_studies,
-            studies,
             results,
-            pollers,
-            events,
-            metrics,
+            shared,
         }
     }
 
@@ -116,10 +101,12 @@ impl Studies {
         match submitted {
             Err(open) => Err(SubmitError::TooMany { open, most }),
             Ok(Submitted::Created(id)) => {
-                self.studies.insert(id, study.into());
-                self.metrics.inc(&self.metrics.studies_submitted);
-                self.events.work_available();
-                self.events.check_wanted();
+                self.shared.studies.insert(id, study.into());
+                self.shared
+                    .metrics
+                    .inc(&self.shared.metrics.studies_submitted);
+                self.shared.events.work_available();
+                self.shared.events.check_wanted();
                 tracing::info!(study = %id, "study queued");
                 Ok(id)
             }
@@ -160,12 +147,14 @@ impl Studies {
                 ),
             ))),
             Ok(new_id) => {
-                self.studies.insert(new_id, study.into());
-                self.studies.forget(id);
+                self.shared.studies.insert(new_id, study.into());
+                self.shared.studies.forget(id);
                 self.results.forget(id);
-                self.metrics.inc(&self.metrics.studies_submitted);
-                self.events.work_available();
-                self.events.check_wanted();
+                self.shared
+                    .metrics
+                    .inc(&self.shared.metrics.studies_submitted);
+                self.shared.events.work_available();
+                self.shared.events.check_wanted();
                 tracing::info!(study = %new_id, extends = %id, "study extended");
                 Ok(new_id)
             }
@@ -175,7 +164,7 @@ impl Studies {
     /// The crowd a study submitted now is cut for: the embedded workers and the HTTP workers
     /// seen in the last [`ACTIVE_WINDOW_MS`] (docs/service.md §6.1).
     async fn crowd(&self) -> Result<Crowd, QueueError> {
-        crowd(&self.store, self.sizing, &self.pollers).await
+        crowd(&self.store, self.sizing, &self.shared.pollers).await
     }
 
     /// Cancels a study: queued batches at once, leased ones on their next heartbeat.
@@ -194,7 +183,7 @@ impl Studies {
             .writer
             .write(move |c| queue::delete(c, id))
             .await?;
-        self.studies.forget(id);
+        self.shared.studies.forget(id);
         self.results.forget(id);
         Ok(())
     }

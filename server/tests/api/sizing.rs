@@ -28,25 +28,29 @@ fn batches(app: &TestApp, id: &str) -> Vec<(u32, u32, u32)> {
         .unwrap()
 }
 
+/// The row ranges of the shared model's plan of `study` for `workers` at a ceiling of 100
+/// hand-ins a second.
+fn plan_for(study: &Study, workers: u32) -> Vec<(u32, u32, u32)> {
+    BatchSizing::DEFAULT
+        .plan(
+            study,
+            &Crowd {
+                workers,
+                ceiling_per_second: 100.0,
+            },
+        )
+        .iter()
+        .map(|b| (b.phase_set, b.row_start, b.row_end))
+        .collect()
+}
+
 #[test]
 fn a_study_submitted_to_many_active_workers_gets_batches_no_shorter_than_2w_over_c() {
     let app = spawn_app(&["--hand-in-ceiling", "100"]);
     let definition = table_iv();
     let study = Study::from_value(&definition).unwrap();
     let row_seconds = f64::from(study.runs_per_row()) * study.work_per_run() as f64 * 0.03e-9;
-    let model = |workers| -> Vec<(u32, u32, u32)> {
-        BatchSizing::DEFAULT
-            .plan(
-                &study,
-                &Crowd {
-                    workers,
-                    ceiling_per_second: 100.0,
-                },
-            )
-            .iter()
-            .map(|b| (b.phase_set, b.row_start, b.row_end))
-            .collect()
-    };
+    let model = |workers| plan_for(&study, workers);
     // No worker yet: cut for one, the plain batches and a shrinking tail.
     let before = app.submit(&definition);
     assert_eq!(batches(&app, &before), model(1));
@@ -78,19 +82,7 @@ fn workers_that_asked_for_work_and_found_none_are_the_crowd_the_next_study_is_cu
     let app = spawn_app(&["--hand-in-ceiling", "100"]);
     let definition = table_iv();
     let study = Study::from_value(&definition).unwrap();
-    let model = |workers| -> Vec<(u32, u32, u32)> {
-        BatchSizing::DEFAULT
-            .plan(
-                &study,
-                &Crowd {
-                    workers,
-                    ceiling_per_second: 100.0,
-                },
-            )
-            .iter()
-            .map(|b| (b.phase_set, b.row_start, b.row_end))
-            .collect()
-    };
+    let model = |workers| plan_for(&study, workers);
     // 30 workers on the single route and 20 threads in one exchange, each asking twice.
     for _ in 0..2 {
         for i in 0..30 {

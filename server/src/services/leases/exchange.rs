@@ -105,7 +105,7 @@ impl Leases {
                 Ok::<_, QueueError>((beats, written, claims))
             })
             .await?;
-        let m = &self.metrics;
+        let m = &self.shared.metrics;
         m.inc(&m.exchanges);
         m.add(
             &m.heartbeats,
@@ -188,7 +188,9 @@ impl Leases {
         for (checks, h) in read.iter().zip(handed.iter()) {
             if let Err(e) = checks {
                 if e.refusal() == Some(Refusal::NotHolder) {
-                    self.metrics.inc(&self.metrics.results_refused);
+                    self.shared
+                        .metrics
+                        .inc(&self.shared.metrics.results_refused);
                     tracing::warn!(batch = h.batch, "result refused: not the lease's secret");
                 }
             }
