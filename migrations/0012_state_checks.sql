@@ -1,8 +1,8 @@
 -- The states' CHECK constraints as comparisons, not `IN` lists (docs/service.md §6). SQLite
 -- checks `state IN (5 or 6 constants)` by building a temporary b-tree of the constants on every
 -- UPDATE that sets a state: 6 171 of them for 2 048 batches of the roundtrip bench (the claim's
--- and the hand-in's updates among them), each a b-tree opened, two zeroed pages, its inserts and its close. A chain of `=` tests allows the
--- same values and costs a few comparisons.
+-- and the hand-in's updates among them), each a b-tree opened, two zeroed pages, its inserts
+-- and its close. A chain of `=` tests allows the same values and costs a few comparisons.
 --
 -- SQLite has no ALTER for a CHECK; its documented procedure for a change that existing rows
 -- already satisfy is to edit the table's text in sqlite_schema (lang_altertable.html, "Making

@@ -151,7 +151,8 @@ impl Leases {
     /// Counts a claim that leased a batch.
     fn count_claim(&self, claimed: &Option<Claimed>) {
         if let Some(c) = claimed {
-            self.shared.metrics.inc(&self.shared.metrics.leases);
+            let m = &self.shared.metrics;
+            m.inc(&m.leases);
             tracing::debug!(study = %c.study_id, batch = c.batch_id, attempt = c.attempt, "leased");
         }
     }
@@ -173,9 +174,8 @@ impl Leases {
             .await;
         if let Err(e) = &checked {
             if hand_in && e.refusal() == Some(Refusal::NotHolder) {
-                self.shared
-                    .metrics
-                    .inc(&self.shared.metrics.results_refused);
+                let m = &self.shared.metrics;
+                m.inc(&m.results_refused);
                 tracing::warn!(batch, "result refused: not the lease's secret");
             }
         }
@@ -206,7 +206,8 @@ impl Leases {
                 )
             })
             .await?;
-        self.shared.metrics.inc(&self.shared.metrics.heartbeats);
+        let m = &self.shared.metrics;
+        m.inc(&m.heartbeats);
         Ok(beat)
     }
 
@@ -276,9 +277,8 @@ impl Leases {
             Ok(c) => c,
             Err(e) => {
                 if e.refusal().is_some_and(|r| r != Refusal::NotFound) {
-                    self.shared
-                        .metrics
-                        .inc(&self.shared.metrics.results_refused);
+                    let m = &self.shared.metrics;
+                    m.inc(&m.results_refused);
                     tracing::warn!(batch, error = %e, "result refused");
                 }
                 return Err(e.into());
@@ -332,7 +332,8 @@ impl Leases {
             .await?;
         // Logged only once the fence accepted it, bounded and escaped.
         tracing::warn!(batch, attempt, error = %logged, "batch failed");
-        self.shared.metrics.inc(&self.shared.metrics.failures);
+        let m = &self.shared.metrics;
+        m.inc(&m.failures);
         self.shared.events.work_available();
         Ok(())
     }
@@ -371,9 +372,8 @@ impl Leases {
             .await?;
         if !ids.is_empty() {
             tracing::warn!(batches = ?ids, "leases expired; batches requeued");
-            self.shared
-                .metrics
-                .add(&self.shared.metrics.leases_expired, ids.len() as u64);
+            let m = &self.shared.metrics;
+            m.add(&m.leases_expired, ids.len() as u64);
             self.shared.events.work_available();
             self.shared.events.study_complete();
         }

@@ -10,9 +10,10 @@ use std::hash::{BuildHasher, RandomState};
 use std::sync::{Mutex, PoisonError};
 
 /// The most names kept. A name is kept as a 64-bit keyed hash (two names of a farm share one
-/// with a chance of about n² / 2⁶⁵, 3 × 10⁻¹⁰ for 100 000), so an entry is some 20 bytes
-/// whatever the name's length, at most about 2 MB; past it, names not yet kept are not recorded
-/// until the names older than the window are dropped.
+/// with a chance of about n² / 2⁶⁵, 3 × 10⁻¹⁰ for 100 000), so an entry costs the same
+/// whatever the name's length: a `HashMap<u64, i64>` of 100 000 entries holds 2.2 MB (3.3 MB
+/// while it last grows), counted by an allocator (docs/service.md §3.9). Past it, names not
+/// yet kept are not recorded until the names older than the window are dropped.
 pub const MOST_POLLERS: usize = 100_000;
 
 /// When each worker name last asked for work and found none (Unix ms).

@@ -107,9 +107,8 @@ impl Results {
         let slot = match self.cache.read(id, head.version) {
             Read::Compute(slot) => slot,
             Read::Stale(document) => {
-                self.shared
-                    .metrics
-                    .inc(&self.shared.metrics.partial_results_stale);
+                let m = &self.shared.metrics;
+                m.inc(&m.partial_results_stale);
                 return Ok(Served::partial(&document));
             }
         };
@@ -156,9 +155,8 @@ impl Results {
         let (this, definition) = (self.clone(), head.definition);
         let (text, aggregated) = tokio::task::spawn_blocking(move || {
             let start = Instant::now();
-            this.shared
-                .metrics
-                .inc(&this.shared.metrics.partial_aggregations);
+            let m = &this.shared.metrics;
+            m.inc(&m.partial_aggregations);
             let text = this
                 .study(id, &definition)
                 .and_then(|study| Ok(study.aggregate_document(&outputs)?))

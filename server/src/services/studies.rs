@@ -102,9 +102,8 @@ impl Studies {
             Err(open) => Err(SubmitError::TooMany { open, most }),
             Ok(Submitted::Created(id)) => {
                 self.shared.studies.insert(id, study.into());
-                self.shared
-                    .metrics
-                    .inc(&self.shared.metrics.studies_submitted);
+                let m = &self.shared.metrics;
+                m.inc(&m.studies_submitted);
                 self.shared.events.work_available();
                 self.shared.events.check_wanted();
                 tracing::info!(study = %id, "study queued");
@@ -150,9 +149,8 @@ impl Studies {
                 self.shared.studies.insert(new_id, study.into());
                 self.shared.studies.forget(id);
                 self.results.forget(id);
-                self.shared
-                    .metrics
-                    .inc(&self.shared.metrics.studies_submitted);
+                let m = &self.shared.metrics;
+                m.inc(&m.studies_submitted);
                 self.shared.events.work_available();
                 self.shared.events.check_wanted();
                 tracing::info!(study = %new_id, extends = %id, "study extended");

@@ -331,6 +331,12 @@ pub fn lease(app: &TestApp, worker: &str) -> Value {
     reply.json()
 }
 
+/// Asks for a lease as `worker` when there is no work: answered `204` at once.
+pub fn no_lease(app: &TestApp, worker: &str) {
+    let reply = app.post("/v1/leases", &json!({"worker": worker}).to_string(), None);
+    assert_eq!(reply.status, 204, "{}", reply.body);
+}
+
 /// Waits until the server's convergence check of study `id` has run: it changes the version of
 /// the study's partial results, so a test counting their aggregations waits for it first.
 pub fn wait_checked(app: &TestApp, id: &str) {

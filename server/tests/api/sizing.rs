@@ -4,7 +4,7 @@
 //! study submitted before the workers came keeps the batches it was cut into; workers that
 //! only asked for work while there was none count as much as workers that were given some.
 
-use crate::helpers::{lease, spawn_app, TestApp};
+use crate::helpers::{lease, no_lease, spawn_app, TestApp};
 use serde_json::{json, Value};
 use vbi_shared::study::{BatchSizing, Crowd, Study};
 use vbi_tests::Api;
@@ -86,12 +86,7 @@ fn workers_that_asked_for_work_and_found_none_are_the_crowd_the_next_study_is_cu
     // 30 workers on the single route and 20 threads in one exchange, each asking twice.
     for _ in 0..2 {
         for i in 0..30 {
-            let reply = app.post(
-                "/v1/leases",
-                &json!({"worker": format!("w{i}")}).to_string(),
-                None,
-            );
-            assert_eq!(reply.status, 204, "{}", reply.body);
+            no_lease(&app, &format!("w{i}"));
         }
         let names: Vec<String> = (0..20).map(|i| format!("m-t{i}")).collect();
         let reply = app.post("/v1/exchanges", &json!({"leases": names}).to_string(), None);

@@ -3,7 +3,7 @@
 //! number of leases, a lease lives no longer than its lifetime however often it beats, and a
 //! study's progress never goes back.
 
-use crate::helpers::{lease, problem, spawn_app, submit_ishigami};
+use crate::helpers::{lease, no_lease, problem, spawn_app, submit_ishigami};
 use serde_json::{json, Value};
 use std::collections::BTreeSet;
 use std::time::{Duration, Instant};
@@ -13,12 +13,7 @@ use vbi_tests::Api;
 fn asking_for_work_records_no_worker_and_the_list_comes_a_page_at_a_time() {
     let app = spawn_app(&["--rows-per-batch", "1"]);
     for i in 0..50 {
-        let a = app.post(
-            "/v1/leases",
-            &json!({"worker": format!("idle-{i}")}).to_string(),
-            None,
-        );
-        assert_eq!(a.status, 204, "{}", a.body);
+        no_lease(&app, &format!("idle-{i}"));
     }
     let list = app.get("/v1/workers").json();
     assert_eq!(list["workers"], json!([]), "no lease, no record");

@@ -164,12 +164,14 @@ pub fn plan(pilot: &StudyResults, request: &PlanRequest) -> Result<Plan, Validat
     }
     // The pilot's confidence level sets the quantiles of every predicted interval: a
     // probability strictly between 0 and 1, as a study's `conf_level` is.
-    if !(pilot.conf_level > 0.0 && pilot.conf_level < 1.0) {
-        errors.push(
-            "results.conf_level",
-            format!("must lie in (0, 1), got {}", pilot.conf_level),
-        );
-    }
+    errors.check(
+        pilot.conf_level > 0.0 && pilot.conf_level < 1.0,
+        "results.conf_level",
+        format!(
+            "must lie in the open interval (0, 1), got {}",
+            pilot.conf_level
+        ),
+    );
     let runs_per_row = u64::from(pilot.runs_per_row);
     let budget_rows = request.runs.map(|b| b / runs_per_row.max(1));
     if let Some(rows) = budget_rows {

@@ -116,7 +116,7 @@ fn run() -> Result<(), String> {
         let commits = metric(&metrics().await, "vbi_store_commits_total") - commits_before;
         // The partial results the readers got (aggregated, and served an older document), and
         // the batches held for the quorum (each handed in twice).
-        let partial = {
+        let counted = {
             let m = metrics().await;
             let count = |name: &str| metric(&m, name) as u64;
             (
@@ -147,16 +147,15 @@ fn run() -> Result<(), String> {
             }
             tokio::time::sleep(Duration::from_millis(200)).await;
         };
-        Ok::<_, String>((report, cpu, commits, partial, results))
+        Ok::<_, String>((report, cpu, commits, counted, results))
     });
     let rss = peak_rss_mb(pid);
     // SAFETY: kill(2) on our own child's pid, not yet reaped.
     unsafe { libc::kill(pid as i32, libc::SIGTERM) };
     let _ = server.wait();
-    let (report, cpu, commits, partial, results) = outcome?;
+    let (report, cpu, commits, (aggregations, stale, held), results) = outcome?;
     let local = local_results(&beside, &definition)?;
     let same = results["outputs"] == local["outputs"];
-    let held = partial.2;
     let n = batches.max(1) as f64;
     let figures = serde_json::json!({
         "workers": workers,
@@ -186,8 +185,8 @@ fn run() -> Result<(), String> {
         "requests_per_batch": report.requests as f64 / n,
         "exchanges_per_second": report.exchanges as f64 / report.seconds,
         "items_per_exchange": report.exchange_items as f64 / report.exchanges.max(1) as f64,
-        "partial_aggregations": partial.0,
-        "partial_results_stale": partial.1,
+        "partial_aggregations": aggregations,
+        "partial_results_stale": stale,
         "server_cpu_ms_per_exchange": if report.exchanges > 0 {
             cpu * 1e3 / report.exchanges as f64
         } else {

@@ -188,9 +188,8 @@ impl Leases {
         for (checks, h) in read.iter().zip(handed.iter()) {
             if let Err(e) = checks {
                 if e.refusal() == Some(Refusal::NotHolder) {
-                    self.shared
-                        .metrics
-                        .inc(&self.shared.metrics.results_refused);
+                    let m = &self.shared.metrics;
+                    m.inc(&m.results_refused);
                     tracing::warn!(batch = h.batch, "result refused: not the lease's secret");
                 }
             }
